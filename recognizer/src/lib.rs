@@ -1,0 +1,1 @@
+//! Layered HMM recogniser (work in progress).
