@@ -7,6 +7,8 @@
 //!   obstacle) that all three load from one JSON file, and the path those sub-tasks make.
 //! - [`arm`]: the arm description (standard DH kinematics, joint limits, sensor and tool
 //!   offsets) from which the plant builds its arm and the controller its Jacobian.
+//! - [`kinematics`]: forward kinematics and the tool-point Jacobian of that description
+//!   (nalgebra, fixed-size, allocation-free).
 //!
 //! The zero-copy message types and service names of the iceoryx2 channels join here with
 //! the closed loop.
@@ -16,4 +18,5 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod kinematics;
 pub mod task;

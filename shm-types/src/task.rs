@@ -443,14 +443,17 @@ impl TaskDescription {
     /// The path of the states in their trained order.
     pub fn trained_path(&self) -> TaskPath {
         let order: Vec<usize> = (0..self.states.len()).collect();
-        self.path(&order).expect("the trained order is always valid")
+        self.path(&order)
+            .expect("the trained order is always valid")
     }
 
     /// The path of the states in `order` (state indices, repeats allowed), laid head to tail
     /// from `origin`.
     pub fn path(&self, order: &[usize]) -> Result<TaskPath, TaskError> {
         if order.is_empty() {
-            return Err(TaskError::Structure("an order needs at least one state".into()));
+            return Err(TaskError::Structure(
+                "an order needs at least one state".into(),
+            ));
         }
         let mut at = self.origin;
         let mut s_start = 0.0;
@@ -612,7 +615,9 @@ mod tests {
             assert!(close(path.point_at(0.0), task.origin), "{name}");
             for pair in path.segments().windows(2) {
                 assert!(close(pair[0].primitive.end(), pair[1].primitive.start()));
-                assert!((pair[0].s_start + pair[0].primitive.length() - pair[1].s_start).abs() < 1e-12);
+                assert!(
+                    (pair[0].s_start + pair[0].primitive.length() - pair[1].s_start).abs() < 1e-12
+                );
             }
             // Round trip through JSON.
             let again = TaskDescription::from_json_str(&task.to_json(), "rt").unwrap();
@@ -644,7 +649,12 @@ mod tests {
         let path = task.trained_path();
         let n = 2000;
         let min = (0..=n)
-            .map(|i| norm(sub(path.point_at(path.length() * i as f64 / n as f64), obstacle.center)))
+            .map(|i| {
+                norm(sub(
+                    path.point_at(path.length() * i as f64 / n as f64),
+                    obstacle.center,
+                ))
+            })
             .fold(f64::INFINITY, f64::min);
         assert!(min > obstacle.radius + 0.02, "clearance {min}");
     }
@@ -654,12 +664,17 @@ mod tests {
         let good = TaskDescription::builtin("planar").unwrap().to_json();
         let cases = [
             (good.replace("\"version\": 1", "\"version\": 9"), "version"),
-            (good.replacen("\"gesteme\": \"l1\"", "\"gesteme\": \"zz\"", 1), "does not define"),
+            (
+                good.replacen("\"gesteme\": \"l1\"", "\"gesteme\": \"zz\"", 1),
+                "does not define",
+            ),
             ("{".to_string(), "line"),
             (good.replacen("\"sweep\": ", "\"sweep\": -", 1), "sweep"),
         ];
         for (text, needle) in cases {
-            let err = TaskDescription::from_json_str(&text, "t.json").unwrap_err().to_string();
+            let err = TaskDescription::from_json_str(&text, "t.json")
+                .unwrap_err()
+                .to_string();
             assert!(err.contains(needle), "{err:?} should mention {needle:?}");
         }
         assert!(TaskDescription::builtin("nope").is_err());
@@ -671,7 +686,10 @@ mod tests {
         let order = task.parse_order("S1,S2,S3,S6,S5,S4").unwrap();
         assert_eq!(order, vec![0, 1, 2, 5, 4, 3]);
         let path = task.path(&order).unwrap();
-        assert_eq!(path.segments()[3].gesteme, task.gesteme_index("l1").unwrap());
+        assert_eq!(
+            path.segments()[3].gesteme,
+            task.gesteme_index("l1").unwrap()
+        );
         assert!(task.parse_order("S1,S9").is_err());
         assert_eq!(path.segment_index_at(-1.0), 0);
         assert_eq!(path.segment_index_at(1e9), 5);
