@@ -1,1 +1,3 @@
 //! Layered HMM recogniser (work in progress).
+#![warn(missing_docs)]
+pub mod hmm;
