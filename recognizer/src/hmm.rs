@@ -520,16 +520,30 @@ impl Hmm {
         let n = self.n;
         let (emission, predicted) = scratch[..2 * n].split_at_mut(n);
         self.emission_probs(obs, emission);
+        self.forward_step_with(first, alpha, emission, predicted)
+    }
+
+    /// The forward step with the emission likelihoods b_i(o_t) given (N entries) — for a
+    /// soft observation, b_i = Σ_k B[i][k]·P(k). `predicted` is scratch of N entries.
+    #[inline]
+    pub fn forward_step_with(
+        &self,
+        first: bool,
+        alpha: &mut [f64],
+        emission: &[f64],
+        predicted: &mut [f64],
+    ) -> f64 {
+        let n = self.n;
         if first {
-            predicted.copy_from_slice(&self.start);
+            predicted[..n].copy_from_slice(&self.start);
         } else {
-            predicted.iter_mut().for_each(|p| *p = 0.0);
+            predicted[..n].iter_mut().for_each(|p| *p = 0.0);
             for (i, &a) in alpha[..n].iter().enumerate() {
                 if a == 0.0 {
                     continue;
                 }
                 let row = &self.trans[i * n..(i + 1) * n];
-                for (p, &t) in predicted.iter_mut().zip(row) {
+                for (p, &t) in predicted[..n].iter_mut().zip(row) {
                     *p += a * t;
                 }
             }
@@ -539,13 +553,13 @@ impl Hmm {
             alpha[j] = predicted[j] * emission[j];
             sum += alpha[j];
         }
-        if sum > ZERO_LIKELIHOOD {
+        if sum > ZERO_LIKELIHOOD && sum.is_finite() {
             let inv = 1.0 / sum;
             alpha[..n].iter_mut().for_each(|a| *a *= inv);
             sum.ln()
         } else {
             // Impossible observation: the state estimate carries on from the prediction.
-            alpha[..n].copy_from_slice(predicted);
+            alpha[..n].copy_from_slice(&predicted[..n]);
             normalise(&mut alpha[..n]);
             IMPOSSIBLE_STEP_LOG_LIKELIHOOD
         }
@@ -799,6 +813,17 @@ impl Hmm {
                 row.iter_mut().for_each(|p| *p = p.max(floor));
                 normalise(row);
             }
+        }
+    }
+
+    /// Raises every entry of π and A below `floor` to it and renormalises (B untouched).
+    pub fn floor_transitions(&mut self, floor: f64) {
+        let n = self.n;
+        self.start.iter_mut().for_each(|p| *p = p.max(floor));
+        normalise(&mut self.start);
+        for row in self.trans.chunks_mut(n) {
+            row.iter_mut().for_each(|p| *p = p.max(floor));
+            normalise(row);
         }
     }
 

@@ -1,0 +1,568 @@
+//! The gesteme bank (level 2 of the LHMM): one HMM per gesteme over one front-end.
+//!
+//! Offline, a symbol sequence is classified by the largest log-likelihood. Online, every
+//! new symbol updates all K models in O(K·N²) with no allocation ([`OnlineBank`]). Models
+//! must be restarted when one gesteme ends and the next begins; two schemes are offered
+//! ([`RestartMode`]):
+//!
+//! - **CUSUM** (the paper's): a [`Cusum`] detector watches the best model's ln c_t; on an
+//!   alarm every model restarts at the estimated change time k* and the symbols buffered
+//!   since then are replayed (a bounded ring buffer);
+//! - **starter/reset** (Li & Okamura, paper eq. 1): every model gets a non-emitting starter
+//!   state whose mass is the mean of all models' mass in their last (resetting) state, so
+//!   a model can begin at any time without an explicit restart.
+
+use crate::cusum::{Alarm, Cusum, CusumConfig};
+use crate::features::FrontEnd;
+use crate::hmm::{ln_floor, FitOptions, Hmm, HmmError, Topology, IMPOSSIBLE_STEP_LOG_LIKELIHOOD};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// How the online bank restarts its models.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case")]
+pub enum RestartMode {
+    /// Never: the models run from the start of the stream.
+    None,
+    /// The paper's CUSUM-RLS test on the best model's log-likelihood derivative.
+    Cusum {
+        /// Detector settings.
+        #[serde(flatten)]
+        config: CusumConfig,
+        /// Symbols kept for the replay after an alarm.
+        buffer: usize,
+    },
+    /// Li & Okamura's starter and resetting states (eq. 1).
+    StarterReset,
+}
+
+impl Default for RestartMode {
+    fn default() -> Self {
+        RestartMode::Cusum {
+            config: CusumConfig::default(),
+            buffer: 32,
+        }
+    }
+}
+
+/// How a gesteme model starts before Baum-Welch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// Left-right, uniform segmentation of the training sequences (flat start).
+    Segmental,
+    /// Seeded random parameters of the chosen topology.
+    Random,
+}
+
+/// Settings for training a bank.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BankConfig {
+    /// States per gesteme model.
+    pub states: usize,
+    /// Topology (random init; segmental init is always left-right with this jump).
+    pub topology: Topology,
+    /// Initialisation.
+    pub init: Init,
+    /// Baum-Welch settings.
+    pub fit: FitOptions,
+    /// Extra random restarts of Baum-Welch (best likelihood kept).
+    pub restarts: usize,
+    /// Seed of every random choice.
+    pub seed: u64,
+}
+
+impl Default for BankConfig {
+    fn default() -> Self {
+        BankConfig {
+            states: 6,
+            topology: Topology::LeftRight { max_jump: 2 },
+            init: Init::Segmental,
+            fit: FitOptions {
+                iterations: 40,
+                tolerance: 1e-3,
+                emission_floor: 1e-3,
+                ..FitOptions::default()
+            },
+            restarts: 0,
+            seed: 0,
+        }
+    }
+}
+
+/// Why a bank could not be trained.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BankError {
+    /// A gesteme has no training observation.
+    #[error("gesteme {0:?} has no training observation")]
+    NoExamples(String),
+    /// Fewer than two gestemes (nothing to tell apart) or labels and examples disagree.
+    #[error("{0}")]
+    Structure(String),
+    /// The HMM refused the data.
+    #[error("gesteme {label:?}: {source}")]
+    Hmm {
+        /// Which gesteme.
+        label: String,
+        /// Why.
+        source: HmmError,
+    },
+}
+
+/// K gesteme models over one front-end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GestemeBank {
+    /// The front-end that makes the symbols.
+    pub front: FrontEnd,
+    /// Gesteme names, one per model.
+    pub labels: Vec<String>,
+    /// The models, in label order.
+    pub models: Vec<Hmm>,
+}
+
+/// Offline classification of one sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Classification {
+    /// Index of the winning gesteme.
+    pub best: usize,
+    /// log P(O | λ_k) per gesteme.
+    pub log_likelihoods: Vec<f64>,
+}
+
+impl GestemeBank {
+    /// Trains one model per label from its example symbol sequences (`examples[k]` are
+    /// gesteme k's). `progress(k, K)` is called before each model.
+    pub fn train(
+        front: FrontEnd,
+        labels: Vec<String>,
+        examples: &[Vec<&[usize]>],
+        config: &BankConfig,
+        mut progress: impl FnMut(usize, usize),
+    ) -> Result<GestemeBank, BankError> {
+        if labels.len() != examples.len() || labels.is_empty() {
+            return Err(BankError::Structure(format!(
+                "{} labels but {} example sets",
+                labels.len(),
+                examples.len()
+            )));
+        }
+        let symbols = front.symbols();
+        let dims = symbols.len();
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let mut models = Vec::with_capacity(labels.len());
+        for (k, (label, seqs)) in labels.iter().zip(examples).enumerate() {
+            progress(k, labels.len());
+            let seqs: Vec<&[usize]> = seqs.iter().copied().filter(|s| s.len() >= dims).collect();
+            if seqs.is_empty() {
+                return Err(BankError::NoExamples(label.clone()));
+            }
+            let wrap = |source| BankError::Hmm {
+                label: label.clone(),
+                source,
+            };
+            let initial = match config.init {
+                Init::Segmental => {
+                    let jump = match config.topology {
+                        Topology::LeftRight { max_jump } => max_jump,
+                        Topology::Ergodic => 1,
+                    };
+                    Some(Hmm::segmental(config.states, &symbols, jump, &seqs, 0.5).map_err(wrap)?)
+                }
+                Init::Random => None,
+            };
+            let extra = if initial.is_some() {
+                config.restarts
+            } else {
+                config.restarts.max(1)
+            };
+            let (model, _) = crate::hmm::fit_with_restarts(
+                initial,
+                config.states,
+                &symbols,
+                config.topology,
+                &seqs,
+                &config.fit,
+                extra,
+                &mut rng,
+            )
+            .map_err(wrap)?;
+            models.push(model);
+        }
+        progress(labels.len(), labels.len());
+        Ok(GestemeBank {
+            front,
+            labels,
+            models,
+        })
+    }
+
+    /// Number of gestemes K.
+    pub fn len(&self) -> usize {
+        self.models.len()
+    }
+
+    /// Whether the bank has no model.
+    pub fn is_empty(&self) -> bool {
+        self.models.is_empty()
+    }
+
+    /// Classifies a whole symbol sequence (it must be in range: see [`Hmm::check_sequence`]).
+    pub fn classify(&self, symbols: &[usize]) -> Classification {
+        let log_likelihoods: Vec<f64> = self
+            .models
+            .iter()
+            .map(|m| m.log_likelihood(symbols))
+            .collect();
+        let best = argmax(&log_likelihoods);
+        Classification {
+            best,
+            log_likelihoods,
+        }
+    }
+
+    /// Index of the gesteme called `name`.
+    pub fn label_index(&self, name: &str) -> Option<usize> {
+        self.labels.iter().position(|l| l == name)
+    }
+}
+
+/// Index of the largest entry (the first on ties).
+pub fn argmax(v: &[f64]) -> usize {
+    let mut best = 0;
+    for (i, &x) in v.iter().enumerate() {
+        if x > v[best] {
+            best = i;
+        }
+    }
+    best
+}
+
+/// What one online symbol did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BankStep {
+    /// Index of the symbol in the stream (0-based).
+    pub t: u64,
+    /// The winning gesteme after this symbol.
+    pub winner: usize,
+    /// ln c_t of the winner at this symbol (the CUSUM input before filtering).
+    pub winner_log_c: f64,
+    /// A CUSUM alarm raised at this symbol (the bank has already restarted and replayed).
+    pub alarm: Option<Alarm>,
+}
+
+/// The online bank: all K models updated per symbol, with restarts. Allocation-free after
+/// [`OnlineBank::new`].
+#[derive(Debug, Clone)]
+pub struct OnlineBank {
+    models: Vec<Hmm>,
+    symbols: Vec<usize>,
+    dims: usize,
+    stride: usize,
+    mode: RestartMode,
+    /// α̂ per model, K × stride.
+    alpha: Vec<f64>,
+    scratch: Vec<f64>,
+    /// log-likelihood per model since the last restart (CUSUM / none), or the log of the
+    /// model's total forward mass (starter/reset).
+    log_likelihood: Vec<f64>,
+    /// ln c of each model at the last symbol.
+    step_log_c: Vec<f64>,
+    /// Normalised gesteme probabilities (softmax of the log-likelihoods).
+    probs: Vec<f64>,
+    first: bool,
+    t: u64,
+    cusum: Option<Cusum>,
+    /// Ring buffer of the last `capacity` observations, `dims` symbols each.
+    ring: Vec<usize>,
+    ring_capacity: usize,
+    ring_len: usize,
+    ring_head: usize,
+    /// Starter/reset: log of the starter state's mass σ.
+    starter_log_mass: f64,
+    restarts: u64,
+    rejected: u64,
+    last_alarm: Option<Alarm>,
+}
+
+impl OnlineBank {
+    /// An online bank over the models of `bank`.
+    pub fn new(bank: &GestemeBank, mode: RestartMode) -> OnlineBank {
+        let k = bank.models.len();
+        let stride = bank.models.iter().map(Hmm::n_states).max().unwrap_or(1);
+        let dims = bank.front.dims();
+        let ring_capacity = match mode {
+            RestartMode::Cusum { buffer, .. } => buffer.max(1),
+            _ => 1,
+        };
+        let mut online = OnlineBank {
+            models: bank.models.clone(),
+            symbols: bank.front.symbols(),
+            dims,
+            stride,
+            mode,
+            alpha: vec![0.0; k * stride],
+            scratch: vec![0.0; 2 * stride],
+            log_likelihood: vec![0.0; k],
+            step_log_c: vec![0.0; k],
+            probs: vec![1.0 / k as f64; k],
+            first: true,
+            t: 0,
+            cusum: match mode {
+                RestartMode::Cusum { config, .. } => Some(Cusum::new(config)),
+                _ => None,
+            },
+            ring: vec![0; ring_capacity * dims],
+            ring_capacity,
+            ring_len: 0,
+            ring_head: 0,
+            starter_log_mass: 0.0,
+            restarts: 0,
+            rejected: 0,
+            last_alarm: None,
+        };
+        online.reset();
+        online
+    }
+
+    /// Starts a new stream: every model at its start, the detector at rest.
+    pub fn reset(&mut self) {
+        self.first = true;
+        self.t = 0;
+        self.ring_len = 0;
+        self.ring_head = 0;
+        self.last_alarm = None;
+        self.log_likelihood.iter_mut().for_each(|v| *v = 0.0);
+        self.probs
+            .iter_mut()
+            .for_each(|p| *p = 1.0 / self.models.len() as f64);
+        if let Some(c) = &mut self.cusum {
+            c.restart(0);
+        }
+        if self.mode == RestartMode::StarterReset {
+            // All mass in the starter state, none in the models yet.
+            self.starter_log_mass = 0.0;
+            self.alpha.iter_mut().for_each(|a| *a = 0.0);
+            self.log_likelihood
+                .iter_mut()
+                .for_each(|v| *v = f64::NEG_INFINITY);
+        }
+    }
+
+    /// Number of gestemes K.
+    pub fn len(&self) -> usize {
+        self.models.len()
+    }
+    /// Whether there is no model.
+    pub fn is_empty(&self) -> bool {
+        self.models.is_empty()
+    }
+    /// Normalised gesteme probabilities after the last symbol.
+    pub fn probabilities(&self) -> &[f64] {
+        &self.probs
+    }
+    /// Per-model log-likelihood since the last restart.
+    pub fn log_likelihoods(&self) -> &[f64] {
+        &self.log_likelihood
+    }
+    /// Restarts so far.
+    pub fn restarts(&self) -> u64 {
+        self.restarts
+    }
+    /// Observations refused because a symbol was out of range.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+    /// The detector, in CUSUM mode.
+    pub fn cusum(&self) -> Option<&Cusum> {
+        self.cusum.as_ref()
+    }
+    /// The most recent alarm.
+    pub fn last_alarm(&self) -> Option<Alarm> {
+        self.last_alarm
+    }
+
+    /// Feeds one observation (`dims` symbols). Returns `None`, and counts a rejection, if
+    /// a symbol is out of range or the width is wrong.
+    pub fn push(&mut self, obs: &[usize]) -> Option<BankStep> {
+        if obs.len() != self.dims || obs.iter().zip(&self.symbols).any(|(&o, &m)| o >= m) {
+            self.rejected += 1;
+            return None;
+        }
+        let t = self.t;
+        self.t += 1;
+        let mut alarm = None;
+        match self.mode {
+            RestartMode::StarterReset => self.step_starter_reset(obs),
+            RestartMode::None => self.step_plain(obs),
+            RestartMode::Cusum { .. } => {
+                self.remember(obs);
+                self.step_plain(obs);
+                let w = argmax(&self.log_likelihood);
+                let det = self.cusum.as_mut().expect("cusum mode has a detector");
+                if let Some(a) = det.update(t, self.step_log_c[w]) {
+                    self.restart_at(a.change_time, t);
+                    self.last_alarm = Some(a);
+                    alarm = Some(a);
+                }
+            }
+        }
+        let winner = argmax(&self.log_likelihood);
+        self.update_probabilities();
+        Some(BankStep {
+            t,
+            winner,
+            winner_log_c: self.step_log_c[winner],
+            alarm,
+        })
+    }
+
+    fn step_plain(&mut self, obs: &[usize]) {
+        let s = self.stride;
+        for (k, model) in self.models.iter().enumerate() {
+            let alpha = &mut self.alpha[k * s..k * s + model.n_states()];
+            let lc = model.forward_step(self.first, alpha, obs, &mut self.scratch);
+            self.step_log_c[k] = lc;
+            self.log_likelihood[k] += lc;
+        }
+        self.first = false;
+    }
+
+    /// Li & Okamura: emitting states get the starter's mass through π, then the starter
+    /// takes the mean mass of the models' last states (eq. 1). Everything in log scale per
+    /// model so that no model underflows.
+    fn step_starter_reset(&mut self, obs: &[usize]) {
+        let s = self.stride;
+        let sigma = self.starter_log_mass;
+        for (k, model) in self.models.iter().enumerate() {
+            let n = model.n_states();
+            let ell = self.log_likelihood[k];
+            let r = if ell > sigma { ell } else { sigma };
+            let (w_start, w_model) = if r.is_finite() {
+                ((sigma - r).exp(), (ell - r).exp())
+            } else {
+                (1.0, 0.0)
+            };
+            let (emission, predicted) = self.scratch[..2 * n].split_at_mut(n);
+            model.emission_probs(obs, emission);
+            let alpha = &mut self.alpha[k * s..k * s + n];
+            let trans = model.trans();
+            for (j, p) in predicted.iter_mut().enumerate() {
+                *p = w_start * model.start()[j];
+            }
+            if w_model > 0.0 {
+                for i in 0..n {
+                    let a = alpha[i] * w_model;
+                    if a != 0.0 {
+                        for j in 0..n {
+                            predicted[j] += a * trans[i * n + j];
+                        }
+                    }
+                }
+            }
+            let mut c = 0.0;
+            for j in 0..n {
+                alpha[j] = predicted[j] * emission[j];
+                c += alpha[j];
+            }
+            let before = self.log_likelihood[k];
+            if c > 1e-300 && c.is_finite() {
+                alpha.iter_mut().for_each(|a| *a /= c);
+                self.log_likelihood[k] = r + c.ln();
+            } else {
+                let psum: f64 = predicted.iter().sum();
+                for j in 0..n {
+                    alpha[j] = if psum > 0.0 {
+                        predicted[j] / psum
+                    } else {
+                        1.0 / n as f64
+                    };
+                }
+                self.log_likelihood[k] = r + ln_floor(psum) + IMPOSSIBLE_STEP_LOG_LIKELIHOOD;
+            }
+            self.step_log_c[k] = if before.is_finite() {
+                self.log_likelihood[k] - before
+            } else {
+                0.0
+            };
+        }
+        // σ_t = ln( (1/K) Σ_m α_{t,m}(N) ), by log-sum-exp over the models.
+        let kf = self.models.len() as f64;
+        let mut top = f64::NEG_INFINITY;
+        for (k, model) in self.models.iter().enumerate() {
+            let last = self.alpha[k * s + model.n_states() - 1];
+            if last > 0.0 {
+                top = top.max(self.log_likelihood[k] + last.ln());
+            }
+        }
+        self.starter_log_mass = if top.is_finite() {
+            let mut acc = 0.0;
+            for (k, model) in self.models.iter().enumerate() {
+                let last = self.alpha[k * s + model.n_states() - 1];
+                if last > 0.0 {
+                    acc += (self.log_likelihood[k] + last.ln() - top).exp();
+                }
+            }
+            top + (acc / kf).ln()
+        } else {
+            f64::NEG_INFINITY
+        };
+        self.first = false;
+    }
+
+    fn remember(&mut self, obs: &[usize]) {
+        let d = self.dims;
+        self.ring[self.ring_head * d..(self.ring_head + 1) * d].copy_from_slice(obs);
+        self.ring_head = (self.ring_head + 1) % self.ring_capacity;
+        self.ring_len = (self.ring_len + 1).min(self.ring_capacity);
+    }
+
+    /// Restarts every model after symbol `change` and replays the buffered symbols
+    /// change+1 ..= now (as many as the ring holds).
+    fn restart_at(&mut self, change: u64, now: u64) {
+        self.restarts += 1;
+        self.first = true;
+        self.log_likelihood.iter_mut().for_each(|v| *v = 0.0);
+        let wanted = (now - change) as usize;
+        let replay = wanted.min(self.ring_len);
+        let d = self.dims;
+        let det = self.cusum.as_mut().expect("cusum mode");
+        det.restart(change + 1);
+        for back in (0..replay).rev() {
+            // The entry `back` symbols before the newest one.
+            let idx = (self.ring_head + self.ring_capacity - 1 - back) % self.ring_capacity;
+            let s = self.stride;
+            for (k, model) in self.models.iter().enumerate() {
+                let alpha = &mut self.alpha[k * s..k * s + model.n_states()];
+                let obs = &self.ring[idx * d..(idx + 1) * d];
+                let lc = model.forward_step(self.first, alpha, obs, &mut self.scratch);
+                self.step_log_c[k] = lc;
+                self.log_likelihood[k] += lc;
+            }
+            self.first = false;
+            let w = argmax(&self.log_likelihood);
+            // The detector relearns its mean on the replayed symbols; an alarm during the
+            // replay is impossible within min_segment and otherwise ignored.
+            let _ = det.update(now - back as u64, self.step_log_c[w]);
+        }
+    }
+
+    fn update_probabilities(&mut self) {
+        let top = self
+            .log_likelihood
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        if !top.is_finite() {
+            let u = 1.0 / self.probs.len() as f64;
+            self.probs.iter_mut().for_each(|p| *p = u);
+            return;
+        }
+        let mut sum = 0.0;
+        for (p, &l) in self.probs.iter_mut().zip(&self.log_likelihood) {
+            *p = (l - top).exp();
+            sum += *p;
+        }
+        self.probs.iter_mut().for_each(|p| *p /= sum);
+    }
+}

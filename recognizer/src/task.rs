@@ -1,0 +1,336 @@
+//! The task HMM (level 1 of the LHMM): its states are the operator's labelled sub-tasks.
+//!
+//! Its observation is the gesteme bank's output: the index of the winning gesteme
+//! (*winner takes all*), or the bank's whole normalised distribution (*soft*, the paper's
+//! "probability generator": b_i(o_t) = Σ_k B[i][k]·P_t(k)).
+//!
+//! Plain Baum-Welch would not keep the states' meaning, so (paper §3.3, eq. 5) B is
+//! counted from labelled training data — b_i(j) = S_ij / Σ_k S_ik, S_ij the number of times
+//! gesteme j won while the operator was in state i — with zeros raised to a floor; π and A
+//! then come from Baum-Welch with B held. Before Baum-Welch, A and π start from the
+//! labelled state sequences' counts. Every transition is floored too (our addition): a
+//! task performed in an order never trained must stay reachable, which is what the
+//! paper's unseen-order experiment shows.
+
+use crate::hmm::{FitOptions, Hmm, HmmError, ParamMask};
+use serde::{Deserialize, Serialize};
+
+/// How the bank's output enters the task HMM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskInput {
+    /// The index of the winning gesteme.
+    #[default]
+    Winner,
+    /// The bank's normalised distribution over gestemes.
+    Soft,
+}
+
+/// Settings for training the task HMM.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskConfig {
+    /// Floor of the counted B (paper: "a small non-zero value").
+    pub emission_floor: f64,
+    /// Floor of every transition, so unseen orders stay reachable.
+    pub transition_floor: f64,
+    /// Baum-Welch iterations for π and A with B held (0 = counted π and A only).
+    pub iterations: usize,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        TaskConfig {
+            emission_floor: 1e-3,
+            transition_floor: 1e-3,
+            iterations: 10,
+        }
+    }
+}
+
+/// One labelled training run for the task HMM: per observation, the bank's winning
+/// gesteme and the operator's true state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelledRun {
+    /// Winning gesteme per observation.
+    pub winners: Vec<usize>,
+    /// True state per observation.
+    pub states: Vec<usize>,
+}
+
+/// The trained task HMM.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskHmm {
+    /// State names (the labelled sub-tasks).
+    pub states: Vec<String>,
+    /// S states, K symbols (gestemes).
+    pub hmm: Hmm,
+    /// How the bank's output enters.
+    pub input: TaskInput,
+}
+
+impl TaskHmm {
+    /// Trains from labelled runs: B counted (eq. 5), π and A counted then refined by
+    /// Baum-Welch with B held.
+    pub fn train(
+        states: Vec<String>,
+        gestemes: usize,
+        runs: &[LabelledRun],
+        input: TaskInput,
+        config: &TaskConfig,
+    ) -> Result<TaskHmm, HmmError> {
+        let s = states.len();
+        if s == 0 || gestemes == 0 {
+            return Err(HmmError::Empty);
+        }
+        let mut emit = vec![0.0; s * gestemes];
+        let mut trans = vec![0.0; s * s];
+        let mut start = vec![0.0; s];
+        for (r, run) in runs.iter().enumerate() {
+            if run.winners.len() != run.states.len() {
+                return Err(HmmError::Shape {
+                    what: format!("run {r} states"),
+                    expected: run.winners.len(),
+                    found: run.states.len(),
+                });
+            }
+            for (t, (&g, &q)) in run.winners.iter().zip(&run.states).enumerate() {
+                if g >= gestemes || q >= s {
+                    return Err(HmmError::SymbolOutOfRange {
+                        sequence: r,
+                        step: t,
+                        dim: 0,
+                        symbol: if g >= gestemes { g } else { q },
+                        symbols: if g >= gestemes { gestemes } else { s },
+                    });
+                }
+                emit[q * gestemes + g] += 1.0;
+                if t == 0 {
+                    start[q] += 1.0;
+                } else {
+                    trans[run.states[t - 1] * s + q] += 1.0;
+                }
+            }
+        }
+        if runs.iter().all(|r| r.winners.is_empty()) {
+            return Err(HmmError::NoTrainingData);
+        }
+        let rows = |m: &[f64], w: usize, floor: f64| -> Vec<Vec<f64>> {
+            m.chunks(w)
+                .map(|row| {
+                    let sum: f64 = row.iter().sum();
+                    let mut r: Vec<f64> = if sum > 0.0 {
+                        row.iter().map(|v| v / sum).collect()
+                    } else {
+                        vec![1.0 / w as f64; w]
+                    };
+                    r.iter_mut().for_each(|v| *v = v.max(floor));
+                    let sum: f64 = r.iter().sum();
+                    r.iter_mut().for_each(|v| *v /= sum);
+                    r
+                })
+                .collect()
+        };
+        let start = rows(&start, s, config.transition_floor).remove(0);
+        let mut hmm = Hmm::new(
+            start,
+            rows(&trans, s, config.transition_floor),
+            vec![rows(&emit, gestemes, config.emission_floor)],
+        )?;
+        if config.iterations > 0 {
+            let seqs: Vec<&[usize]> = runs.iter().map(|r| r.winners.as_slice()).collect();
+            hmm.fit(
+                &seqs,
+                &FitOptions {
+                    iterations: config.iterations,
+                    tolerance: 1e-6,
+                    emission_floor: 0.0,
+                    mask: ParamMask {
+                        start: true,
+                        trans: true,
+                        emit: false,
+                    },
+                },
+            )?;
+            // Keep unseen transitions reachable after re-estimation as well.
+            hmm.floor_transitions(config.transition_floor);
+        }
+        Ok(TaskHmm { states, hmm, input })
+    }
+}
+
+/// What the task filter says after one observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskStep {
+    /// The most probable state.
+    pub state: usize,
+    /// Its probability.
+    pub probability: f64,
+    /// The observation's likelihood given the past, c_t = P(o_t | o_1…o_{t−1}): it drops
+    /// sharply when unexpected gestemes appear (the paper's confidence).
+    pub confidence: f64,
+}
+
+/// The online task filter. Allocation-free after construction.
+#[derive(Debug, Clone)]
+pub struct OnlineTask {
+    hmm: Hmm,
+    input: TaskInput,
+    alpha: Vec<f64>,
+    scratch: Vec<f64>,
+    first: bool,
+    log_likelihood: f64,
+}
+
+impl OnlineTask {
+    /// A filter at the start of a task.
+    pub fn new(task: &TaskHmm) -> OnlineTask {
+        let s = task.hmm.n_states();
+        OnlineTask {
+            hmm: task.hmm.clone(),
+            input: task.input,
+            alpha: task.hmm.start().to_vec(),
+            scratch: vec![0.0; 2 * s],
+            first: true,
+            log_likelihood: 0.0,
+        }
+    }
+
+    /// Back to the start of a task.
+    pub fn reset(&mut self) {
+        self.alpha.copy_from_slice(self.hmm.start());
+        self.first = true;
+        self.log_likelihood = 0.0;
+    }
+
+    /// Per-state probabilities P(q_t = i | o_1…o_t).
+    pub fn probabilities(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// log P(o_1…o_t): the unnormalised likelihood, in log.
+    pub fn log_likelihood(&self) -> f64 {
+        self.log_likelihood
+    }
+
+    /// Feeds the bank's output: the winner, and its distribution over gestemes (used in
+    /// soft mode).
+    pub fn push(&mut self, winner: usize, gesteme_probs: &[f64]) -> TaskStep {
+        let s = self.hmm.n_states();
+        let log_c = match self.input {
+            TaskInput::Winner => {
+                self.hmm
+                    .forward_step(self.first, &mut self.alpha, &[winner], &mut self.scratch)
+            }
+            TaskInput::Soft => {
+                let table = &self.hmm.emission()[0];
+                let (emission, predicted) = self.scratch.split_at_mut(s);
+                for (i, e) in emission.iter_mut().enumerate() {
+                    let row = &table.probs[i * table.symbols..(i + 1) * table.symbols];
+                    *e = row.iter().zip(gesteme_probs).map(|(b, p)| b * p).sum();
+                }
+                self.hmm
+                    .forward_step_with(self.first, &mut self.alpha, emission, predicted)
+            }
+        };
+        self.first = false;
+        self.log_likelihood += log_c;
+        let state = crate::bank::argmax(&self.alpha);
+        TaskStep {
+            state,
+            probability: self.alpha[state],
+            confidence: log_c.exp(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn runs() -> Vec<LabelledRun> {
+        // States 0,1,2,3 performing gestemes 0,1,0,2 (the same gesteme in states 0 and 2);
+        // the bank confuses gesteme 0 with 1 now and then.
+        let one = || {
+            let mut winners = Vec::new();
+            let mut states = Vec::new();
+            for (q, g) in [(0, 0), (1, 1), (2, 0), (3, 2)] {
+                for t in 0..10 {
+                    winners.push(if t == 3 && g == 0 { 1 } else { g });
+                    states.push(q);
+                }
+            }
+            LabelledRun { winners, states }
+        };
+        vec![one(), one(), one()]
+    }
+
+    #[test]
+    fn counted_emissions_follow_eq_5_and_states_are_tracked() {
+        let names: Vec<String> = (1..=4).map(|i| format!("S{i}")).collect();
+        let task = TaskHmm::train(
+            names,
+            3,
+            &runs(),
+            TaskInput::Winner,
+            &TaskConfig {
+                iterations: 0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        // State 0 saw gesteme 0 nine times and gesteme 1 once in each run.
+        let b = task.hmm.emit_rows(0);
+        assert!((b[0][0] - 0.9).abs() < 0.01 && (b[0][1] - 0.1).abs() < 0.01 && b[0][2] > 0.0);
+        let mut online = OnlineTask::new(&task);
+        let run = &runs()[0];
+        let mut correct = 0;
+        for (&g, &q) in run.winners.iter().zip(&run.states) {
+            let mut p = [0.0; 3];
+            p[g] = 1.0;
+            if online.push(g, &p).state == q {
+                correct += 1;
+            }
+        }
+        // States 0 and 2 see the same gesteme; the order tells them apart.
+        assert!(correct >= 36, "{correct} of 40");
+    }
+
+    #[test]
+    fn baum_welch_with_b_held_keeps_b_and_soft_input_agrees_with_hard_on_certain_input() {
+        let names: Vec<String> = (1..=4).map(|i| format!("S{i}")).collect();
+        let counted = TaskHmm::train(
+            names.clone(),
+            3,
+            &runs(),
+            TaskInput::Winner,
+            &TaskConfig {
+                iterations: 0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let trained = TaskHmm::train(
+            names.clone(),
+            3,
+            &runs(),
+            TaskInput::Winner,
+            &TaskConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(counted.hmm.emission(), trained.hmm.emission());
+        let soft = TaskHmm {
+            input: TaskInput::Soft,
+            ..trained.clone()
+        };
+        let (mut a, mut b) = (OnlineTask::new(&trained), OnlineTask::new(&soft));
+        for &g in &runs()[0].winners {
+            let mut p = [0.0; 3];
+            p[g] = 1.0;
+            let (x, y) = (a.push(g, &p), b.push(g, &p));
+            assert_eq!(x.state, y.state);
+            assert!((x.confidence - y.confidence).abs() < 1e-12);
+        }
+        // Unseen transitions stay possible.
+        assert!(trained.hmm.trans().iter().all(|&p| p > 0.0));
+    }
+}
