@@ -76,7 +76,7 @@ pub struct BankConfig {
 impl Default for BankConfig {
     fn default() -> Self {
         BankConfig {
-            states: 6,
+            states: 4,
             topology: Topology::LeftRight { max_jump: 2 },
             init: Init::Segmental,
             fit: FitOptions {

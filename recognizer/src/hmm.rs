@@ -253,7 +253,6 @@ fn normalise(row: &mut [f64]) {
 impl Hmm {
     /// Builds a model from π (N), A (N rows of N) and one B (N rows of M_d) per dimension;
     /// every row must be a probability distribution within [`STOCHASTIC_TOLERANCE`].
-    /// Rows are renormalised exactly after the check.
     pub fn new(
         start: Vec<f64>,
         trans: Vec<Vec<f64>>,
@@ -300,27 +299,14 @@ impl Hmm {
                 probs: b.iter().flatten().copied().collect(),
             });
         }
-        let mut hmm = Hmm {
+        // Kept exactly as given (rows are within tolerance of 1), so that a model written
+        // and read back is bit-identical.
+        Ok(Hmm {
             n,
             start,
             trans: trans.into_iter().flatten().collect(),
             emit: tables,
-        };
-        hmm.renormalise();
-        Ok(hmm)
-    }
-
-    fn renormalise(&mut self) {
-        let n = self.n;
-        normalise(&mut self.start);
-        for row in self.trans.chunks_mut(n) {
-            normalise(row);
-        }
-        for table in &mut self.emit {
-            for row in table.probs.chunks_mut(table.symbols) {
-                normalise(row);
-            }
-        }
+        })
     }
 
     /// A random model with the given topology (seeded by `rng`): every allowed entry drawn

@@ -1,7 +1,52 @@
-//! Layered HMM recogniser (work in progress).
+//! # recognizer — the layered HMM motion-intention recogniser
+//!
+//! The paper's LHMM (§3): at level 2 a bank of gesteme HMMs classifies the operator's
+//! motion primitives from quantised motion directions; at level 1 a task HMM, whose states
+//! are the operator's labelled sub-tasks, takes the winning gesteme as its observation and
+//! gives the probability of every sub-task over time. Online, the gesteme models restart
+//! when a gesteme ends, found by a CUSUM test on the best model's likelihood.
+//!
+//! The crate, bottom up:
+//!
+//! - [`hmm`] — discrete HMMs with one or several independent emission dimensions: scaled
+//!   forward/backward, posteriors, Viterbi, Baum-Welch with held parameters and floors.
+//! - [`features`] — front-ends: resampling to a spatial step, unit directions, and the
+//!   three quantisers OD (k-means), MD (bins) and MD-FT (windowed FFT, then bins); `raw`
+//!   features for other signals. One streaming [`features::Encoder`] serves offline and
+//!   online use.
+//! - [`cusum`] — the CUSUM-RLS change detector (eq. 2–3).
+//! - [`bank`] — the gesteme bank: training, offline classification, and the online bank
+//!   with CUSUM restarts or Li & Okamura's starter/reset states (eq. 1).
+//! - [`task`] — the task HMM: B counted from labels (eq. 5), π and A by Baum-Welch with B
+//!   held; the online filter with winner-takes-all or soft input.
+//! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
+//! - [`data`], [`model`], [`pipeline`] — CSV datasets, JSON model files, and the training
+//!   and evaluation that the `recognizer` command runs.
+//!
+//! The per-symbol path ([`lhmm::OnlineLhmm::push_sample`]) does no heap allocation after
+//! construction and costs O(K·N²) for K gestemes of N states.
+//!
+//! ```
+//! use recognizer::hmm::Hmm;
+//! // A two-state model of a coin that is sometimes biased.
+//! let hmm = Hmm::new(
+//!     vec![0.5, 0.5],
+//!     vec![vec![0.9, 0.1], vec![0.1, 0.9]],
+//!     vec![vec![vec![0.5, 0.5], vec![0.9, 0.1]]],
+//! ).unwrap();
+//! let seq = [0, 0, 0, 1, 0, 0];
+//! let (path, log_p) = hmm.viterbi(&seq);
+//! assert_eq!(path.len(), seq.len());
+//! assert!(log_p < 0.0 && hmm.log_likelihood(&seq) > log_p);
+//! ```
 #![warn(missing_docs)]
+
 pub mod bank;
 pub mod cusum;
+pub mod data;
 pub mod features;
 pub mod hmm;
+pub mod lhmm;
+pub mod model;
+pub mod pipeline;
 pub mod task;

@@ -1,0 +1,492 @@
+//! `recognizer`: the offline tools of the layered HMM recogniser (and, with the closed
+//! loop, the real-time process).
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use recognizer::bank::{BankConfig, Init, RestartMode};
+use recognizer::cusum::CusumConfig;
+use recognizer::data::Dataset;
+use recognizer::features::{Features, FrontEndConfig, Kind};
+use recognizer::hmm::{FitOptions, Hmm, ParamMask, Topology};
+use recognizer::model::{self, HmmJson};
+use recognizer::pipeline::{self, EvalReport, TrainConfig};
+use recognizer::task::{TaskConfig, TaskInput};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "recognizer",
+    version,
+    about = "Layered HMM motion-intention recogniser: train, evaluate and inspect models",
+    long_about = "Layered HMM motion-intention recogniser (gesteme HMM bank + task HMM + CUSUM \
+restarts).\n\nData files are CSV with columns `sequence`, `label`, optional `state`, then \
+numeric channels (x, y[, z]). Model files are versioned JSON. See the README for formats."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Score, decode, smooth or fit a single discrete HMM given as JSON.
+    Hmm(HmmArgs),
+    /// Train a gesteme bank (or, with a `state` column, a whole LHMM) from a CSV file.
+    Train(TrainArgs),
+    /// Evaluate a model on a CSV file: accuracy, confusion, online and task-state accuracy.
+    Eval(EvalArgs),
+    /// Train and evaluate on the shipped example data (the offline main job).
+    Demo(DemoArgs),
+}
+
+#[derive(Args)]
+struct HmmArgs {
+    /// What to compute.
+    #[arg(value_enum)]
+    action: HmmAction,
+    /// Model JSON: {"start":[N], "trans":[[N]×N], "emit":[[M]×N]} (optional for fit).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Observations JSON: {"sequences":[[symbol, …], …]}.
+    #[arg(long)]
+    obs: PathBuf,
+    /// fit: Baum-Welch steps.
+    #[arg(long, default_value_t = 100)]
+    iterations: usize,
+    /// fit: stop when the log-likelihood gains less than this (0 = run all iterations).
+    #[arg(long, default_value_t = 0.0)]
+    tol: f64,
+    /// fit: raise emission probabilities below this after each step (0 = none).
+    #[arg(long, default_value_t = 0.0)]
+    emission_floor: f64,
+    /// fit: hold a parameter fixed (repeatable).
+    #[arg(long, value_enum)]
+    fixed: Vec<Param>,
+    /// fit without --model: number of states of the random initial model.
+    #[arg(long)]
+    states: Option<usize>,
+    /// fit without --model: number of symbols (default: largest symbol + 1).
+    #[arg(long)]
+    symbols: Option<usize>,
+    /// fit without --model: seed of the random initial model.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum HmmAction {
+    /// log P(O | λ) per sequence.
+    Score,
+    /// Viterbi path and its log-probability per sequence.
+    Decode,
+    /// Posterior state probabilities per step.
+    Posterior,
+    /// Baum-Welch re-estimation.
+    Fit,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Param {
+    Start,
+    Trans,
+    Emit,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RestartArg {
+    /// The paper's CUSUM-RLS test.
+    Cusum,
+    /// Li & Okamura's starter/resetting states.
+    Reset,
+    /// No restarts.
+    None,
+}
+
+#[derive(Args, Clone)]
+struct ModelOptions {
+    /// Front-end kind.
+    #[arg(long, value_enum, default_value = "od")]
+    kind: Kind,
+    /// What the channels are.
+    #[arg(long, value_enum, default_value = "direction")]
+    features: Features,
+    /// Symbols: k-means centres (od, default 25) or bins per dimension (md/mdft, default 10).
+    #[arg(long)]
+    symbols: Option<usize>,
+    /// States per gesteme HMM.
+    #[arg(long, default_value_t = 4)]
+    states: usize,
+    /// Resampling step for direction features (default: median sample spacing).
+    #[arg(long)]
+    resample: Option<f64>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Initialisation of the gesteme HMMs.
+    #[arg(long, value_enum, default_value = "segmental")]
+    init: Init,
+    /// Baum-Welch iterations per gesteme HMM.
+    #[arg(long, default_value_t = 40)]
+    iterations: usize,
+    /// Online restart scheme.
+    #[arg(long, value_enum, default_value = "cusum")]
+    restart: RestartArg,
+    /// CUSUM drift v.
+    #[arg(long, default_value_t = CusumConfig::default().drift)]
+    cusum_drift: f64,
+    /// CUSUM threshold h.
+    #[arg(long, default_value_t = CusumConfig::default().threshold)]
+    cusum_threshold: f64,
+    /// How the bank feeds the task HMM.
+    #[arg(long, value_enum, default_value = "winner")]
+    task_input: TaskInput,
+}
+
+impl ModelOptions {
+    fn config(&self) -> Result<TrainConfig, String> {
+        let mut front = FrontEndConfig::new(self.kind, self.features);
+        if let Some(m) = self.symbols {
+            front.symbols = m;
+        }
+        front.resample = self.resample;
+        front.seed = self.seed;
+        if self.states == 0 {
+            return Err("--states must be at least 1".into());
+        }
+        let cusum = CusumConfig {
+            drift: self.cusum_drift,
+            threshold: self.cusum_threshold,
+            ..CusumConfig::default()
+        };
+        cusum.validate()?;
+        let mut bank = BankConfig {
+            states: self.states,
+            init: self.init,
+            seed: self.seed,
+            ..BankConfig::default()
+        };
+        bank.fit.iterations = self.iterations;
+        if self.init == Init::Random {
+            bank.topology = Topology::Ergodic;
+        }
+        Ok(TrainConfig {
+            front,
+            bank,
+            restart: match self.restart {
+                RestartArg::Cusum => RestartMode::Cusum { config: cusum, buffer: 32 },
+                RestartArg::Reset => RestartMode::StarterReset,
+                RestartArg::None => RestartMode::None,
+            },
+            task: TaskConfig::default(),
+            task_input: self.task_input,
+        })
+    }
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// Training CSV (columns sequence, label, [state], channels…).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the model JSON.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    options: ModelOptions,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// Model JSON written by `recognizer train`.
+    #[arg(long)]
+    model: PathBuf,
+    /// Test CSV.
+    #[arg(long)]
+    data: PathBuf,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Folder for the trained model and the report.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+    /// Print the report as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Hmm(a) => run_hmm(&a),
+        Command::Train(a) => run_train(&a),
+        Command::Eval(a) => run_eval(&a),
+        Command::Demo(a) => run_demo(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("recognizer: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Reads {"sequences": [[s, …], …]}; a step is a symbol, or an array of one symbol per
+/// dimension for a multi-dimensional model.
+fn read_observations(path: &Path, dims: Option<usize>) -> Result<Vec<Vec<usize>>, String> {
+    let origin = path.display().to_string();
+    let text = model::read_text(path).map_err(|e| e.to_string())?;
+    let value: serde_json::Value = model::parse_json(&text, &origin).map_err(|e| e.to_string())?;
+    let seqs = value
+        .get("sequences")
+        .ok_or_else(|| format!("{origin}: missing key `sequences`"))?
+        .as_array()
+        .ok_or_else(|| format!("{origin}: `sequences` must be an array of arrays"))?;
+    let symbol = |v: &serde_json::Value, s: usize, t: usize| -> Result<usize, String> {
+        v.as_u64()
+            .map(|x| x as usize)
+            .ok_or_else(|| format!("{origin}: sequences[{s}][{t}]: {v} is not a symbol (a whole number ≥ 0)"))
+    };
+    let mut out = Vec::with_capacity(seqs.len());
+    for (s, seq) in seqs.iter().enumerate() {
+        let steps = seq
+            .as_array()
+            .ok_or_else(|| format!("{origin}: sequences[{s}] is not an array"))?;
+        let mut flat = Vec::with_capacity(steps.len());
+        for (t, step) in steps.iter().enumerate() {
+            match step.as_array() {
+                Some(obs) => {
+                    if let Some(d) = dims {
+                        if obs.len() != d {
+                            return Err(format!(
+                                "{origin}: sequences[{s}][{t}] has {} symbols, the model has {d} dimensions",
+                                obs.len()
+                            ));
+                        }
+                    }
+                    for v in obs {
+                        flat.push(symbol(v, s, t)?);
+                    }
+                }
+                None => flat.push(symbol(step, s, t)?),
+            }
+        }
+        out.push(flat);
+    }
+    Ok(out)
+}
+
+fn print_json(value: &serde_json::Value) -> Result<(), String> {
+    println!("{}", serde_json::to_string(value).map_err(|e| e.to_string())?);
+    Ok(())
+}
+
+fn run_hmm(a: &HmmArgs) -> Result<(), String> {
+    let loaded = match &a.model {
+        Some(p) => Some(model::load_hmm(p).map_err(|e| e.to_string())?),
+        None => None,
+    };
+    let sequences = read_observations(&a.obs, loaded.as_ref().map(Hmm::dims))?;
+    let mut hmm = match loaded {
+        Some(h) => h,
+        None => {
+            if !matches!(a.action, HmmAction::Fit) {
+                return Err("--model is required (only `fit` can start from a random model)".into());
+            }
+            let n = a.states.ok_or("fit without --model needs --states N")?;
+            let largest = sequences.iter().flatten().copied().max().unwrap_or(0);
+            let m = a.symbols.unwrap_or(largest + 1);
+            if n == 0 || m == 0 {
+                return Err("--states and --symbols must be at least 1".into());
+            }
+            use rand::SeedableRng;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
+            Hmm::random(n, &[m], Topology::Ergodic, &mut rng)
+        }
+    };
+    for (i, s) in sequences.iter().enumerate() {
+        hmm.check_sequence(i, s).map_err(|e| format!("{}: {e}", a.obs.display()))?;
+    }
+    let d = hmm.dims();
+    let n = hmm.n_states();
+    match a.action {
+        HmmAction::Score => {
+            let ll: Vec<f64> = sequences.iter().map(|s| hmm.log_likelihood(s)).collect();
+            print_json(&json!({ "log_likelihood": ll }))
+        }
+        HmmAction::Decode => {
+            let (paths, lp): (Vec<Vec<usize>>, Vec<f64>) = sequences.iter().map(|s| hmm.viterbi(s)).unzip();
+            print_json(&json!({ "paths": paths, "log_prob": lp }))
+        }
+        HmmAction::Posterior => {
+            let post: Vec<Vec<Vec<f64>>> = sequences
+                .iter()
+                .map(|s| hmm.posteriors(s).chunks(n).map(<[f64]>::to_vec).collect())
+                .collect();
+            print_json(&json!({ "posteriors": post }))
+        }
+        HmmAction::Fit => {
+            if !(a.tol.is_finite() && a.tol >= 0.0) || !(a.emission_floor.is_finite() && (0.0..1.0).contains(&a.emission_floor)) {
+                return Err("--tol must be ≥ 0 and --emission-floor in [0, 1)".into());
+            }
+            let refs: Vec<&[usize]> = sequences.iter().map(|s| s.as_slice()).collect();
+            let opts = FitOptions {
+                iterations: a.iterations,
+                tolerance: a.tol,
+                emission_floor: a.emission_floor,
+                mask: ParamMask {
+                    start: !a.fixed.contains(&Param::Start),
+                    trans: !a.fixed.contains(&Param::Trans),
+                    emit: !a.fixed.contains(&Param::Emit),
+                },
+            };
+            let _ = d;
+            let report = hmm.fit(&refs, &opts).map_err(|e| format!("{}: {e}", a.obs.display()))?;
+            print_json(&json!({
+                "model": HmmJson::from_hmm(&hmm),
+                "log_likelihood_history": report.log_likelihood_history,
+            }))
+        }
+    }
+}
+
+fn train_to_file(data_path: &Path, out: &Path, options: &ModelOptions, quiet: bool) -> Result<recognizer::lhmm::Lhmm, String> {
+    let config = options.config()?;
+    let data = Dataset::load(data_path).map_err(|e| e.to_string())?;
+    if data.labels.len() < 2 {
+        return Err(format!(
+            "{}: the training set has {} label ({}); a classifier needs at least two",
+            data.origin,
+            data.labels.len(),
+            data.labels.join(", ")
+        ));
+    }
+    let start = std::time::Instant::now();
+    let model = pipeline::train(&data, &config, |step| {
+        if !quiet {
+            eprintln!("[{:6.2} s] training {step}", start.elapsed().as_secs_f64());
+        }
+    })
+    .map_err(|e| e.to_string())?;
+    let provenance = json!({
+        "data": data_path.display().to_string(),
+        "kind": options.kind, "features": options.features, "symbols": config.front.symbols,
+        "states": options.states, "seed": options.seed, "iterations": options.iterations,
+    });
+    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    }
+    std::fs::write(out, model::lhmm_to_json(&model, Some(provenance)))
+        .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+    if !quiet {
+        eprintln!(
+            "[{:6.2} s] wrote {} ({} gestemes{}) to {}",
+            start.elapsed().as_secs_f64(),
+            if model.task.is_some() { "an LHMM" } else { "a gesteme bank" },
+            model.bank.len(),
+            model.task.as_ref().map_or(String::new(), |t| format!(", {} task states", t.states.len())),
+            out.display()
+        );
+    }
+    Ok(model)
+}
+
+fn run_train(a: &TrainArgs) -> Result<(), String> {
+    train_to_file(&a.data, &a.out, &a.options, false).map(|_| ())
+}
+
+fn print_report(report: &EvalReport) {
+    let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
+    println!("whole-gesteme accuracy : {} ({} gestemes)", pct(report.accuracy), report.segments);
+    println!("online accuracy        : {} ({} samples, {} restarts)", pct(report.online_accuracy), report.samples, report.restarts);
+    println!("task-state accuracy    : {}", pct(report.state_accuracy));
+    let width = report.labels.iter().map(String::len).max().unwrap_or(4).max(4);
+    println!("confusion (rows: true, columns: predicted):");
+    print!("{:>width$}", "");
+    for l in &report.labels {
+        print!(" {l:>width$}");
+    }
+    println!();
+    for (l, row) in report.labels.iter().zip(&report.confusion) {
+        print!("{l:>width$}");
+        for c in row {
+            print!(" {c:>width$}");
+        }
+        println!();
+    }
+}
+
+fn eval_json(report: &EvalReport) -> serde_json::Value {
+    json!({
+        "accuracy": report.accuracy,
+        "online_accuracy": report.online_accuracy,
+        "state_accuracy": report.state_accuracy,
+        "labels": report.labels,
+        "confusion": report.confusion,
+        "segments": report.segments,
+        "samples": report.samples,
+        "restarts": report.restarts,
+    })
+}
+
+fn run_eval(a: &EvalArgs) -> Result<(), String> {
+    let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
+    let data = Dataset::load(&a.data).map_err(|e| e.to_string())?;
+    let report = pipeline::evaluate(&model, &data).map_err(|e| e.to_string())?;
+    if a.json {
+        print_json(&eval_json(&report))
+    } else {
+        print_report(&report);
+        Ok(())
+    }
+}
+
+/// The shipped example: the paper's five-state task l1, c1, l2, c1, l3 performed by the
+/// synthetic operator (see data/README.md for how the files were made).
+const DEMO_TRAIN: &str = include_str!("../data/five_state_train.csv");
+const DEMO_TEST: &str = include_str!("../data/five_state_test.csv");
+
+fn run_demo(a: &DemoArgs) -> Result<(), String> {
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create: {e}", a.out.display()))?;
+    let train_path = a.out.join("train.csv");
+    let test_path = a.out.join("test.csv");
+    for (p, text) in [(&train_path, DEMO_TRAIN), (&test_path, DEMO_TEST)] {
+        std::fs::write(p, text).map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+    }
+    let options = ModelOptions::parse_defaults();
+    let model_path = a.out.join("model.json");
+    if !a.json {
+        eprintln!("demo: training an LHMM on {} (the paper's five-state task, 3 runs)", train_path.display());
+    }
+    let model = train_to_file(&train_path, &model_path, &options, a.json)?;
+    let data = Dataset::load(&test_path).map_err(|e| e.to_string())?;
+    let report = pipeline::evaluate(&model, &data).map_err(|e| e.to_string())?;
+    let report_path = a.out.join("report.json");
+    std::fs::write(&report_path, serde_json::to_string_pretty(&eval_json(&report)).unwrap_or_default())
+        .map_err(|e| format!("{}: cannot write: {e}", report_path.display()))?;
+    if a.json {
+        print_json(&eval_json(&report))
+    } else {
+        println!("held-out runs: {}", test_path.display());
+        print_report(&report);
+        println!("model: {}  report: {}", model_path.display(), report_path.display());
+        Ok(())
+    }
+}
+
+impl ModelOptions {
+    /// The defaults of `recognizer train`, as parsed from an empty command line.
+    fn parse_defaults() -> ModelOptions {
+        #[derive(Parser)]
+        struct Defaults {
+            #[command(flatten)]
+            options: ModelOptions,
+        }
+        Defaults::parse_from(["defaults"]).options
+    }
+}

@@ -1,0 +1,254 @@
+//! Training and evaluation on labelled datasets: what `recognizer train` and
+//! `recognizer eval` do, as library calls the experiment harness can use too.
+//!
+//! Training: the front-end learns from every sample; each sequence is encoded whole and
+//! its observations are split into runs of one label, which train that gesteme's model.
+//! With a `state` column, every training sequence is then run through the online bank
+//! (with the configured restarts, exactly as at run time) and the winners, paired with the
+//! true states, train the task HMM.
+//!
+//! Evaluation: each label run is classified offline (the whole-sequence accuracy and the
+//! confusion matrix); the online engine then runs over every sequence sample by sample,
+//! and each sample's current winner (and task state) is compared with its label. Samples
+//! before the first symbol of a sequence carry no decision and are not counted.
+
+use crate::bank::{BankConfig, BankError, GestemeBank, OnlineBank, RestartMode};
+use crate::data::Dataset;
+use crate::features::{FeatureError, FrontEnd, FrontEndConfig};
+use crate::hmm::HmmError;
+use crate::lhmm::{Lhmm, OnlineLhmm};
+use crate::task::{LabelledRun, TaskConfig, TaskHmm, TaskInput};
+use serde::Serialize;
+
+/// Everything that decides a trained model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainConfig {
+    /// Front-end.
+    pub front: FrontEndConfig,
+    /// Gesteme models.
+    pub bank: BankConfig,
+    /// Online restarts.
+    pub restart: RestartMode,
+    /// Task layer.
+    pub task: TaskConfig,
+    /// How the bank feeds the task layer.
+    pub task_input: TaskInput,
+}
+
+/// Why training or evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The front-end could not be built.
+    #[error("front-end: {0}")]
+    Features(#[from] FeatureError),
+    /// A gesteme model could not be trained.
+    #[error("{0}")]
+    Bank(#[from] BankError),
+    /// The task HMM could not be trained.
+    #[error("task HMM: {0}")]
+    Task(HmmError),
+    /// The data do not fit the model or the request.
+    #[error("{0}")]
+    Data(String),
+}
+
+/// One sequence encoded: observations, and per observation its label and state.
+struct EncodedSequence {
+    symbols: Vec<usize>,
+    labels: Vec<usize>,
+    states: Option<Vec<usize>>,
+}
+
+fn encode_all(front: &FrontEnd, data: &Dataset) -> Result<Vec<EncodedSequence>, PipelineError> {
+    data.sequences
+        .iter()
+        .map(|seq| {
+            let enc = front.encode(&seq.samples)?;
+            Ok(EncodedSequence {
+                labels: enc.source.iter().map(|&i| seq.labels[i]).collect(),
+                states: seq.states.as_ref().map(|st| enc.source.iter().map(|&i| st[i]).collect()),
+                symbols: enc.symbols,
+            })
+        })
+        .collect()
+}
+
+/// Trains a bank (and, when the data have states, the task HMM). `progress` gets short
+/// messages about long steps.
+pub fn train(data: &Dataset, config: &TrainConfig, mut progress: impl FnMut(&str)) -> Result<Lhmm, PipelineError> {
+    let channels = data.channel_count();
+    let samples: Vec<&[f64]> = data.sequences.iter().map(|s| s.samples.as_slice()).collect();
+    progress("front-end");
+    let front = FrontEnd::train(&config.front, channels, &samples)?;
+    let dims = front.dims();
+    let encoded = encode_all(&front, data)?;
+    // Split every sequence's observations into runs of one label.
+    let mut examples: Vec<Vec<&[usize]>> = vec![Vec::new(); data.labels.len()];
+    for e in &encoded {
+        let mut start = 0;
+        for t in 1..=e.labels.len() {
+            if t == e.labels.len() || e.labels[t] != e.labels[start] {
+                examples[e.labels[start]].push(&e.symbols[start * dims..t * dims]);
+                start = t;
+            }
+        }
+    }
+    for (label, ex) in data.labels.iter().zip(&examples) {
+        if ex.is_empty() {
+            return Err(PipelineError::Data(format!(
+                "{}: gesteme {label:?} produces no symbols (its samples are shorter than one resampling step of {:?})",
+                data.origin, front.resample_step
+            )));
+        }
+    }
+    let k = data.labels.len();
+    let bank = GestemeBank::train(front, data.labels.clone(), &examples, &config.bank, |i, n| {
+        if i < n {
+            progress(&format!("gesteme {}/{n}: {}", i + 1, data.labels[i]));
+        }
+    })?;
+    let task = if data.states.is_empty() {
+        None
+    } else {
+        progress("task HMM");
+        let mut online = OnlineBank::new(&bank, config.restart);
+        let runs: Vec<LabelledRun> = encoded
+            .iter()
+            .map(|e| {
+                online.reset();
+                let winners = e
+                    .symbols
+                    .chunks_exact(dims)
+                    .map(|obs| online.push(obs).map_or(0, |s| s.winner))
+                    .collect();
+                LabelledRun {
+                    winners,
+                    states: e.states.clone().unwrap_or_default(),
+                }
+            })
+            .collect();
+        Some(
+            TaskHmm::train(data.states.clone(), k, &runs, config.task_input, &config.task)
+                .map_err(PipelineError::Task)?,
+        )
+    };
+    Ok(Lhmm {
+        bank,
+        restart: config.restart,
+        task,
+    })
+}
+
+/// Figures of an evaluation; a figure that does not apply is `None` (JSON null).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalReport {
+    /// Share of label runs (whole gestemes) classified correctly offline.
+    pub accuracy: Option<f64>,
+    /// Share of samples whose online winner equals their label.
+    pub online_accuracy: Option<f64>,
+    /// Share of samples whose online task state equals their `state` (LHMM + states).
+    pub state_accuracy: Option<f64>,
+    /// Gesteme names: the rows and columns of `confusion`.
+    pub labels: Vec<String>,
+    /// confusion[true][predicted], counts of label runs.
+    pub confusion: Vec<Vec<u64>>,
+    /// Label runs classified offline.
+    pub segments: u64,
+    /// Samples judged online.
+    pub samples: u64,
+    /// CUSUM restarts during the online pass.
+    pub restarts: u64,
+}
+
+/// Evaluates `model` on `data` (labels and states are matched by name).
+pub fn evaluate(model: &Lhmm, data: &Dataset) -> Result<EvalReport, PipelineError> {
+    let bank = &model.bank;
+    if data.channel_count() != bank.front.channels {
+        return Err(PipelineError::Data(format!(
+            "{}: {} channels ({}), the model was trained on {}",
+            data.origin,
+            data.channel_count(),
+            data.channels.join(", "),
+            bank.front.channels
+        )));
+    }
+    let label_map: Vec<usize> = data
+        .labels
+        .iter()
+        .map(|l| {
+            bank.label_index(l).ok_or_else(|| {
+                PipelineError::Data(format!(
+                    "{}: label {l:?} is not a gesteme of the model (it knows {})",
+                    data.origin,
+                    bank.labels.join(", ")
+                ))
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let state_map: Option<Vec<usize>> = match (&model.task, data.states.is_empty()) {
+        (Some(task), false) => Some(
+            data.states
+                .iter()
+                .map(|s| {
+                    task.states.iter().position(|n| n == s).ok_or_else(|| {
+                        PipelineError::Data(format!(
+                            "{}: state {s:?} is not a state of the model's task ({})",
+                            data.origin,
+                            task.states.join(", ")
+                        ))
+                    })
+                })
+                .collect::<Result<_, _>>()?,
+        ),
+        _ => None,
+    };
+    let k = bank.len();
+    let dims = bank.front.dims();
+    let mut confusion = vec![vec![0u64; k]; k];
+    let mut segments = 0u64;
+    let encoded = encode_all(&bank.front, data)?;
+    for e in &encoded {
+        let mut start = 0;
+        for t in 1..=e.labels.len() {
+            if t == e.labels.len() || e.labels[t] != e.labels[start] {
+                let c = bank.classify(&e.symbols[start * dims..t * dims]);
+                confusion[label_map[e.labels[start]]][c.best] += 1;
+                segments += 1;
+                start = t;
+            }
+        }
+    }
+    let correct: u64 = (0..k).map(|i| confusion[i][i]).sum();
+    let mut online = OnlineLhmm::new(model);
+    let (mut judged, mut right, mut state_right) = (0u64, 0u64, 0u64);
+    let mut restarts = 0;
+    let c = bank.front.channels;
+    for seq in &data.sequences {
+        online.reset();
+        let before = online.bank().restarts();
+        for (t, sample) in seq.samples.chunks_exact(c).enumerate() {
+            online.push_sample(sample);
+            let est = online.estimate();
+            if est.symbols == 0 {
+                continue;
+            }
+            judged += 1;
+            right += u64::from(est.gesteme == label_map[seq.labels[t]]);
+            if let (Some(map), Some(states), Some(state)) = (&state_map, &seq.states, est.state) {
+                state_right += u64::from(state == map[states[t]]);
+            }
+        }
+        restarts += online.bank().restarts() - before;
+    }
+    let share = |a: u64, b: u64| if b > 0 { Some(a as f64 / b as f64) } else { None };
+    Ok(EvalReport {
+        accuracy: share(correct, segments),
+        online_accuracy: share(right, judged),
+        state_accuracy: state_map.and_then(|_| share(state_right, judged)),
+        labels: bank.labels.clone(),
+        confusion,
+        segments,
+        samples: judged,
+        restarts,
+    })
+}

@@ -1,0 +1,131 @@
+//! End-to-end behaviour of training, evaluation, the online engine and model files.
+
+mod common;
+
+use recognizer::bank::{GestemeBank, OnlineBank, RestartMode};
+use recognizer::features::{Features, FrontEndConfig, Kind};
+use recognizer::hmm::Hmm;
+use recognizer::lhmm::OnlineLhmm;
+use recognizer::model;
+use recognizer::pipeline::{self, TrainConfig};
+use shm_types::task::TaskDescription;
+
+fn config(kind: Kind) -> TrainConfig {
+    TrainConfig {
+        front: FrontEndConfig { resample: Some(0.01), ..FrontEndConfig::new(kind, Features::Direction) },
+        bank: Default::default(),
+        restart: RestartMode::default(),
+        task: Default::default(),
+        task_input: Default::default(),
+    }
+}
+
+#[test]
+fn lhmm_tracks_the_five_state_task_on_held_out_runs() {
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.004, 0.1, 1));
+    let test = common::dataset(&common::task_csv(&task, &order, 2, 0.004, 0.1, 2));
+    for kind in [Kind::Od, Kind::Md, Kind::MdFt] {
+        let model = pipeline::train(&train, &config(kind), |_| {}).unwrap();
+        let report = pipeline::evaluate(&model, &test).unwrap();
+        eprintln!("{kind:?}: {report:?}");
+        // Five states: chance is 0.2, and without restarts the bank stays on the first
+        // gesteme (≈ 0.36). The tuned figures are the experiment suite's business.
+        let state = report.state_accuracy.unwrap();
+        let floor = if kind == Kind::Od { 0.7 } else { 0.45 };
+        assert!(state > floor, "{kind:?}: task-state accuracy {state}");
+        assert!(report.online_accuracy.unwrap() > 0.5);
+        assert!(report.accuracy.unwrap() >= 0.7);
+        assert_eq!(report.confusion.iter().flatten().sum::<u64>(), report.segments);
+    }
+}
+
+#[test]
+fn online_bank_equals_offline_forward_at_every_prefix() {
+    let task = TaskDescription::builtin("planar").unwrap();
+    let data = common::dataset(&common::gesteme_csv(&task, 3, 0.004, 0.1, 5));
+    let model = pipeline::train(&data, &TrainConfig { restart: RestartMode::None, ..config(Kind::Od) }, |_| {}).unwrap();
+    let bank: &GestemeBank = &model.bank;
+    for seq in &data.sequences {
+        let enc = bank.front.encode(&seq.samples).unwrap();
+        let mut online = OnlineBank::new(bank, RestartMode::None);
+        for t in 0..enc.source.len() {
+            online.push(&enc.symbols[t..t + 1]).unwrap();
+            for (k, m) in bank.models.iter().enumerate() {
+                let offline = m.log_likelihood(&enc.symbols[..t + 1]);
+                assert!((online.log_likelihoods()[k] - offline).abs() < 1e-9 * offline.abs().max(1.0));
+            }
+        }
+    }
+}
+
+#[test]
+fn cusum_restarts_near_gesteme_changes() {
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.004, 0.08, 3));
+    let model = pipeline::train(&train, &config(Kind::Od), |_| {}).unwrap();
+    let test = common::dataset(&common::task_csv(&task, &order, 1, 0.004, 0.08, 4));
+    let seq = &test.sequences[0];
+    let enc = model.bank.front.encode(&seq.samples).unwrap();
+    // True change times in symbol indices.
+    let changes: Vec<u64> = (1..enc.source.len())
+        .filter(|&t| seq.labels[enc.source[t]] != seq.labels[enc.source[t - 1]])
+        .map(|t| t as u64)
+        .collect();
+    let mut online = OnlineBank::new(&model.bank, model.restart);
+    let mut alarms = Vec::new();
+    for t in 0..enc.source.len() {
+        if let Some(a) = online.push(&enc.symbols[t..t + 1]).unwrap().alarm {
+            alarms.push(a);
+        }
+    }
+    eprintln!("changes {changes:?} alarms {alarms:?}");
+    // Every alarm's estimated change time lies near a true change.
+    for a in &alarms {
+        let nearest = changes.iter().map(|&c| c.abs_diff(a.change_time + 1)).min().unwrap();
+        assert!(nearest <= 4, "alarm {a:?} is {nearest} symbols from a change {changes:?}");
+    }
+    assert!(!alarms.is_empty());
+}
+
+#[test]
+fn models_round_trip_through_json_and_bad_files_are_refused() {
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 2, 0.004, 0.1, 9));
+    for kind in [Kind::Od, Kind::MdFt] {
+        let model = pipeline::train(&train, &config(kind), |_| {}).unwrap();
+        let text = model::lhmm_to_json(&model, None);
+        let back = model::lhmm_from_json(&text, "m.json").unwrap();
+        assert_eq!(back, model);
+        // Same numbers online.
+        let (mut a, mut b) = (OnlineLhmm::new(&model), OnlineLhmm::new(&back));
+        for s in train.sequences[0].samples.chunks_exact(3) {
+            a.push_sample(s);
+            b.push_sample(s);
+        }
+        assert_eq!(a.estimate(), b.estimate());
+        // Corruptions are named.
+        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let mut bad = v.clone();
+        bad["version"] = 7.into();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        assert!(e.contains("version 7"), "{e}");
+        let mut bad = v.clone();
+        bad["gestemes"][0]["hmm"]["trans"][0][0] = (-0.5).into();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        assert!(e.contains("gestemes[0]") && e.contains("-0.5"), "{e}");
+        let mut bad = v.clone();
+        bad["task"]["hmm"]["emit"][0].as_array_mut().unwrap().pop();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        assert!(e.contains("task"), "{e}");
+        let mut bad = v.clone();
+        bad.as_object_mut().unwrap().remove("front_end");
+        assert!(model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string().contains("front_end"));
+        assert!(model::lhmm_from_json("{", "m.json").unwrap_err().to_string().contains("line 1"));
+    }
+    let h: Hmm = model::HmmJson::from_hmm(&Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.5, 0.5]]]).unwrap()).to_hmm("x").unwrap();
+    assert_eq!(h.n_states(), 1);
+}
