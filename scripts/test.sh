@@ -6,8 +6,8 @@ cd "$(dirname "$0")/.."
 
 # The cross-check against hmmlearn needs Python packages; install them if missing.
 if ! python3 -c 'import hmmlearn, numpy' 2>/dev/null; then
-  echo "installing the Python reference packages (tests/python-requirements.txt)…"
-  python3 -m pip install --quiet --disable-pip-version-check -r tests/python-requirements.txt
+  echo "installing the Python reference packages (scripts/python-requirements.txt)…"
+  python3 -m pip install --quiet --disable-pip-version-check -r scripts/python-requirements.txt
 fi
 
 if cargo nextest --version >/dev/null 2>&1; then
