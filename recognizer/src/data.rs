@@ -104,7 +104,10 @@ impl Dataset {
         if channel_cols.is_empty() {
             return Err(err(1, "no numeric channel column (e.g. x, y)".into()));
         }
-        let channels: Vec<String> = channel_cols.iter().map(|&i| header[i].to_string()).collect();
+        let channels: Vec<String> = channel_cols
+            .iter()
+            .map(|&i| header[i].to_string())
+            .collect();
         let mut labels: Vec<String> = Vec::new();
         let mut states: Vec<String> = Vec::new();
         let mut label_index: HashMap<String, usize> = HashMap::new();
@@ -115,7 +118,10 @@ impl Dataset {
             let line = row_no + 2;
             let record = record.map_err(|e| err(line, format!("malformed row: {e}")))?;
             if record.len() != header.len() {
-                return Err(err(line, format!("{} cells, the header has {}", record.len(), header.len())));
+                return Err(err(
+                    line,
+                    format!("{} cells, the header has {}", record.len(), header.len()),
+                ));
             }
             let id = &record[seq_col];
             if id.is_empty() {
@@ -167,7 +173,10 @@ impl Dataset {
                     .parse()
                     .map_err(|_| err(line, format!("column `{name}`: {cell:?} is not a number")))?;
                 if !value.is_finite() {
-                    return Err(err(line, format!("column `{name}`: {cell:?} is not a finite number")));
+                    return Err(err(
+                        line,
+                        format!("column `{name}`: {cell:?} is not a finite number"),
+                    ));
                 }
                 seq.samples.push(value);
             }
@@ -242,9 +251,18 @@ mod tests {
             ("label,x\na,1\n", ":1: missing column `sequence`"),
             ("sequence,x\n0,1\n", "missing column `label`"),
             ("sequence,label\n0,a\n", "no numeric channel"),
-            ("sequence,label,x\n0,a,1\n0,a,zz\n", ":3: column `x`: \"zz\" is not a number"),
-            ("sequence,label,x\n0,a,1\n0,a,NaN\n", ":3: column `x`: \"NaN\" is not a finite"),
-            ("sequence,label,x\n0,a,1\n1,a,2\n0,a,3\n", ":4: sequence \"0\" continues"),
+            (
+                "sequence,label,x\n0,a,1\n0,a,zz\n",
+                ":3: column `x`: \"zz\" is not a number",
+            ),
+            (
+                "sequence,label,x\n0,a,1\n0,a,NaN\n",
+                ":3: column `x`: \"NaN\" is not a finite",
+            ),
+            (
+                "sequence,label,x\n0,a,1\n1,a,2\n0,a,3\n",
+                ":4: sequence \"0\" continues",
+            ),
             ("sequence,label,x\n0,a,1\n0,a\n", ":3:"),
             ("sequence,label,x\n", "no data rows"),
         ];

@@ -174,7 +174,10 @@ impl ModelOptions {
             front,
             bank,
             restart: match self.restart {
-                RestartArg::Cusum => RestartMode::Cusum { config: cusum, buffer: 32 },
+                RestartArg::Cusum => RestartMode::Cusum {
+                    config: cusum,
+                    buffer: 32,
+                },
                 RestartArg::Reset => RestartMode::StarterReset,
                 RestartArg::None => RestartMode::None,
             },
@@ -248,9 +251,9 @@ fn read_observations(path: &Path, dims: Option<usize>) -> Result<Vec<Vec<usize>>
         .as_array()
         .ok_or_else(|| format!("{origin}: `sequences` must be an array of arrays"))?;
     let symbol = |v: &serde_json::Value, s: usize, t: usize| -> Result<usize, String> {
-        v.as_u64()
-            .map(|x| x as usize)
-            .ok_or_else(|| format!("{origin}: sequences[{s}][{t}]: {v} is not a symbol (a whole number ≥ 0)"))
+        v.as_u64().map(|x| x as usize).ok_or_else(|| {
+            format!("{origin}: sequences[{s}][{t}]: {v} is not a symbol (a whole number ≥ 0)")
+        })
     };
     let mut out = Vec::with_capacity(seqs.len());
     for (s, seq) in seqs.iter().enumerate() {
@@ -282,7 +285,10 @@ fn read_observations(path: &Path, dims: Option<usize>) -> Result<Vec<Vec<usize>>
 }
 
 fn print_json(value: &serde_json::Value) -> Result<(), String> {
-    println!("{}", serde_json::to_string(value).map_err(|e| e.to_string())?);
+    println!(
+        "{}",
+        serde_json::to_string(value).map_err(|e| e.to_string())?
+    );
     Ok(())
 }
 
@@ -296,7 +302,9 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
         Some(h) => h,
         None => {
             if !matches!(a.action, HmmAction::Fit) {
-                return Err("--model is required (only `fit` can start from a random model)".into());
+                return Err(
+                    "--model is required (only `fit` can start from a random model)".into(),
+                );
             }
             let n = a.states.ok_or("fit without --model needs --states N")?;
             let largest = sequences.iter().flatten().copied().max().unwrap_or(0);
@@ -310,7 +318,8 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
         }
     };
     for (i, s) in sequences.iter().enumerate() {
-        hmm.check_sequence(i, s).map_err(|e| format!("{}: {e}", a.obs.display()))?;
+        hmm.check_sequence(i, s)
+            .map_err(|e| format!("{}: {e}", a.obs.display()))?;
     }
     let d = hmm.dims();
     let n = hmm.n_states();
@@ -320,7 +329,8 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             print_json(&json!({ "log_likelihood": ll }))
         }
         HmmAction::Decode => {
-            let (paths, lp): (Vec<Vec<usize>>, Vec<f64>) = sequences.iter().map(|s| hmm.viterbi(s)).unzip();
+            let (paths, lp): (Vec<Vec<usize>>, Vec<f64>) =
+                sequences.iter().map(|s| hmm.viterbi(s)).unzip();
             print_json(&json!({ "paths": paths, "log_prob": lp }))
         }
         HmmAction::Posterior => {
@@ -331,7 +341,9 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             print_json(&json!({ "posteriors": post }))
         }
         HmmAction::Fit => {
-            if !(a.tol.is_finite() && a.tol >= 0.0) || !(a.emission_floor.is_finite() && (0.0..1.0).contains(&a.emission_floor)) {
+            if !(a.tol.is_finite() && a.tol >= 0.0)
+                || !(a.emission_floor.is_finite() && (0.0..1.0).contains(&a.emission_floor))
+            {
                 return Err("--tol must be ≥ 0 and --emission-floor in [0, 1)".into());
             }
             let refs: Vec<&[usize]> = sequences.iter().map(|s| s.as_slice()).collect();
@@ -346,7 +358,9 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
                 },
             };
             let _ = d;
-            let report = hmm.fit(&refs, &opts).map_err(|e| format!("{}: {e}", a.obs.display()))?;
+            let report = hmm
+                .fit(&refs, &opts)
+                .map_err(|e| format!("{}: {e}", a.obs.display()))?;
             print_json(&json!({
                 "model": HmmJson::from_hmm(&hmm),
                 "log_likelihood_history": report.log_likelihood_history,
@@ -355,7 +369,12 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
     }
 }
 
-fn train_to_file(data_path: &Path, out: &Path, options: &ModelOptions, quiet: bool) -> Result<recognizer::lhmm::Lhmm, String> {
+fn train_to_file(
+    data_path: &Path,
+    out: &Path,
+    options: &ModelOptions,
+    quiet: bool,
+) -> Result<recognizer::lhmm::Lhmm, String> {
     let config = options.config()?;
     let data = Dataset::load(data_path).map_err(|e| e.to_string())?;
     if data.labels.len() < 2 {
@@ -379,7 +398,8 @@ fn train_to_file(data_path: &Path, out: &Path, options: &ModelOptions, quiet: bo
         "states": options.states, "seed": options.seed, "iterations": options.iterations,
     });
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
     }
     std::fs::write(out, model::lhmm_to_json(&model, Some(provenance)))
         .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
@@ -387,9 +407,16 @@ fn train_to_file(data_path: &Path, out: &Path, options: &ModelOptions, quiet: bo
         eprintln!(
             "[{:6.2} s] wrote {} ({} gestemes{}) to {}",
             start.elapsed().as_secs_f64(),
-            if model.task.is_some() { "an LHMM" } else { "a gesteme bank" },
+            if model.task.is_some() {
+                "an LHMM"
+            } else {
+                "a gesteme bank"
+            },
             model.bank.len(),
-            model.task.as_ref().map_or(String::new(), |t| format!(", {} task states", t.states.len())),
+            model.task.as_ref().map_or(String::new(), |t| format!(
+                ", {} task states",
+                t.states.len()
+            )),
             out.display()
         );
     }
@@ -402,10 +429,25 @@ fn run_train(a: &TrainArgs) -> Result<(), String> {
 
 fn print_report(report: &EvalReport) {
     let pct = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{:.1} %", 100.0 * x));
-    println!("whole-gesteme accuracy : {} ({} gestemes)", pct(report.accuracy), report.segments);
-    println!("online accuracy        : {} ({} samples, {} restarts)", pct(report.online_accuracy), report.samples, report.restarts);
+    println!(
+        "whole-gesteme accuracy : {} ({} gestemes)",
+        pct(report.accuracy),
+        report.segments
+    );
+    println!(
+        "online accuracy        : {} ({} samples, {} restarts)",
+        pct(report.online_accuracy),
+        report.samples,
+        report.restarts
+    );
     println!("task-state accuracy    : {}", pct(report.state_accuracy));
-    let width = report.labels.iter().map(String::len).max().unwrap_or(4).max(4);
+    let width = report
+        .labels
+        .iter()
+        .map(String::len)
+        .max()
+        .unwrap_or(4)
+        .max(4);
     println!("confusion (rows: true, columns: predicted):");
     print!("{:>width$}", "");
     for l in &report.labels {
@@ -452,7 +494,8 @@ const DEMO_TRAIN: &str = include_str!("../data/five_state_train.csv");
 const DEMO_TEST: &str = include_str!("../data/five_state_test.csv");
 
 fn run_demo(a: &DemoArgs) -> Result<(), String> {
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: cannot create: {e}", a.out.display()))?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("{}: cannot create: {e}", a.out.display()))?;
     let train_path = a.out.join("train.csv");
     let test_path = a.out.join("test.csv");
     for (p, text) in [(&train_path, DEMO_TRAIN), (&test_path, DEMO_TEST)] {
@@ -461,20 +504,30 @@ fn run_demo(a: &DemoArgs) -> Result<(), String> {
     let options = ModelOptions::parse_defaults();
     let model_path = a.out.join("model.json");
     if !a.json {
-        eprintln!("demo: training an LHMM on {} (the paper's five-state task, 3 runs)", train_path.display());
+        eprintln!(
+            "demo: training an LHMM on {} (the paper's five-state task, 3 runs)",
+            train_path.display()
+        );
     }
     let model = train_to_file(&train_path, &model_path, &options, a.json)?;
     let data = Dataset::load(&test_path).map_err(|e| e.to_string())?;
     let report = pipeline::evaluate(&model, &data).map_err(|e| e.to_string())?;
     let report_path = a.out.join("report.json");
-    std::fs::write(&report_path, serde_json::to_string_pretty(&eval_json(&report)).unwrap_or_default())
-        .map_err(|e| format!("{}: cannot write: {e}", report_path.display()))?;
+    std::fs::write(
+        &report_path,
+        serde_json::to_string_pretty(&eval_json(&report)).unwrap_or_default(),
+    )
+    .map_err(|e| format!("{}: cannot write: {e}", report_path.display()))?;
     if a.json {
         print_json(&eval_json(&report))
     } else {
         println!("held-out runs: {}", test_path.display());
         print_report(&report);
-        println!("model: {}  report: {}", model_path.display(), report_path.display());
+        println!(
+            "model: {}  report: {}",
+            model_path.display(),
+            report_path.display()
+        );
         Ok(())
     }
 }

@@ -86,14 +86,18 @@ impl HmmJson {
     pub fn to_hmm(&self, what: &str) -> Result<Hmm, String> {
         if let Some(v) = self.version {
             if v != MODEL_VERSION {
-                return Err(format!("{what}: version {v} is not supported (this build reads {MODEL_VERSION})"));
+                return Err(format!(
+                    "{what}: version {v} is not supported (this build reads {MODEL_VERSION})"
+                ));
             }
         }
         let emit = match (&self.emit, &self.emit_dims) {
             (Some(e), None) => vec![e.clone()],
             (None, Some(d)) => d.clone(),
             (None, None) => return Err(format!("{what}: missing key `emit` (or `emit_dims`)")),
-            (Some(_), Some(_)) => return Err(format!("{what}: give `emit` or `emit_dims`, not both")),
+            (Some(_), Some(_)) => {
+                return Err(format!("{what}: give `emit` or `emit_dims`, not both"))
+            }
         };
         if emit.iter().any(|b| b.is_empty()) {
             return Err(format!("{what}: an emission matrix has no rows"));
@@ -122,7 +126,8 @@ pub fn read_text(path: &Path) -> Result<String, ModelError> {
 pub fn load_hmm(path: &Path) -> Result<Hmm, ModelError> {
     let origin = path.display().to_string();
     let json: HmmJson = parse_json(&read_text(path)?, &origin)?;
-    json.to_hmm("model").map_err(|message| ModelError { origin, message })
+    json.to_hmm("model")
+        .map_err(|message| ModelError { origin, message })
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -168,7 +173,11 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
     let json = ModelJson {
         format: MODEL_FORMAT.to_string(),
         version: MODEL_VERSION,
-        kind: if model.task.is_some() { ModelKind::Lhmm } else { ModelKind::Bank },
+        kind: if model.task.is_some() {
+            ModelKind::Lhmm
+        } else {
+            ModelKind::Bank
+        },
         front_end: model.bank.front.clone(),
         gestemes: model
             .bank
@@ -199,7 +208,10 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
     };
     let json: ModelJson = parse_json(text, origin)?;
     if json.format != MODEL_FORMAT {
-        return Err(fail(format!("format {:?} is not {MODEL_FORMAT:?}", json.format)));
+        return Err(fail(format!(
+            "format {:?} is not {MODEL_FORMAT:?}",
+            json.format
+        )));
     }
     if json.version != MODEL_VERSION {
         return Err(fail(format!(
@@ -218,7 +230,10 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
         if labels.contains(&g.label) {
             return Err(fail(format!("gesteme label {:?} appears twice", g.label)));
         }
-        let hmm = g.hmm.to_hmm(&format!("gestemes[{i}] ({})", g.label)).map_err(fail)?;
+        let hmm = g
+            .hmm
+            .to_hmm(&format!("gestemes[{i}] ({})", g.label))
+            .map_err(fail)?;
         if hmm.symbols() != symbols {
             return Err(fail(format!(
                 "gestemes[{i}] ({}): emits {:?} symbols per dimension, the front-end makes {:?}",
@@ -238,7 +253,9 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
     }
     let task = match (&json.task, json.kind) {
         (None, ModelKind::Bank) => None,
-        (Some(_), ModelKind::Bank) => return Err(fail("kind \"bank\" must not have a task".into())),
+        (Some(_), ModelKind::Bank) => {
+            return Err(fail("kind \"bank\" must not have a task".into()))
+        }
         (None, ModelKind::Lhmm) => return Err(fail("kind \"lhmm\" needs a task".into())),
         (Some(t), ModelKind::Lhmm) => {
             let hmm = t.hmm.to_hmm("task").map_err(fail)?;

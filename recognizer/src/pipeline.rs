@@ -66,7 +66,10 @@ fn encode_all(front: &FrontEnd, data: &Dataset) -> Result<Vec<EncodedSequence>, 
             let enc = front.encode(&seq.samples)?;
             Ok(EncodedSequence {
                 labels: enc.source.iter().map(|&i| seq.labels[i]).collect(),
-                states: seq.states.as_ref().map(|st| enc.source.iter().map(|&i| st[i]).collect()),
+                states: seq
+                    .states
+                    .as_ref()
+                    .map(|st| enc.source.iter().map(|&i| st[i]).collect()),
                 symbols: enc.symbols,
             })
         })
@@ -75,9 +78,17 @@ fn encode_all(front: &FrontEnd, data: &Dataset) -> Result<Vec<EncodedSequence>, 
 
 /// Trains a bank (and, when the data have states, the task HMM). `progress` gets short
 /// messages about long steps.
-pub fn train(data: &Dataset, config: &TrainConfig, mut progress: impl FnMut(&str)) -> Result<Lhmm, PipelineError> {
+pub fn train(
+    data: &Dataset,
+    config: &TrainConfig,
+    mut progress: impl FnMut(&str),
+) -> Result<Lhmm, PipelineError> {
     let channels = data.channel_count();
-    let samples: Vec<&[f64]> = data.sequences.iter().map(|s| s.samples.as_slice()).collect();
+    let samples: Vec<&[f64]> = data
+        .sequences
+        .iter()
+        .map(|s| s.samples.as_slice())
+        .collect();
     progress("front-end");
     let front = FrontEnd::train(&config.front, channels, &samples)?;
     let dims = front.dims();
@@ -102,11 +113,17 @@ pub fn train(data: &Dataset, config: &TrainConfig, mut progress: impl FnMut(&str
         }
     }
     let k = data.labels.len();
-    let bank = GestemeBank::train(front, data.labels.clone(), &examples, &config.bank, |i, n| {
-        if i < n {
-            progress(&format!("gesteme {}/{n}: {}", i + 1, data.labels[i]));
-        }
-    })?;
+    let bank = GestemeBank::train(
+        front,
+        data.labels.clone(),
+        &examples,
+        &config.bank,
+        |i, n| {
+            if i < n {
+                progress(&format!("gesteme {}/{n}: {}", i + 1, data.labels[i]));
+            }
+        },
+    )?;
     let task = if data.states.is_empty() {
         None
     } else {
@@ -128,8 +145,14 @@ pub fn train(data: &Dataset, config: &TrainConfig, mut progress: impl FnMut(&str
             })
             .collect();
         Some(
-            TaskHmm::train(data.states.clone(), k, &runs, config.task_input, &config.task)
-                .map_err(PipelineError::Task)?,
+            TaskHmm::train(
+                data.states.clone(),
+                k,
+                &runs,
+                config.task_input,
+                &config.task,
+            )
+            .map_err(PipelineError::Task)?,
         )
     };
     Ok(Lhmm {
@@ -240,7 +263,13 @@ pub fn evaluate(model: &Lhmm, data: &Dataset) -> Result<EvalReport, PipelineErro
         }
         restarts += online.bank().restarts() - before;
     }
-    let share = |a: u64, b: u64| if b > 0 { Some(a as f64 / b as f64) } else { None };
+    let share = |a: u64, b: u64| {
+        if b > 0 {
+            Some(a as f64 / b as f64)
+        } else {
+            None
+        }
+    };
     Ok(EvalReport {
         accuracy: share(correct, segments),
         online_accuracy: share(right, judged),

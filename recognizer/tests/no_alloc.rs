@@ -43,9 +43,16 @@ fn push_sample_allocates_nothing_in_every_mode() {
     let train = common::dataset(&common::task_csv(&task, &order, 2, 0.004, 0.1, 1));
     let test = common::dataset(&common::task_csv(&task, &order, 1, 0.004, 0.1, 2));
     for kind in [Kind::Od, Kind::Md, Kind::MdFt] {
-        for restart in [RestartMode::default(), RestartMode::StarterReset, RestartMode::None] {
+        for restart in [
+            RestartMode::default(),
+            RestartMode::StarterReset,
+            RestartMode::None,
+        ] {
             let cfg = TrainConfig {
-                front: FrontEndConfig { resample: Some(0.01), ..FrontEndConfig::new(kind, Features::Direction) },
+                front: FrontEndConfig {
+                    resample: Some(0.01),
+                    ..FrontEndConfig::new(kind, Features::Direction)
+                },
                 bank: Default::default(),
                 restart,
                 task: Default::default(),
@@ -64,7 +71,12 @@ fn push_sample_allocates_nothing_in_every_mode() {
             online.reset();
             COUNTING.store(false, Ordering::SeqCst);
             let n = ALLOCATIONS.load(Ordering::SeqCst);
-            assert_eq!(n, 0, "{kind:?} {restart:?}: {n} allocations over {} samples", samples.len());
+            assert_eq!(
+                n,
+                0,
+                "{kind:?} {restart:?}: {n} allocations over {} samples",
+                samples.len()
+            );
             assert!(symbols > 10, "{kind:?}: {symbols} symbols");
             if kind == Kind::Od && matches!(restart, RestartMode::Cusum { .. }) {
                 // The restart-and-replay path ran inside the counted region.

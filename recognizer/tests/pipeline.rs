@@ -12,7 +12,10 @@ use shm_types::task::TaskDescription;
 
 fn config(kind: Kind) -> TrainConfig {
     TrainConfig {
-        front: FrontEndConfig { resample: Some(0.01), ..FrontEndConfig::new(kind, Features::Direction) },
+        front: FrontEndConfig {
+            resample: Some(0.01),
+            ..FrontEndConfig::new(kind, Features::Direction)
+        },
         bank: Default::default(),
         restart: RestartMode::default(),
         task: Default::default(),
@@ -37,7 +40,10 @@ fn lhmm_tracks_the_five_state_task_on_held_out_runs() {
         assert!(state > floor, "{kind:?}: task-state accuracy {state}");
         assert!(report.online_accuracy.unwrap() > 0.5);
         assert!(report.accuracy.unwrap() >= 0.7);
-        assert_eq!(report.confusion.iter().flatten().sum::<u64>(), report.segments);
+        assert_eq!(
+            report.confusion.iter().flatten().sum::<u64>(),
+            report.segments
+        );
     }
 }
 
@@ -45,7 +51,15 @@ fn lhmm_tracks_the_five_state_task_on_held_out_runs() {
 fn online_bank_equals_offline_forward_at_every_prefix() {
     let task = TaskDescription::builtin("planar").unwrap();
     let data = common::dataset(&common::gesteme_csv(&task, 3, 0.004, 0.1, 5));
-    let model = pipeline::train(&data, &TrainConfig { restart: RestartMode::None, ..config(Kind::Od) }, |_| {}).unwrap();
+    let model = pipeline::train(
+        &data,
+        &TrainConfig {
+            restart: RestartMode::None,
+            ..config(Kind::Od)
+        },
+        |_| {},
+    )
+    .unwrap();
     let bank: &GestemeBank = &model.bank;
     for seq in &data.sequences {
         let enc = bank.front.encode(&seq.samples).unwrap();
@@ -54,7 +68,9 @@ fn online_bank_equals_offline_forward_at_every_prefix() {
             online.push(&enc.symbols[t..t + 1]).unwrap();
             for (k, m) in bank.models.iter().enumerate() {
                 let offline = m.log_likelihood(&enc.symbols[..t + 1]);
-                assert!((online.log_likelihoods()[k] - offline).abs() < 1e-9 * offline.abs().max(1.0));
+                assert!(
+                    (online.log_likelihoods()[k] - offline).abs() < 1e-9 * offline.abs().max(1.0)
+                );
             }
         }
     }
@@ -84,8 +100,15 @@ fn cusum_restarts_near_gesteme_changes() {
     eprintln!("changes {changes:?} alarms {alarms:?}");
     // Every alarm's estimated change time lies near a true change.
     for a in &alarms {
-        let nearest = changes.iter().map(|&c| c.abs_diff(a.change_time + 1)).min().unwrap();
-        assert!(nearest <= 4, "alarm {a:?} is {nearest} symbols from a change {changes:?}");
+        let nearest = changes
+            .iter()
+            .map(|&c| c.abs_diff(a.change_time + 1))
+            .min()
+            .unwrap();
+        assert!(
+            nearest <= 4,
+            "alarm {a:?} is {nearest} symbols from a change {changes:?}"
+        );
     }
     assert!(!alarms.is_empty());
 }
@@ -111,21 +134,37 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         let mut bad = v.clone();
         bad["version"] = 7.into();
-        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("version 7"), "{e}");
         let mut bad = v.clone();
         bad["gestemes"][0]["hmm"]["trans"][0][0] = (-0.5).into();
-        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("gestemes[0]") && e.contains("-0.5"), "{e}");
         let mut bad = v.clone();
         bad["task"]["hmm"]["emit"][0].as_array_mut().unwrap().pop();
-        let e = model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string();
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("task"), "{e}");
         let mut bad = v.clone();
         bad.as_object_mut().unwrap().remove("front_end");
-        assert!(model::lhmm_from_json(&bad.to_string(), "m.json").unwrap_err().to_string().contains("front_end"));
-        assert!(model::lhmm_from_json("{", "m.json").unwrap_err().to_string().contains("line 1"));
+        assert!(model::lhmm_from_json(&bad.to_string(), "m.json")
+            .unwrap_err()
+            .to_string()
+            .contains("front_end"));
+        assert!(model::lhmm_from_json("{", "m.json")
+            .unwrap_err()
+            .to_string()
+            .contains("line 1"));
     }
-    let h: Hmm = model::HmmJson::from_hmm(&Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.5, 0.5]]]).unwrap()).to_hmm("x").unwrap();
+    let h: Hmm = model::HmmJson::from_hmm(
+        &Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.5, 0.5]]]).unwrap(),
+    )
+    .to_hmm("x")
+    .unwrap();
     assert_eq!(h.n_states(), 1);
 }

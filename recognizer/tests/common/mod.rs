@@ -57,7 +57,14 @@ pub fn walk(path: &TaskPath, step: f64, noise: f64, seed: u64) -> Vec<([f64; 3],
 }
 
 /// CSV text of `runs` noisy runs of the task in its trained order (x, y, z channels).
-pub fn task_csv(task: &TaskDescription, order: &[usize], runs: usize, step: f64, noise: f64, seed: u64) -> String {
+pub fn task_csv(
+    task: &TaskDescription,
+    order: &[usize],
+    runs: usize,
+    step: f64,
+    noise: f64,
+    seed: u64,
+) -> String {
     let path = task.path(order).unwrap();
     let mut csv = String::from("sequence,label,state,x,y,z\n");
     for r in 0..runs {
@@ -65,7 +72,11 @@ pub fn task_csv(task: &TaskDescription, order: &[usize], runs: usize, step: f64,
             let segment = &path.segments()[seg];
             csv.push_str(&format!(
                 "{r},{},{},{},{},{}\n",
-                task.gestemes[segment.gesteme].name, task.states[segment.state].name, q[0], q[1], q[2]
+                task.gestemes[segment.gesteme].name,
+                task.states[segment.state].name,
+                q[0],
+                q[1],
+                q[2]
             ));
         }
     }
@@ -73,16 +84,30 @@ pub fn task_csv(task: &TaskDescription, order: &[usize], runs: usize, step: f64,
 }
 
 /// Isolated gestemes: `samples` noisy runs of each of the task's gesteme shapes (2D: x, y).
-pub fn gesteme_csv(task: &TaskDescription, samples: usize, step: f64, noise: f64, seed: u64) -> String {
+pub fn gesteme_csv(
+    task: &TaskDescription,
+    samples: usize,
+    step: f64,
+    noise: f64,
+    seed: u64,
+) -> String {
     let mut csv = String::from("sequence,label,x,y\n");
     let mut id = 0;
     for (g, gesteme) in task.gestemes.iter().enumerate() {
         let single = TaskDescription {
-            states: vec![shm_types::task::SubTask { name: "S".into(), gesteme: gesteme.name.clone() }],
+            states: vec![shm_types::task::SubTask {
+                name: "S".into(),
+                gesteme: gesteme.name.clone(),
+            }],
             ..task.clone()
         };
         for k in 0..samples {
-            for (q, _) in walk(&single.trained_path(), step, noise, seed * 7919 + (g * 100 + k) as u64) {
+            for (q, _) in walk(
+                &single.trained_path(),
+                step,
+                noise,
+                seed * 7919 + (g * 100 + k) as u64,
+            ) {
                 csv.push_str(&format!("{id},{},{},{}\n", gesteme.name, q[0], q[1]));
             }
             id += 1;
