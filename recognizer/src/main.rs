@@ -38,6 +38,19 @@ enum Command {
     Eval(EvalArgs),
     /// Train and evaluate on the shipped example data (the offline main job).
     Demo(DemoArgs),
+    /// Run the online engine over a CSV file and print, per sample, what it recognised
+    /// (CSV on stdout: the data for plots of state probabilities and the CUSUM test).
+    Trace(TraceArgs),
+}
+
+#[derive(Args)]
+struct TraceArgs {
+    /// Model JSON written by `recognizer train`.
+    #[arg(long)]
+    model: PathBuf,
+    /// Data CSV.
+    #[arg(long)]
+    data: PathBuf,
 }
 
 #[derive(Args)]
@@ -141,6 +154,15 @@ struct ModelOptions {
     /// How the bank feeds the task HMM.
     #[arg(long, value_enum, default_value = "winner")]
     task_input: TaskInput,
+    /// Floor of the task HMM's counted emission probabilities.
+    #[arg(long, default_value_t = TaskConfig::default().emission_floor)]
+    task_emission_floor: f64,
+    /// Floor of the task HMM's transition probabilities (keeps unseen orders reachable).
+    #[arg(long, default_value_t = TaskConfig::default().transition_floor)]
+    task_transition_floor: f64,
+    /// Baum-Welch iterations for the task HMM's π and A with B held (0 = counted only).
+    #[arg(long, default_value_t = TaskConfig::default().iterations)]
+    task_iterations: usize,
 }
 
 impl ModelOptions {
@@ -160,6 +182,14 @@ impl ModelOptions {
             ..CusumConfig::default()
         };
         cusum.validate()?;
+        for (name, v) in [
+            ("--task-emission-floor", self.task_emission_floor),
+            ("--task-transition-floor", self.task_transition_floor),
+        ] {
+            if !(v.is_finite() && (0.0..0.5).contains(&v)) {
+                return Err(format!("{name} must be in [0, 0.5), not {v}"));
+            }
+        }
         let mut bank = BankConfig {
             states: self.states,
             init: self.init,
@@ -181,7 +211,11 @@ impl ModelOptions {
                 RestartArg::Reset => RestartMode::StarterReset,
                 RestartArg::None => RestartMode::None,
             },
-            task: TaskConfig::default(),
+            task: TaskConfig {
+                emission_floor: self.task_emission_floor,
+                transition_floor: self.task_transition_floor,
+                iterations: self.task_iterations,
+            },
             task_input: self.task_input,
         })
     }
@@ -229,6 +263,7 @@ fn main() -> ExitCode {
         Command::Train(a) => run_train(&a),
         Command::Eval(a) => run_eval(&a),
         Command::Demo(a) => run_demo(&a),
+        Command::Trace(a) => run_trace(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -542,4 +577,66 @@ impl ModelOptions {
         }
         Defaults::parse_from(["defaults"]).options
     }
+}
+
+fn run_trace(a: &TraceArgs) -> Result<(), String> {
+    use std::io::Write;
+    let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
+    let data = Dataset::load(&a.data).map_err(|e| e.to_string())?;
+    if data.channel_count() != model.bank.front.channels {
+        return Err(format!(
+            "{}: {} channels, the model was trained on {}",
+            data.origin,
+            data.channel_count(),
+            model.bank.front.channels
+        ));
+    }
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    let mut header = String::from(
+        "sequence,sample,label,state,symbols,gesteme,task_state,confidence,alarm,cusum_g,cusum_y",
+    );
+    for l in &model.bank.labels {
+        header.push_str(&format!(",p_gesteme_{l}"));
+    }
+    if let Some(t) = &model.task {
+        for s in &t.states {
+            header.push_str(&format!(",p_state_{s}"));
+        }
+    }
+    let io = |e: std::io::Error| format!("stdout: {e}");
+    writeln!(out, "{header}").map_err(io)?;
+    let mut online = recognizer::lhmm::OnlineLhmm::new(&model);
+    let c = data.channel_count();
+    for seq in &data.sequences {
+        online.reset();
+        for (t, sample) in seq.samples.chunks_exact(c).enumerate() {
+            online.push_sample(sample);
+            let e = online.estimate();
+            let state_name = seq
+                .states
+                .as_ref()
+                .map_or("", |s| data.states[s[t]].as_str());
+            let (g, y) = online
+                .bank()
+                .cusum()
+                .map_or((0.0, 0.0), |d| (d.statistic(), d.filtered()));
+            let mut line = format!(
+                "{},{t},{},{state_name},{},{},{},{:.6e},{},{g:.4},{y:.4}",
+                seq.id,
+                data.labels[seq.labels[t]],
+                e.symbols,
+                model.bank.labels[e.gesteme],
+                e.state
+                    .and_then(|s| model.task.as_ref().map(|t| t.states[s].clone()))
+                    .unwrap_or_default(),
+                e.confidence,
+                u8::from(e.alarm),
+            );
+            for p in e.gesteme_probs.iter().chain(&e.state_probs) {
+                line.push_str(&format!(",{p:.5}"));
+            }
+            writeln!(out, "{line}").map_err(io)?;
+        }
+    }
+    Ok(())
 }

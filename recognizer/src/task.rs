@@ -41,7 +41,7 @@ impl Default for TaskConfig {
     fn default() -> Self {
         TaskConfig {
             emission_floor: 1e-3,
-            transition_floor: 1e-3,
+            transition_floor: 1e-5,
             iterations: 10,
         }
     }
