@@ -106,7 +106,7 @@ pub enum HmmError {
 
 /// A discrete HMM, possibly multi-dimensional. Fields are public for reading; build with
 /// [`Hmm::new`] so that the invariants are checked.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Hmm {
     /// Number of states N.
     n: usize,
@@ -116,6 +116,11 @@ pub struct Hmm {
     trans: Vec<f64>,
     /// One emission table per dimension.
     emit: Vec<EmissionTable>,
+    /// Aᵀ (column j of A contiguous): the forward step's dot products read it.
+    trans_t: Vec<f64>,
+    /// Bᵀ of the first dimension, M × N: the N emission probabilities of a symbol lie
+    /// next to each other.
+    emit0_t: Vec<f64>,
 }
 
 /// One emission dimension: B_d, N × M row-major.
@@ -251,6 +256,30 @@ fn normalise(row: &mut [f64]) {
 }
 
 impl Hmm {
+    fn assemble(n: usize, start: Vec<f64>, trans: Vec<f64>, emit: Vec<EmissionTable>) -> Hmm {
+        let mut hmm = Hmm {
+            n,
+            start,
+            trans,
+            emit,
+            trans_t: Vec::new(),
+            emit0_t: Vec::new(),
+        };
+        hmm.refresh_caches();
+        hmm
+    }
+
+    /// Rebuilds the transposed copies after A or B changed.
+    fn refresh_caches(&mut self) {
+        let n = self.n;
+        self.trans_t = (0..n * n)
+            .map(|k| self.trans[(k % n) * n + k / n])
+            .collect();
+        let b = &self.emit[0];
+        let m = b.symbols;
+        self.emit0_t = (0..m * n).map(|k| b.probs[(k % n) * m + k / n]).collect();
+    }
+
     /// Builds a model from π (N), A (N rows of N) and one B (N rows of M_d) per dimension;
     /// every row must be a probability distribution within [`STOCHASTIC_TOLERANCE`].
     pub fn new(
@@ -301,12 +330,12 @@ impl Hmm {
         }
         // Kept exactly as given (rows are within tolerance of 1), so that a model written
         // and read back is bit-identical.
-        Ok(Hmm {
+        Ok(Hmm::assemble(
             n,
             start,
-            trans: trans.into_iter().flatten().collect(),
-            emit: tables,
-        })
+            trans.into_iter().flatten().collect(),
+            tables,
+        ))
     }
 
     /// A random model with the given topology (seeded by `rng`): every allowed entry drawn
@@ -341,12 +370,7 @@ impl Hmm {
                 EmissionTable { symbols: m, probs }
             })
             .collect();
-        Hmm {
-            n,
-            start,
-            trans,
-            emit,
-        }
+        Hmm::assemble(n, start, trans, emit)
     }
 
     /// A left-right model initialised by uniform segmentation: each training sequence is cut
@@ -419,12 +443,7 @@ impl Hmm {
                 EmissionTable { symbols: m, probs }
             })
             .collect();
-        Ok(Hmm {
-            n,
-            start,
-            trans,
-            emit,
-        })
+        Ok(Hmm::assemble(n, start, trans, emit))
     }
 
     /// Number of states N.
@@ -474,6 +493,10 @@ impl Hmm {
     #[inline]
     pub fn emission_probs(&self, obs: &[usize], out: &mut [f64]) {
         let n = self.n;
+        if self.emit.len() == 1 {
+            out[..n].copy_from_slice(&self.emit0_t[obs[0] * n..(obs[0] + 1) * n]);
+            return;
+        }
         let first = &self.emit[0];
         let k0 = obs[0];
         for (i, o) in out.iter_mut().enumerate().take(n) {
@@ -519,36 +542,96 @@ impl Hmm {
         emission: &[f64],
         predicted: &mut [f64],
     ) -> f64 {
-        let n = self.n;
-        if first {
-            predicted[..n].copy_from_slice(&self.start);
+        let c = self.forward_step_scale(first, alpha, emission, predicted);
+        if c > 0.0 {
+            c.ln()
         } else {
-            predicted[..n].iter_mut().for_each(|p| *p = 0.0);
-            for (i, &a) in alpha[..n].iter().enumerate() {
-                if a == 0.0 {
-                    continue;
+            IMPOSSIBLE_STEP_LOG_LIKELIHOOD
+        }
+    }
+
+    /// The forward step returning c_t itself (0 for an impossible observation, after which
+    /// α̂ carries on from the prediction).
+    #[inline]
+    fn forward_step_scale(
+        &self,
+        first: bool,
+        alpha: &mut [f64],
+        emission: &[f64],
+        predicted: &mut [f64],
+    ) -> f64 {
+        let n = self.n;
+        // Fixed sizes let the compiler unroll and vectorise the N×N product; the models of
+        // this project have a handful of states.
+        let sum = match n {
+            2 => self.predict_fixed::<2>(first, alpha, emission, predicted),
+            3 => self.predict_fixed::<3>(first, alpha, emission, predicted),
+            4 => self.predict_fixed::<4>(first, alpha, emission, predicted),
+            5 => self.predict_fixed::<5>(first, alpha, emission, predicted),
+            6 => self.predict_fixed::<6>(first, alpha, emission, predicted),
+            8 => self.predict_fixed::<8>(first, alpha, emission, predicted),
+            10 => self.predict_fixed::<10>(first, alpha, emission, predicted),
+            _ => {
+                if first {
+                    predicted[..n].copy_from_slice(&self.start);
+                } else {
+                    for (j, p) in predicted[..n].iter_mut().enumerate() {
+                        let col = &self.trans_t[j * n..(j + 1) * n];
+                        *p = col.iter().zip(&alpha[..n]).map(|(a, b)| a * b).sum();
+                    }
                 }
-                let row = &self.trans[i * n..(i + 1) * n];
-                for (p, &t) in predicted[..n].iter_mut().zip(row) {
-                    *p += a * t;
+                let mut sum = 0.0;
+                for j in 0..n {
+                    alpha[j] = predicted[j] * emission[j];
+                    sum += alpha[j];
                 }
+                sum
             }
-        }
-        let mut sum = 0.0;
-        for j in 0..n {
-            alpha[j] = predicted[j] * emission[j];
-            sum += alpha[j];
-        }
+        };
         if sum > ZERO_LIKELIHOOD && sum.is_finite() {
             let inv = 1.0 / sum;
             alpha[..n].iter_mut().for_each(|a| *a *= inv);
-            sum.ln()
+            sum
         } else {
             // Impossible observation: the state estimate carries on from the prediction.
             alpha[..n].copy_from_slice(&predicted[..n]);
             normalise(&mut alpha[..n]);
-            IMPOSSIBLE_STEP_LOG_LIKELIHOOD
+            0.0
         }
+    }
+
+    /// α_j ← b_j · Σ_i α_i a_ij (or b_j π_j at the start) for N = `N`; returns Σ_j α_j.
+    /// `predicted` receives the prediction (needed if the observation is impossible).
+    #[inline(always)]
+    fn predict_fixed<const N: usize>(
+        &self,
+        first: bool,
+        alpha: &mut [f64],
+        emission: &[f64],
+        predicted: &mut [f64],
+    ) -> f64 {
+        let a: &mut [f64; N] = (&mut alpha[..N]).try_into().expect("N states");
+        let b: &[f64; N] = emission[..N].try_into().expect("N states");
+        let p: &mut [f64; N] = (&mut predicted[..N]).try_into().expect("N states");
+        if first {
+            p.copy_from_slice(&self.start[..N]);
+        } else {
+            let (cols, _) = self.trans_t.as_chunks::<N>();
+            for j in 0..N {
+                let col = &cols[j];
+                let mut acc = 0.0;
+                for i in 0..N {
+                    acc += a[i] * col[i];
+                }
+                p[j] = acc;
+            }
+        }
+        let mut sum = 0.0;
+        for j in 0..N {
+            a[j] = p[j] * b[j];
+            sum += a[j];
+        }
+        sum
     }
 
     /// The normalised forward pass. The sequence must pass [`Hmm::check_sequence`].
@@ -568,14 +651,95 @@ impl Hmm {
 
     /// log P(O | λ), without keeping the forward variables. An empty sequence scores 0.
     pub fn log_likelihood(&self, seq: &[usize]) -> f64 {
+        if self.dims() == 1 {
+            match self.n {
+                2 => return self.score_fixed::<2>(seq),
+                3 => return self.score_fixed::<3>(seq),
+                4 => return self.score_fixed::<4>(seq),
+                5 => return self.score_fixed::<5>(seq),
+                6 => return self.score_fixed::<6>(seq),
+                8 => return self.score_fixed::<8>(seq),
+                10 => return self.score_fixed::<10>(seq),
+                _ => {}
+            }
+        }
         let (n, d) = (self.n, self.dims());
         let mut cur = vec![0.0; n];
         let mut scratch = vec![0.0; 2 * n];
+        let (emission, predicted) = scratch.split_at_mut(n);
+        // Σ ln c_t, with the logarithm taken of running products of c_t rather than of
+        // every c_t: a product is logged and restarted before it can underflow. Same
+        // value up to rounding, a fraction of the `ln` calls.
         let mut ll = 0.0;
+        let mut product = 1.0f64;
         for (t, obs) in seq.chunks_exact(d).enumerate() {
-            ll += self.forward_step(t == 0, &mut cur, obs, &mut scratch);
+            self.emission_probs(obs, emission);
+            let c = self.forward_step_scale(t == 0, &mut cur, emission, predicted);
+            if c > 0.0 {
+                product *= c;
+                if product < 1e-250 {
+                    ll += product.ln();
+                    product = 1.0;
+                }
+            } else {
+                ll += IMPOSSIBLE_STEP_LOG_LIKELIHOOD;
+            }
         }
-        ll
+        ll + product.ln()
+    }
+
+    /// Scoring for one emission dimension and N = `N` states: the forward variables are
+    /// left unnormalised and rescaled only when their mass nears underflow, which gives
+    /// the same Σ ln c_t (up to rounding) with N fewer multiplications and no logarithm on
+    /// most steps. c_t = (mass after) / (mass before), since the rows of A sum to one.
+    fn score_fixed<const N: usize>(&self, seq: &[usize]) -> f64 {
+        let (cols, _) = self.trans_t.as_chunks::<N>();
+        let (emit, _) = self.emit0_t.as_chunks::<N>();
+        let start: &[f64; N] = self.start[..N].try_into().expect("N states");
+        let mut a = [0.0f64; N];
+        let mut ll = 0.0;
+        for (t, &o) in seq.iter().enumerate() {
+            let b = &emit[o];
+            let mut p = [0.0f64; N];
+            if t == 0 {
+                p = *start;
+            } else {
+                for j in 0..N {
+                    let col = &cols[j];
+                    let mut acc = 0.0;
+                    for i in 0..N {
+                        acc += a[i] * col[i];
+                    }
+                    p[j] = acc;
+                }
+            }
+            let mut sum = 0.0;
+            for j in 0..N {
+                a[j] = p[j] * b[j];
+                sum += a[j];
+            }
+            if !(sum > 1e-200) {
+                let before: f64 = p.iter().sum();
+                if sum > before * ZERO_LIKELIHOOD && sum.is_finite() {
+                    ll += sum.ln();
+                    let inv = 1.0 / sum;
+                    a.iter_mut().for_each(|v| *v *= inv);
+                } else {
+                    // Impossible observation: carry on from the prediction, as forward_step.
+                    ll += before.ln() + IMPOSSIBLE_STEP_LOG_LIKELIHOOD;
+                    let inv = 1.0 / before;
+                    for j in 0..N {
+                        a[j] = p[j] * inv;
+                    }
+                }
+            }
+        }
+        let mass: f64 = a.iter().sum();
+        if seq.is_empty() {
+            0.0
+        } else {
+            ll + mass.ln()
+        }
     }
 
     /// Scaled backward variables β̂_t(i), T × N, using the forward pass's normalisers.
@@ -790,6 +954,7 @@ impl Hmm {
                 }
             }
         }
+        self.refresh_caches();
     }
 
     /// Raises every emission entry below `floor` to it and renormalises the rows.
@@ -800,6 +965,7 @@ impl Hmm {
                 normalise(row);
             }
         }
+        self.refresh_caches();
     }
 
     /// Raises every entry of π and A below `floor` to it and renormalises (B untouched).
@@ -811,6 +977,7 @@ impl Hmm {
             row.iter_mut().for_each(|p| *p = p.max(floor));
             normalise(row);
         }
+        self.refresh_caches();
     }
 
     /// Replaces the emission tables by counts (plus nothing); used by the task HMM, whose
@@ -826,6 +993,7 @@ impl Hmm {
                 }
             }
         }
+        self.refresh_caches();
     }
 }
 
@@ -1200,5 +1368,40 @@ mod tests {
             state = draw(&h.trans()[state * n..(state + 1) * n], rng);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod fast_path_tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn specialised_scoring_equals_the_forward_pass_for_every_size() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for n in 1..=12 {
+            for topology in [Topology::Ergodic, Topology::LeftRight { max_jump: 1 }] {
+                let h = Hmm::random(n, &[7], topology, &mut rng);
+                let seq: Vec<usize> = (0..3000).map(|_| rng.random_range(0..7)).collect();
+                let fwd = h.forward(&seq).log_likelihood();
+                let fast = h.log_likelihood(&seq);
+                assert!(
+                    (fwd - fast).abs() < 1e-9 * fwd.abs(),
+                    "N={n}: {fwd} vs {fast}"
+                );
+            }
+        }
+        // Impossible symbols cost the same on both paths.
+        let h = Hmm::new(
+            vec![1.0, 0.0],
+            vec![vec![0.5, 0.5], vec![0.0, 1.0]],
+            vec![vec![vec![1.0, 0.0, 0.0], vec![0.0, 0.5, 0.5]]],
+        )
+        .unwrap();
+        for seq in [vec![2usize, 0, 1], vec![0, 0, 2, 0, 0, 1, 1], vec![1]] {
+            let fwd = h.forward(&seq).log_likelihood();
+            assert!((fwd - h.log_likelihood(&seq)).abs() < 1e-9, "{seq:?}");
+        }
     }
 }
