@@ -1,0 +1,6 @@
+//! # plant-sim — the simulated plant of the assistive teleoperation loop
+//!
+//! (crate manual: see the module list; extended as the modules land)
+#![warn(missing_docs)]
+
+pub mod synthetic;
