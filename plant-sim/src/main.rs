@@ -1,1 +1,225 @@
-fn main() {}
+//! The `plant-sim` command: the simulated plant's tools.
+//!
+//! Subcommands: `synth` (labelled synthetic trajectories for the recognizer). The plant
+//! process (`run`) and the replay of recordings (`replay`) join with the closed loop.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use plant_sim::synthetic::{
+    gesteme_sequences, gesteme_set_task, random_gestemes, task_runs, write_csv, GestemeKind,
+    OperatorParams, SynthError,
+};
+use shm_types::task::{TaskDescription, TaskError};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The simulated plant of the assistive teleoperation loop: the PowerCube arm, the JR3
+/// sensor, the scripted operator, and the paper's synthetic data.
+#[derive(Debug, Parser)]
+#[command(name = "plant-sim", version, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Write labelled synthetic trajectories (the paper's simulated operator, §4) as the
+    /// recognizer's CSV: random gesteme sets, or runs of a task.
+    #[command(
+        long_about = "Write labelled synthetic trajectories as the recognizer's CSV.\n\n\
+            The paper's simulated operator (§4) walks along a reference path: it aims at a \
+            point farther than ξ ahead, averages that direction with its current one, adds \
+            κ·Γ per component (Γ ~ N(0,1)) and steps δ·(1+2κΓ).\n\n\
+            Gesteme mode (default): a random set of --gestemes K shapes drawn from \
+            --set-seed, --samples N performances of each. Columns sequence,label,x,y (--dim 2) \
+            or sequence,label,x,y,z (--dim 3); gesteme names g00, g01, …\n\n\
+            Task mode (--task): --runs N performances of a task's states, in the trained \
+            order or --order; columns sequence,label,state,x,y,z (label = gesteme, state = \
+            task state). Task coordinates are metres: the default step is then 0.005.",
+        after_help = "Examples:\n  \
+            plant-sim synth --kind mixed --dim 2 --gestemes 25 --samples 5 --noise 0.2 \\\n    \
+            --set-seed 1 --seed 10 --out train.csv\n  \
+            plant-sim synth --kind mixed --dim 2 --gestemes 25 --samples 5 --noise 0.2 \\\n    \
+            --set-seed 1 --seed 11 --out test.csv\n  \
+            plant-sim synth --task five_state --runs 5 --seed 3 --out task.csv\n  \
+            plant-sim synth --task planar --runs 2 --order S1,S2,S3,S1,S3,S2 --out unseen.csv"
+    )]
+    Synth(SynthArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum KindArg {
+    Line,
+    Circle,
+    Mixed,
+}
+
+#[derive(Debug, clap::Args)]
+struct SynthArgs {
+    /// Kind of random gestemes: lines, circle arcs, or a mixture.
+    #[arg(long, value_enum, default_value = "mixed")]
+    kind: KindArg,
+    /// Dimension of random gestemes: 2 (xy plane) or 3.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    dim: u8,
+    /// Number of gestemes in the random set (1–100).
+    #[arg(long, default_value_t = 5)]
+    gestemes: usize,
+    /// Performances (sequences) per gesteme.
+    #[arg(long, default_value_t = 5)]
+    samples: usize,
+    /// Noise level κ (paper: 0.15 by default, 0.2 in some experiments).
+    #[arg(long, default_value_t = 0.15)]
+    noise: f64,
+    /// Step δ [default: 0.05 for gestemes (synthetic units), 0.005 for tasks (metres)].
+    #[arg(long)]
+    step: Option<f64>,
+    /// Look-ahead ξ: the target is farther than this [default: 2δ].
+    #[arg(long)]
+    lookahead: Option<f64>,
+    /// Seed of the random gesteme set: train and test files must share it.
+    #[arg(long, default_value_t = 0)]
+    set_seed: u64,
+    /// Seed of the operator's noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output CSV file ("-" for stdout).
+    #[arg(long, default_value = "-")]
+    out: PathBuf,
+    /// Also save the random gesteme set as a task file (JSON, one state per gesteme).
+    #[arg(long, value_name = "FILE.json")]
+    set_out: Option<PathBuf>,
+    /// Task mode: a builtin task (planar, five_state, object3d) or a task file.
+    #[arg(long, value_name = "NAME|FILE")]
+    task: Option<String>,
+    /// Task mode: number of runs.
+    #[arg(long, default_value_t = 5)]
+    runs: usize,
+    /// Task mode: the order of states, names or 0-based indices (e.g. S1,S2,S3,S1)
+    /// [default: the trained order].
+    #[arg(long, value_name = "S1,S2,...")]
+    order: Option<String>,
+}
+
+/// What went wrong in `plant-sim synth`.
+#[derive(Debug, thiserror::Error)]
+enum SynthCommandError {
+    /// The task could not be loaded or the order parsed.
+    #[error("{0}")]
+    Task(#[from] TaskError),
+    /// The operator or the gesteme set was refused.
+    #[error("{0}")]
+    Synth(#[from] SynthError),
+    /// Writing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: String,
+        source: std::io::Error,
+    },
+    /// An option makes no sense in this mode.
+    #[error("{0}")]
+    Usage(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Synth(args) => synth(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("plant-sim: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_task(name: &str) -> Result<TaskDescription, TaskError> {
+    match name {
+        "planar" | "five_state" | "object3d" => TaskDescription::builtin(name),
+        file => TaskDescription::load(Path::new(file)),
+    }
+}
+
+fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
+    let default_step = if args.task.is_some() { 0.005 } else { 0.05 };
+    let mut params = OperatorParams::with_step(args.step.unwrap_or(default_step), args.noise);
+    if let Some(xi) = args.lookahead {
+        params.lookahead = xi;
+    }
+    let (sequences, gesteme_names, state_names, dim) = if let Some(task_name) = &args.task {
+        if args.set_out.is_some() {
+            return Err(SynthCommandError::Usage(
+                "--set-out saves a random gesteme set; it does not apply with --task".into(),
+            ));
+        }
+        let task = load_task(task_name)?;
+        let order = match &args.order {
+            Some(text) => task.parse_order(text)?,
+            None => (0..task.states.len()).collect(),
+        };
+        let seqs = task_runs(&task, &order, args.runs, params, args.seed)?;
+        let g: Vec<String> = task.gestemes.iter().map(|g| g.name.clone()).collect();
+        let s: Vec<String> = task.states.iter().map(|s| s.name.clone()).collect();
+        (seqs, g, Some(s), 3)
+    } else {
+        if args.order.is_some() {
+            return Err(SynthCommandError::Usage(
+                "--order applies only with --task".into(),
+            ));
+        }
+        let kind = match args.kind {
+            KindArg::Line => GestemeKind::Line,
+            KindArg::Circle => GestemeKind::Circle,
+            KindArg::Mixed => GestemeKind::Mixed,
+        };
+        let dim = args.dim as usize;
+        let set = random_gestemes(kind, dim, args.gestemes, args.set_seed)?;
+        if let Some(path) = &args.set_out {
+            let name = format!(
+                "random {:?} set, {} gestemes, {dim}D, set seed {}",
+                args.kind, args.gestemes, args.set_seed
+            );
+            let json = gesteme_set_task(&name, set.clone()).to_json();
+            std::fs::write(path, json + "\n").map_err(|source| SynthCommandError::Write {
+                path: path.display().to_string(),
+                source,
+            })?;
+        }
+        let seqs = gesteme_sequences(&set, args.samples, params, args.seed)?;
+        let g: Vec<String> = set.into_iter().map(|g| g.name).collect();
+        (seqs, g, None, dim)
+    };
+
+    let write_err = |source| SynthCommandError::Write {
+        path: args.out.display().to_string(),
+        source,
+    };
+    if args.out.as_os_str() == "-" {
+        let stdout = std::io::stdout();
+        let mut w = std::io::BufWriter::new(stdout.lock());
+        write_csv(
+            &mut w,
+            &sequences,
+            &gesteme_names,
+            state_names.as_deref(),
+            dim,
+        )
+        .and_then(|_| w.flush())
+        .map_err(write_err)
+    } else {
+        let file = std::fs::File::create(&args.out).map_err(write_err)?;
+        let mut w = std::io::BufWriter::new(file);
+        write_csv(
+            &mut w,
+            &sequences,
+            &gesteme_names,
+            state_names.as_deref(),
+            dim,
+        )
+        .and_then(|_| w.flush())
+        .map_err(write_err)
+    }
+}

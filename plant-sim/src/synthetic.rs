@@ -637,6 +637,42 @@ pub fn task_runs(
     Ok(out)
 }
 
+/// Writes sequences as the recognizer CLI's labelled CSV: a header row, then one row per
+/// point, rows of a sequence contiguous and in time order, `sequence` numbered from 0.
+///
+/// Columns: `sequence,label,x,y` (`dim` 2) or `sequence,label,x,y,z` (`dim` 3) for isolated
+/// gestemes; `sequence,label,state,x,y,z` when `state_names` is given (task runs; `label` is
+/// the gesteme, `state` the task state). Coordinates are written with Rust's shortest
+/// round-trip formatting, so a file is fixed by its inputs bit for bit.
+pub fn write_csv(
+    out: &mut impl std::io::Write,
+    sequences: &[LabelledSequence],
+    gesteme_names: &[String],
+    state_names: Option<&[String]>,
+    dim: usize,
+) -> std::io::Result<()> {
+    let dim = if state_names.is_some() { 3 } else { dim };
+    let axes = &["x", "y", "z"][..dim];
+    write!(out, "sequence,label")?;
+    if state_names.is_some() {
+        write!(out, ",state")?;
+    }
+    writeln!(out, ",{}", axes.join(","))?;
+    for (k, seq) in sequences.iter().enumerate() {
+        for (i, p) in seq.points.iter().enumerate() {
+            write!(out, "{k},{}", gesteme_names[seq.gestemes[i]])?;
+            if let Some(states) = state_names {
+                write!(out, ",{}", states[seq.states[i]])?;
+            }
+            for v in &p[..dim] {
+                write!(out, ",{v}")?;
+            }
+            writeln!(out)?;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -733,8 +769,14 @@ mod tests {
         let r = GestemeRanges::default();
         for dim in [2, 3] {
             let set = random_gestemes(GestemeKind::Mixed, dim, 40, 9).unwrap();
-            assert_eq!(set, random_gestemes(GestemeKind::Mixed, dim, 40, 9).unwrap());
-            assert_ne!(set, random_gestemes(GestemeKind::Mixed, dim, 40, 10).unwrap());
+            assert_eq!(
+                set,
+                random_gestemes(GestemeKind::Mixed, dim, 40, 9).unwrap()
+            );
+            assert_ne!(
+                set,
+                random_gestemes(GestemeKind::Mixed, dim, 40, 10).unwrap()
+            );
             let (mut lines, mut arcs) = (0, 0);
             for g in &set {
                 // Every shape is a valid primitive of the task format.
