@@ -3,4 +3,5 @@
 //! (crate manual: see the module list; extended as the modules land)
 #![warn(missing_docs)]
 
+pub mod arm;
 pub mod synthetic;

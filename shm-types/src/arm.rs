@@ -67,6 +67,9 @@ pub struct ArmDescription {
     /// Mass of the tool beyond the sensor, kg (what the sensor feels under acceleration).
     pub tool_mass: f64,
     /// A comfortable start configuration with the tool above the table, rad.
+    ///
+    /// For [`ArmDescription::powercube`]: the tool point 0.10 m above the table's centre
+    /// (−0.45, 0, 0.15), pointing straight down, tool x axis along base −x.
     pub home: [f64; JOINTS],
 }
 
@@ -99,7 +102,12 @@ impl ArmDescription {
             sensor_offset: 0.035,
             tool_offset: 0.10,
             tool_mass: 0.5,
-            home: [0.0, 0.35, 1.2, 0.0, 1.0, 0.0],
+            // The tool at (−0.45, 0, 0.25) pointing down (solved by damped least squares): every
+            // joint at least 49 % of its half-range from its limit, smallest singular value of
+            // the tool Jacobian 0.21. The work area lies on the base's −x side: there the
+            // elbow-up configuration with q1 ≈ 0 reaches down; on +x the same poses need
+            // q1 = ±π (see plant-sim's README section).
+            home: [0.0, -0.2534, -0.3148, 0.0, -1.0025, 0.0],
         }
     }
 

@@ -15,7 +15,10 @@
 //! stands. Any order of states can be laid out, which is how a script tests an order that
 //! was not trained.
 //!
-//! Units: metres and radians; frame: the robot's base frame (x forward, z up).
+//! Units: metres and radians; frame: the robot's base frame (z up). The builtin tasks lie
+//! on a table at z = 0.15 m on the base's −x side, centred at (−0.45, 0, 0.15), where the
+//! PowerCube arm reaches them with the tool pointing down and every joint far from its
+//! limits (checked by plant-sim's reachability test).
 //!
 //! ```
 //! use shm_types::task::TaskDescription;
