@@ -4,4 +4,5 @@
 #![warn(missing_docs)]
 
 pub mod arm;
+pub mod jr3;
 pub mod synthetic;
