@@ -5,4 +5,5 @@
 
 pub mod arm;
 pub mod jr3;
+pub mod scene;
 pub mod synthetic;
