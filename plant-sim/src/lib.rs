@@ -5,5 +5,6 @@
 
 pub mod arm;
 pub mod jr3;
+pub mod operator;
 pub mod scene;
 pub mod synthetic;

@@ -1,0 +1,585 @@
+//! The scripted operator: a hand that pulls the tool along a task, by the paper's rule.
+//!
+//! The hand is a spring-damper between an **intent point** and the tool point:
+//! `F = K·(intent − tool) − D·tool_velocity`, its magnitude capped at `max_force`. The
+//! intent point moves by the synthetic operator's rule ([`crate::synthetic`]) driven by the
+//! *measured* tool position: every `decision_period` the operator looks at where the tool
+//! is, picks its target on the path farther than ξ ahead, and decides on a direction and a
+//! step δ·(1 + 2κΓ); over the next period the intent point glides from where it was to
+//! `tool + direction·step`. So the hand leads the tool by about δ, and the force it applies
+//! (what the sensor feels, what the controller turns into motion) points where the operator
+//! means to go.
+//!
+//! A [`Script`] is a sequence of sub-tasks (state indices of the task, in the trained order
+//! or any other) laid out as one path. An entry may hold a [`Deviation`]: at a fraction of
+//! its sub-task the operator leaves the path on purpose by an offset (for instance sideways
+//! around an obstacle), travels parallel to it, and returns to the path at a later fraction.
+//! When the script ends the operator brings the tool back to the start in a straight line
+//! (phase `Returning`) and, if the script repeats, starts over.
+//!
+//! Ground truth per tick ([`HandTruth`]): the sub-task (state) and gesteme being performed,
+//! the script entry, the phase (following, deviating, returning, done), the intent point and
+//! the hand force.
+
+use crate::synthetic::{OperatorParams, ReferencePath, SynthError, SyntheticOperator};
+use nalgebra::Vector3;
+use shm_types::task::{add, norm, scale, sub, TaskDescription, TaskError, TaskPath, Vec3};
+
+/// The hand's parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandParams {
+    /// Spring from the intent point to the tool, N/m.
+    pub stiffness: f64,
+    /// Damping on the tool's velocity, N·s/m.
+    pub damping: f64,
+    /// The largest force the hand applies, N.
+    pub max_force: f64,
+    /// Time between the operator's decisions, s.
+    pub decision_period: f64,
+}
+
+impl Default for HandParams {
+    /// 300 N/m, 10 N·s/m, at most 40 N, a decision every 50 ms (20 Hz, about the rate of
+    /// human visuo-motor corrections).
+    fn default() -> Self {
+        HandParams {
+            stiffness: 300.0,
+            damping: 10.0,
+            max_force: 40.0,
+            decision_period: 0.05,
+        }
+    }
+}
+
+/// A planned excursion off the path within one sub-task.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Deviation {
+    /// Where on the sub-task the operator leaves the path, as a fraction of its length.
+    pub leave_at: f64,
+    /// Where the operator is back on the path, as a fraction (> `leave_at`).
+    pub return_at: f64,
+    /// How far off the path the excursion goes, and in which direction, m (base frame).
+    pub offset: Vec3,
+}
+
+/// One entry of a script: a sub-task, optionally with a deviation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptEntry {
+    /// Index of the task state performed.
+    pub state: usize,
+    /// An excursion during it, if any.
+    pub deviation: Option<Deviation>,
+}
+
+/// The operator's plan: sub-tasks in order, and whether to start over at the end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Script {
+    /// The sub-tasks in the order performed.
+    pub entries: Vec<ScriptEntry>,
+    /// Start over (after returning to the start) when done.
+    pub repeat: bool,
+}
+
+impl Script {
+    /// The task's states in their trained order, no deviations, repeating.
+    pub fn trained(task: &TaskDescription) -> Script {
+        Self::in_order(&(0..task.states.len()).collect::<Vec<_>>())
+    }
+
+    /// The states in `order`, no deviations, repeating.
+    pub fn in_order(order: &[usize]) -> Script {
+        Script {
+            entries: order
+                .iter()
+                .map(|&state| ScriptEntry {
+                    state,
+                    deviation: None,
+                })
+                .collect(),
+            repeat: true,
+        }
+    }
+
+    /// The same script with a deviation during entry `entry`.
+    pub fn with_deviation(mut self, entry: usize, deviation: Deviation) -> Script {
+        if let Some(e) = self.entries.get_mut(entry) {
+            e.deviation = Some(deviation);
+        }
+        self
+    }
+}
+
+/// What was wrong with a script.
+#[derive(Debug, thiserror::Error)]
+pub enum ScriptError {
+    /// The script names no sub-task, or a state the task lacks.
+    #[error(transparent)]
+    Task(#[from] TaskError),
+    /// The operator's parameters were refused.
+    #[error(transparent)]
+    Operator(#[from] SynthError),
+    /// A deviation's fractions or offset are out of range.
+    #[error("deviation of script entry {entry}: {why}")]
+    Deviation {
+        /// 0-based entry.
+        entry: usize,
+        /// What is wrong.
+        why: &'static str,
+    },
+    /// A hand parameter is not finite and positive.
+    #[error("hand parameter {0} must be finite and positive")]
+    Hand(&'static str),
+}
+
+/// The operator's phase.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
+pub enum Phase {
+    /// Following the script's path.
+    #[default]
+    Following = 0,
+    /// Off the path on purpose (a deviation episode).
+    Deviating = 1,
+    /// Bringing the tool back to the start after the script's end.
+    Returning = 2,
+    /// Done, holding still (a script that does not repeat).
+    Done = 3,
+}
+
+/// Ground truth of one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandTruth {
+    /// Task state (sub-task) being performed, or −1 (returning, done).
+    pub sub_task: i32,
+    /// Gesteme being performed, or −1.
+    pub gesteme: i32,
+    /// Script entry, or −1.
+    pub entry: i32,
+    /// The phase.
+    pub phase: Phase,
+    /// The intent point, base frame, m.
+    pub intent: Vec3,
+    /// The hand's force on the tool, base frame, N.
+    pub force: Vector3<f64>,
+}
+
+/// A polyline of up to four points, parametrised by arc length (detours, returns).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Polyline {
+    points: [Vec3; 4],
+    cumulative: [f64; 4],
+    count: usize,
+}
+
+impl Polyline {
+    fn new(points: &[Vec3]) -> Polyline {
+        let mut p = Polyline {
+            points: [[0.0; 3]; 4],
+            cumulative: [0.0; 4],
+            count: points.len().clamp(1, 4),
+        };
+        for (i, pt) in points.iter().take(4).enumerate() {
+            p.points[i] = *pt;
+            if i > 0 {
+                p.cumulative[i] = p.cumulative[i - 1] + norm(sub(*pt, p.points[i - 1]));
+            }
+        }
+        p
+    }
+}
+
+impl ReferencePath for Polyline {
+    fn length(&self) -> f64 {
+        self.cumulative[self.count - 1]
+    }
+    fn point_at(&self, s: f64) -> Vec3 {
+        let s = s.clamp(0.0, self.length());
+        for i in 1..self.count {
+            if s <= self.cumulative[i] || i == self.count - 1 {
+                let len = self.cumulative[i] - self.cumulative[i - 1];
+                let t = if len > 0.0 {
+                    (s - self.cumulative[i - 1]) / len
+                } else {
+                    1.0
+                };
+                return add(
+                    self.points[i - 1],
+                    scale(sub(self.points[i], self.points[i - 1]), t.clamp(0.0, 1.0)),
+                );
+            }
+        }
+        self.points[0]
+    }
+}
+
+/// The scripted operator.
+#[derive(Debug, Clone)]
+pub struct ScriptedOperator {
+    hand: HandParams,
+    path: TaskPath,
+    entries: Vec<ScriptEntry>,
+    repeat: bool,
+    operator: SyntheticOperator,
+    phase: Phase,
+    /// The detour or return line being followed, when not on the path.
+    side_path: Polyline,
+    /// Where the operator rejoins the path after a detour (arc length).
+    rejoin_s: f64,
+    /// Per entry: its deviation has been done in this round.
+    deviated: Vec<bool>,
+    current_entry: usize,
+    next_decision: f64,
+    decision_time: f64,
+    intent_from: Vec3,
+    intent_to: Vec3,
+    intent: Vec3,
+    started: bool,
+}
+
+impl ScriptedOperator {
+    /// An operator for `script` on `task`. `params.step` is δ in metres: how far the hand
+    /// leads the tool (e.g. 0.01); `seed` drives its noise.
+    pub fn new(
+        task: &TaskDescription,
+        script: &Script,
+        params: OperatorParams,
+        hand: HandParams,
+        seed: u64,
+    ) -> Result<ScriptedOperator, ScriptError> {
+        for (name, v) in [
+            ("stiffness", hand.stiffness),
+            ("max_force", hand.max_force),
+            ("decision_period", hand.decision_period),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ScriptError::Hand(name));
+            }
+        }
+        if !(hand.damping.is_finite() && hand.damping >= 0.0) {
+            return Err(ScriptError::Hand("damping"));
+        }
+        let order: Vec<usize> = script.entries.iter().map(|e| e.state).collect();
+        let path = task.path(&order)?;
+        for (entry, e) in script.entries.iter().enumerate() {
+            if let Some(d) = e.deviation {
+                if !(0.0..1.0).contains(&d.leave_at)
+                    || !(d.return_at > d.leave_at && d.return_at <= 1.0)
+                {
+                    return Err(ScriptError::Deviation {
+                        entry,
+                        why: "need 0 ≤ leave_at < return_at ≤ 1",
+                    });
+                }
+                if !d.offset.iter().all(|v| v.is_finite()) || norm(d.offset) <= 0.0 {
+                    return Err(ScriptError::Deviation {
+                        entry,
+                        why: "the offset must be finite and non-zero",
+                    });
+                }
+            }
+        }
+        let mut params = params;
+        if params.noise_plane_normal.is_none() {
+            params.noise_plane_normal = crate::synthetic::planar_normal(&path);
+        }
+        let operator = SyntheticOperator::new(params, seed)?;
+        let start = path.point_at(0.0);
+        Ok(ScriptedOperator {
+            hand,
+            deviated: vec![false; script.entries.len()],
+            entries: script.entries.clone(),
+            repeat: script.repeat,
+            path,
+            operator,
+            phase: Phase::Following,
+            side_path: Polyline::new(&[start]),
+            rejoin_s: 0.0,
+            current_entry: 0,
+            next_decision: 0.0,
+            decision_time: 0.0,
+            intent_from: start,
+            intent_to: start,
+            intent: start,
+            started: false,
+        })
+    }
+
+    /// The script's path.
+    pub fn path(&self) -> &TaskPath {
+        &self.path
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// One tick at simulated `time` with the tool measured at `tool` moving at `velocity`:
+    /// decides when a decision is due, moves the intent point, returns the hand force and
+    /// the ground truth. Allocation-free.
+    pub fn update(&mut self, time: f64, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> HandTruth {
+        let q = [tool.x, tool.y, tool.z];
+        if !self.started {
+            self.started = true;
+            self.intent = q;
+            self.intent_to = q;
+            self.next_decision = time;
+        }
+        if time >= self.next_decision {
+            self.decide(q);
+            self.decision_time = time;
+            self.intent_from = self.intent;
+            self.next_decision = time + self.hand.decision_period;
+        }
+        let t = ((time - self.decision_time) / self.hand.decision_period).clamp(0.0, 1.0);
+        self.intent = add(
+            self.intent_from,
+            scale(sub(self.intent_to, self.intent_from), t),
+        );
+
+        let mut force = (Vector3::from(self.intent) - tool) * self.hand.stiffness
+            - velocity * self.hand.damping;
+        let f = force.norm();
+        if !f.is_finite() {
+            force = Vector3::zeros();
+        } else if f > self.hand.max_force {
+            force *= self.hand.max_force / f;
+        }
+        let (sub_task, gesteme, entry) = match self.phase {
+            Phase::Following | Phase::Deviating => {
+                let seg = &self.path.segments()[self.current_entry];
+                (
+                    seg.state as i32,
+                    seg.gesteme as i32,
+                    self.current_entry as i32,
+                )
+            }
+            Phase::Returning | Phase::Done => (-1, -1, -1),
+        };
+        HandTruth {
+            sub_task,
+            gesteme,
+            entry,
+            phase: self.phase,
+            intent: self.intent,
+            force,
+        }
+    }
+
+    fn decide(&mut self, q: Vec3) {
+        match self.phase {
+            Phase::Following => {
+                let step = self.operator.next(&self.path, q);
+                self.current_entry = self.path.segment_index_at(step.position_s);
+                let seg = self.path.segments()[self.current_entry];
+                let len = seg.primitive.length();
+                if let Some(d) = self.entries[self.current_entry].deviation {
+                    let leave_s = seg.s_start + d.leave_at * len;
+                    if !self.deviated[self.current_entry] && step.position_s >= leave_s {
+                        self.deviated[self.current_entry] = true;
+                        let rejoin_s = seg.s_start + d.return_at * len;
+                        let leave = self.path.point_at(step.position_s);
+                        let rejoin = self.path.point_at(rejoin_s);
+                        self.side_path = Polyline::new(&[
+                            q,
+                            add(leave, d.offset),
+                            add(rejoin, d.offset),
+                            rejoin,
+                        ]);
+                        self.rejoin_s = rejoin_s;
+                        self.phase = Phase::Deviating;
+                        self.operator.restart_at(0.0, false);
+                        let step = self.operator.next(&self.side_path, q);
+                        self.intent_to = step.apply(q);
+                        return;
+                    }
+                }
+                if step.finished {
+                    self.phase = if self.repeat {
+                        Phase::Returning
+                    } else {
+                        Phase::Done
+                    };
+                    self.side_path = Polyline::new(&[q, self.path.point_at(0.0)]);
+                    self.operator.restart_at(0.0, true);
+                    self.intent_to = q;
+                    return;
+                }
+                self.intent_to = step.apply(q);
+            }
+            Phase::Deviating => {
+                let step = self.operator.next(&self.side_path, q);
+                if step.finished {
+                    self.phase = Phase::Following;
+                    self.operator.restart_at(self.rejoin_s, false);
+                    let step = self.operator.next(&self.path, q);
+                    self.intent_to = step.apply(q);
+                } else {
+                    self.intent_to = step.apply(q);
+                }
+            }
+            Phase::Returning => {
+                let step = self.operator.next(&self.side_path, q);
+                if step.finished {
+                    self.phase = Phase::Following;
+                    self.current_entry = 0;
+                    self.deviated.iter_mut().for_each(|d| *d = false);
+                    self.operator.restart_at(0.0, true);
+                    let step = self.operator.next(&self.path, q);
+                    self.intent_to = step.apply(q);
+                } else {
+                    self.intent_to = step.apply(q);
+                }
+            }
+            Phase::Done => self.intent_to = q,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tool that follows the hand force like an admittance-controlled arm: v = c·F.
+    fn run(op: &mut ScriptedOperator, seconds: f64) -> Vec<(Vector3<f64>, HandTruth)> {
+        let dt = 0.001;
+        let c = 0.01; // m/s per N
+        let mut p = Vector3::from(op.path().point_at(0.0));
+        let mut v = Vector3::zeros();
+        let mut out = Vec::new();
+        for k in 0..(seconds / dt) as usize {
+            let truth = op.update(k as f64 * dt, &p, &v);
+            v = truth.force * c;
+            p += v * dt;
+            out.push((p, truth));
+        }
+        out
+    }
+
+    fn distance_to_path(path: &TaskPath, p: &Vector3<f64>) -> f64 {
+        let n = 2000;
+        (0..=n)
+            .map(|i| (Vector3::from(path.point_at(path.length() * i as f64 / n as f64)) - p).norm())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn an_admittance_tool_pulled_by_the_hand_performs_the_task_in_order() {
+        let task = TaskDescription::builtin("five_state").unwrap();
+        let script = Script {
+            repeat: false,
+            ..Script::trained(&task)
+        };
+        let params = OperatorParams::with_step(0.01, 0.1);
+        let mut op =
+            ScriptedOperator::new(&task, &script, params, HandParams::default(), 2).unwrap();
+        let trace = run(&mut op, 40.0);
+        assert_eq!(op.phase(), Phase::Done, "the script ends");
+        let mut states = vec![];
+        for (k, (p, t)) in trace.iter().enumerate() {
+            if t.phase == Phase::Following {
+                if k % 25 == 0 {
+                    assert!(distance_to_path(op.path(), p) < 0.02, "{p}");
+                }
+                if states.last() != Some(&t.sub_task) {
+                    states.push(t.sub_task);
+                }
+                assert!(t.force.norm() <= 40.0 + 1e-9);
+            }
+        }
+        assert_eq!(states, vec![0, 1, 2, 3, 4]);
+        let end = Vector3::from(op.path().point_at(op.path().length()));
+        assert!((trace.last().unwrap().0 - end).norm() < 0.03);
+    }
+
+    #[test]
+    fn a_deviation_leaves_the_path_by_its_offset_and_returns() {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let deviation = Deviation {
+            leave_at: 0.2,
+            return_at: 0.8,
+            offset: [-0.05, 0.0, 0.0],
+        };
+        let script = Script {
+            repeat: false,
+            ..Script::trained(&task).with_deviation(0, deviation)
+        };
+        let mut op = ScriptedOperator::new(
+            &task,
+            &script,
+            OperatorParams::with_step(0.01, 0.05),
+            HandParams::default(),
+            1,
+        )
+        .unwrap();
+        let trace = run(&mut op, 45.0);
+        let dev: Vec<_> = trace
+            .iter()
+            .filter(|(_, t)| t.phase == Phase::Deviating)
+            .collect();
+        assert!(!dev.is_empty());
+        assert!(dev.iter().all(|(_, t)| t.sub_task == 0));
+        let farthest = dev
+            .iter()
+            .step_by(10)
+            .map(|(p, _)| distance_to_path(op.path(), p))
+            .fold(0.0, f64::max);
+        assert!(farthest > 0.035 && farthest < 0.07, "{farthest}");
+        // After the episode the operator follows again, through the rest of the task.
+        let last_dev = trace
+            .iter()
+            .rposition(|(_, t)| t.phase == Phase::Deviating)
+            .unwrap();
+        let after: Vec<_> = trace[last_dev..]
+            .iter()
+            .filter(|(_, t)| t.phase == Phase::Following)
+            .collect();
+        assert!(after.iter().any(|(_, t)| t.sub_task == 5));
+    }
+
+    #[test]
+    fn a_repeating_script_returns_to_the_start_and_goes_again() {
+        let task = TaskDescription::builtin("five_state").unwrap();
+        let order = task.parse_order("S1,S2").unwrap();
+        let mut op = ScriptedOperator::new(
+            &task,
+            &Script::in_order(&order),
+            OperatorParams::with_step(0.01, 0.1),
+            HandParams::default(),
+            3,
+        )
+        .unwrap();
+        let trace = run(&mut op, 30.0);
+        let phases: Vec<Phase> = trace.iter().map(|(_, t)| t.phase).collect();
+        let first_return = phases.iter().position(|p| *p == Phase::Returning).unwrap();
+        assert!(trace[first_return..]
+            .iter()
+            .any(|(_, t)| t.phase == Phase::Following && t.sub_task == 0));
+        assert!(trace
+            .iter()
+            .all(|(_, t)| t.phase != Phase::Returning || t.sub_task == -1));
+    }
+
+    #[test]
+    fn bad_scripts_are_refused() {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let p = OperatorParams::with_step(0.01, 0.1);
+        let h = HandParams::default();
+        assert!(ScriptedOperator::new(&task, &Script::in_order(&[9]), p, h, 0).is_err());
+        assert!(ScriptedOperator::new(&task, &Script::in_order(&[]), p, h, 0).is_err());
+        let bad = Script::trained(&task).with_deviation(
+            1,
+            Deviation {
+                leave_at: 0.5,
+                return_at: 0.4,
+                offset: [0.0, 0.0, 0.05],
+            },
+        );
+        assert!(ScriptedOperator::new(&task, &bad, p, h, 0).is_err());
+        let hand = HandParams {
+            stiffness: f64::NAN,
+            ..h
+        };
+        assert!(ScriptedOperator::new(&task, &Script::trained(&task), p, hand, 0).is_err());
+    }
+}
