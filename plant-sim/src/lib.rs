@@ -6,5 +6,6 @@
 pub mod arm;
 pub mod jr3;
 pub mod operator;
+pub mod plant;
 pub mod scene;
 pub mod synthetic;
