@@ -219,7 +219,7 @@ impl FilterBank {
         self.outputs[0] = *input;
         self.samples += 1;
         for k in 1..FILTERS {
-            if self.samples % Self::period(k) != 0 {
+            if !self.samples.is_multiple_of(Self::period(k)) {
                 break; // Periods are nested: when filter k is not due, no later one is.
             }
             for a in 0..AXES {
@@ -242,18 +242,17 @@ impl FilterBank {
     /// Shifts every stage's memory by `delta` counts per axis, as if the input had always
     /// been offset by it (used when the offsets change).
     fn shift(&mut self, delta: &[f64; AXES]) {
-        for k in 0..FILTERS {
-            for a in 0..AXES {
-                self.outputs[k][a] += delta[a];
+        for output in self.outputs.iter_mut() {
+            for (o, d) in output.iter_mut().zip(delta) {
+                *o += d;
             }
         }
         for stage in self.stages.iter_mut() {
-            for a in 0..AXES {
-                let s = &mut stage[a];
-                s.x1 += delta[a];
-                s.x2 += delta[a];
-                s.y1 += delta[a];
-                s.y2 += delta[a];
+            for (s, d) in stage.iter_mut().zip(delta) {
+                s.x1 += d;
+                s.x2 += d;
+                s.y1 += d;
+                s.y2 += d;
             }
         }
     }
@@ -364,10 +363,15 @@ impl Jr3 {
     pub fn rezero(&mut self) {
         let k = self.config.output_filter;
         let mut delta = [0.0; AXES];
-        for a in 0..AXES {
-            let reading = self.filters.output(k)[a].round() as i32;
-            self.offsets[a] += reading;
-            delta[a] = -(reading as f64);
+        for ((offset, d), reading) in self
+            .offsets
+            .iter_mut()
+            .zip(&mut delta)
+            .zip(self.filters.output(k))
+        {
+            let reading = reading.round() as i32;
+            *offset += reading;
+            *d = -(reading as f64);
         }
         self.filters.shift(&delta);
     }

@@ -262,9 +262,10 @@ impl ScriptedOperator {
         let path = task.path(&order)?;
         for (entry, e) in script.entries.iter().enumerate() {
             if let Some(d) = e.deviation {
-                if !(0.0..1.0).contains(&d.leave_at)
-                    || !(d.return_at > d.leave_at && d.return_at <= 1.0)
-                {
+                let ordered = (0.0..1.0).contains(&d.leave_at)
+                    && d.return_at > d.leave_at
+                    && d.return_at <= 1.0;
+                if !ordered {
                     return Err(ScriptError::Deviation {
                         entry,
                         why: "need 0 ≤ leave_at < return_at ≤ 1",

@@ -29,8 +29,11 @@ fn synth(args: &[&str], out: &PathBuf) -> String {
     std::fs::read_to_string(out).unwrap()
 }
 
-/// Rows as (sequence, label, state or "", coordinates).
-fn rows(text: &str) -> (Vec<String>, Vec<(usize, String, String, Vec<f64>)>) {
+/// One CSV row: sequence, label, state (or ""), coordinates.
+type Row = (usize, String, String, Vec<f64>);
+
+/// The header and the rows.
+fn rows(text: &str) -> (Vec<String>, Vec<Row>) {
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
     let has_state = header.get(2).map(|h| h == "state").unwrap_or(false);

@@ -423,7 +423,7 @@ impl TaskDescription {
             }
         }
         if let Some(o) = self.obstacle {
-            if !finite(o.center) || !(o.radius.is_finite() && o.radius > 0.0) {
+            if !(finite(o.center) && o.radius.is_finite() && o.radius > 0.0) {
                 return Err(TaskError::Structure(
                     "obstacle centre must be finite and radius positive".into(),
                 ));
