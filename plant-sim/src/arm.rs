@@ -350,6 +350,13 @@ impl Arm {
         self.link_pose(JOINTS - 1) * Translation3::new(0.0, 0.0, self.description.sensor_offset)
     }
 
+    /// The geometric Jacobian at the tool point for the current joint positions, base
+    /// frame (rows: linear then angular velocity), from [`shm_types::kinematics`] — the same
+    /// the controller uses.
+    pub fn tool_jacobian(&self) -> nalgebra::Matrix6<f64> {
+        shm_types::kinematics::tool_jacobian(&self.description, &self.positions())
+    }
+
     /// Pose of the tool point (orientation of the flange), base frame.
     pub fn tool_pose(&self) -> Isometry3<f64> {
         self.link_pose(JOINTS - 1)
@@ -392,6 +399,17 @@ mod tests {
             }
         }
         assert!(arm.positions()[0] > desc.home[0] + 0.4, "the arm moved");
+        // The Jacobian maps the joint rates to the tool point's velocity rapier shows.
+        let before = arm.tool_pose().translation.vector;
+        let qd = arm.velocities();
+        let jac = arm.tool_jacobian();
+        arm.step(&commands, 0.001);
+        let moved = (arm.tool_pose().translation.vector - before) / 0.001;
+        let predicted = jac.fixed_view::<3, 6>(0, 0) * nalgebra::Vector6::from(qd);
+        assert!(
+            (moved - predicted).norm() < 0.01 * predicted.norm() + 1e-3,
+            "{moved} vs {predicted}"
+        );
     }
 
     #[test]
