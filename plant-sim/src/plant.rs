@@ -154,6 +154,8 @@ pub struct GroundTruth {
     pub contacts: u32,
     /// Ticks with at least one contact since start-up.
     pub contact_ticks: u64,
+    /// Touches since start-up: ticks whose contact follows a tick without one.
+    pub contact_events: u64,
     /// Contact force on the tool, base frame, N.
     pub contact_force: [f64; 3],
 }
@@ -211,6 +213,8 @@ pub struct Plant {
     prev_tool: Vector3<f64>,
     prev_loads: ToolLoads,
     contact_ticks: u64,
+    contact_events: u64,
+    in_contact: bool,
     state: PlantState,
 }
 
@@ -262,6 +266,8 @@ impl Plant {
                 gravity,
             },
             contact_ticks: 0,
+            contact_events: 0,
+            in_contact: false,
             state: PlantState::default(),
         };
         let sensor_pose = plant.arm.sensor_pose();
@@ -362,7 +368,11 @@ impl Plant {
         let contact = self.scene.probe(&tool, &tool_velocity);
         if contact.contacts > 0 {
             self.contact_ticks += 1;
+            if !self.in_contact {
+                self.contact_events += 1;
+            }
         }
+        self.in_contact = contact.contacts > 0;
         let loads = ToolLoads {
             hand_force: hand.force,
             contact_force: contact.force,
@@ -446,6 +456,7 @@ impl Plant {
         t.clearance = contact.clearance;
         t.contacts = contact.contacts;
         t.contact_ticks = self.contact_ticks;
+        t.contact_events = self.contact_events;
         t.contact_force = [contact.force.x, contact.force.y, contact.force.z];
     }
 }
@@ -587,6 +598,7 @@ mod tests {
         assert!(touched.is_some(), "the tool never reached the sphere");
         let s = p.state();
         assert!(s.truth.contact_ticks > 100);
+        assert_eq!(s.truth.contact_events, 1, "one touch, held");
         assert_eq!(s.truth.clearance, 0.0);
         // The sphere pushes the tool up; the sensor, moved to the tool, reads it.
         assert!(
@@ -601,6 +613,25 @@ mod tests {
             s.wrench_tool_base,
             s.truth.contact_force
         );
+    }
+
+    #[test]
+    fn an_8_khz_plant_takes_one_sensor_sample_per_step() {
+        let mut c = PlantConfig::new(TaskDescription::builtin("planar").unwrap());
+        c.step_seconds = 1.0 / 8000.0;
+        let mut p = Plant::new(c).unwrap();
+        let mut updates = 0;
+        let mut last = p.state().raw_counts;
+        for _ in 0..800 {
+            let s = p.step(&JointCommand::velocity([0.0, 0.0, 0.0, 0.0, 0.0, 0.3]));
+            if s.raw_counts != last {
+                updates += 1;
+                last = s.raw_counts;
+            }
+        }
+        assert!((p.state().time - 0.1).abs() < 1e-12);
+        // filter3 updates every 16 samples: at most 50 changes in 800 steps.
+        assert!(updates > 5 && updates <= 50, "{updates}");
     }
 
     #[test]
