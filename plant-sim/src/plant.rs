@@ -91,6 +91,9 @@ pub enum PlantError {
     /// Gravity is not finite.
     #[error("gravity must be finite")]
     Gravity,
+    /// A scene parameter is negative or not finite (the tool radius must be positive).
+    #[error("scene parameter {0} must be finite and ≥ 0 (tool_radius > 0)")]
+    Scene(&'static str),
 }
 
 /// What the plant is told each tick.
@@ -230,6 +233,17 @@ impl Plant {
         }
         if !config.gravity.iter().all(|g| g.is_finite()) {
             return Err(PlantError::Gravity);
+        }
+        let sc = &config.scene;
+        for (name, v, positive) in [
+            ("tool_radius", sc.tool_radius, true),
+            ("table_gap", sc.table_gap, false),
+            ("contact_stiffness", sc.contact_stiffness, false),
+            ("contact_damping", sc.contact_damping, false),
+        ] {
+            if !(v.is_finite() && v >= 0.0 && (!positive || v > 0.0)) {
+                return Err(PlantError::Scene(name));
+            }
         }
         let start = config.start.unwrap_or(config.arm.home);
         let arm = Arm::new(&config.arm, start)?;
@@ -616,6 +630,38 @@ mod tests {
     }
 
     #[test]
+    fn the_sensor_feels_the_tools_inertia() {
+        // No hand: turn the base at a constant 0.7 rad/s. The tool (pointing down, so its
+        // weight is unchanged) runs on a circle; the sensor, zeroed at rest, reads the
+        // reaction to the centripetal acceleration: m·ω²·r, outwards.
+        let mut c = PlantConfig::new(TaskDescription::builtin("planar").unwrap());
+        c.hand.stiffness = 1e-9;
+        c.hand.damping = 0.0;
+        let arm = c.arm;
+        let mut p = Plant::new(c).unwrap();
+        let omega = 0.7;
+        let mut sum = Vector3::zeros();
+        let mut expected = Vector3::zeros();
+        for k in 0..2000 {
+            let s = *p.step(&JointCommand::velocity([omega, 0.0, 0.0, 0.0, 0.0, 0.0]));
+            if k >= 1500 {
+                let sensor = kinematics::sensor_pose(&arm, &s.joint_positions);
+                let com = sensor * nalgebra::Point3::new(0.0, 0.0, 0.5 * arm.tool_offset);
+                let radial = Vector3::new(com.x, com.y, 0.0);
+                expected += radial * (arm.tool_mass * omega * omega);
+                sum += Vector3::new(
+                    s.wrench_tool_base[0],
+                    s.wrench_tool_base[1],
+                    s.wrench_tool_base[2],
+                );
+            }
+        }
+        let (got, want) = (sum / 500.0, expected / 500.0);
+        assert!(want.norm() > 0.08, "{want}");
+        assert!((got - want).norm() < 0.02, "sensor {got} vs m·ω²·r {want}");
+    }
+
+    #[test]
     fn an_8_khz_plant_takes_one_sensor_sample_per_step() {
         let mut c = PlantConfig::new(TaskDescription::builtin("planar").unwrap());
         c.step_seconds = 1.0 / 8000.0;
@@ -643,8 +689,17 @@ mod tests {
         let mut c = PlantConfig::new(task.clone());
         c.sensor.output_filter = 9;
         assert!(matches!(Plant::new(c), Err(PlantError::Sensor(_))));
-        let mut c = PlantConfig::new(task);
+        let mut c = PlantConfig::new(task.clone());
         c.gravity[0] = f64::NAN;
         assert!(matches!(Plant::new(c), Err(PlantError::Gravity)));
+        let mut c = PlantConfig::new(task.clone());
+        c.scene.contact_stiffness = f64::INFINITY;
+        assert!(matches!(
+            Plant::new(c),
+            Err(PlantError::Scene("contact_stiffness"))
+        ));
+        let mut c = PlantConfig::new(task);
+        c.hand.max_force = -1.0;
+        assert!(matches!(Plant::new(c), Err(PlantError::Script(_))));
     }
 }
