@@ -15,7 +15,9 @@
 //! its sub-task the operator leaves the path on purpose by an offset (for instance sideways
 //! around an obstacle), travels parallel to it, and returns to the path at a later fraction.
 //! When the script ends the operator brings the tool back to the start in a straight line
-//! (phase `Returning`) and, if the script repeats, starts over.
+//! (phase `Returning`) and, if the script repeats, starts over. The same happens at start-up
+//! when the tool is not at the path's start (the plant starts at the arm's home pose): the
+//! approach is `Returning`, with no sub-task, so it is never mistaken for the first one.
 //!
 //! Ground truth per tick ([`HandTruth`]): the sub-task (state) and gesteme being performed,
 //! the script entry, the phase (following, deviating, returning, done), the intent point and
@@ -140,7 +142,8 @@ pub enum Phase {
     Following = 0,
     /// Off the path on purpose (a deviation episode).
     Deviating = 1,
-    /// Bringing the tool back to the start after the script's end.
+    /// Bringing the tool to the path's start: at start-up when it is elsewhere, and after
+    /// the script's end.
     Returning = 2,
     /// Done, holding still (a script that does not repeat).
     Done = 3,
@@ -325,6 +328,12 @@ impl ScriptedOperator {
             self.intent = q;
             self.intent_to = q;
             self.next_decision = time;
+            let start = self.path.point_at(0.0);
+            if norm(sub(start, q)) > self.operator.params().lookahead {
+                self.phase = Phase::Returning;
+                self.side_path = Polyline::new(&[q, start]);
+                self.operator.restart_at(0.0, true);
+            }
         }
         if time >= self.next_decision {
             self.decide(q);
@@ -559,6 +568,41 @@ mod tests {
         assert!(trace
             .iter()
             .all(|(_, t)| t.phase != Phase::Returning || t.sub_task == -1));
+    }
+
+    #[test]
+    fn a_tool_away_from_the_start_is_brought_there_first_without_a_sub_task() {
+        let task = TaskDescription::builtin("five_state").unwrap();
+        let script = Script {
+            repeat: false,
+            ..Script::trained(&task)
+        };
+        let mut op = ScriptedOperator::new(
+            &task,
+            &script,
+            OperatorParams::with_step(0.01, 0.1),
+            HandParams::default(),
+            5,
+        )
+        .unwrap();
+        let start = Vector3::from(op.path().point_at(0.0));
+        let dt = 0.001;
+        let mut p = start + Vector3::new(0.05, 0.05, 0.1);
+        let mut v = Vector3::zeros();
+        let mut first_following = None;
+        for k in 0..20_000 {
+            let t = op.update(k as f64 * dt, &p, &v);
+            if t.phase == Phase::Following {
+                first_following.get_or_insert((k, p));
+                assert!(t.sub_task >= 0);
+            } else if first_following.is_none() {
+                assert_eq!((t.phase, t.sub_task, t.gesteme), (Phase::Returning, -1, -1));
+            }
+            v = t.force * 0.01;
+            p += v * dt;
+        }
+        let (_, at) = first_following.expect("reaches the start");
+        assert!((at - start).norm() < 0.03, "{}", (at - start).norm());
     }
 
     #[test]
