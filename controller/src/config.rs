@@ -1,0 +1,400 @@
+//! The controller's parameters, their defaults, and their validation.
+//!
+//! Every number has a unit in its name's doc and a default chosen for the simulated
+//! PowerCube arm of `shm_types::arm::ArmDescription::powercube` and a human operator
+//! pushing with a few newtons. The defaults are listed in the crate's README section.
+
+use serde::{Deserialize, Serialize};
+
+/// How much the virtual fixture assists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AssistMode {
+    /// No fixture: plain admittance (c_τ = 1).
+    Off,
+    /// A fixed fixture stiffness (c_τ = [`FixtureConfig::hard_c_tau`]) along the trained path;
+    /// the sub-task is the path segment the tool is on (geometry, no recogniser).
+    Hard,
+    /// c_τ from the recogniser's probability that the operator is in the fixture's sub-task,
+    /// fading to `Off` as the newest intent ages; the sub-task is the most probable one.
+    #[default]
+    Adaptive,
+}
+
+/// Admittance: wrench → tool twist.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdmittanceConfig {
+    /// Translational compliance c, (m/s)/N.
+    pub translational_compliance: f64,
+    /// Rotational compliance, (rad/s)/(N·m).
+    pub rotational_compliance: f64,
+    /// Force deadband, N: the force's magnitude is reduced by this much (never below 0).
+    pub force_deadband: f64,
+    /// Torque deadband, N·m, applied the same way.
+    pub torque_deadband: f64,
+    /// Cut-off of the first-order low-pass on the wrench, Hz.
+    pub low_pass_cutoff_hz: f64,
+    /// Largest commanded tool speed, m/s (the linear twist is scaled down to it).
+    pub max_linear_speed: f64,
+    /// Largest commanded tool angular speed, rad/s.
+    pub max_angular_speed: f64,
+}
+
+impl Default for AdmittanceConfig {
+    fn default() -> Self {
+        AdmittanceConfig {
+            translational_compliance: 0.01,
+            rotational_compliance: 0.1,
+            force_deadband: 0.5,
+            torque_deadband: 0.05,
+            low_pass_cutoff_hz: 10.0,
+            max_linear_speed: 0.25,
+            max_angular_speed: 0.5,
+        }
+    }
+}
+
+/// The virtual fixture along the task path.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FixtureConfig {
+    /// The assist mode.
+    pub mode: AssistMode,
+    /// c_τ of the `hard` mode, in [0, 1].
+    pub hard_c_tau: f64,
+    /// Gain k_e of the correction towards the path, 1/m: D = t + k_e·e.
+    pub error_gain: f64,
+    /// c_τ of the adaptive fixture when the recogniser is sure (p ≥ `p_sure`), in [0, 1].
+    pub c_tau_sure: f64,
+    /// c_τ of the adaptive fixture when it is unsure (p ≤ `p_unsure`), in [0, 1].
+    pub c_tau_unsure: f64,
+    /// Probability at or below which the adaptive fixture is at `c_tau_unsure`.
+    pub p_unsure: f64,
+    /// Probability at or above which the adaptive fixture is at `c_tau_sure`.
+    pub p_sure: f64,
+    /// Intent age up to which the adaptive fixture has its full effect, s.
+    pub fade_start_age: f64,
+    /// Intent age from which the adaptive fixture has no effect (c_τ = 1), s.
+    pub fade_end_age: f64,
+    /// Distance from the path up to which the fixture has its full effect, m.
+    pub capture_distance: f64,
+    /// Distance from the path beyond which the fixture has no effect, m.
+    pub release_distance: f64,
+    /// Time over which the fixture blends from one sub-task's primitive to the next, s.
+    pub switch_time: f64,
+    /// Fastest change of c_τ, 1/s (removes steps when the recogniser's probability jumps).
+    pub c_tau_rate: f64,
+    /// Half-width of the arc-length window searched around the previous closest point, m.
+    pub search_window: f64,
+    /// Polyline step for parry3d's closest-point search, m.
+    pub polyline_step: f64,
+}
+
+impl Default for FixtureConfig {
+    fn default() -> Self {
+        FixtureConfig {
+            mode: AssistMode::Adaptive,
+            hard_c_tau: 0.1,
+            error_gain: 20.0,
+            c_tau_sure: 0.1,
+            c_tau_unsure: 1.0,
+            p_unsure: 0.5,
+            p_sure: 0.9,
+            // The loop's recogniser answers every tick (1 ms); issue 7 wants the fixture
+            // gone within 10 ms of the recogniser's death.
+            fade_start_age: 0.003,
+            fade_end_age: 0.008,
+            capture_distance: 0.05,
+            release_distance: 0.10,
+            switch_time: 0.1,
+            c_tau_rate: 200.0,
+            search_window: 0.05,
+            polyline_step: 0.005,
+        }
+    }
+}
+
+/// The keep-out around the task's obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct KeepOutConfig {
+    /// Distance from the obstacle's surface where the approach speed starts being reduced, m.
+    pub margin: f64,
+    /// Distance from the surface at which the approach speed is zero, m.
+    pub contact_distance: f64,
+}
+
+impl Default for KeepOutConfig {
+    fn default() -> Self {
+        KeepOutConfig {
+            margin: 0.05,
+            contact_distance: 0.01,
+        }
+    }
+}
+
+/// Damped least squares from tool twist to joint velocities.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IkConfig {
+    /// Largest damping λ, reached at a singularity (KTH's PowerCube arm used ≈ 0.3).
+    pub max_damping: f64,
+    /// Smallest singular value of the weighted Jacobian below which damping starts.
+    pub singular_threshold: f64,
+    /// Distance to a joint limit inside which a joint is weighted so that it moves less
+    /// towards that limit, rad.
+    pub joint_limit_margin: f64,
+    /// Fraction of each joint's maximum velocity that the command may use (uniform scaling).
+    pub velocity_fraction: f64,
+}
+
+impl Default for IkConfig {
+    fn default() -> Self {
+        IkConfig {
+            max_damping: 0.3,
+            singular_threshold: 0.08,
+            joint_limit_margin: 0.2,
+            velocity_fraction: 0.95,
+        }
+    }
+}
+
+/// What makes a tick unsafe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// A force magnitude above this counts as saturated, N.
+    pub max_force: f64,
+    /// A torque magnitude above this counts as saturated, N·m.
+    pub max_torque: f64,
+    /// Sensor data older than this is stale, s.
+    pub max_sensor_age: f64,
+    /// Joint status bits that mean the joint cannot follow a command (see
+    /// [`crate::joint_status`]).
+    pub halted_status_mask: u32,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        SafetyConfig {
+            // Below the JR3's full scale (100, 100, 200 N; 5 N·m): a human push is a few N.
+            max_force: 90.0,
+            max_torque: 4.5,
+            // Two ticks at 1 kHz plus margin.
+            max_sensor_age: 0.005,
+            halted_status_mask: crate::joint_status::HALTED
+                | crate::joint_status::ERROR
+                | crate::joint_status::BEYOND_HARD_LIMIT,
+        }
+    }
+}
+
+/// All the controller's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Tick period assumed for the first tick (before two time stamps exist), s.
+    pub nominal_period: f64,
+    /// Admittance.
+    pub admittance: AdmittanceConfig,
+    /// Virtual fixture.
+    pub fixture: FixtureConfig,
+    /// Keep-out.
+    pub keep_out: KeepOutConfig,
+    /// Damped least squares.
+    pub ik: IkConfig,
+    /// Safety.
+    pub safety: SafetyConfig,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            nominal_period: 0.001,
+            admittance: AdmittanceConfig::default(),
+            fixture: FixtureConfig::default(),
+            keep_out: KeepOutConfig::default(),
+            ik: IkConfig::default(),
+            safety: SafetyConfig::default(),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The defaults with another assist mode.
+    pub fn with_mode(mode: AssistMode) -> Self {
+        let mut c = ControllerConfig::default();
+        c.fixture.mode = mode;
+        c
+    }
+}
+
+/// What is wrong with a [`ControllerConfig`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("controller parameter {field} = {value}: {why}")]
+pub struct ConfigError {
+    /// Dotted name of the parameter, e.g. `fixture.hard_c_tau`.
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// What it must be.
+    pub why: &'static str,
+}
+
+impl ControllerConfig {
+    /// Checks every parameter; the first wrong one is named in the error.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |field, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value,
+                    why: "must be finite and > 0",
+                })
+            }
+        };
+        let non_negative = |field, value: f64| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value,
+                    why: "must be finite and ≥ 0",
+                })
+            }
+        };
+        let unit = |field, value: f64| {
+            if (0.0..=1.0).contains(&value) {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value,
+                    why: "must be in [0, 1]",
+                })
+            }
+        };
+        let ordered = |field, low: f64, high: f64, why| {
+            if low < high {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value: high,
+                    why,
+                })
+            }
+        };
+        positive("nominal_period", self.nominal_period)?;
+        let a = &self.admittance;
+        positive("admittance.translational_compliance", a.translational_compliance)?;
+        positive("admittance.rotational_compliance", a.rotational_compliance)?;
+        non_negative("admittance.force_deadband", a.force_deadband)?;
+        non_negative("admittance.torque_deadband", a.torque_deadband)?;
+        positive("admittance.low_pass_cutoff_hz", a.low_pass_cutoff_hz)?;
+        positive("admittance.max_linear_speed", a.max_linear_speed)?;
+        positive("admittance.max_angular_speed", a.max_angular_speed)?;
+        let f = &self.fixture;
+        unit("fixture.hard_c_tau", f.hard_c_tau)?;
+        non_negative("fixture.error_gain", f.error_gain)?;
+        unit("fixture.c_tau_sure", f.c_tau_sure)?;
+        unit("fixture.c_tau_unsure", f.c_tau_unsure)?;
+        unit("fixture.p_unsure", f.p_unsure)?;
+        unit("fixture.p_sure", f.p_sure)?;
+        ordered(
+            "fixture.p_sure",
+            f.p_unsure,
+            f.p_sure,
+            "must be above fixture.p_unsure",
+        )?;
+        if f.c_tau_sure > f.c_tau_unsure {
+            return Err(ConfigError {
+                field: "fixture.c_tau_sure",
+                value: f.c_tau_sure,
+                why: "must not exceed fixture.c_tau_unsure (sure means stiffer)",
+            });
+        }
+        non_negative("fixture.fade_start_age", f.fade_start_age)?;
+        ordered(
+            "fixture.fade_end_age",
+            f.fade_start_age,
+            f.fade_end_age,
+            "must be above fixture.fade_start_age",
+        )?;
+        non_negative("fixture.capture_distance", f.capture_distance)?;
+        ordered(
+            "fixture.release_distance",
+            f.capture_distance,
+            f.release_distance,
+            "must be above fixture.capture_distance",
+        )?;
+        non_negative("fixture.switch_time", f.switch_time)?;
+        positive("fixture.c_tau_rate", f.c_tau_rate)?;
+        positive("fixture.search_window", f.search_window)?;
+        positive("fixture.polyline_step", f.polyline_step)?;
+        let k = &self.keep_out;
+        non_negative("keep_out.contact_distance", k.contact_distance)?;
+        ordered(
+            "keep_out.margin",
+            k.contact_distance,
+            k.margin,
+            "must be above keep_out.contact_distance",
+        )?;
+        let i = &self.ik;
+        non_negative("ik.max_damping", i.max_damping)?;
+        positive("ik.singular_threshold", i.singular_threshold)?;
+        positive("ik.joint_limit_margin", i.joint_limit_margin)?;
+        if !(i.velocity_fraction > 0.0 && i.velocity_fraction <= 1.0) {
+            return Err(ConfigError {
+                field: "ik.velocity_fraction",
+                value: i.velocity_fraction,
+                why: "must be in (0, 1]",
+            });
+        }
+        let s = &self.safety;
+        positive("safety.max_force", s.max_force)?;
+        positive("safety.max_torque", s.max_torque)?;
+        positive("safety.max_sensor_age", s.max_sensor_age)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_are_named() {
+        let c = ControllerConfig::with_mode(AssistMode::Hard);
+        c.validate().unwrap();
+        let mut bad = c;
+        bad.fixture.hard_c_tau = 1.5;
+        assert_eq!(bad.validate().unwrap_err().field, "fixture.hard_c_tau");
+        let mut bad = c;
+        bad.admittance.translational_compliance = f64::NAN;
+        let err = bad.validate().unwrap_err();
+        assert_eq!(err.field, "admittance.translational_compliance");
+        assert!(err.to_string().contains("finite"));
+        let mut bad = c;
+        bad.keep_out.margin = 0.005;
+        assert_eq!(bad.validate().unwrap_err().field, "keep_out.margin");
+    }
+
+    #[test]
+    fn config_reads_from_partial_json() {
+        let c: ControllerConfig = serde_json::from_str(
+            r#"{"nominal_period": 0.002, "fixture": {"mode": "hard", "hard_c_tau": 0.0}}"#,
+        )
+        .unwrap();
+        assert_eq!(c.fixture.mode, AssistMode::Hard);
+        assert_eq!(c.fixture.hard_c_tau, 0.0);
+        assert_eq!(c.fixture.error_gain, FixtureConfig::default().error_gain);
+        assert_eq!(c.nominal_period, 0.002);
+        assert_eq!(c.admittance, AdmittanceConfig::default());
+        assert!(serde_json::from_str::<ControllerConfig>(r#"{"nominal_perod": 1}"#).is_err());
+    }
+}

@@ -1,0 +1,593 @@
+//! The virtual fixture: a preferred direction along the active sub-task's primitive, and how
+//! stiffly motion across it is resisted.
+//!
+//! With one preferred direction D (a 3-vector here; SPEC §4 allows a 3×k matrix),
+//!
+//! ```text
+//! [D] = D (DᵀD)⁺ Dᵀ,   ⟨D⟩ = I − [D],   v = c ( [D] + c_τ ⟨D⟩ ) f
+//! ```
+//!
+//! and D = t′ + k_e·e, where t′ is the unit tangent at the closest point (turned to the
+//! side the operator pushes, so the correction never pushes away from the path when the
+//! operator moves backwards) and e is the vector from the tool to the closest point.
+//!
+//! **Closest point.** Each sub-task's primitive is laid down as a parry3d polyline (a
+//! `step` of a few millimetres). Each tick, parry projects the tool onto the polyline's
+//! segments within an arc-length window around the previous closest point, so the fixture
+//! follows the operator along the curve and never jumps to another branch of it; the arc
+//! length found is then refined on the exact primitive of `shm_types::task` (f64), whose
+//! point and tangent are used. parry3d is the f32, glam-based 0.31 (the one rapier3d 0.36
+//! brings, so the workspace builds it once): f32 resolves ≈ 0.1 µm at a metre, far below
+//! the millimetres that matter here, and the f64 refinement removes even that.
+//!
+//! **Switching sub-tasks** blends the fixture of the old primitive into the new one with a
+//! smoothstep weight over `switch_time`, each with its own c_τ; c_τ itself changes at most
+//! `c_tau_rate` per second. The command is therefore continuous in time.
+
+use crate::config::{AssistMode, FixtureConfig};
+use nalgebra::{Matrix3, Vector3};
+use parry3d::query::PointQueryWithLocation;
+use parry3d::shape::{Polyline, SegmentPointLocation};
+use shm_types::task::{Primitive, TaskPath};
+
+/// The orthogonal projector [D] = D(DᵀD)⁺Dᵀ onto the preferred direction D.
+///
+/// The pseudo-inverse of a (numerically) zero DᵀD is zero, so a vanishing D gives [D] = 0.
+pub fn projector(d: &Vector3<f64>) -> Matrix3<f64> {
+    let dtd = d.norm_squared();
+    if dtd <= 1e-24 {
+        Matrix3::zeros()
+    } else {
+        d * d.transpose() / dtd
+    }
+}
+
+/// The fixture's compliance shape [D] + c_τ⟨D⟩ = c_τ·I + (1 − c_τ)[D].
+///
+/// Written this way c_τ = 1 gives exactly the identity (plain admittance).
+pub fn fixture_matrix(d: &Vector3<f64>, c_tau: f64) -> Matrix3<f64> {
+    Matrix3::identity() * c_tau + projector(d) * (1.0 - c_tau)
+}
+
+/// c_τ of the adaptive fixture for the recogniser's probability `p` that the operator is in
+/// the fixture's sub-task: `c_tau_unsure` at or below `p_unsure`, `c_tau_sure` at or above
+/// `p_sure`, linear in between (monotone non-increasing in p).
+pub fn adaptive_c_tau(config: &FixtureConfig, p: f64) -> f64 {
+    let x = ((p - config.p_unsure) / (config.p_sure - config.p_unsure)).clamp(0.0, 1.0);
+    config.c_tau_unsure + (config.c_tau_sure - config.c_tau_unsure) * x
+}
+
+/// How much of the adaptive fixture's effect remains for an intent of this age (s): 1 up to
+/// `fade_start_age`, falling linearly to 0 at `fade_end_age`. A non-finite age gives 0.
+pub fn age_gain(config: &FixtureConfig, age: f64) -> f64 {
+    if !age.is_finite() {
+        return 0.0;
+    }
+    1.0 - ((age - config.fade_start_age) / (config.fade_end_age - config.fade_start_age))
+        .clamp(0.0, 1.0)
+}
+
+/// How much of the fixture's effect remains at this distance (m) from its primitive: 1 up
+/// to `capture_distance`, falling linearly to 0 at `release_distance`.
+pub fn distance_gain(config: &FixtureConfig, distance: f64) -> f64 {
+    1.0 - ((distance - config.capture_distance)
+        / (config.release_distance - config.capture_distance))
+        .clamp(0.0, 1.0)
+}
+
+/// 3x² − 2x³ on [0, 1]: a blend weight with zero slope at both ends; s(1 − x) = 1 − s(x).
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// The closest point of a primitive to the tool.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosestPoint {
+    /// Arc length along the primitive, m.
+    pub s: f64,
+    /// The point, m, base frame.
+    pub point: Vector3<f64>,
+    /// The unit tangent there (direction of travel).
+    pub tangent: Vector3<f64>,
+    /// Distance from the tool, m.
+    pub distance: f64,
+}
+
+/// One sub-task's primitive, laid down for parry3d.
+#[derive(Debug, Clone)]
+struct SegmentShape {
+    primitive: Primitive,
+    polyline: Polyline,
+    /// Arc length between two polyline vertices, m (vertices are evenly spaced).
+    step: f64,
+    length: f64,
+}
+
+fn to_parry(v: &Vector3<f64>) -> parry3d::math::Vector {
+    parry3d::math::Vector::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
+fn from_array(a: [f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+impl SegmentShape {
+    fn new(primitive: Primitive, step: f64) -> Self {
+        let length = primitive.length();
+        let n = ((length / step).ceil() as usize).max(1);
+        let vertices = (0..=n)
+            .map(|i| to_parry(&from_array(primitive.point_at(length * i as f64 / n as f64))))
+            .collect();
+        SegmentShape {
+            primitive,
+            polyline: Polyline::new(vertices, None),
+            step: length / n as f64,
+            length,
+        }
+    }
+
+    /// The closest point to `tool` among the polyline segments whose arc length lies within
+    /// `window` of `around` (all of them when `around` is `None`), refined on the primitive.
+    fn closest(&self, tool: &Vector3<f64>, around: Option<f64>, window: f64) -> ClosestPoint {
+        let segments = self.polyline.num_segments();
+        let (first, last) = match around {
+            Some(s) if s.is_finite() => {
+                let lo = ((s - window) / self.step).floor().max(0.0) as usize;
+                let hi = ((s + window) / self.step).ceil().max(0.0) as usize;
+                (lo.min(segments - 1), hi.clamp(1, segments))
+            }
+            _ => (0, segments),
+        };
+        let pt = to_parry(tool);
+        let mut best_s = 0.0;
+        let mut best_d2 = f32::INFINITY;
+        for i in first..last.max(first + 1) {
+            let segment = self.polyline.segment(i as u32);
+            let (projection, location) = segment.project_local_point_and_get_location(pt, false);
+            let u = match location {
+                SegmentPointLocation::OnVertex(0) => 0.0,
+                SegmentPointLocation::OnVertex(_) => 1.0,
+                SegmentPointLocation::OnEdge([_, u]) => u as f64,
+            };
+            let d2 = (projection.point - pt).length_squared();
+            if d2 < best_d2 {
+                best_d2 = d2;
+                best_s = (i as f64 + u) * self.step;
+            }
+        }
+        let (lo, hi) = (first as f64 * self.step, (last.max(first + 1) as f64 * self.step).min(self.length));
+        self.refine(tool, best_s, lo, hi)
+    }
+
+    /// Newton steps on the exact primitive from parry's arc length, solving
+    /// (P(s) − p)·T(s) = 0 with the derivative 1 + (P − p)·T′ (T′ by a central difference):
+    /// exact for a line in one step; for an arc it removes the chord error of the polyline.
+    /// The steps stay inside the searched window `[lo, hi]`, so the search stays local.
+    fn refine(&self, tool: &Vector3<f64>, s0: f64, lo: f64, hi: f64) -> ClosestPoint {
+        let at = |s: f64| {
+            let point = from_array(self.primitive.point_at(s));
+            ClosestPoint {
+                s,
+                point,
+                tangent: from_array(self.primitive.tangent_at(s)),
+                distance: (point - tool).norm(),
+            }
+        };
+        let h = 1e-4 * self.length.max(1e-3);
+        let mut best = at(s0.clamp(lo, hi));
+        for _ in 0..3 {
+            let offset = best.point - tool;
+            let f = offset.dot(&best.tangent);
+            let curvature = (from_array(self.primitive.tangent_at(best.s + h))
+                - from_array(self.primitive.tangent_at(best.s - h)))
+                / (2.0 * h);
+            let slope = 1.0 + offset.dot(&curvature);
+            // Beyond the centre of curvature the distance has a maximum here, not a minimum:
+            // fall back to a plain tangent step.
+            let step = if slope > 0.1 { -f / slope } else { -f };
+            let next = at((best.s + step).clamp(lo, hi));
+            if next.distance <= best.distance {
+                best = next;
+            } else {
+                break;
+            }
+        }
+        best
+    }
+}
+
+/// The primitives of the task's trained path, one per sub-task (task state).
+#[derive(Debug, Clone)]
+pub struct FixtureGeometry {
+    segments: Vec<SegmentShape>,
+}
+
+impl FixtureGeometry {
+    /// Lays down every segment of `path` (segment `i` is task state `i` for the trained path).
+    pub fn new(path: &TaskPath, step: f64) -> Self {
+        FixtureGeometry {
+            segments: path
+                .segments()
+                .iter()
+                .map(|seg| SegmentShape::new(seg.primitive, step))
+                .collect(),
+        }
+    }
+
+    /// Number of sub-tasks.
+    pub fn len(&self) -> usize {
+        self.segments.len()
+    }
+
+    /// Whether there are none (never, for a validated task).
+    pub fn is_empty(&self) -> bool {
+        self.segments.is_empty()
+    }
+
+    /// Length of sub-task `state`'s primitive, m.
+    pub fn length(&self, state: usize) -> f64 {
+        self.segments[state].length
+    }
+
+    /// The closest point of sub-task `state`'s primitive to `tool`, searched within
+    /// `window` of arc length `around` (the whole primitive when `None`).
+    pub fn closest(
+        &self,
+        state: usize,
+        tool: &Vector3<f64>,
+        around: Option<f64>,
+        window: f64,
+    ) -> ClosestPoint {
+        self.segments[state].closest(tool, around, window)
+    }
+
+    /// The sub-task whose primitive is nearest to `tool` (a full search of each).
+    pub fn nearest(&self, tool: &Vector3<f64>) -> (usize, ClosestPoint) {
+        let mut best = (0, self.closest(0, tool, None, 0.0));
+        for state in 1..self.segments.len() {
+            let c = self.closest(state, tool, None, 0.0);
+            if c.distance < best.1.distance {
+                best = (state, c);
+            }
+        }
+        best
+    }
+}
+
+/// The fixture of one sub-task as it is being tracked.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixtureSlot {
+    /// The sub-task (task state, = segment of the trained path).
+    pub state: usize,
+    /// The tracked closest point.
+    pub closest: ClosestPoint,
+    /// The slot's current c_τ (rate-limited towards its target).
+    pub c_tau: f64,
+}
+
+/// What the fixture computed on one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FixtureOutput {
+    /// Linear tool velocity, m/s, before speed limits and keep-out.
+    pub velocity: Vector3<f64>,
+    /// The fixture's sub-task (the one blended towards during a switch).
+    pub state: Option<usize>,
+    /// Effective c_τ of that sub-task's fixture.
+    pub c_tau: f64,
+    /// Blend weight of that sub-task (1 outside a switch).
+    pub blend: f64,
+    /// Distance from the tool to that sub-task's primitive, m.
+    pub distance: f64,
+    /// Arc length of the closest point on that primitive, m.
+    pub s: f64,
+}
+
+/// The intent the fixture needs: which sub-task is most probable, its probabilities, and
+/// how old the newest intent is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntentView<'a> {
+    /// Per-state probabilities (one per task state).
+    pub probabilities: &'a [f64],
+    /// The most probable state.
+    pub most_probable: usize,
+    /// Age of the intent, s.
+    pub age: f64,
+}
+
+/// The fixture's state across ticks: the sub-task being followed, and the one it is
+/// blending away from during a switch.
+#[derive(Debug, Clone)]
+pub struct Fixture {
+    config: FixtureConfig,
+    geometry: FixtureGeometry,
+    current: Option<FixtureSlot>,
+    previous: Option<FixtureSlot>,
+    /// Progress of the running switch, 0 → 1.
+    progress: f64,
+    /// A switch requested while one was running; starts when that one ends.
+    pending: Option<usize>,
+}
+
+impl Fixture {
+    /// A fixture over the sub-tasks of `geometry`.
+    pub fn new(config: FixtureConfig, geometry: FixtureGeometry) -> Self {
+        Fixture {
+            config,
+            geometry,
+            current: None,
+            previous: None,
+            progress: 1.0,
+            pending: None,
+        }
+    }
+
+    /// The geometry.
+    pub fn geometry(&self) -> &FixtureGeometry {
+        &self.geometry
+    }
+
+    /// Forgets the tracked sub-task (the next tick starts from the nearest one).
+    pub fn reset(&mut self) {
+        self.current = None;
+        self.previous = None;
+        self.progress = 1.0;
+        self.pending = None;
+    }
+
+    /// Whether a switch between sub-tasks is being blended.
+    pub fn is_switching(&self) -> bool {
+        self.previous.is_some()
+    }
+
+    /// One tick: tracks the closest points, follows the sub-task the mode asks for, and
+    /// returns v = c([D] + c_τ⟨D⟩)f blended over a switch. `force` is the filtered,
+    /// dead-banded operator force (N), `compliance` c in (m/s)/N.
+    pub fn update(
+        &mut self,
+        tool: &Vector3<f64>,
+        force: &Vector3<f64>,
+        compliance: f64,
+        intent: Option<IntentView<'_>>,
+        dt: f64,
+    ) -> FixtureOutput {
+        if self.config.mode == AssistMode::Off {
+            return FixtureOutput {
+                velocity: force * compliance,
+                state: None,
+                c_tau: 1.0,
+                blend: 1.0,
+                distance: f64::NAN,
+                s: f64::NAN,
+            };
+        }
+        let window = self.config.search_window;
+        // Track the closest points of the slots that exist.
+        let mut current = match self.current {
+            Some(mut slot) => {
+                slot.closest =
+                    self.geometry
+                        .closest(slot.state, tool, Some(slot.closest.s), window);
+                slot
+            }
+            None => {
+                let (state, closest) = self.geometry.nearest(tool);
+                let mut slot = FixtureSlot {
+                    state,
+                    closest,
+                    c_tau: 1.0,
+                };
+                slot.c_tau = self.target_c_tau(&slot, intent);
+                slot
+            }
+        };
+        if let Some(prev) = self.previous.as_mut() {
+            prev.closest = self
+                .geometry
+                .closest(prev.state, tool, Some(prev.closest.s), window);
+        }
+        self.current = Some(current);
+
+        // Which sub-task should the fixture follow?
+        let wanted = match self.config.mode {
+            AssistMode::Adaptive => intent
+                .filter(|i| age_gain(&self.config, i.age) > 0.0)
+                .map(|i| i.most_probable)
+                .filter(|&s| s < self.geometry.len()),
+            AssistMode::Hard => self.geometric_successor(&current, tool),
+            AssistMode::Off => None,
+        };
+        if let Some(state) = wanted {
+            self.request(state, tool);
+        }
+
+        // Advance the running blend.
+        if self.previous.is_some() {
+            self.progress = if self.config.switch_time > 0.0 {
+                (self.progress + dt.max(0.0) / self.config.switch_time).min(1.0)
+            } else {
+                1.0
+            };
+            if self.progress >= 1.0 {
+                self.previous = None;
+                if let Some(state) = self.pending.take() {
+                    self.request(state, tool);
+                }
+            }
+        }
+
+        // Rate-limit each slot's c_τ towards its target.
+        let max_step = self.config.c_tau_rate * dt.max(0.0);
+        current = self.current.expect("set above");
+        current.c_tau += (self.target_c_tau(&current, intent) - current.c_tau).clamp(-max_step, max_step);
+        self.current = Some(current);
+        if let Some(mut prev) = self.previous {
+            prev.c_tau += (self.target_c_tau(&prev, intent) - prev.c_tau).clamp(-max_step, max_step);
+            self.previous = Some(prev);
+        }
+
+        let w = if self.previous.is_some() {
+            smoothstep(self.progress)
+        } else {
+            1.0
+        };
+        let mut shape = self.slot_matrix(&current, tool, force) * w;
+        if let Some(prev) = self.previous {
+            shape += self.slot_matrix(&prev, tool, force) * (1.0 - w);
+        }
+        FixtureOutput {
+            velocity: shape * force * compliance,
+            state: Some(current.state),
+            c_tau: current.c_tau,
+            blend: w,
+            distance: current.closest.distance,
+            s: current.closest.s,
+        }
+    }
+
+    /// Asks the fixture to follow sub-task `state` (a switch starts, reverses, or waits).
+    fn request(&mut self, state: usize, tool: &Vector3<f64>) {
+        let current = self.current.expect("tracked before a request");
+        if state == current.state {
+            self.pending = None;
+            return;
+        }
+        match self.previous {
+            Some(prev) if prev.state == state => {
+                // Going back to where the blend came from: swap, and mirror the progress,
+                // which keeps the blend weight (smoothstep is symmetric) continuous.
+                self.previous = Some(current);
+                self.current = Some(prev);
+                self.progress = 1.0 - self.progress;
+                self.pending = None;
+            }
+            Some(_) => self.pending = Some(state),
+            None => {
+                let closest = self.geometry.closest(state, tool, None, 0.0);
+                self.previous = Some(current);
+                self.current = Some(FixtureSlot {
+                    state,
+                    closest,
+                    // The new fixture starts as stiff as the old one was.
+                    c_tau: current.c_tau,
+                });
+                self.progress = 0.0;
+                self.pending = None;
+            }
+        }
+    }
+
+    /// In `hard` mode the sub-task is the path segment the tool is on: at either end of the
+    /// current primitive, the neighbour takes over when it is nearer.
+    fn geometric_successor(&self, current: &FixtureSlot, tool: &Vector3<f64>) -> Option<usize> {
+        let length = self.geometry.length(current.state);
+        let end_tolerance = 1e-9;
+        let neighbour = if current.closest.s >= length - end_tolerance
+            && current.state + 1 < self.geometry.len()
+        {
+            current.state + 1
+        } else if current.closest.s <= end_tolerance && current.state > 0 {
+            current.state - 1
+        } else {
+            return None;
+        };
+        let c = self.geometry.closest(neighbour, tool, None, 0.0);
+        (c.distance < current.closest.distance).then_some(neighbour)
+    }
+
+    /// The c_τ a slot is heading for: the mode's value, faded by distance (and for the
+    /// adaptive mode by the intent's age); a missing intent is `off`.
+    fn target_c_tau(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
+        let stiff = match self.config.mode {
+            AssistMode::Off => return 1.0,
+            AssistMode::Hard => self.config.hard_c_tau,
+            AssistMode::Adaptive => match intent {
+                None => return 1.0,
+                Some(i) => {
+                    let p = i.probabilities.get(slot.state).copied().unwrap_or(0.0);
+                    let c = adaptive_c_tau(&self.config, p);
+                    1.0 - age_gain(&self.config, i.age) * (1.0 - c)
+                }
+            },
+        };
+        1.0 - distance_gain(&self.config, slot.closest.distance) * (1.0 - stiff)
+    }
+
+    /// [D] + c_τ⟨D⟩ of one slot, with D = t′ + k_e·e.
+    fn slot_matrix(
+        &self,
+        slot: &FixtureSlot,
+        tool: &Vector3<f64>,
+        force: &Vector3<f64>,
+    ) -> Matrix3<f64> {
+        let t = slot.closest.tangent;
+        let t = if t.dot(force) >= 0.0 { t } else { -t };
+        let e = slot.closest.point - tool;
+        fixture_matrix(&(t + e * self.config.error_gain), slot.c_tau)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::task::TaskDescription;
+
+    #[test]
+    fn projector_is_idempotent_symmetric_and_keeps_d() {
+        let d = Vector3::new(0.3, -1.2, 0.7);
+        let p = projector(&d);
+        assert!((p * p - p).norm() < 1e-14);
+        assert!((p - p.transpose()).norm() < 1e-15);
+        assert!((p * d - d).norm() < 1e-14);
+        let orth = d.cross(&Vector3::x());
+        assert!((p * orth).norm() < 1e-14);
+        assert_eq!(projector(&Vector3::zeros()), Matrix3::zeros());
+        assert_eq!(fixture_matrix(&d, 1.0), Matrix3::identity());
+        assert!((fixture_matrix(&d, 0.0) - p).norm() < 1e-15);
+    }
+
+    #[test]
+    fn schedules_are_monotone_and_hit_their_ends() {
+        let c = FixtureConfig::default();
+        assert!((adaptive_c_tau(&c, 0.0) - c.c_tau_unsure).abs() < 1e-15);
+        assert!((adaptive_c_tau(&c, 1.0) - c.c_tau_sure).abs() < 1e-15);
+        let mut last = f64::INFINITY;
+        for i in 0..=100 {
+            let v = adaptive_c_tau(&c, i as f64 / 100.0);
+            assert!(v <= last);
+            last = v;
+        }
+        assert_eq!(age_gain(&c, 0.0), 1.0);
+        assert_eq!(age_gain(&c, c.fade_start_age), 1.0);
+        assert!((age_gain(&c, (c.fade_start_age + c.fade_end_age) / 2.0) - 0.5).abs() < 1e-12);
+        assert_eq!(age_gain(&c, c.fade_end_age), 0.0);
+        assert_eq!(age_gain(&c, f64::NAN), 0.0);
+        assert_eq!(distance_gain(&c, 0.0), 1.0);
+        assert_eq!(distance_gain(&c, c.release_distance + 1.0), 0.0);
+    }
+
+    #[test]
+    fn closest_point_on_an_arc_matches_the_analytic_answer() {
+        let task = TaskDescription::builtin("object3d").unwrap();
+        let geometry = FixtureGeometry::new(&task.trained_path(), 0.005);
+        // S2 is a half circle of radius 0.1 about −x; a point off the circle's plane and
+        // radius projects to the circle point in the direction of its in-plane offset.
+        let seg = task.trained_path().segments()[1];
+        let Primitive::Arc { center, .. } = seg.primitive else {
+            panic!("S2 is an arc")
+        };
+        let center = from_array(center);
+        let dir = Vector3::new(0.0, -0.6, 0.8).normalize(); // in the y-z plane
+        let tool = center + dir * 0.13 + Vector3::new(0.02, 0.0, 0.0);
+        let expected = center + dir * 0.1;
+        let c = geometry.closest(1, &tool, None, 0.0);
+        assert!((c.point - expected).norm() < 1e-12, "{}", (c.point - expected).norm());
+        assert!(c.tangent.dot(&dir).abs() < 1e-12);
+        // The windowed search from a nearby previous point finds the same.
+        let w = geometry.closest(1, &tool, Some(c.s + 0.03), 0.05);
+        assert!((w.s - c.s).abs() < 1e-12);
+        // The window keeps the search local: from far along the arc it stays there.
+        let far = geometry.closest(1, &tool, Some(geometry.length(1)), 0.02);
+        assert!(far.s > geometry.length(1) - 0.03);
+    }
+}
