@@ -83,7 +83,8 @@ pub struct FixtureConfig {
     pub release_distance: f64,
     /// Time over which the fixture blends from one sub-task's primitive to the next, s.
     pub switch_time: f64,
-    /// Fastest change of c_τ, 1/s (removes steps when the recogniser's probability jumps).
+    /// Fastest change of the probability-driven stiffness, 1/s (removes steps when the
+    /// recogniser's probability jumps; the age fade is not slowed by it).
     pub c_tau_rate: f64,
     /// Half-width of the arc-length window searched around the previous closest point, m.
     pub search_window: f64,
@@ -108,7 +109,7 @@ impl Default for FixtureConfig {
             capture_distance: 0.05,
             release_distance: 0.10,
             switch_time: 0.1,
-            c_tau_rate: 200.0,
+            c_tau_rate: 10.0,
             search_window: 0.05,
             polyline_step: 0.005,
         }
@@ -152,8 +153,8 @@ pub struct IkConfig {
 impl Default for IkConfig {
     fn default() -> Self {
         IkConfig {
-            max_damping: 0.3,
-            singular_threshold: 0.08,
+            max_damping: 0.1,
+            singular_threshold: 0.04,
             joint_limit_margin: 0.2,
             velocity_fraction: 0.95,
         }

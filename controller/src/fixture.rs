@@ -21,8 +21,10 @@
 //! the millimetres that matter here, and the f64 refinement removes even that.
 //!
 //! **Switching sub-tasks** blends the fixture of the old primitive into the new one with a
-//! smoothstep weight over `switch_time`, each with its own c_τ; c_τ itself changes at most
-//! `c_tau_rate` per second. The command is therefore continuous in time.
+//! smoothstep weight over `switch_time`, each with its own c_τ. The stiffness that the
+//! recogniser's probability asks for changes at most `c_tau_rate` per second; the fades
+//! with distance and intent age are continuous functions. The command is therefore
+//! continuous in time.
 
 use crate::config::{AssistMode, FixtureConfig};
 use nalgebra::{Matrix3, Vector3};
@@ -262,7 +264,9 @@ pub struct FixtureSlot {
     pub state: usize,
     /// The tracked closest point.
     pub closest: ClosestPoint,
-    /// The slot's current c_τ (rate-limited towards its target).
+    /// The stiffness the mode asks for (c_τ before the fades), rate-limited.
+    pub stiffness: f64,
+    /// The slot's effective c_τ: the stiffness faded by distance and intent age.
     pub c_tau: f64,
 }
 
@@ -363,7 +367,7 @@ impl Fixture {
         }
         let window = self.config.search_window;
         // Track the closest points of the slots that exist.
-        let mut current = match self.current {
+        let current = match self.current {
             Some(mut slot) => {
                 slot.closest =
                     self.geometry
@@ -375,9 +379,10 @@ impl Fixture {
                 let mut slot = FixtureSlot {
                     state,
                     closest,
+                    stiffness: 1.0,
                     c_tau: 1.0,
                 };
-                slot.c_tau = self.target_c_tau(&slot, intent);
+                slot.stiffness = self.stiffness_target(&slot, intent);
                 slot
             }
         };
@@ -416,15 +421,19 @@ impl Fixture {
             }
         }
 
-        // Rate-limit each slot's c_τ towards its target.
+        // Rate-limit each slot's stiffness towards its target, then apply the (continuous)
+        // fades with distance and intent age.
         let max_step = self.config.c_tau_rate * dt.max(0.0);
-        current = self.current.expect("set above");
-        current.c_tau += (self.target_c_tau(&current, intent) - current.c_tau).clamp(-max_step, max_step);
-        self.current = Some(current);
-        if let Some(mut prev) = self.previous {
-            prev.c_tau += (self.target_c_tau(&prev, intent) - prev.c_tau).clamp(-max_step, max_step);
-            self.previous = Some(prev);
-        }
+        let settle = |slot: Option<FixtureSlot>| {
+            slot.map(|mut slot| {
+                let target = self.stiffness_target(&slot, intent);
+                slot.stiffness += (target - slot.stiffness).clamp(-max_step, max_step);
+                slot.c_tau = 1.0 - self.gain(&slot, intent) * (1.0 - slot.stiffness);
+                slot
+            })
+        };
+        (self.current, self.previous) = (settle(self.current), settle(self.previous));
+        let current = self.current.expect("set above");
 
         let w = if self.previous.is_some() {
             smoothstep(self.progress)
@@ -469,6 +478,7 @@ impl Fixture {
                     state,
                     closest,
                     // The new fixture starts as stiff as the old one was.
+                    stiffness: current.stiffness,
                     c_tau: current.c_tau,
                 });
                 self.progress = 0.0;
@@ -495,22 +505,32 @@ impl Fixture {
         (c.distance < current.closest.distance).then_some(neighbour)
     }
 
-    /// The c_τ a slot is heading for: the mode's value, faded by distance (and for the
-    /// adaptive mode by the intent's age); a missing intent is `off`.
-    fn target_c_tau(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
-        let stiff = match self.config.mode {
-            AssistMode::Off => return 1.0,
+    /// The c_τ the mode asks for before the fades: `hard_c_tau`, or the adaptive schedule
+    /// of the probability of the slot's sub-task (unchanged while there is no intent:
+    /// the age fade then makes the fixture `off` anyway).
+    fn stiffness_target(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
+        match self.config.mode {
+            AssistMode::Off => 1.0,
             AssistMode::Hard => self.config.hard_c_tau,
             AssistMode::Adaptive => match intent {
-                None => return 1.0,
+                None => slot.stiffness,
                 Some(i) => {
                     let p = i.probabilities.get(slot.state).copied().unwrap_or(0.0);
-                    let c = adaptive_c_tau(&self.config, p);
-                    1.0 - age_gain(&self.config, i.age) * (1.0 - c)
+                    adaptive_c_tau(&self.config, p)
                 }
             },
-        };
-        1.0 - distance_gain(&self.config, slot.closest.distance) * (1.0 - stiff)
+        }
+    }
+
+    /// How much of the stiffness acts: the distance fade, and in the adaptive mode the
+    /// intent-age fade (a missing intent is `off`).
+    fn gain(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
+        let distance = distance_gain(&self.config, slot.closest.distance);
+        match self.config.mode {
+            AssistMode::Off => 0.0,
+            AssistMode::Hard => distance,
+            AssistMode::Adaptive => intent.map_or(0.0, |i| age_gain(&self.config, i.age)) * distance,
+        }
     }
 
     /// [D] + c_τ⟨D⟩ of one slot, with D = t′ + k_e·e.

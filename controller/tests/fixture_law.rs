@@ -1,0 +1,283 @@
+//! The control law through the public per-tick API: c_τ = 0, 1 and in between; guidance
+//! back to the path; sub-task switches without jumps; the adaptive fade with intent age.
+
+mod common;
+
+use common::*;
+use controller::fixture::{Fixture, FixtureGeometry};
+use controller::{AssistMode, CommandMode, Controller, ControllerConfig, Intent};
+use nalgebra::{Vector3, Vector6};
+use proptest::prelude::*;
+use shm_types::arm::ArmDescription;
+use shm_types::task::TaskDescription;
+
+/// A frame at the tool: u along the path, n1, n2 across it.
+fn frame() -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+    let u = Vector3::new(0.2, 1.0, 0.1).normalize();
+    let n1 = u.cross(&Vector3::z()).normalize();
+    let n2 = u.cross(&n1);
+    (u, n1, n2)
+}
+
+fn config(mode: AssistMode, c_tau: f64) -> ControllerConfig {
+    let mut c = ControllerConfig::with_mode(mode);
+    c.fixture.hard_c_tau = c_tau;
+    c.admittance.force_deadband = 0.0;
+    c.admittance.torque_deadband = 0.0;
+    c
+}
+
+/// A line path through the tool along u (the tool 0.1 m after its start).
+fn line_through(tool: Vector3<f64>, u: Vector3<f64>) -> TaskDescription {
+    task_at(tool - u * 0.1, &line(1, [u.x, u.y, u.z], 0.5), None)
+}
+
+/// The linear twist after the wrench filter has settled, with the arm held still.
+fn settled_twist(controller: &mut Controller, sim: &mut Sim, f: Vector3<f64>) -> Vector6<f64> {
+    for _ in 0..1500 {
+        let input = sim.input(force(f), None);
+        let command = *controller.tick(&input);
+        assert_eq!(command.mode, CommandMode::Velocity);
+        sim.time += DT;
+    }
+    let twist = controller.report().twist;
+    // The joints realise the twist: the pose is well conditioned, so DLS is exact.
+    let qdot = Vector6::from_row_slice(&controller.command().joint_velocities);
+    let realised = jacobian(&sim.arm, &sim.q) * qdot;
+    assert!(controller.report().ik.unwrap().velocity_scale == 1.0);
+    assert!((realised - twist).norm() < 1e-9, "J·q̇ {realised} vs twist {twist}");
+    twist
+}
+
+#[test]
+fn c_tau_zero_removes_orthogonal_motion_one_is_plain_admittance_between_scales() {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (u, n1, n2) = frame();
+    let task = line_through(tool(&arm, &q), u);
+    let f = u * 2.0 + n1 * 3.0 - n2 * 1.5;
+    let c = config(AssistMode::Hard, 0.0).admittance.translational_compliance;
+    for c_tau in [0.0, 0.25, 0.6, 1.0] {
+        let mut controller = Controller::new(config(AssistMode::Hard, c_tau), arm, &task).unwrap();
+        let mut sim = Sim::new(arm, q);
+        let v = settled_twist(&mut controller, &mut sim, f).fixed_rows::<3>(0).into_owned();
+        let along = v.dot(&u);
+        let across = v - u * along;
+        assert!((along - c * f.dot(&u)).abs() < 1e-12, "c_τ {c_tau}: along {along}");
+        let expected_across = (f - u * f.dot(&u)) * (c * c_tau);
+        assert!(
+            (across - expected_across).norm() < 1e-12,
+            "c_τ {c_tau}: across {across} vs {expected_across}"
+        );
+        if c_tau == 0.0 {
+            assert!(across.norm() < 1e-14, "hard fixture leaks {}", across.norm());
+        }
+        if c_tau == 1.0 {
+            assert!((v - f * c).norm() < 1e-14, "plain admittance");
+        }
+    }
+    // `off` is plain admittance whatever the path.
+    let mut controller = Controller::new(config(AssistMode::Off, 0.0), arm, &task).unwrap();
+    let mut sim = Sim::new(arm, q);
+    let v = settled_twist(&mut controller, &mut sim, f).fixed_rows::<3>(0).into_owned();
+    assert!((v - f * c).norm() < 1e-14);
+}
+
+proptest! {
+    /// At any point of a line or an arc, with the tool on the primitive, the fixture's
+    /// velocity is c·(f_t + c_τ·f_⊥).
+    #[test]
+    fn fixture_splits_any_force_by_c_tau(
+        c_tau in 0.0f64..=1.0,
+        fx in -20.0f64..20.0, fy in -20.0f64..20.0, fz in -20.0f64..20.0,
+        state in 0usize..6,
+        at in 0.05f64..0.95,
+    ) {
+        let task = TaskDescription::builtin("object3d").unwrap();
+        let path = task.trained_path();
+        let segment = path.segments()[state];
+        let s = at * segment.primitive.length();
+        let p = segment.primitive.point_at(s);
+        let t = segment.primitive.tangent_at(s);
+        let (tool, t) = (Vector3::new(p[0], p[1], p[2]), Vector3::new(t[0], t[1], t[2]));
+        let mut config = config(AssistMode::Hard, c_tau).fixture;
+        config.mode = AssistMode::Hard;
+        let mut fixture = Fixture::new(config, FixtureGeometry::new(&path, config.polyline_step));
+        let f = Vector3::new(fx, fy, fz);
+        let out = fixture.update(&tool, &f, 0.01, None, DT);
+        prop_assert_eq!(out.state, Some(state));
+        let expected = (t * f.dot(&t) + (f - t * f.dot(&t)) * c_tau) * 0.01;
+        prop_assert!((out.velocity - expected).norm() < 1e-9 * (1.0 + f.norm()),
+            "{} vs {}", out.velocity, expected);
+    }
+}
+
+#[test]
+fn guidance_brings_the_tool_back_to_the_path() {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (u, n1, _) = frame();
+    // The path runs 1 cm beside the tool.
+    let task = line_through(tool(&arm, &q) + n1 * 0.01, u);
+    let line_start = tool(&arm, &q) + n1 * 0.01 - u * 0.1;
+    let distance = |p: Vector3<f64>| {
+        let d = p - line_start;
+        (d - u * d.dot(&u)).norm()
+    };
+    let run = |mode: AssistMode| {
+        let mut controller = Controller::new(config(mode, 0.0), arm, &task).unwrap();
+        let mut sim = Sim::new(arm, q);
+        let mut distances = Vec::new();
+        // The operator pushes along the path only, 8 N, for 2.5 s.
+        for _ in 0..2500 {
+            sim.step(&mut controller, force(u * 8.0), None);
+            distances.push(distance(sim.tool()));
+        }
+        (distances, sim.tool())
+    };
+    let (hard, end) = run(AssistMode::Hard);
+    assert!((distance(tool(&arm, &q)) - 0.01).abs() < 1e-12);
+    assert!(*hard.last().unwrap() < 5e-4, "still {} m off the path", hard.last().unwrap());
+    // It approaches without overshoot.
+    assert!(hard.windows(2).all(|w| w[1] <= w[0] + 1e-7));
+    assert!((end - tool(&arm, &q)).dot(&u) > 0.05, "the tool moved along the path");
+    // Without the fixture the tool stays beside the path.
+    let (off, _) = run(AssistMode::Off);
+    assert!((off.last().unwrap() - 0.01).abs() < 5e-4, "{}", off.last().unwrap());
+}
+
+/// Two states meeting at the tool at a right angle.
+fn corner_task(arm: &ArmDescription, q: &[f64; 6]) -> (TaskDescription, Vector3<f64>, Vector3<f64>) {
+    let (u, n1, _) = frame();
+    let p = tool(arm, q);
+    let gestemes = format!("{}, {}", line(1, [u.x, u.y, u.z], 0.1), line(2, [n1.x, n1.y, n1.z], 0.1));
+    (task_at(p - u * 0.1, &gestemes, None), u, n1)
+}
+
+/// The largest tick-to-tick change of the linear twist over a run in which the intent
+/// switches between the two states at the given ticks; the arm is held still.
+fn largest_step(switch_time: f64, switches: &[(usize, usize)]) -> (f64, f64, Vector3<f64>) {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (task, u, n1) = corner_task(&arm, &q);
+    let mut c = config(AssistMode::Adaptive, 0.0);
+    c.fixture.switch_time = switch_time;
+    let mut controller = Controller::new(c, arm, &task).unwrap();
+    let mut sim = Sim::new(arm, q);
+    let f = (u + n1) * 4.0;
+    let mut state = 0;
+    let mut last: Option<Vector3<f64>> = None;
+    let mut largest = 0.0f64;
+    let mut largest_joint = 0.0f64;
+    let mut last_qdot = [0.0; 6];
+    for tick in 0..800 {
+        if let Some(&(_, s)) = switches.iter().find(|(t, _)| *t == tick) {
+            state = s;
+        }
+        let input = sim.input(force(f), Some(Intent::certain(state, 2, sim.time)));
+        let command = *controller.tick(&input);
+        sim.time += DT;
+        let v = controller.report().twist.fixed_rows::<3>(0).into_owned();
+        // Skip the filter's rise at the start: switches come after it has settled.
+        if tick > 400 {
+            largest = largest.max((v - last.unwrap()).norm());
+            let dq = command
+                .joint_velocities
+                .iter()
+                .zip(last_qdot)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            largest_joint = largest_joint.max(dq);
+        }
+        last = Some(v);
+        last_qdot = command.joint_velocities;
+    }
+    (largest, largest_joint, last.unwrap())
+}
+
+#[test]
+fn switching_sub_tasks_does_not_make_the_command_jump() {
+    let c = config(AssistMode::Adaptive, 0.0);
+    // Without a switch the settled command does not change at all.
+    let (steady, _, _) = largest_step(0.1, &[]);
+    assert!(steady < 1e-9, "{steady}");
+    // An instant switch jumps: the reference the blend is measured against.
+    let (instant, instant_joint, end_instant) = largest_step(0.0, &[(500, 1)]);
+    let (blended, blended_joint, end_blended) = largest_step(c.fixture.switch_time, &[(500, 1)]);
+    assert!(instant > 0.01, "an instant switch should jump, changed only {instant} m/s");
+    assert!(blended < instant / 30.0, "blended step {blended} vs instant {instant}");
+    assert!(blended_joint < instant_joint / 30.0);
+    // Both end on the same command: the second state's fixture.
+    assert!((end_instant - end_blended).norm() < 1e-9);
+    // Switching back in the middle of a blend, and on again while blending: still smooth.
+    let (back_and_forth, _, _) = largest_step(c.fixture.switch_time, &[(500, 1), (540, 0), (560, 1)]);
+    assert!(back_and_forth < instant / 30.0, "{back_and_forth}");
+}
+
+#[test]
+fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (u, n1, _) = frame();
+    let task = line_through(tool(&arm, &q), u);
+    let c = config(AssistMode::Adaptive, 0.0);
+    let fc = c.fixture;
+
+    // Probability → c_τ, fresh intents, after settling.
+    let c_tau_for = |p: f64| {
+        let mut controller = Controller::new(c, arm, &task).unwrap();
+        let mut sim = Sim::new(arm, q);
+        for _ in 0..50 {
+            let mut intent = Intent::certain(0, 1, sim.time);
+            intent.probabilities[0] = p;
+            let input = sim.input(force(n1 * 5.0), Some(intent));
+            controller.tick(&input);
+            sim.time += DT;
+        }
+        controller.report().fixture.c_tau
+    };
+    let sure = c_tau_for(1.0);
+    let middle = c_tau_for((fc.p_sure + fc.p_unsure) / 2.0);
+    let unsure = c_tau_for(0.2);
+    assert!((sure - fc.c_tau_sure).abs() < 1e-12, "{sure}");
+    assert!((unsure - fc.c_tau_unsure).abs() < 1e-12, "{unsure}");
+    assert!((middle - (fc.c_tau_sure + fc.c_tau_unsure) / 2.0).abs() < 1e-12);
+
+    // One intent, then none: c_τ stays stiff to fade_start_age, reaches 1 by fade_end_age.
+    let mut controller = Controller::new(c, arm, &task).unwrap();
+    let mut sim = Sim::new(arm, q);
+    let intent = Intent::certain(0, 1, 0.0);
+    let mut by_age = Vec::new();
+    for _ in 0..20 {
+        let input = sim.input(force(n1 * 5.0), Some(intent));
+        controller.tick(&input);
+        by_age.push((sim.time, controller.report().fixture.c_tau));
+        sim.time += DT;
+    }
+    for &(age, c_tau) in &by_age {
+        if age <= fc.fade_start_age + 1e-12 {
+            assert!((c_tau - fc.c_tau_sure).abs() < 1e-12, "age {age}: {c_tau}");
+        }
+        if age >= fc.fade_end_age - 1e-12 {
+            assert_eq!(c_tau, 1.0, "age {age}");
+        }
+    }
+    assert!(by_age.windows(2).all(|w| w[1].1 >= w[0].1), "fade is monotone: {by_age:?}");
+    // In between it follows the documented linear fade exactly.
+    let mut inside = 0;
+    for &(age, c_tau) in &by_age {
+        let expected = 1.0 - controller::fixture::age_gain(&fc, age) * (1.0 - fc.c_tau_sure);
+        assert!((c_tau - expected).abs() < 1e-9, "age {age}: {c_tau} vs {expected}");
+        if age > fc.fade_start_age && age < fc.fade_end_age {
+            assert!(c_tau > fc.c_tau_sure && c_tau < 1.0);
+            inside += 1;
+        }
+    }
+    assert!(inside >= 3, "the fade was sampled inside: {by_age:?}");
+
+    // No intent ever: off.
+    let mut controller = Controller::new(c, arm, &task).unwrap();
+    let mut sim = Sim::new(arm, q);
+    sim.step(&mut controller, force(n1 * 5.0), None);
+    assert_eq!(controller.report().fixture.c_tau, 1.0);
+}
