@@ -139,13 +139,19 @@ impl Default for KeepOutConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IkConfig {
-    /// Largest damping λ, reached at a singularity (KTH's PowerCube arm used ≈ 0.3).
+    /// Largest damping λ, reached at a singularity. (KTH's PowerCube arm used λ ≈ 0.3 in
+    /// its own scaling; the σ of this Jacobian, mixing m and rad rows, are ≈ 0.05–0.2 at
+    /// ordinary poses, so the damping here is scaled to that.)
     pub max_damping: f64,
     /// Smallest singular value of the weighted Jacobian below which damping starts.
     pub singular_threshold: f64,
-    /// Distance to a joint limit inside which a joint is weighted so that it moves less
-    /// towards that limit, rad.
+    /// Distance to a joint limit inside which a joint heading for it is damped, rad.
     pub joint_limit_margin: f64,
+    /// Scale μ₀ of the joint-limit damping μ² = μ₀²·((margin/d)² − 1).
+    pub joint_limit_damping: f64,
+    /// A joint approaching a limit inside the margin is slowed so that it would need at
+    /// least this long to reach it, s.
+    pub joint_limit_horizon: f64,
     /// Fraction of each joint's maximum velocity that the command may use (uniform scaling).
     pub velocity_fraction: f64,
 }
@@ -156,6 +162,8 @@ impl Default for IkConfig {
             max_damping: 0.1,
             singular_threshold: 0.04,
             joint_limit_margin: 0.2,
+            joint_limit_damping: 0.3,
+            joint_limit_horizon: 0.1,
             velocity_fraction: 0.95,
         }
     }
@@ -349,6 +357,8 @@ impl ControllerConfig {
         non_negative("ik.max_damping", i.max_damping)?;
         positive("ik.singular_threshold", i.singular_threshold)?;
         positive("ik.joint_limit_margin", i.joint_limit_margin)?;
+        non_negative("ik.joint_limit_damping", i.joint_limit_damping)?;
+        positive("ik.joint_limit_horizon", i.joint_limit_horizon)?;
         if !(i.velocity_fraction > 0.0 && i.velocity_fraction <= 1.0) {
             return Err(ConfigError {
                 field: "ik.velocity_fraction",

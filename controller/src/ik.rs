@@ -1,21 +1,23 @@
-//! Joint velocities from a tool twist: weighted damped least squares.
+//! Joint velocities from a tool twist: damped least squares with joint-limit damping.
 //!
 //! ```text
-//! q̇ = W^{-1/2} · A⁺_λ · ẋ,   A = J W^{-1/2},   A⁺_λ = Σ_i σ_i/(σ_i² + λ²) · v_i u_iᵀ
+//! q̇ = A⁺_λ ẋ = Σ_i σ_i/(σ_i² + λ²) · v_i u_iᵀ ẋ          (J = U Σ Vᵀ)
 //! λ² = λ_max² · (1 − (σ_min/σ_0)²)   when σ_min < σ_0, else 0
 //! ```
 //!
 //! J is the tool-point Jacobian in the base frame (`shm_types::kinematics::tool_jacobian`),
 //! ẋ = (v, ω). Away from singularities λ = 0 and the 6×6 solve is exact, so the tool follows
-//! the twist; as the smallest singular value σ_min of the weighted Jacobian falls below
-//! σ_0 the damping grows smoothly to λ_max (Nakamura–Hanafusa / Maciejewski), trading
-//! accuracy for bounded joint speeds.
+//! the twist; as the smallest singular value σ_min falls below σ_0 the damping grows
+//! smoothly to λ_max (Nakamura–Hanafusa / Maciejewski), trading accuracy for bounded joint
+//! speeds.
 //!
-//! **Joint limits** (a square Jacobian has no null space, so they are a weighting): a first
-//! unweighted solve tells the direction each joint would move; a joint heading towards a
-//! limit closer than `joint_limit_margin` gets the weight w = (margin/distance)², so the
-//! solution moves it less (it slows in proportion to the square of the remaining
-//! distance and never reaches the limit) and the other joints take over.
+//! **Joint limits.** The arm has six joints for a six-dimensional twist: there is no null
+//! space to move in, so avoiding a limit must cost some twist accuracy. A joint heading
+//! towards a limit closer than `joint_limit_margin` (direction from the first solve) gets
+//! its own damping μ² = μ₀²·((margin/d)² − 1), and the regularised normal equations
+//! (JᵀJ + λ²I + diag μ²) q̇ = Jᵀẋ are solved (Cholesky): that joint moves less, the others
+//! take over as far as they can. In the final scaling its approach speed is also capped at
+//! d / `joint_limit_horizon`, so it never reaches the limit (where a PowerCube halts).
 //!
 //! **Velocity limits:** the whole q̇ is scaled by one factor so that no joint exceeds
 //! `velocity_fraction` of its maximum: the direction of the motion is kept.
@@ -50,14 +52,13 @@ pub enum IkError {
     NoConvergence,
 }
 
-/// One damped least-squares solve with the weights `inv_sqrt_w` (diagonal of W^{-1/2}).
+/// One damped least-squares solve: q̇, σ_min, λ.
 fn damped_solve(
     jacobian: &Matrix6<f64>,
-    inv_sqrt_w: &Vector6<f64>,
     twist: &Vector6<f64>,
     config: &IkConfig,
 ) -> Result<(Vector6<f64>, f64, f64), IkError> {
-    let a = jacobian * Matrix6::from_diagonal(inv_sqrt_w);
+    let a = *jacobian;
     let svd = nalgebra::SVD::try_new_unordered(a, true, true, 1e-14, 200)
         .ok_or(IkError::NoConvergence)?;
     let (u, v_t) = match (svd.u, svd.v_t) {
@@ -80,7 +81,7 @@ fn damped_solve(
             scaled[i] = projected[i] * s / denominator;
         }
     }
-    let qdot = (v_t.transpose() * scaled).component_mul(inv_sqrt_w);
+    let qdot = v_t.transpose() * scaled;
     Ok((qdot, sigma_min, damping_sq.sqrt()))
 }
 
@@ -92,34 +93,44 @@ pub fn solve(
     jacobian: &Matrix6<f64>,
     twist: &Vector6<f64>,
 ) -> Result<IkSolution, IkError> {
-    let unweighted = Vector6::repeat(1.0);
-    let (mut qdot, mut sigma_min, mut damping) = damped_solve(jacobian, &unweighted, twist, config)?;
+    let (mut qdot, sigma_min, damping) = damped_solve(jacobian, twist, config)?;
 
-    // Weight the joints heading into a nearby limit, then solve again.
-    let mut inv_sqrt_w = unweighted;
+    // Joints heading into a nearby limit get their own damping μ_i², then solve the
+    // regularised normal equations (JᵀJ + λ²I + diag μ²) q̇ = Jᵀẋ.
+    let margin = config.joint_limit_margin;
+    let mut joint_damping = Vector6::zeros();
     let mut limit_weighted = false;
     for (i, joint) in arm.joints.iter().enumerate() {
-        let distance = if qdot[i] > 0.0 {
-            joint.max_position - q[i]
-        } else {
-            q[i] - joint.min_position
-        };
-        let margin = config.joint_limit_margin;
+        let distance = limit_distance(joint, q[i], qdot[i]);
         if distance < margin {
-            // √w = margin / distance; the floor keeps the weight finite at the limit.
-            inv_sqrt_w[i] = distance.max(1e-6 * margin) / margin;
+            let ratio = margin / distance.max(1e-6 * margin);
+            joint_damping[i] = config.joint_limit_damping.powi(2) * (ratio * ratio - 1.0);
             limit_weighted = true;
         }
     }
     if limit_weighted {
-        (qdot, sigma_min, damping) = damped_solve(jacobian, &inv_sqrt_w, twist, config)?;
+        let normal = jacobian.transpose() * jacobian
+            + Matrix6::from_diagonal(&(joint_damping.add_scalar(damping * damping)));
+        // SPD whenever μ_i² > 0 or λ > 0 covers the weak directions; if not (a singular
+        // Jacobian with no damping), the unweighted solution stands.
+        if let Some(cholesky) = normal.cholesky() {
+            qdot = cholesky.solve(&(jacobian.transpose() * twist));
+        }
     }
 
+    // One factor for all joints: the velocity limits, and the approach to a limit slowed
+    // so that it would take `joint_limit_horizon` to reach it (an exponential approach
+    // that a discrete step shorter than the horizon never crosses).
     let mut velocity_scale: f64 = 1.0;
     for (i, joint) in arm.joints.iter().enumerate() {
-        let limit = config.velocity_fraction * joint.max_velocity;
-        if qdot[i].abs() > limit {
-            velocity_scale = velocity_scale.min(limit / qdot[i].abs());
+        let speed = qdot[i].abs();
+        let mut allowed = config.velocity_fraction * joint.max_velocity;
+        let distance = limit_distance(joint, q[i], qdot[i]);
+        if distance < margin {
+            allowed = allowed.min(distance.max(0.0) / config.joint_limit_horizon);
+        }
+        if speed > allowed {
+            velocity_scale = velocity_scale.min(allowed / speed);
         }
     }
     Ok(IkSolution {
@@ -129,4 +140,13 @@ pub fn solve(
         velocity_scale,
         limit_weighted,
     })
+}
+
+/// Distance from `q` to the limit that the velocity `qdot` heads for, rad.
+fn limit_distance(joint: &shm_types::arm::Joint, q: f64, qdot: f64) -> f64 {
+    if qdot > 0.0 {
+        joint.max_position - q
+    } else {
+        q - joint.min_position
+    }
 }
