@@ -1,0 +1,154 @@
+//! The per-tick path allocates nothing: a counting global allocator around `tick`, over
+//! every branch (all modes, intent switches, keep-out, joint-limit damping, singular pose,
+//! rejections). In its own test binary so the allocator affects no other test.
+
+mod common;
+
+use common::*;
+use controller::{AssistMode, Controller, ControllerConfig, ControllerInput, Intent};
+use nalgebra::Vector3;
+use shm_types::arm::ArmDescription;
+use shm_types::task::TaskDescription;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+thread_local! {
+    // Only the measuring thread counts, so other tests running in parallel threads of the
+    // same binary cannot disturb the count.
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counting() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Which branches a run went through.
+#[derive(Debug, Default)]
+struct Branches {
+    switching: bool,
+    keep_out: bool,
+    limit_damping: bool,
+    singular_damping: bool,
+}
+
+/// Runs the inputs closed-loop and returns the allocations counted during the ticks.
+fn count_during(
+    controller: &mut Controller,
+    sim: &mut Sim,
+    inputs: &[ControllerInput],
+    branches: &mut Branches,
+) -> usize {
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    for input in inputs {
+        let mut input = *input;
+        input.joint_positions = sim.q;
+        let command = *controller.tick(&input);
+        sim.apply(&command);
+        let report = controller.report();
+        branches.switching |= controller.fixture().is_switching();
+        branches.keep_out |= report.clearance.is_some_and(|c| c.allowed_fraction < 1.0);
+        if let Some(ik) = report.ik {
+            branches.limit_damping |= ik.limit_weighted;
+            branches.singular_damping |= ik.damping > 0.0;
+        }
+    }
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.load(Ordering::SeqCst)
+}
+
+#[test]
+fn tick_allocates_nothing_on_any_branch() {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let start = tool(&arm, &q);
+    // A 3-state path through the tool and an obstacle right ahead: the run switches
+    // sub-tasks, enters the keep-out margin, and pushes joints towards their limits.
+    let gestemes = format!(
+        "{}, {}, {}",
+        line(1, [1.0, 0.0, 0.0], 0.05),
+        line(2, [0.0, 1.0, 0.0], 0.05),
+        line(3, [0.0, 0.0, 1.0], 0.05)
+    );
+    let task = task_at(start, &gestemes, Some((start + Vector3::new(0.08, 0.0, 0.0), 0.03)));
+    let object3d = TaskDescription::builtin("object3d").unwrap();
+    let mut total_ticks = 0;
+    let mut branches = Branches::default();
+    for mode in [AssistMode::Off, AssistMode::Hard, AssistMode::Adaptive] {
+        for (task, q0) in [(&task, q), (&object3d, near_singular(&arm)), (&task, {
+            let mut q = q;
+            q[0] = arm.joints[0].max_position - 0.03;
+            q
+        })] {
+            // Build everything (inputs included) before counting.
+            let mut controller = Controller::new(ControllerConfig::with_mode(mode), arm, task).unwrap();
+            let mut sim = Sim::new(arm, q0);
+            let states = task.states.len();
+            let mut inputs = Vec::with_capacity(3000);
+            for k in 0..3000u64 {
+                let t = k as f64 * DT;
+                let mut input = ControllerInput::at_rest(k + 1, t, q0);
+                input.wrench = [40.0, 20.0 * (t * 3.0).sin(), 10.0, 0.3, -0.2 * t, 0.1];
+                let state = ((k / 400) as usize) % states;
+                let mut intent = Intent::certain(state, states, t);
+                intent.probabilities[(state + 1) % states] = 0.3;
+                input.intent = match k % 1000 {
+                    0..=700 => Some(intent),
+                    _ => None, // the newest intent ages: the fixture fades
+                };
+                if k % 997 == 5 {
+                    input.wrench[2] = f64::NAN; // a rejected tick
+                }
+                if k % 1499 == 7 {
+                    input.sequence -= 1; // out of order
+                }
+                inputs.push(input);
+            }
+            let allocations = count_during(&mut controller, &mut sim, &inputs, &mut branches);
+            assert_eq!(allocations, 0, "{mode:?}: {allocations} allocations in the tick path");
+            assert!(controller.counters().rejected_ticks >= 3);
+            total_ticks += controller.counters().ticks;
+        }
+    }
+    assert_eq!(total_ticks, 9 * 3000);
+    assert!(
+        branches.switching && branches.keep_out && branches.limit_damping && branches.singular_damping,
+        "not every branch was exercised: {branches:?}"
+    );
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    // The test above could not fail if the allocator did not count: check that it does.
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let v = std::hint::black_box(vec![1u8; 64]);
+    COUNTING.with(|c| c.set(false));
+    drop(v);
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) >= 1);
+}
