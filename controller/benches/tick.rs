@@ -31,7 +31,11 @@ fn scenario(mode: AssistMode) -> (Controller, Sim) {
         line(2, [0.0, 1.0, 0.0], 0.05),
         line(3, [0.0, 0.0, 1.0], 0.05)
     );
-    let task = task_at(start, &gestemes, Some((start + Vector3::new(0.09, 0.0, 0.0), 0.03)));
+    let task = task_at(
+        start,
+        &gestemes,
+        Some((start + Vector3::new(0.09, 0.0, 0.0), 0.03)),
+    );
     let controller = Controller::new(ControllerConfig::with_mode(mode), arm, &task).unwrap();
     (controller, Sim::new(arm, q))
 }
@@ -42,7 +46,14 @@ fn input_at(sim: &mut Sim, k: u64) -> ControllerInput {
     let mut intent = Intent::certain(state, 3, t);
     intent.probabilities[(state + 1) % 3] = 0.2;
     intent.probabilities[state] = 0.8;
-    let wrench = [8.0, 4.0 * (t * 2.0).sin(), 3.0 * (t * 1.3).cos(), 0.05, 0.0, -0.05];
+    let wrench = [
+        8.0,
+        4.0 * (t * 2.0).sin(),
+        3.0 * (t * 1.3).cos(),
+        0.05,
+        0.0,
+        -0.05,
+    ];
     sim.input(wrench, Some(intent))
 }
 
@@ -54,7 +65,7 @@ fn bench_tick(c: &mut Criterion) {
             b.iter(|| {
                 k += 1;
                 // Stay in the scenario's region: restart the closed loop every 4000 ticks.
-                if k % 4000 == 0 {
+                if k.is_multiple_of(4000) {
                     (controller, sim) = scenario(mode);
                 }
                 let input = input_at(&mut sim, k);

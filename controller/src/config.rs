@@ -300,7 +300,10 @@ impl ControllerConfig {
         };
         positive("nominal_period", self.nominal_period)?;
         let a = &self.admittance;
-        positive("admittance.translational_compliance", a.translational_compliance)?;
+        positive(
+            "admittance.translational_compliance",
+            a.translational_compliance,
+        )?;
         positive("admittance.rotational_compliance", a.rotational_compliance)?;
         non_negative("admittance.force_deadband", a.force_deadband)?;
         non_negative("admittance.torque_deadband", a.torque_deadband)?;

@@ -119,7 +119,11 @@ impl SegmentShape {
         let length = primitive.length();
         let n = ((length / step).ceil() as usize).max(1);
         let vertices = (0..=n)
-            .map(|i| to_parry(&from_array(primitive.point_at(length * i as f64 / n as f64))))
+            .map(|i| {
+                to_parry(&from_array(
+                    primitive.point_at(length * i as f64 / n as f64),
+                ))
+            })
             .collect();
         SegmentShape {
             primitive,
@@ -158,7 +162,10 @@ impl SegmentShape {
                 best_s = (i as f64 + u) * self.step;
             }
         }
-        let (lo, hi) = (first as f64 * self.step, (last.max(first + 1) as f64 * self.step).min(self.length));
+        let (lo, hi) = (
+            first as f64 * self.step,
+            (last.max(first + 1) as f64 * self.step).min(self.length),
+        );
         self.refine(tool, best_s, lo, hi)
     }
 
@@ -529,7 +536,9 @@ impl Fixture {
         match self.config.mode {
             AssistMode::Off => 0.0,
             AssistMode::Hard => distance,
-            AssistMode::Adaptive => intent.map_or(0.0, |i| age_gain(&self.config, i.age)) * distance,
+            AssistMode::Adaptive => {
+                intent.map_or(0.0, |i| age_gain(&self.config, i.age)) * distance
+            }
         }
     }
 
@@ -601,7 +610,11 @@ mod tests {
         let tool = center + dir * 0.13 + Vector3::new(0.02, 0.0, 0.0);
         let expected = center + dir * 0.1;
         let c = geometry.closest(1, &tool, None, 0.0);
-        assert!((c.point - expected).norm() < 1e-12, "{}", (c.point - expected).norm());
+        assert!(
+            (c.point - expected).norm() < 1e-12,
+            "{}",
+            (c.point - expected).norm()
+        );
         assert!(c.tangent.dot(&dir).abs() < 1e-12);
         // The windowed search from a nearby previous point finds the same.
         let w = geometry.closest(1, &tool, Some(c.s + 0.03), 0.05);

@@ -107,7 +107,11 @@ mod tests {
         let far = Vector3::new(0.1 + config.margin + 0.01, 0.0, 0.0);
         assert!((keep_out.limit(&far, &v).0 - v).norm() < 1e-12);
         // Half-way into the margin: half the approach, all of the sideways motion.
-        let mid = Vector3::new(0.1 + (config.margin + config.contact_distance) / 2.0, 0.0, 0.0);
+        let mid = Vector3::new(
+            0.1 + (config.margin + config.contact_distance) / 2.0,
+            0.0,
+            0.0,
+        );
         let (out, c) = keep_out.limit(&mid, &v);
         assert!((c.allowed_fraction - 0.5).abs() < 1e-5);
         assert!((out.dot(&towards) - 0.1).abs() < 1e-5);

@@ -45,7 +45,10 @@ fn settled_twist(controller: &mut Controller, sim: &mut Sim, f: Vector3<f64>) ->
     let qdot = Vector6::from_row_slice(&controller.command().joint_velocities);
     let realised = jacobian(&sim.arm, &sim.q) * qdot;
     assert!(controller.report().ik.unwrap().velocity_scale == 1.0);
-    assert!((realised - twist).norm() < 1e-9, "J·q̇ {realised} vs twist {twist}");
+    assert!(
+        (realised - twist).norm() < 1e-9,
+        "J·q̇ {realised} vs twist {twist}"
+    );
     twist
 }
 
@@ -56,21 +59,32 @@ fn c_tau_zero_removes_orthogonal_motion_one_is_plain_admittance_between_scales()
     let (u, n1, n2) = frame();
     let task = line_through(tool(&arm, &q), u);
     let f = u * 2.0 + n1 * 3.0 - n2 * 1.5;
-    let c = config(AssistMode::Hard, 0.0).admittance.translational_compliance;
+    let c = config(AssistMode::Hard, 0.0)
+        .admittance
+        .translational_compliance;
     for c_tau in [0.0, 0.25, 0.6, 1.0] {
         let mut controller = Controller::new(config(AssistMode::Hard, c_tau), arm, &task).unwrap();
         let mut sim = Sim::new(arm, q);
-        let v = settled_twist(&mut controller, &mut sim, f).fixed_rows::<3>(0).into_owned();
+        let v = settled_twist(&mut controller, &mut sim, f)
+            .fixed_rows::<3>(0)
+            .into_owned();
         let along = v.dot(&u);
         let across = v - u * along;
-        assert!((along - c * f.dot(&u)).abs() < 1e-12, "c_τ {c_tau}: along {along}");
+        assert!(
+            (along - c * f.dot(&u)).abs() < 1e-12,
+            "c_τ {c_tau}: along {along}"
+        );
         let expected_across = (f - u * f.dot(&u)) * (c * c_tau);
         assert!(
             (across - expected_across).norm() < 1e-12,
             "c_τ {c_tau}: across {across} vs {expected_across}"
         );
         if c_tau == 0.0 {
-            assert!(across.norm() < 1e-14, "hard fixture leaks {}", across.norm());
+            assert!(
+                across.norm() < 1e-14,
+                "hard fixture leaks {}",
+                across.norm()
+            );
         }
         if c_tau == 1.0 {
             assert!((v - f * c).norm() < 1e-14, "plain admittance");
@@ -79,7 +93,9 @@ fn c_tau_zero_removes_orthogonal_motion_one_is_plain_admittance_between_scales()
     // `off` is plain admittance whatever the path.
     let mut controller = Controller::new(config(AssistMode::Off, 0.0), arm, &task).unwrap();
     let mut sim = Sim::new(arm, q);
-    let v = settled_twist(&mut controller, &mut sim, f).fixed_rows::<3>(0).into_owned();
+    let v = settled_twist(&mut controller, &mut sim, f)
+        .fixed_rows::<3>(0)
+        .into_owned();
     assert!((v - f * c).norm() < 1e-14);
 }
 
@@ -137,20 +153,38 @@ fn guidance_brings_the_tool_back_to_the_path() {
     };
     let (hard, end) = run(AssistMode::Hard);
     assert!((distance(tool(&arm, &q)) - 0.01).abs() < 1e-12);
-    assert!(*hard.last().unwrap() < 5e-4, "still {} m off the path", hard.last().unwrap());
+    assert!(
+        *hard.last().unwrap() < 5e-4,
+        "still {} m off the path",
+        hard.last().unwrap()
+    );
     // It approaches without overshoot.
     assert!(hard.windows(2).all(|w| w[1] <= w[0] + 1e-7));
-    assert!((end - tool(&arm, &q)).dot(&u) > 0.05, "the tool moved along the path");
+    assert!(
+        (end - tool(&arm, &q)).dot(&u) > 0.05,
+        "the tool moved along the path"
+    );
     // Without the fixture the tool stays beside the path.
     let (off, _) = run(AssistMode::Off);
-    assert!((off.last().unwrap() - 0.01).abs() < 5e-4, "{}", off.last().unwrap());
+    assert!(
+        (off.last().unwrap() - 0.01).abs() < 5e-4,
+        "{}",
+        off.last().unwrap()
+    );
 }
 
 /// Two states meeting at the tool at a right angle.
-fn corner_task(arm: &ArmDescription, q: &[f64; 6]) -> (TaskDescription, Vector3<f64>, Vector3<f64>) {
+fn corner_task(
+    arm: &ArmDescription,
+    q: &[f64; 6],
+) -> (TaskDescription, Vector3<f64>, Vector3<f64>) {
     let (u, n1, _) = frame();
     let p = tool(arm, q);
-    let gestemes = format!("{}, {}", line(1, [u.x, u.y, u.z], 0.1), line(2, [n1.x, n1.y, n1.z], 0.1));
+    let gestemes = format!(
+        "{}, {}",
+        line(1, [u.x, u.y, u.z], 0.1),
+        line(2, [n1.x, n1.y, n1.z], 0.1)
+    );
     (task_at(p - u * 0.1, &gestemes, None), u, n1)
 }
 
@@ -204,13 +238,20 @@ fn switching_sub_tasks_does_not_make_the_command_jump() {
     // An instant switch jumps: the reference the blend is measured against.
     let (instant, instant_joint, end_instant) = largest_step(0.0, &[(500, 1)]);
     let (blended, blended_joint, end_blended) = largest_step(c.fixture.switch_time, &[(500, 1)]);
-    assert!(instant > 0.01, "an instant switch should jump, changed only {instant} m/s");
-    assert!(blended < instant / 30.0, "blended step {blended} vs instant {instant}");
+    assert!(
+        instant > 0.01,
+        "an instant switch should jump, changed only {instant} m/s"
+    );
+    assert!(
+        blended < instant / 30.0,
+        "blended step {blended} vs instant {instant}"
+    );
     assert!(blended_joint < instant_joint / 30.0);
     // Both end on the same command: the second state's fixture.
     assert!((end_instant - end_blended).norm() < 1e-9);
     // Switching back in the middle of a blend, and on again while blending: still smooth.
-    let (back_and_forth, _, _) = largest_step(c.fixture.switch_time, &[(500, 1), (540, 0), (560, 1)]);
+    let (back_and_forth, _, _) =
+        largest_step(c.fixture.switch_time, &[(500, 1), (540, 0), (560, 1)]);
     assert!(back_and_forth < instant / 30.0, "{back_and_forth}");
 }
 
@@ -262,12 +303,18 @@ fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
             assert_eq!(c_tau, 1.0, "age {age}");
         }
     }
-    assert!(by_age.windows(2).all(|w| w[1].1 >= w[0].1), "fade is monotone: {by_age:?}");
+    assert!(
+        by_age.windows(2).all(|w| w[1].1 >= w[0].1),
+        "fade is monotone: {by_age:?}"
+    );
     // In between it follows the documented linear fade exactly.
     let mut inside = 0;
     for &(age, c_tau) in &by_age {
         let expected = 1.0 - controller::fixture::age_gain(&fc, age) * (1.0 - fc.c_tau_sure);
-        assert!((c_tau - expected).abs() < 1e-9, "age {age}: {c_tau} vs {expected}");
+        assert!(
+            (c_tau - expected).abs() < 1e-9,
+            "age {age}: {c_tau} vs {expected}"
+        );
         if age > fc.fade_start_age && age < fc.fade_end_age {
             assert!(c_tau > fc.c_tau_sure && c_tau < 1.0);
             inside += 1;
@@ -280,4 +327,66 @@ fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
     let mut sim = Sim::new(arm, q);
     sim.step(&mut controller, force(n1 * 5.0), None);
     assert_eq!(controller.report().fixture.c_tau, 1.0);
+}
+
+#[test]
+fn hard_fixture_takes_the_corner_onto_the_next_segment_without_a_jump() {
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (u, n1, _) = frame();
+    let p = tool(&arm, &q);
+    // S1 runs along u to 3 cm ahead of the tool, S2 turns along n1 from there.
+    let gestemes = format!(
+        "{}, {}",
+        line(1, [u.x, u.y, u.z], 0.13),
+        line(2, [n1.x, n1.y, n1.z], 0.1)
+    );
+    let task = task_at(p - u * 0.1, &gestemes, None);
+    let corner = p + u * 0.03;
+    let mut controller = Controller::new(config(AssistMode::Hard, 0.1), arm, &task).unwrap();
+    let mut sim = Sim::new(arm, q);
+    // The operator pushes along the path: first along u, then turning to n1 (smoothly,
+    // over 0.2 s, once the tool is near the corner).
+    let mut last: Option<Vector3<f64>> = None;
+    let mut largest = 0.0f64;
+    let mut turned_at = None;
+    let mut switched_at = None;
+    // 1.4 s: far enough along S2 while the arm stays clear of the singularity it heads
+    // for along n1 (near it the damping costs tracking accuracy, by design).
+    let off_s2 = |p: Vector3<f64>| {
+        let d = p - corner;
+        (d - n1 * d.dot(&n1)).norm()
+    };
+    let mut worst_on_s2 = 0.0f64;
+    for tick in 0..1400 {
+        let reached = (sim.tool() - corner).dot(&u) > -0.002;
+        if reached && turned_at.is_none() {
+            turned_at = Some(tick);
+        }
+        let a = turned_at.map_or(0.0, |t| ((tick - t) as f64 / 200.0).min(1.0));
+        let f = (u * (1.0 - a) + n1 * a) * 6.0;
+        sim.step(&mut controller, force(f), None);
+        if controller.report().fixture.state == Some(1) {
+            switched_at.get_or_insert(tick);
+            worst_on_s2 = worst_on_s2.max(off_s2(sim.tool()));
+        }
+        let v = controller.report().twist.fixed_rows::<3>(0).into_owned();
+        if tick > 200 {
+            largest = largest.max((v - last.unwrap()).norm());
+        }
+        last = Some(v);
+    }
+    assert!(turned_at.is_some(), "the tool never reached the corner");
+    assert!(switched_at.is_some(), "the fixture never moved on to S2");
+    // The corner is cut by a few millimetres (the push turns late); then the fixture pulls
+    // the tool onto S2 and along it past the corner.
+    let end = off_s2(sim.tool());
+    assert!(worst_on_s2 < 5e-3, "cut the corner by {worst_on_s2} m");
+    assert!(
+        end < 0.5 * worst_on_s2,
+        "{end} m off S2 at the end, {worst_on_s2} at worst"
+    );
+    assert!((sim.tool() - corner).dot(&n1) > 0.02);
+    // No jump: the largest tick-to-tick change stays far below the speed (≈ 0.06 m/s).
+    assert!(largest < 2e-3, "largest step {largest} m/s");
 }

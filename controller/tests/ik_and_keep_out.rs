@@ -35,7 +35,10 @@ fn dls_follows_a_twist_away_from_singularities() {
         assert_eq!(solution.damping, 0.0);
         assert_eq!(solution.velocity_scale, 1.0);
         let realised = j * solution.joint_velocities;
-        assert!((realised - twist).norm() < 1e-12 * (1.0 + twist.norm()), "{realised} vs {twist}");
+        assert!(
+            (realised - twist).norm() < 1e-12 * (1.0 + twist.norm()),
+            "{realised} vs {twist}"
+        );
     }
     // A large twist is scaled uniformly: same direction, within the joint limits.
     let twist = Vector6::new(0.5, -0.4, 0.3, 1.0, 0.0, -1.0);
@@ -54,7 +57,10 @@ fn dls_stays_bounded_near_a_singularity() {
     let q = near_singular(&arm);
     let config = IkConfig::default();
     let sigma = sigma_min(&arm, &q);
-    assert!(sigma < 0.2 * config.singular_threshold, "σ_min {sigma} is not near singular");
+    assert!(
+        sigma < 0.2 * config.singular_threshold,
+        "σ_min {sigma} is not near singular"
+    );
     let j = jacobian(&arm, &q);
     // The undamped inverse would need this joint speed per unit of twist along the
     // weakest direction; damping caps it at 1/(2λ).
@@ -66,10 +72,18 @@ fn dls_stays_bounded_near_a_singularity() {
         .unwrap();
     let weak_twist = svd.u.unwrap().column(weakest).into_owned() * 0.01;
     let solution = ik::solve(&arm, &config, &q, &j, &weak_twist).unwrap();
-    assert!(solution.damping > 0.5 * config.max_damping, "λ {}", solution.damping);
+    assert!(
+        solution.damping > 0.5 * config.max_damping,
+        "λ {}",
+        solution.damping
+    );
     let speed = solution.joint_velocities.norm();
     assert!(speed <= 0.01 / (2.0 * solution.damping) + 1e-12, "{speed}");
-    assert!(speed < 0.01 * undamped_gain / 5.0, "{speed} vs undamped {}", 0.01 * undamped_gain);
+    assert!(
+        speed < 0.01 * undamped_gain / 5.0,
+        "{speed} vs undamped {}",
+        0.01 * undamped_gain
+    );
     for _ in 0..200 {
         let twist = random_twist(&mut rng, 0.25, 0.5);
         let s = ik::solve(&arm, &config, &q, &j, &twist).unwrap();
@@ -79,23 +93,37 @@ fn dls_stays_bounded_near_a_singularity() {
         }
         // Away from the weak direction the twist is still followed (to first order).
         let realised = j * s.joint_velocities;
-        assert!(realised.dot(&twist) > 0.0, "damped motion should still go the asked way");
+        assert!(
+            realised.dot(&twist) > 0.0,
+            "damped motion should still go the asked way"
+        );
     }
-    // Damping grows continuously as the arm approaches the singularity.
-    let mut last = -1.0;
-    let mut q_path = well_conditioned(&arm);
-    let mut lambdas = Vec::new();
-    for step in 0..=20 {
-        let a = step as f64 / 20.0;
-        for i in 0..6 {
-            q_path[i] = well_conditioned(&arm)[i] * (1.0 - a) + q[i] * a;
-        }
+    // On the way from a well-conditioned pose to the singular one the damping follows
+    // λ = λ_max·√(1 − (σ_min/σ_0)²) below σ_0 and is zero above: continuous in σ_min.
+    let good = well_conditioned(&arm);
+    let mut seen_damped = 0;
+    for step in 0..=40 {
+        let a = step as f64 / 40.0;
+        let q_path: [f64; 6] = std::array::from_fn(|i| good[i] * (1.0 - a) + q[i] * a);
         let j = jacobian(&arm, &q_path);
         let s = ik::solve(&arm, &config, &q_path, &j, &weak_twist).unwrap();
-        lambdas.push((sigma_min(&arm, &q_path), s.damping));
-        last = s.damping.max(last);
+        let sigma = sigma_min(&arm, &q_path);
+        let expected = if sigma < config.singular_threshold {
+            seen_damped += 1;
+            config.max_damping * (1.0 - (sigma / config.singular_threshold).powi(2)).sqrt()
+        } else {
+            0.0
+        };
+        assert!(
+            (s.damping - expected).abs() < 1e-9,
+            "σ {sigma}: λ {} vs {expected}",
+            s.damping
+        );
     }
-    assert!(lambdas.first().unwrap().1 == 0.0 && lambdas.last().unwrap().1 > 0.0, "{lambdas:?}");
+    assert!(
+        seen_damped >= 2,
+        "the path should pass through the damped region"
+    );
 }
 
 #[test]
@@ -126,8 +154,8 @@ fn joints_are_steered_away_from_their_limits() {
     for _ in 0..3000 {
         let j = jacobian(&arm, &q);
         let s = ik::solve(&arm, &config, &q, &j, &twist).unwrap();
-        for i in 0..6 {
-            q[i] += s.joint_velocities[i] * DT;
+        for (q, v) in q.iter_mut().zip(s.joint_velocities.iter()) {
+            *q += v * DT;
         }
         speeds.push(s.joint_velocities[0]);
         for (v, joint) in q.iter().zip(&arm.joints) {
@@ -135,7 +163,11 @@ fn joints_are_steered_away_from_their_limits() {
         }
     }
     let left = arm.joints[0].max_position - q[0];
-    assert!(speeds.last().unwrap().abs() < 0.1 * free.joint_velocities[0], "{:?}", speeds.last());
+    assert!(
+        speeds.last().unwrap().abs() < 0.1 * free.joint_velocities[0],
+        "{:?}",
+        speeds.last()
+    );
     assert!(left > 0.0 && left < 0.05, "{left} rad left");
 }
 
@@ -149,14 +181,30 @@ fn keep_out_never_lets_the_tool_reach_the_object_in_a_scripted_push() {
     let margin = config.keep_out.contact_distance;
     for (name, offset, push) in [
         // Straight at it from 8 cm, 30 N.
-        ("head-on", Vector3::new(0.13, 0.0, 0.0), Vector3::new(30.0, 0.0, 0.0)),
+        (
+            "head-on",
+            Vector3::new(0.13, 0.0, 0.0),
+            Vector3::new(30.0, 0.0, 0.0),
+        ),
         // At it and sideways: slides around it.
-        ("glancing", Vector3::new(0.10, 0.02, 0.0), Vector3::new(30.0, -3.0, 2.0)),
+        (
+            "glancing",
+            Vector3::new(0.10, 0.02, 0.0),
+            Vector3::new(30.0, -3.0, 2.0),
+        ),
         // Hard push with the largest force the safety check lets through.
-        ("full force", Vector3::new(0.0, 0.0, -0.12), Vector3::new(0.0, 0.0, -85.0)),
+        (
+            "full force",
+            Vector3::new(0.0, 0.0, -0.12),
+            Vector3::new(0.0, 0.0, -85.0),
+        ),
     ] {
         let center = start + offset;
-        let task = task_at(start, &line(1, [0.0, 1.0, 0.0], 0.1), Some((center, radius)));
+        let task = task_at(
+            start,
+            &line(1, [0.0, 1.0, 0.0], 0.1),
+            Some((center, radius)),
+        );
         let mut controller = Controller::new(config, arm, &task).unwrap();
         let mut sim = Sim::new(arm, q);
         let mut closest = f64::INFINITY;
@@ -165,12 +213,18 @@ fn keep_out_never_lets_the_tool_reach_the_object_in_a_scripted_push() {
             assert_eq!(command.mode, CommandMode::Velocity, "{name}");
             closest = closest.min((sim.tool() - center).norm() - radius);
         }
-        assert!(closest > 0.0, "{name}: the tool reached the object ({closest} m)");
+        assert!(
+            closest > 0.0,
+            "{name}: the tool reached the object ({closest} m)"
+        );
         // It gets close (the keep-out does not stop the tool far away) but stays out of
         // the contact distance, to within the joint integration's second-order error.
         if name != "glancing" {
             assert!(closest < margin + 0.005, "{name}: stopped {closest} m away");
         }
-        assert!(closest > margin - 5e-4, "{name}: {closest} m, contact at {margin}");
+        assert!(
+            closest > margin - 5e-4,
+            "{name}: {closest} m, contact at {margin}"
+        );
     }
 }

@@ -95,18 +95,27 @@ fn tick_allocates_nothing_on_any_branch() {
         line(2, [0.0, 1.0, 0.0], 0.05),
         line(3, [0.0, 0.0, 1.0], 0.05)
     );
-    let task = task_at(start, &gestemes, Some((start + Vector3::new(0.08, 0.0, 0.0), 0.03)));
+    let task = task_at(
+        start,
+        &gestemes,
+        Some((start + Vector3::new(0.08, 0.0, 0.0), 0.03)),
+    );
     let object3d = TaskDescription::builtin("object3d").unwrap();
     let mut total_ticks = 0;
     let mut branches = Branches::default();
     for mode in [AssistMode::Off, AssistMode::Hard, AssistMode::Adaptive] {
-        for (task, q0) in [(&task, q), (&object3d, near_singular(&arm)), (&task, {
-            let mut q = q;
-            q[0] = arm.joints[0].max_position - 0.03;
-            q
-        })] {
+        for (task, q0) in [
+            (&task, q),
+            (&object3d, near_singular(&arm)),
+            (&task, {
+                let mut q = q;
+                q[0] = arm.joints[0].max_position - 0.03;
+                q
+            }),
+        ] {
             // Build everything (inputs included) before counting.
-            let mut controller = Controller::new(ControllerConfig::with_mode(mode), arm, task).unwrap();
+            let mut controller =
+                Controller::new(ControllerConfig::with_mode(mode), arm, task).unwrap();
             let mut sim = Sim::new(arm, q0);
             let states = task.states.len();
             let mut inputs = Vec::with_capacity(3000);
@@ -130,14 +139,20 @@ fn tick_allocates_nothing_on_any_branch() {
                 inputs.push(input);
             }
             let allocations = count_during(&mut controller, &mut sim, &inputs, &mut branches);
-            assert_eq!(allocations, 0, "{mode:?}: {allocations} allocations in the tick path");
+            assert_eq!(
+                allocations, 0,
+                "{mode:?}: {allocations} allocations in the tick path"
+            );
             assert!(controller.counters().rejected_ticks >= 3);
             total_ticks += controller.counters().ticks;
         }
     }
     assert_eq!(total_ticks, 9 * 3000);
     assert!(
-        branches.switching && branches.keep_out && branches.limit_damping && branches.singular_damping,
+        branches.switching
+            && branches.keep_out
+            && branches.limit_damping
+            && branches.singular_damping,
         "not every branch was exercised: {branches:?}"
     );
 }

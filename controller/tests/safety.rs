@@ -16,8 +16,12 @@ fn setup() -> (Controller, ControllerInput) {
     let arm = ArmDescription::powercube();
     let q = well_conditioned(&arm);
     let task = TaskDescription::builtin("object3d").unwrap();
-    let controller =
-        Controller::new(ControllerConfig::with_mode(AssistMode::Adaptive), arm, &task).unwrap();
+    let controller = Controller::new(
+        ControllerConfig::with_mode(AssistMode::Adaptive),
+        arm,
+        &task,
+    )
+    .unwrap();
     let mut input = ControllerInput::at_rest(1, 0.0, q);
     input.wrench = [5.0, -3.0, 2.0, 0.1, 0.0, -0.1];
     input.intent = Some(Intent::certain(1, task.states.len(), 0.0));
@@ -32,9 +36,17 @@ fn check_rejected(name: &str, spoil: impl Fn(&mut ControllerInput), expected: u3
         input.sequence = 1 + i;
         input.time = i as f64 * DT;
         let command = controller.tick(&input);
-        assert_eq!(command.mode, CommandMode::Velocity, "{name}: good input refused");
+        assert_eq!(
+            command.mode,
+            CommandMode::Velocity,
+            "{name}: good input refused"
+        );
     }
-    assert!(controller.command().joint_velocities.iter().any(|v| *v != 0.0));
+    assert!(controller
+        .command()
+        .joint_velocities
+        .iter()
+        .any(|v| *v != 0.0));
     let mut bad = input;
     bad.sequence += 1;
     bad.time += DT;
@@ -42,10 +54,19 @@ fn check_rejected(name: &str, spoil: impl Fn(&mut ControllerInput), expected: u3
     let command = *controller.tick(&bad);
     assert_eq!(command.mode, CommandMode::Halt, "{name}");
     assert_eq!(command.joint_velocities, [0.0; 6], "{name}");
-    assert_eq!(command.reasons, expected, "{name}: reasons {:?}", reason::names(command.reasons).collect::<Vec<_>>());
+    assert_eq!(
+        command.reasons,
+        expected,
+        "{name}: reasons {:?}",
+        reason::names(command.reasons).collect::<Vec<_>>()
+    );
     assert_eq!(command.sequence, bad.sequence);
     let counters = *controller.counters();
-    assert_eq!(counters.of(expected), expected.count_ones() as u64, "{name}");
+    assert_eq!(
+        counters.of(expected),
+        expected.count_ones() as u64,
+        "{name}"
+    );
     assert_eq!(counters.rejected_ticks, 1, "{name}");
     assert_eq!(counters.ticks, 21);
     // A good state afterwards is answered again.
@@ -55,29 +76,81 @@ fn check_rejected(name: &str, spoil: impl Fn(&mut ControllerInput), expected: u3
     if !good.time.is_finite() {
         good.time = input.time + 2.0 * DT;
     }
-    assert_eq!(controller.tick(&good).mode, CommandMode::Velocity, "{name}: no recovery");
+    assert_eq!(
+        controller.tick(&good).mode,
+        CommandMode::Velocity,
+        "{name}: no recovery"
+    );
 }
 
 #[test]
 fn every_unsafe_input_gives_a_zero_command_with_its_reason() {
-    check_rejected("NaN force", |i| i.wrench[1] = f64::NAN, reason::NONFINITE_WRENCH);
-    check_rejected("Inf torque", |i| i.wrench[4] = f64::NEG_INFINITY, reason::NONFINITE_WRENCH);
-    check_rejected("saturation bit", |i| i.wrench_saturated = true, reason::SATURATED_WRENCH);
-    check_rejected("huge force", |i| i.wrench[0] = 1e4, reason::SATURATED_WRENCH);
-    check_rejected("huge torque", |i| i.wrench[5] = 50.0, reason::SATURATED_WRENCH);
+    check_rejected(
+        "NaN force",
+        |i| i.wrench[1] = f64::NAN,
+        reason::NONFINITE_WRENCH,
+    );
+    check_rejected(
+        "Inf torque",
+        |i| i.wrench[4] = f64::NEG_INFINITY,
+        reason::NONFINITE_WRENCH,
+    );
+    check_rejected(
+        "saturation bit",
+        |i| i.wrench_saturated = true,
+        reason::SATURATED_WRENCH,
+    );
+    check_rejected(
+        "huge force",
+        |i| i.wrench[0] = 1e4,
+        reason::SATURATED_WRENCH,
+    );
+    check_rejected(
+        "huge torque",
+        |i| i.wrench[5] = 50.0,
+        reason::SATURATED_WRENCH,
+    );
     check_rejected("stale sensor", |i| i.sensor_age = 0.5, reason::STALE_SENSOR);
-    check_rejected("NaN sensor age", |i| i.sensor_age = f64::NAN, reason::STALE_SENSOR);
-    check_rejected("halted joint", |i| i.joint_status[3] = joint_status::HALTED, reason::JOINT_HALTED);
-    check_rejected("joint error", |i| i.joint_status[0] = joint_status::ERROR, reason::JOINT_HALTED);
+    check_rejected(
+        "NaN sensor age",
+        |i| i.sensor_age = f64::NAN,
+        reason::STALE_SENSOR,
+    );
+    check_rejected(
+        "halted joint",
+        |i| i.joint_status[3] = joint_status::HALTED,
+        reason::JOINT_HALTED,
+    );
+    check_rejected(
+        "joint error",
+        |i| i.joint_status[0] = joint_status::ERROR,
+        reason::JOINT_HALTED,
+    );
     check_rejected(
         "beyond hard limit",
         |i| i.joint_status[5] = joint_status::BEYOND_HARD_LIMIT,
         reason::JOINT_HALTED,
     );
-    check_rejected("emergency stop", |i| i.emergency_stop = true, reason::EMERGENCY_STOP);
-    check_rejected("NaN joint position", |i| i.joint_positions[2] = f64::NAN, reason::NONFINITE_JOINT_STATE);
-    check_rejected("Inf joint velocity", |i| i.joint_velocities[1] = f64::INFINITY, reason::NONFINITE_JOINT_STATE);
-    check_rejected("duplicate sequence", |i| i.sequence -= 1, reason::OUT_OF_ORDER);
+    check_rejected(
+        "emergency stop",
+        |i| i.emergency_stop = true,
+        reason::EMERGENCY_STOP,
+    );
+    check_rejected(
+        "NaN joint position",
+        |i| i.joint_positions[2] = f64::NAN,
+        reason::NONFINITE_JOINT_STATE,
+    );
+    check_rejected(
+        "Inf joint velocity",
+        |i| i.joint_velocities[1] = f64::INFINITY,
+        reason::NONFINITE_JOINT_STATE,
+    );
+    check_rejected(
+        "duplicate sequence",
+        |i| i.sequence -= 1,
+        reason::OUT_OF_ORDER,
+    );
     check_rejected("old sequence", |i| i.sequence -= 5, reason::OUT_OF_ORDER);
     check_rejected("time going back", |i| i.time -= 0.5, reason::OUT_OF_ORDER);
     check_rejected("NaN time", |i| i.time = f64::NAN, reason::OUT_OF_ORDER);
@@ -101,9 +174,18 @@ fn malformed_intents_are_counted_and_ignored() {
     let (mut controller, mut input) = setup();
     let good = input.intent.unwrap();
     let bad_intents = [
-        Intent { state_count: 3, ..good },            // another task's model
-        Intent { most_probable: 9, ..good },          // out of range
-        Intent { time: f64::NAN, ..good },
+        Intent {
+            state_count: 3,
+            ..good
+        }, // another task's model
+        Intent {
+            most_probable: 9,
+            ..good
+        }, // out of range
+        Intent {
+            time: f64::NAN,
+            ..good
+        },
         {
             let mut i = good;
             i.probabilities[0] = f64::NAN;

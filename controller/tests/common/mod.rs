@@ -97,13 +97,22 @@ pub fn near_singular(arm: &ArmDescription) -> [f64; JOINTS] {
 
 /// A task file (validated) whose path starts at `origin` with the given gestemes, one
 /// state per gesteme in order, and an optional obstacle.
-pub fn task_at(origin: Vector3<f64>, gestemes: &str, obstacle: Option<(Vector3<f64>, f64)>) -> TaskDescription {
+pub fn task_at(
+    origin: Vector3<f64>,
+    gestemes: &str,
+    obstacle: Option<(Vector3<f64>, f64)>,
+) -> TaskDescription {
     let count = gestemes.matches("\"name\"").count();
     let states: Vec<String> = (0..count)
         .map(|i| format!(r#"{{"name": "S{}", "gesteme": "g{}"}}"#, i + 1, i + 1))
         .collect();
     let obstacle = obstacle
-        .map(|(c, r)| format!(r#", "obstacle": {{"center": [{}, {}, {}], "radius": {r}}}"#, c.x, c.y, c.z))
+        .map(|(c, r)| {
+            format!(
+                r#", "obstacle": {{"center": [{}, {}, {}], "radius": {r}}}"#,
+                c.x, c.y, c.z
+            )
+        })
         .unwrap_or_default();
     let json = format!(
         r#"{{"version": 1, "name": "test", "origin": [{}, {}, {}], "gestemes": [{gestemes}], "states": [{}]{obstacle}}}"#,
@@ -165,7 +174,12 @@ impl Sim {
     }
 
     /// One closed-loop tick.
-    pub fn step(&mut self, controller: &mut Controller, wrench: [f64; 6], intent: Option<Intent>) -> JointCommand {
+    pub fn step(
+        &mut self,
+        controller: &mut Controller,
+        wrench: [f64; 6],
+        intent: Option<Intent>,
+    ) -> JointCommand {
         let input = self.input(wrench, intent);
         let command = *controller.tick(&input);
         self.apply(&command);
