@@ -21,6 +21,34 @@ pub enum AssistMode {
     Adaptive,
 }
 
+impl AssistMode {
+    /// The mode's name as the command line and the config file spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            AssistMode::Off => "off",
+            AssistMode::Hard => "hard",
+            AssistMode::Adaptive => "adaptive",
+        }
+    }
+}
+
+/// A mode name that is not `off`, `hard` or `adaptive`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown assist mode {0:?} (expected off, hard or adaptive)")]
+pub struct ParseAssistModeError(pub String);
+
+impl std::str::FromStr for AssistMode {
+    type Err = ParseAssistModeError;
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text {
+            "off" => Ok(AssistMode::Off),
+            "hard" => Ok(AssistMode::Hard),
+            "adaptive" => Ok(AssistMode::Adaptive),
+            other => Err(ParseAssistModeError(other.to_string())),
+        }
+    }
+}
+
 /// Admittance: wrench → tool twist.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -396,6 +424,18 @@ mod tests {
         let mut bad = c;
         bad.keep_out.margin = 0.005;
         assert_eq!(bad.validate().unwrap_err().field, "keep_out.margin");
+    }
+
+    #[test]
+    fn assist_modes_parse_by_name() {
+        for mode in [AssistMode::Off, AssistMode::Hard, AssistMode::Adaptive] {
+            assert_eq!(mode.name().parse::<AssistMode>(), Ok(mode));
+        }
+        assert!("stiff"
+            .parse::<AssistMode>()
+            .unwrap_err()
+            .to_string()
+            .contains("stiff"));
     }
 
     #[test]

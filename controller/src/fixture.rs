@@ -623,4 +623,33 @@ mod tests {
         let far = geometry.closest(1, &tool, Some(geometry.length(1)), 0.02);
         assert!(far.s > geometry.length(1) - 0.03);
     }
+
+    #[test]
+    fn far_from_its_primitive_the_fixture_lets_go() {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let path = task.trained_path();
+        let config = FixtureConfig {
+            mode: AssistMode::Hard,
+            hard_c_tau: 0.0,
+            ..FixtureConfig::default()
+        };
+        let f = Vector3::new(3.0, -4.0, 5.0);
+        let p = path.segments()[0].primitive.point_at(0.02);
+        let on_path = Vector3::new(p[0], p[1], p[2]);
+        let across = Vector3::z(); // the planar task lies in a horizontal plane
+        let c_tau_at = |offset: f64| {
+            let mut fixture = Fixture::new(config, FixtureGeometry::new(&path, 0.005));
+            fixture.update(&(on_path + across * offset), &f, 0.01, None, 0.001)
+        };
+        assert_eq!(c_tau_at(0.0).c_tau, 0.0);
+        assert_eq!(c_tau_at(config.capture_distance * 0.9).c_tau, 0.0);
+        let half = c_tau_at((config.capture_distance + config.release_distance) / 2.0);
+        assert!((half.c_tau - 0.5).abs() < 1e-9, "{}", half.c_tau);
+        let gone = c_tau_at(config.release_distance + 0.01);
+        assert_eq!(gone.c_tau, 1.0);
+        assert!(
+            (gone.velocity - f * 0.01).norm() < 1e-15,
+            "released: plain admittance"
+        );
+    }
 }

@@ -63,7 +63,7 @@ pub mod ik;
 pub mod keep_out;
 pub mod safety;
 
-pub use crate::config::{AssistMode, ConfigError, ControllerConfig};
+pub use crate::config::{AssistMode, ConfigError, ControllerConfig, ParseAssistModeError};
 pub use crate::controller::{
     CommandMode, Controller, ControllerCreateError, ControllerInput, Intent, JointCommand,
     TickReport,
