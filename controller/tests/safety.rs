@@ -226,6 +226,7 @@ fn joint_value() -> impl Strategy<Value = f64> {
         8 => -3.5f64..3.5,
         1 => Just(f64::NAN),
         1 => Just(f64::INFINITY),
+        1 => Just(1e300),
     ]
 }
 
