@@ -8,6 +8,27 @@
 
 use crate::config::AdmittanceConfig;
 use nalgebra::Vector3;
+use shm_types::arm::{ArmDescription, JOINTS};
+use shm_types::kinematics;
+
+/// The wrench measured in the sensor frame (force N, torque N·m about the sensor's measuring
+/// point) expressed at the tool point in the base frame, which is what the controller takes:
+/// f = R·f_s, τ = R·τ_s + (p_sensor − p_tool) × f.
+///
+/// For a plant or driver that publishes only the sensor-frame wrench.
+pub fn wrench_at_tool(
+    arm: &ArmDescription,
+    q: &[f64; JOINTS],
+    sensor_wrench: &[f64; 6],
+) -> [f64; 6] {
+    let sensor = kinematics::sensor_pose(arm, q);
+    let tool = kinematics::tool_pose(arm, q);
+    let w = sensor_wrench;
+    let force = sensor.rotation * Vector3::new(w[0], w[1], w[2]);
+    let torque = sensor.rotation * Vector3::new(w[3], w[4], w[5])
+        + (sensor.translation.vector - tool.translation.vector).cross(&force);
+    [force.x, force.y, force.z, torque.x, torque.y, torque.z]
+}
 
 /// The low-pass filtered operator wrench (force and torque at the tool, base frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,6 +121,27 @@ mod tests {
             out = f.update(&config, step, Vector3::zeros(), dt).0;
         }
         assert!((out - step).norm() < 1e-9);
+    }
+
+    #[test]
+    fn sensor_wrench_moves_to_the_tool_point() {
+        let arm = ArmDescription::powercube();
+        let q = [0.3, 0.5, 1.1, -0.4, 0.9, 0.2];
+        let sensor = kinematics::sensor_pose(&arm, &q);
+        // A pure force along the flange axis: no torque about the tool point (it is on
+        // that axis), the force turned into the base frame.
+        let w = wrench_at_tool(&arm, &q, &[0.0, 0.0, 5.0, 0.0, 0.0, 0.0]);
+        let axis = sensor.rotation * Vector3::z();
+        assert!((Vector3::new(w[0], w[1], w[2]) - axis * 5.0).norm() < 1e-12);
+        assert!(Vector3::new(w[3], w[4], w[5]).norm() < 1e-12);
+        // A sideways force at the sensor: about the tool point (tool_offset further along
+        // z) it has the moment tool_offset·|f| about the third axis.
+        let w = wrench_at_tool(&arm, &q, &[2.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let torque = Vector3::new(w[3], w[4], w[5]);
+        let expected = (sensor.rotation * Vector3::new(0.0, 0.0, -arm.tool_offset))
+            .cross(&(sensor.rotation * Vector3::new(2.0, 0.0, 0.0)));
+        assert!((torque - expected).norm() < 1e-12);
+        assert!((torque.norm() - 2.0 * arm.tool_offset).abs() < 1e-12);
     }
 
     #[test]

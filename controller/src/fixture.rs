@@ -288,9 +288,9 @@ pub struct FixtureOutput {
     pub c_tau: f64,
     /// Blend weight of that sub-task (1 outside a switch).
     pub blend: f64,
-    /// Distance from the tool to that sub-task's primitive, m.
+    /// Distance from the tool to that sub-task's primitive, m (NaN in `off`: no fixture).
     pub distance: f64,
-    /// Arc length of the closest point on that primitive, m.
+    /// Arc length of the closest point on that primitive, m (NaN in `off`).
     pub s: f64,
 }
 
