@@ -156,8 +156,10 @@ pub struct KeepOutConfig {
 
 impl Default for KeepOutConfig {
     fn default() -> Self {
+        // The object3d path keeps 4 cm from its sphere: a 3 cm margin leaves the path
+        // itself untouched and acts only when the tool strays towards the object.
         KeepOutConfig {
-            margin: 0.05,
+            margin: 0.03,
             contact_distance: 0.01,
         }
     }
