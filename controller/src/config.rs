@@ -165,23 +165,24 @@ impl Default for KeepOutConfig {
     }
 }
 
-/// Damped least squares from tool twist to joint velocities.
+/// Damped least squares from tool twist to joint velocities (position first, orientation
+/// in its null space; see [`crate::ik`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IkConfig {
-    /// Largest damping λ, reached at a singularity. (KTH's PowerCube arm used λ ≈ 0.3 in
-    /// its own scaling; the σ of this Jacobian, mixing m and rad rows, are ≈ 0.05–0.2 at
-    /// ordinary poses, so the damping here is scaled to that.)
-    pub max_damping: f64,
-    /// Smallest singular value of the weighted Jacobian below which damping starts.
-    pub singular_threshold: f64,
-    /// Distance to a joint limit inside which a joint heading for it is damped, rad.
+    /// Largest damping λ₁ of the position task, m (reached at a position singularity).
+    pub position_max_damping: f64,
+    /// Smallest singular value of the position Jacobian below which it is damped, m/rad.
+    pub position_singular_threshold: f64,
+    /// Largest damping λ₂ of the orientation task (KTH's PowerCube arm used λ ≈ 0.3).
+    pub orientation_max_damping: f64,
+    /// Smallest singular value of the orientation Jacobian in the position task's null
+    /// space below which it is damped.
+    pub orientation_singular_threshold: f64,
+    /// Distance to a joint limit inside which a joint heading for it is scaled down, rad.
     pub joint_limit_margin: f64,
-    /// Scale μ₀ of the joint-limit damping μ² = μ₀²·((margin/d)² − 1).
-    pub joint_limit_damping: f64,
-    /// A joint approaching a limit inside the margin is slowed so that it would need at
-    /// least this long to reach it, s.
-    pub joint_limit_horizon: f64,
+    /// A joint this close to a limit (or beyond it) is locked while it heads that way, rad.
+    pub joint_lock_distance: f64,
     /// Fraction of each joint's maximum velocity that the command may use (uniform scaling).
     pub velocity_fraction: f64,
 }
@@ -189,11 +190,12 @@ pub struct IkConfig {
 impl Default for IkConfig {
     fn default() -> Self {
         IkConfig {
-            max_damping: 0.1,
-            singular_threshold: 0.04,
+            position_max_damping: 0.05,
+            position_singular_threshold: 0.05,
+            orientation_max_damping: 0.3,
+            orientation_singular_threshold: 0.3,
             joint_limit_margin: 0.2,
-            joint_limit_damping: 0.3,
-            joint_limit_horizon: 0.1,
+            joint_lock_distance: 0.01,
             velocity_fraction: 0.95,
         }
     }
@@ -387,11 +389,23 @@ impl ControllerConfig {
             "must be above keep_out.contact_distance",
         )?;
         let i = &self.ik;
-        non_negative("ik.max_damping", i.max_damping)?;
-        positive("ik.singular_threshold", i.singular_threshold)?;
-        positive("ik.joint_limit_margin", i.joint_limit_margin)?;
-        non_negative("ik.joint_limit_damping", i.joint_limit_damping)?;
-        positive("ik.joint_limit_horizon", i.joint_limit_horizon)?;
+        non_negative("ik.position_max_damping", i.position_max_damping)?;
+        positive(
+            "ik.position_singular_threshold",
+            i.position_singular_threshold,
+        )?;
+        non_negative("ik.orientation_max_damping", i.orientation_max_damping)?;
+        positive(
+            "ik.orientation_singular_threshold",
+            i.orientation_singular_threshold,
+        )?;
+        non_negative("ik.joint_lock_distance", i.joint_lock_distance)?;
+        ordered(
+            "ik.joint_limit_margin",
+            i.joint_lock_distance,
+            i.joint_limit_margin,
+            "must be above ik.joint_lock_distance",
+        )?;
         if !(i.velocity_fraction > 0.0 && i.velocity_fraction <= 1.0) {
             return Err(ConfigError {
                 field: "ik.velocity_fraction",

@@ -32,6 +32,10 @@ use parry3d::query::PointQueryWithLocation;
 use parry3d::shape::{Polyline, SegmentPointLocation};
 use shm_types::task::{Primitive, TaskPath};
 
+/// How much nearer (m) the tool must be to a neighbouring segment than to the current one
+/// before the `hard` fixture moves over to it.
+pub const HARD_SWITCH_HYSTERESIS: f64 = 0.002;
+
 /// The orthogonal projector [D] = D(DᵀD)⁺Dᵀ onto the preferred direction D.
 ///
 /// The pseudo-inverse of a (numerically) zero DᵀD is zero, so a vanishing D gives [D] = 0.
@@ -239,6 +243,17 @@ impl FixtureGeometry {
         self.segments[state].length
     }
 
+    /// Unit tangent at the start of sub-task `state`'s primitive.
+    pub fn start_tangent(&self, state: usize) -> Vector3<f64> {
+        from_array(self.segments[state].primitive.tangent_at(0.0))
+    }
+
+    /// Unit tangent at the end of sub-task `state`'s primitive.
+    pub fn end_tangent(&self, state: usize) -> Vector3<f64> {
+        let segment = &self.segments[state];
+        from_array(segment.primitive.tangent_at(segment.length))
+    }
+
     /// The closest point of sub-task `state`'s primitive to `tool`, searched within
     /// `window` of arc length `around` (the whole primitive when `None`).
     pub fn closest(
@@ -406,7 +421,7 @@ impl Fixture {
                 .filter(|i| age_gain(&self.config, i.age) > 0.0)
                 .map(|i| i.most_probable)
                 .filter(|&s| s < self.geometry.len()),
-            AssistMode::Hard => self.geometric_successor(&current, tool),
+            AssistMode::Hard => self.geometric_successor(&current, tool, force),
             AssistMode::Off => None,
         };
         if let Some(state) = wanted {
@@ -494,22 +509,42 @@ impl Fixture {
         }
     }
 
-    /// In `hard` mode the sub-task is the path segment the tool is on: at either end of the
-    /// current primitive, the neighbour takes over when it is nearer.
-    fn geometric_successor(&self, current: &FixtureSlot, tool: &Vector3<f64>) -> Option<usize> {
-        let length = self.geometry.length(current.state);
+    /// In `hard` mode the sub-task is the path segment the tool is on. A neighbour takes
+    /// over when the tool is nearer to it than to the current primitive by
+    /// [`HARD_SWITCH_HYSTERESIS`], or when the tracked closest point has reached the end
+    /// of the current primitive and the operator pushes along the next one's start tangent
+    /// (at the start: backwards along both this start tangent and the previous one's end
+    /// tangent). The push rule turns corners instead of carrying the tool past them; the
+    /// distance rule handles reversals, where the path doubles back and the operator turns
+    /// before the end.
+    fn geometric_successor(
+        &self,
+        current: &FixtureSlot,
+        tool: &Vector3<f64>,
+        force: &Vector3<f64>,
+    ) -> Option<usize> {
+        let state = current.state;
         let end_tolerance = 1e-9;
-        let neighbour = if current.closest.s >= length - end_tolerance
-            && current.state + 1 < self.geometry.len()
-        {
-            current.state + 1
-        } else if current.closest.s <= end_tolerance && current.state > 0 {
-            current.state - 1
-        } else {
-            return None;
+        let nearer = |other: usize| {
+            self.geometry.closest(other, tool, None, 0.0).distance + HARD_SWITCH_HYSTERESIS
+                < current.closest.distance
         };
-        let c = self.geometry.closest(neighbour, tool, None, 0.0);
-        (c.distance < current.closest.distance).then_some(neighbour)
+        if state + 1 < self.geometry.len()
+            && ((current.closest.s >= self.geometry.length(state) - end_tolerance
+                && force.dot(&self.geometry.start_tangent(state + 1)) > 0.0)
+                || nearer(state + 1))
+        {
+            Some(state + 1)
+        } else if state > 0
+            && ((current.closest.s <= end_tolerance
+                && force.dot(&self.geometry.start_tangent(state)) < 0.0
+                && force.dot(&self.geometry.end_tangent(state - 1)) < 0.0)
+                || nearer(state - 1))
+        {
+            Some(state - 1)
+        } else {
+            None
+        }
     }
 
     /// The c_τ the mode asks for before the fades: `hard_c_tau`, or the adaptive schedule

@@ -75,7 +75,7 @@ fn count_during(
         branches.keep_out |= report.clearance.is_some_and(|c| c.allowed_fraction < 1.0);
         if let Some(ik) = report.ik {
             branches.limit_damping |= ik.limit_weighted;
-            branches.singular_damping |= ik.damping > 0.0;
+            branches.singular_damping |= ik.orientation_damping > 0.0 || ik.position_damping > 0.0;
         }
     }
     COUNTING.with(|c| c.set(false));
