@@ -36,9 +36,9 @@ use shm_types::task::{Primitive, TaskPath};
 /// before the `hard` fixture moves over to it.
 pub const HARD_SWITCH_HYSTERESIS: f64 = 0.002;
 
-/// The orthogonal projector [D] = D(DᵀD)⁺Dᵀ onto the preferred direction D.
+/// The orthogonal projector \[D\] = D(DᵀD)⁺Dᵀ onto the preferred direction D.
 ///
-/// The pseudo-inverse of a (numerically) zero DᵀD is zero, so a vanishing D gives [D] = 0.
+/// The pseudo-inverse of a (numerically) zero DᵀD is zero, so a vanishing D gives \[D\] = 0.
 pub fn projector(d: &Vector3<f64>) -> Matrix3<f64> {
     let dtd = d.norm_squared();
     if dtd <= 1e-24 {
@@ -48,7 +48,7 @@ pub fn projector(d: &Vector3<f64>) -> Matrix3<f64> {
     }
 }
 
-/// The fixture's compliance shape [D] + c_τ⟨D⟩ = c_τ·I + (1 − c_τ)[D].
+/// The fixture's compliance shape \[D\] + c_τ⟨D⟩ = c_τ·I + (1 − c_τ)\[D\].
 ///
 /// Written this way c_τ = 1 gives exactly the identity (plain admittance).
 pub fn fixture_matrix(d: &Vector3<f64>, c_tau: f64) -> Matrix3<f64> {
@@ -367,7 +367,7 @@ impl Fixture {
     }
 
     /// One tick: tracks the closest points, follows the sub-task the mode asks for, and
-    /// returns v = c([D] + c_τ⟨D⟩)f blended over a switch. `force` is the filtered,
+    /// returns v = c(\[D\] + c_τ⟨D⟩)f blended over a switch. `force` is the filtered,
     /// dead-banded operator force (N), `compliance` c in (m/s)/N.
     pub fn update(
         &mut self,
@@ -577,7 +577,7 @@ impl Fixture {
         }
     }
 
-    /// [D] + c_τ⟨D⟩ of one slot, with D = t′ + k_e·e.
+    /// \[D\] + c_τ⟨D⟩ of one slot, with D = t′ + k_e·e.
     fn slot_matrix(
         &self,
         slot: &FixtureSlot,

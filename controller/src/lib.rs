@@ -10,8 +10,8 @@
 //! 2. **Admittance** ([`admittance`]): the wrench at the tool point in the base frame,
 //!    low-passed (first order) and dead-banded, times a translational and a rotational
 //!    compliance; linear and angular speed limits.
-//! 3. **Virtual fixture** ([`fixture`]): v = c([D] + c_τ⟨D⟩)f with
-//!    [D] = D(DᵀD)⁺Dᵀ and D = t + k_e·e along the primitive (line or arc) of the
+//! 3. **Virtual fixture** ([`fixture`]): v = c(\[D\] + c_τ⟨D⟩)f with
+//!    \[D\] = D(DᵀD)⁺Dᵀ and D = t + k_e·e along the primitive (line or arc) of the
 //!    sub-task being followed; closest point by parry3d in an arc-length window around the
 //!    previous one. [`AssistMode`]: `off` (c_τ = 1), `hard` (fixed c_τ, sub-task from
 //!    geometry) and `adaptive` (c_τ from the recogniser's probability of the fixture's
@@ -19,9 +19,10 @@
 //!    Switching sub-tasks blends the two fixtures so the command does not jump.
 //! 4. **Keep-out** ([`keep_out`]): the approach speed to the task's obstacle is reduced
 //!    inside a margin and removed at contact distance.
-//! 5. **Joint velocities** ([`ik`]): weighted damped least squares on the tool Jacobian of
-//!    `shm_types::kinematics`, damping growing near singularities, joints weighted away
-//!    from their limits, uniformly scaled to the velocity limits.
+//! 5. **Joint velocities** ([`ik`]): damped least squares on the tool Jacobian of
+//!    `shm_types::kinematics` with task priority (the tool point's velocity first, the
+//!    rotation in its null space), damping growing near singularities, joints scaled down
+//!    and locked near their limits, uniformly scaled to the velocity limits.
 //!
 //! [`Controller::tick`] is the whole per-tick path: it allocates nothing (a test with a
 //! counting allocator proves it), and its command is always finite.
