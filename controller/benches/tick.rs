@@ -58,7 +58,7 @@ fn input_at(sim: &mut Sim, k: u64) -> ControllerInput {
 }
 
 fn bench_tick(c: &mut Criterion) {
-    for mode in [AssistMode::Off, AssistMode::Adaptive] {
+    for mode in [AssistMode::Off, AssistMode::Hard, AssistMode::Adaptive] {
         let (mut controller, mut sim) = scenario(mode);
         let mut k = 0u64;
         c.bench_function(&format!("tick/{mode:?}"), |b| {
@@ -77,12 +77,12 @@ fn bench_tick(c: &mut Criterion) {
     }
 }
 
-fn percentiles() {
+fn percentiles(mode: AssistMode) {
     let runs = 50;
     let ticks = 4000;
     let mut samples = Vec::with_capacity(runs * ticks);
     for _ in 0..runs {
-        let (mut controller, mut sim) = scenario(AssistMode::Adaptive);
+        let (mut controller, mut sim) = scenario(mode);
         for k in 0..ticks as u64 {
             let input = input_at(&mut sim, k);
             let start = Instant::now();
@@ -94,7 +94,7 @@ fn percentiles() {
     samples.sort_unstable();
     let at = |q: f64| samples[((samples.len() - 1) as f64 * q) as usize] as f64 / 1000.0;
     println!(
-        "tick latency over {} closed-loop ticks (adaptive, keep-out, switches): p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.2} µs",
+        "tick latency, {mode:?}, {} closed-loop ticks (keep-out, switches): p50 {:.2} µs, p99 {:.2} µs, p99.9 {:.2} µs, max {:.2} µs",
         samples.len(),
         at(0.5),
         at(0.99),
@@ -106,7 +106,8 @@ fn percentiles() {
 criterion_group!(benches, bench_tick);
 
 fn main() {
-    percentiles();
+    percentiles(AssistMode::Hard);
+    percentiles(AssistMode::Adaptive);
     benches();
     Criterion::default().configure_from_args().final_summary();
 }

@@ -687,4 +687,59 @@ mod tests {
             "released: plain admittance"
         );
     }
+
+    /// The fixture's velocity on each of 400 ticks in which the most probable state goes
+    /// 0 → 1 at tick 100 and → 2 at tick 140, with the tool at the junction of S1 and S2.
+    fn three_state_run(config: FixtureConfig) -> (Vec<usize>, f64) {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let path = task.trained_path();
+        let mut fixture = Fixture::new(config, FixtureGeometry::new(&path, 0.005));
+        let p = path.segments()[1].primitive.start();
+        let tool = Vector3::new(p[0], p[1], p[2]) + Vector3::new(0.003, -0.002, 0.001);
+        let f = Vector3::new(3.0, 4.0, 0.5);
+        let probabilities = [1.0; 6];
+        let mut states = Vec::new();
+        let mut last: Option<Vector3<f64>> = None;
+        let mut largest = 0.0f64;
+        for tick in 0..400 {
+            let most_probable = match tick {
+                0..=99 => 0,
+                100..=139 => 1,
+                _ => 2, // asked for while the blend 0 → 1 runs
+            };
+            let view = IntentView {
+                probabilities: &probabilities,
+                most_probable,
+                age: 0.0,
+            };
+            let out = fixture.update(&tool, &f, 0.01, Some(view), 0.001);
+            states.push(out.state.unwrap());
+            if let Some(v) = last {
+                largest = largest.max((out.velocity - v).norm());
+            }
+            last = Some(out.velocity);
+        }
+        (states, largest)
+    }
+
+    #[test]
+    fn a_switch_requested_during_a_blend_waits_for_it_and_nothing_jumps() {
+        let config = FixtureConfig::default();
+        let (states, largest) = three_state_run(config);
+        let blend_ticks = (config.switch_time / 0.001).round() as usize;
+        assert_eq!(states[99], 0);
+        assert_eq!(states[100], 1, "the switch to S2 starts at once");
+        assert_eq!(states[140], 1, "S3 waits for the running blend");
+        assert_eq!(states[100 + blend_ticks + 1], 2, "and starts when it ends");
+        // Instant switches jump; the blended ones step far less.
+        let (_, instant) = three_state_run(FixtureConfig {
+            switch_time: 0.0,
+            ..config
+        });
+        assert!(instant > 5e-3, "instant switches should jump: {instant}");
+        assert!(
+            largest < instant / 10.0,
+            "largest step {largest} vs instant {instant}"
+        );
+    }
 }
