@@ -257,6 +257,19 @@ impl Controller {
         &self.fixture
     }
 
+    /// Starts over with a new plant session (for instance a restarted plant whose sequence
+    /// numbers begin again): forgets the last sequence number and time, the wrench filter,
+    /// the tracked sub-task and the intent. The counters are kept. Not for the tick path of
+    /// a running session: an out-of-order state there is rejected, not a restart.
+    pub fn reset(&mut self) {
+        self.last_sequence = None;
+        self.last_time = None;
+        self.filter.reset();
+        self.fixture.reset();
+        self.intent = None;
+        self.report = TickReport::default();
+    }
+
     /// Answers one plant state. Timing role: this is the whole per-tick path; it allocates
     /// nothing, locks nothing and logs nothing, and its work is bounded (two 6×6 SVDs at
     /// most, a fixed-window search on the fixture's polyline).

@@ -170,6 +170,24 @@ fn every_unsafe_input_gives_a_zero_command_with_its_reason() {
 }
 
 #[test]
+fn after_a_reset_a_restarted_plant_is_answered_again() {
+    let (mut controller, mut input) = setup();
+    for k in 0..10 {
+        input.sequence = 100 + k;
+        input.time = 5.0 + k as f64 * DT;
+        assert_eq!(controller.tick(&input).mode, CommandMode::Velocity);
+    }
+    // The plant restarts: its sequence numbers and clock begin again.
+    input.sequence = 1;
+    input.time = 0.0;
+    assert_eq!(controller.tick(&input).reasons, reason::OUT_OF_ORDER);
+    controller.reset();
+    assert_eq!(controller.tick(&input).mode, CommandMode::Velocity);
+    assert_eq!(controller.counters().of(reason::OUT_OF_ORDER), 1);
+    assert_eq!(controller.counters().ticks, 12);
+}
+
+#[test]
 fn malformed_intents_are_counted_and_ignored() {
     let (mut controller, mut input) = setup();
     let good = input.intent.unwrap();
