@@ -86,9 +86,26 @@ struct Run {
     max: f64,
     closest_to_object: f64,
     progress: f64,
+    /// Mean operator force while the reference is held off the path, N.
+    deviation_force: f64,
+    /// Mean distance of the tool from the path then, m.
+    deviation_distance: f64,
 }
 
-fn run(task_name: &str, mode: AssistMode) -> Run {
+/// Where the operator's reference leaves the path (arc length, m) and how far (m): off to
+/// the side by `DEVIATION` between 0.40 and 0.50 m, ramping over 2 cm at each end. During
+/// it the scripted recogniser is unsure (p = 0.2), as the real one is for motions it has
+/// not seen.
+const DEVIATION: f64 = 0.03;
+fn deviation(s: f64) -> f64 {
+    let ramp = |x: f64| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * (3.0 - 2.0 * x)
+    };
+    DEVIATION * ramp((s - 0.38) / 0.02) * ramp((0.52 - s) / 0.02)
+}
+
+fn run(task_name: &str, mode: AssistMode, deviate: bool) -> Run {
     let arm = ArmDescription::powercube();
     let (task, q0) = placed(task_name);
     let path = task.trained_path();
@@ -99,11 +116,20 @@ fn run(task_name: &str, mode: AssistMode) -> Run {
     let ticks = (path.length() / speed / DT) as usize;
     let (mut sum_sq, mut count, mut max) = (0.0, 0, 0.0f64);
     let mut closest_to_object = f64::INFINITY;
+    let (mut deviation_force, mut deviation_distance, mut deviation_ticks) = (0.0, 0.0, 0);
     for tick in 0..ticks {
         let t = tick as f64 * DT;
         let s_ref = speed * t;
         let r = path.point_at(s_ref);
-        let reference = Vector3::new(r[0], r[1], r[2]);
+        let offset = if deviate { deviation(s_ref) } else { 0.0 };
+        let reference = if offset > 0.0 {
+            // To the side, in the table's plane (the planar task is horizontal).
+            let tangent = Vector3::from(path.tangent_at(s_ref));
+            let side = tangent.cross(&Vector3::z()).normalize();
+            Vector3::new(r[0], r[1], r[2]) + side * offset
+        } else {
+            Vector3::new(r[0], r[1], r[2])
+        };
         // Pull towards the reference (stiff arm of a human, limited), plus tremor.
         let pull = (reference - sim.tool()) * 1000.0;
         let pull = if pull.norm() > 15.0 {
@@ -117,7 +143,10 @@ fn run(task_name: &str, mode: AssistMode) -> Run {
             (t * 2.0 * std::f64::consts::PI * 0.9 + 2.0).sin(),
         ) * 4.0;
         let state = path.segments()[path.segment_index_at(s_ref)].state;
-        let intent = Intent::certain(state, task.states.len(), sim.time);
+        let mut intent = Intent::certain(state, task.states.len(), sim.time);
+        if offset > 0.002 {
+            intent.probabilities[state] = 0.2;
+        }
         let command = sim.step(&mut controller, force(pull + tremor), Some(intent));
         assert_eq!(
             command.mode,
@@ -125,7 +154,12 @@ fn run(task_name: &str, mode: AssistMode) -> Run {
             "{task_name} {mode:?}: tick {tick} refused"
         );
         let distance = geometry.nearest(&sim.tool()).1.distance;
-        if t > 0.5 {
+        if offset >= DEVIATION * 0.999 {
+            deviation_force += pull.norm();
+            deviation_distance += distance;
+            deviation_ticks += 1;
+        }
+        if t > 0.5 && offset == 0.0 {
             sum_sq += distance * distance;
             count += 1;
             max = max.max(distance);
@@ -142,15 +176,17 @@ fn run(task_name: &str, mode: AssistMode) -> Run {
         max,
         closest_to_object,
         progress,
+        deviation_force: deviation_force / deviation_ticks.max(1) as f64,
+        deviation_distance: deviation_distance / deviation_ticks.max(1) as f64,
     }
 }
 
 #[test]
 fn the_fixture_cuts_the_distance_to_the_path_on_the_builtin_tasks() {
     for task in ["planar", "five_state", "object3d"] {
-        let off = run(task, AssistMode::Off);
-        let hard = run(task, AssistMode::Hard);
-        let adaptive = run(task, AssistMode::Adaptive);
+        let off = run(task, AssistMode::Off, false);
+        let hard = run(task, AssistMode::Hard, false);
+        let adaptive = run(task, AssistMode::Adaptive, false);
         eprintln!(
             "{task}: RMS off {:.2} mm, hard {:.2} mm, adaptive {:.2} mm; max off {:.2} mm, adaptive {:.2} mm",
             off.rms * 1e3,
@@ -180,4 +216,38 @@ fn the_fixture_cuts_the_distance_to_the_path_on_the_builtin_tasks() {
             off.rms
         );
     }
+}
+
+#[test]
+fn the_adaptive_fixture_lets_the_operator_leave_the_path_with_little_force() {
+    // The planar task's shape; the operator swerves 3 cm to the side for 10 cm of path.
+    let hard = run("planar", AssistMode::Hard, true);
+    let adaptive = run("planar", AssistMode::Adaptive, true);
+    let off = run("planar", AssistMode::Off, true);
+    eprintln!(
+        "deviation of {} mm: mean force off {:.2} N, hard {:.2} N, adaptive {:.2} N; \
+         tool off the path off {:.1} mm, hard {:.1} mm, adaptive {:.1} mm",
+        DEVIATION * 1e3,
+        off.deviation_force,
+        hard.deviation_force,
+        adaptive.deviation_force,
+        off.deviation_distance * 1e3,
+        hard.deviation_distance * 1e3,
+        adaptive.deviation_distance * 1e3,
+    );
+    // Adaptive: the operator gets as far from the path as without a fixture, with about
+    // the same force. (The distance is to the nearest point of the whole path, which on
+    // this winding path can be another part of it: below the 30 mm asked for.)
+    assert!(adaptive.deviation_distance > 0.9 * off.deviation_distance);
+    assert!(adaptive.deviation_force < 1.2 * off.deviation_force);
+    // Hard: the fixture holds the tool much nearer the path against a much larger force.
+    assert!(hard.deviation_distance < 0.5 * adaptive.deviation_distance);
+    assert!(
+        hard.deviation_force > 1.8 * adaptive.deviation_force,
+        "hard {} N vs adaptive {} N",
+        hard.deviation_force,
+        adaptive.deviation_force
+    );
+    // Outside the deviation adaptive still tracks better than off.
+    assert!(adaptive.rms < 0.5 * off.rms);
 }
