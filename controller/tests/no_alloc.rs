@@ -7,45 +7,12 @@ mod common;
 use common::*;
 use controller::{AssistMode, Controller, ControllerConfig, ControllerInput, Intent};
 use nalgebra::Vector3;
+use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::arm::ArmDescription;
 use shm_types::task::TaskDescription;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
-struct Counting;
-
-thread_local! {
-    // Only the measuring thread counts, so other tests running in parallel threads of the
-    // same binary cannot disturb the count.
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-fn counting() -> bool {
-    COUNTING.try_with(|c| c.get()).unwrap_or(false)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if counting() {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// Which branches a run went through.
 #[derive(Debug, Default)]
@@ -62,24 +29,23 @@ fn count_during(
     sim: &mut Sim,
     inputs: &[ControllerInput],
     branches: &mut Branches,
-) -> usize {
-    ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    for input in inputs {
-        let mut input = *input;
-        input.joint_positions = sim.q;
-        let command = *controller.tick(&input);
-        sim.apply(&command);
-        let report = controller.report();
-        branches.switching |= controller.fixture().is_switching();
-        branches.keep_out |= report.clearance.is_some_and(|c| c.allowed_fraction < 1.0);
-        if let Some(ik) = report.ik {
-            branches.limit_damping |= ik.limit_weighted;
-            branches.singular_damping |= ik.orientation_damping > 0.0 || ik.position_damping > 0.0;
+) -> u64 {
+    allocations_during(|| {
+        for input in inputs {
+            let mut input = *input;
+            input.joint_positions = sim.q;
+            let command = *controller.tick(&input);
+            sim.apply(&command);
+            let report = controller.report();
+            branches.switching |= controller.fixture().is_switching();
+            branches.keep_out |= report.clearance.is_some_and(|c| c.allowed_fraction < 1.0);
+            if let Some(ik) = report.ik {
+                branches.limit_damping |= ik.limit_weighted;
+                branches.singular_damping |=
+                    ik.orientation_damping > 0.0 || ik.position_damping > 0.0;
+            }
         }
-    }
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.load(Ordering::SeqCst)
+    })
 }
 
 #[test]
@@ -160,10 +126,6 @@ fn tick_allocates_nothing_on_any_branch() {
 #[test]
 fn the_counter_sees_allocations() {
     // The test above could not fail if the allocator did not count: check that it does.
-    ALLOCATIONS.store(0, Ordering::SeqCst);
-    COUNTING.with(|c| c.set(true));
-    let v = std::hint::black_box(vec![1u8; 64]);
-    COUNTING.with(|c| c.set(false));
-    drop(v);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) >= 1);
+    let n = allocations_during(|| std::hint::black_box(vec![1u8; 64]));
+    assert!(n >= 1);
 }

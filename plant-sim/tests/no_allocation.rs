@@ -5,36 +5,12 @@
 
 use plant_sim::operator::{Deviation, Script};
 use plant_sim::plant::{JointCommand, Plant, PlantConfig};
+use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::kinematics;
 use shm_types::task::TaskDescription;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// Joint rates for a tool velocity of 0.01 m/s per newton of hand force (orientation held),
 /// computed on the stack: a stand-in for the controller.
@@ -67,23 +43,25 @@ fn plant_steps_allocate_nothing() {
         // Warm-up tick outside the count (nothing should differ, but start-up is excluded).
         plant.step(&JointCommand::halt());
         let mut phases = [false; 4];
-        COUNTING.store(true, Ordering::SeqCst);
-        for tick in 0..25_000 {
-            let mut cmd = admittance(&plant);
-            if tick % 5000 == 17 {
-                cmd.velocities[1] = f64::NAN; // refused and counted, still no allocation
+        let allocations = allocations_during(|| {
+            for tick in 0..25_000 {
+                let mut cmd = admittance(&plant);
+                if tick % 5000 == 17 {
+                    cmd.velocities[1] = f64::NAN; // refused and counted, still no allocation
+                }
+                let s = plant.step(&cmd);
+                phases[s.truth.phase as usize] = true;
             }
-            let s = plant.step(&cmd);
-            phases[s.truth.phase as usize] = true;
-        }
-        COUNTING.store(false, Ordering::SeqCst);
-        assert_eq!(
-            ALLOCATIONS.load(Ordering::SeqCst),
-            0,
-            "allocations on the tick path"
-        );
+        });
+        assert_eq!(allocations, 0, "allocations on the tick path");
         assert!(plant.state().rejected_commands >= 5);
         // The run went through following, deviating and returning.
         assert!(phases[0] && phases[1] && phases[2], "{phases:?}");
     }
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    // The test above could not fail if the allocator did not count: check that it does.
+    assert!(allocations_during(|| std::hint::black_box(vec![1u8; 64])) >= 1);
 }

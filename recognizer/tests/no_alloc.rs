@@ -7,34 +7,11 @@ use recognizer::bank::RestartMode;
 use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::lhmm::OnlineLhmm;
 use recognizer::pipeline::{self, TrainConfig};
+use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::task::TaskDescription;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn push_sample_allocates_nothing_in_every_mode() {
@@ -62,15 +39,13 @@ fn push_sample_allocates_nothing_in_every_mode() {
             let mut online = OnlineLhmm::new(&model);
             let samples: Vec<&[f64]> = test.sequences[0].samples.chunks_exact(3).collect();
             let mut symbols = 0;
-            ALLOCATIONS.store(0, Ordering::SeqCst);
-            COUNTING.store(true, Ordering::SeqCst);
-            for s in &samples {
-                symbols += online.push_sample(s);
-            }
-            online.push_sample(&[f64::NAN, 0.0, 0.0]);
-            online.reset();
-            COUNTING.store(false, Ordering::SeqCst);
-            let n = ALLOCATIONS.load(Ordering::SeqCst);
+            let n = allocations_during(|| {
+                for s in &samples {
+                    symbols += online.push_sample(s);
+                }
+                online.push_sample(&[f64::NAN, 0.0, 0.0]);
+                online.reset();
+            });
             assert_eq!(
                 n,
                 0,
@@ -84,4 +59,10 @@ fn push_sample_allocates_nothing_in_every_mode() {
             }
         }
     }
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    // The test above could not fail if the allocator did not count: check that it does.
+    assert!(allocations_during(|| std::hint::black_box(vec![1u8; 64])) >= 1);
 }

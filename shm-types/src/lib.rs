@@ -9,6 +9,8 @@
 //!   offsets) from which the plant builds its arm and the controller its Jacobian.
 //! - [`kinematics`]: forward kinematics and the tool-point Jacobian of that description
 //!   (nalgebra, fixed-size, allocation-free).
+//! - `alloc_counter` (feature `alloc-counter`, for tests): a counting global allocator that
+//!   proves a tick path allocates nothing.
 //!
 //! The zero-copy message types and service names of the iceoryx2 channels join here with
 //! the closed loop.
@@ -17,6 +19,8 @@
 //! unless a field says otherwise.
 #![warn(missing_docs)]
 
+#[cfg(feature = "alloc-counter")]
+pub mod alloc_counter;
 pub mod arm;
 pub mod kinematics;
 pub mod task;
