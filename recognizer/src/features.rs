@@ -311,7 +311,7 @@ impl FrontEnd {
     /// Encodes a whole sequence of samples: the symbols (flat, [`FrontEnd::dims`] per
     /// observation) and, per observation, the index of the sample that completed it.
     pub fn encode(&self, samples: &[f64]) -> Result<Encoded, FeatureError> {
-        if samples.len() % self.channels != 0 {
+        if !samples.len().is_multiple_of(self.channels) {
             return Err(FeatureError::Channels {
                 expected: self.channels,
                 found: samples.len() % self.channels,
@@ -528,7 +528,7 @@ impl EncoderState {
         self.ring[FT_WINDOW - 1] = *v;
         self.seen += 1;
         // The first full window emits, then every FT_HOP vectors (50 % overlap).
-        if self.seen < FT_WINDOW || (self.seen - FT_WINDOW) % FT_HOP != 0 {
+        if self.seen < FT_WINDOW || !(self.seen - FT_WINDOW).is_multiple_of(FT_HOP) {
             return;
         }
         let wsum: f64 = self.window.iter().sum();

@@ -693,32 +693,15 @@ impl Hmm {
     /// the same Σ ln c_t (up to rounding) with N fewer multiplications and no logarithm on
     /// most steps. c_t = (mass after) / (mass before), since the rows of A sum to one.
     fn score_fixed<const N: usize>(&self, seq: &[usize]) -> f64 {
-        let (cols, _) = self.trans_t.as_chunks::<N>();
-        let (emit, _) = self.emit0_t.as_chunks::<N>();
-        let start: &[f64; N] = self.start[..N].try_into().expect("N states");
         let mut a = [0.0f64; N];
+        let mut p = [0.0f64; N];
         let mut ll = 0.0;
         for (t, &o) in seq.iter().enumerate() {
-            let b = &emit[o];
-            let mut p = [0.0f64; N];
-            if t == 0 {
-                p = *start;
-            } else {
-                for j in 0..N {
-                    let col = &cols[j];
-                    let mut acc = 0.0;
-                    for i in 0..N {
-                        acc += a[i] * col[i];
-                    }
-                    p[j] = acc;
-                }
-            }
-            let mut sum = 0.0;
-            for j in 0..N {
-                a[j] = p[j] * b[j];
-                sum += a[j];
-            }
-            if !(sum > 1e-200) {
+            let b = &self.emit0_t[o * N..(o + 1) * N];
+            let sum = self.predict_fixed::<N>(t == 0, &mut a, b, &mut p);
+            // Also true for NaN, which then takes the impossible-observation branch.
+            let healthy = sum > 1e-200;
+            if !healthy {
                 let before: f64 = p.iter().sum();
                 if sum > before * ZERO_LIKELIHOOD && sum.is_finite() {
                     ll += sum.ln();
@@ -885,7 +868,7 @@ impl Hmm {
                 let row_a = &fwd.alpha[t * n..(t + 1) * n];
                 let row_b = &beta[t * n..(t + 1) * n];
                 let norm: f64 = row_a.iter().zip(row_b).map(|(a, b)| a * b).sum();
-                if !(norm > 0.0) || !norm.is_finite() {
+                if norm.is_nan() || norm <= 0.0 || norm.is_infinite() {
                     continue;
                 }
                 for i in 0..n {
@@ -903,9 +886,9 @@ impl Hmm {
                     // ξ_t(i,j) ∝ α̂_t(i) a_ij b_j(o_{t+1}) β̂_{t+1}(j); normalise per t so
                     // that a floored step cannot blow the counts up.
                     let mut xi_sum = 0.0;
-                    for i in 0..n {
+                    for (i, &a_i) in row_a.iter().enumerate() {
                         for j in 0..n {
-                            let v = row_a[i] * self.trans[i * n + j] * b_next[j] * next_b[j];
+                            let v = a_i * self.trans[i * n + j] * b_next[j] * next_b[j];
                             acc.xi_scratch[i * n + j] = v;
                             xi_sum += v;
                         }
@@ -999,7 +982,7 @@ impl Hmm {
 
 fn check_shape(index: usize, seq: &[usize], symbols: &[usize]) -> Result<(), HmmError> {
     let dims = symbols.len();
-    if seq.len() % dims != 0 {
+    if !seq.len().is_multiple_of(dims) {
         return Err(HmmError::RaggedSequence {
             sequence: index,
             len: seq.len(),
@@ -1050,6 +1033,7 @@ impl Accumulators {
 
 /// Trains from `restarts` random initialisations (and the given model, if any) and keeps
 /// the one with the highest final log-likelihood.
+#[allow(clippy::too_many_arguments)] // the settings of one search, each used once
 pub fn fit_with_restarts<R: Rng>(
     initial: Option<Hmm>,
     n: usize,
@@ -1146,13 +1130,13 @@ mod tests {
             for t in 0..seq.len() {
                 let row = &post[t * 3..(t + 1) * 3];
                 assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-                for i in 0..3 {
+                for (i, &p_i) in row.iter().enumerate() {
                     let m: f64 = paths
                         .iter()
                         .filter(|(p, _)| p[t] == i)
                         .map(|(_, p)| p)
                         .sum();
-                    assert!((row[i] - m / total).abs() < 1e-12);
+                    assert!((p_i - m / total).abs() < 1e-12);
                 }
             }
         }

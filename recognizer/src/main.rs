@@ -356,7 +356,6 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
         hmm.check_sequence(i, s)
             .map_err(|e| format!("{}: {e}", a.obs.display()))?;
     }
-    let d = hmm.dims();
     let n = hmm.n_states();
     match a.action {
         HmmAction::Score => {
@@ -376,9 +375,9 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             print_json(&json!({ "posteriors": post }))
         }
         HmmAction::Fit => {
-            if !(a.tol.is_finite() && a.tol >= 0.0)
-                || !(a.emission_floor.is_finite() && (0.0..1.0).contains(&a.emission_floor))
-            {
+            let tol_ok = a.tol.is_finite() && a.tol >= 0.0;
+            let floor_ok = a.emission_floor.is_finite() && (0.0..1.0).contains(&a.emission_floor);
+            if !(tol_ok && floor_ok) {
                 return Err("--tol must be ≥ 0 and --emission-floor in [0, 1)".into());
             }
             let refs: Vec<&[usize]> = sequences.iter().map(|s| s.as_slice()).collect();
@@ -392,7 +391,6 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
                     emit: !a.fixed.contains(&Param::Emit),
                 },
             };
-            let _ = d;
             let report = hmm
                 .fit(&refs, &opts)
                 .map_err(|e| format!("{}: {e}", a.obs.display()))?;
