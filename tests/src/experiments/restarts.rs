@@ -1,0 +1,4 @@
+//! tmp
+use super::{ExperimentError, Options};
+/// tmp
+pub fn fig_restarts(_o: &Options) -> Result<(), ExperimentError> { Ok(()) }
