@@ -7,7 +7,8 @@
 
 use crate::bank::{GestemeBank, OnlineBank, RestartMode};
 use crate::features::Encoder;
-use crate::task::{OnlineTask, TaskHmm};
+use crate::composed::ComposedFilter;
+use crate::task::{OnlineTask, TaskHmm, TaskInput};
 
 /// A trained recogniser: gesteme bank, restart scheme and optional task layer.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +52,7 @@ pub struct OnlineLhmm {
     encoder: Encoder,
     bank: OnlineBank,
     task: Option<OnlineTask>,
+    composed: Option<ComposedFilter>,
     obs: Vec<usize>,
     estimate: Estimate,
     channels: usize,
@@ -63,7 +65,16 @@ impl OnlineLhmm {
         OnlineLhmm {
             encoder: Encoder::new(&model.bank.front),
             bank: OnlineBank::new(&model.bank, model.restart),
-            task: model.task.as_ref().map(OnlineTask::new),
+            task: model
+                .task
+                .as_ref()
+                .filter(|t| t.input != TaskInput::Composed)
+                .map(OnlineTask::new),
+            composed: model
+                .task
+                .as_ref()
+                .filter(|t| t.input == TaskInput::Composed)
+                .map(|t| ComposedFilter::new(&model.bank.models, t)),
             obs: vec![0; model.bank.front.dims()],
             estimate: Estimate {
                 symbols: 0,
@@ -91,6 +102,9 @@ impl OnlineLhmm {
         if let Some(t) = &mut self.task {
             t.reset();
         }
+        if let Some(c) = &mut self.composed {
+            c.reset();
+        }
         self.estimate.symbols = 0;
         self.estimate.state = None;
         self.estimate.alarm = false;
@@ -117,6 +131,7 @@ impl OnlineLhmm {
         let mut completed = 0;
         let bank = &mut self.bank;
         let task = &mut self.task;
+        let composed = &mut self.composed;
         let est = &mut self.estimate;
         self.encoder.push(sample, &mut self.obs, |obs| {
             let Some(step) = bank.push(obs) else {
@@ -133,6 +148,13 @@ impl OnlineLhmm {
                 est.state_probs.copy_from_slice(task.probabilities());
                 est.confidence = ts.confidence;
                 est.task_log_likelihood = task.log_likelihood();
+            }
+            if let Some(c) = composed.as_mut() {
+                let ts = c.push(obs);
+                est.state = Some(ts.state);
+                est.state_probs.copy_from_slice(c.probabilities());
+                est.confidence = ts.confidence;
+                est.task_log_likelihood = c.log_likelihood();
             }
         });
         self.estimate.restarts = self.bank.restarts();

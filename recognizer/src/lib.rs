@@ -19,6 +19,9 @@
 //!   with CUSUM restarts or Li & Okamura's starter/reset states (eq. 1).
 //! - [`task`] — the task HMM: B counted from labels (eq. 5), π and A by Baum-Welch with B
 //!   held; the online filter with winner-takes-all or soft input.
+//! - [`composed`] — composed inference: the task states expanded into their gesteme
+//!   models and filtered as one flat HMM (our improvement beyond the paper; the default
+//!   task input).
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
 //! - [`data`], [`model`], [`pipeline`] — CSV datasets, JSON model files, and the training
 //!   and evaluation that the `recognizer` command runs.
@@ -42,6 +45,7 @@
 #![warn(missing_docs)]
 
 pub mod bank;
+pub mod composed;
 pub mod cusum;
 pub mod data;
 pub mod features;

@@ -152,7 +152,7 @@ struct ModelOptions {
     #[arg(long, default_value_t = CusumConfig::default().threshold)]
     cusum_threshold: f64,
     /// How the bank feeds the task HMM.
-    #[arg(long, value_enum, default_value = "winner")]
+    #[arg(long, value_enum, default_value = "composed")]
     task_input: TaskInput,
     /// Floor of the task HMM's counted emission probabilities.
     #[arg(long, default_value_t = TaskConfig::default().emission_floor)]

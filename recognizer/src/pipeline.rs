@@ -5,7 +5,8 @@
 //! its observations are split into runs of one label, which train that gesteme's model.
 //! With a `state` column, every training sequence is then run through the online bank
 //! (with the configured restarts, exactly as at run time) and the winners, paired with the
-//! true states, train the task HMM.
+//! true states, train the task HMM. With composed inference ([`TaskInput::Composed`]) the
+//! task HMM is counted from the true gesteme labels instead (it is never fed winners).
 //!
 //! Evaluation: each label run is classified offline (the whole-sequence accuracy and the
 //! confusion matrix); the online engine then runs over every sequence sample by sample,
@@ -129,9 +130,19 @@ pub fn train(
     } else {
         progress("task HMM");
         let mut online = OnlineBank::new(&bank, config.restart);
+        let composed = config.task_input == TaskInput::Composed;
         let runs: Vec<LabelledRun> = encoded
             .iter()
             .map(|e| {
+                if composed {
+                    // Composed inference never sees the winners: its task layer needs
+                    // which gesteme each state performs and how long states last, which
+                    // the labels give exactly.
+                    return LabelledRun {
+                        winners: e.labels.clone(),
+                        states: e.states.clone().unwrap_or_default(),
+                    };
+                }
                 online.reset();
                 let winners = e
                     .symbols

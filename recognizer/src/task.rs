@@ -19,11 +19,17 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum TaskInput {
-    /// The index of the winning gesteme.
-    #[default]
+    /// The index of the winning gesteme (the paper's winner-takes-all).
     Winner,
     /// The bank's normalised distribution over gestemes.
     Soft,
+    /// Composed inference (our improvement, the default): the task states expanded into
+    /// their gesteme models' states and filtered as one flat HMM on the raw observations;
+    /// see [`crate::composed`]. Trained like `winner`. [`OnlineTask`] alone cannot run it
+    /// (it needs the gesteme models) and treats it as `winner`; [`crate::lhmm::OnlineLhmm`]
+    /// runs it.
+    #[default]
+    Composed,
 }
 
 /// Settings for training the task HMM.
@@ -217,7 +223,7 @@ impl OnlineTask {
     pub fn push(&mut self, winner: usize, gesteme_probs: &[f64]) -> TaskStep {
         let s = self.hmm.n_states();
         let log_c = match self.input {
-            TaskInput::Winner => {
+            TaskInput::Winner | TaskInput::Composed => {
                 self.hmm
                     .forward_step(self.first, &mut self.alpha, &[winner], &mut self.scratch)
             }

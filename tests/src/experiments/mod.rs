@@ -16,7 +16,7 @@ pub use gestemes::{
     fig_gestemes, fig_noise, fig_online, fig_samples, fig_symbols, fig_targets, offline_trial,
     online_fraction_trial,
 };
-pub use lhmm::{fig_five_state, fig_orders, task_trial, TaskTrial};
+pub use lhmm::{five_state_setup, fig_five_state, fig_orders, task_trial, TaskSetup, TaskTrial, Trace};
 pub use restarts::fig_restarts;
 
 use crate::plot::PlotError;
@@ -145,6 +145,9 @@ pub fn kind_label(kind: Kind) -> &'static str {
     }
 }
 
+/// Gesteme-model states of our variant.
+pub const OURS_STATES: usize = 6;
+
 /// The training settings of a variant with quantiser `kind`.
 pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
     let mut front = FrontEndConfig::new(kind, Features::Direction);
@@ -162,7 +165,14 @@ pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
     };
     match variant {
         Variant::Paper => config,
-        Variant::Ours => config,
+        Variant::Ours => TrainConfig {
+            task_input: TaskInput::Composed,
+            bank: BankConfig {
+                states: OURS_STATES,
+                ..config.bank
+            },
+            ..config
+        },
     }
 }
 
