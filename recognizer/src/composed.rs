@@ -216,7 +216,8 @@ mod tests {
     /// A′ perform the same gesteme.
     #[test]
     fn same_gesteme_in_two_states_is_told_apart_by_order() {
-        let g = |p: f64| Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![p, 1.0 - p]]]).unwrap();
+        let g =
+            |p: f64| Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![p, 1.0 - p]]]).unwrap();
         let models = vec![g(0.9), g(0.1)];
         let one = || {
             let mut winners = Vec::new();
@@ -230,7 +231,14 @@ mod tests {
             LabelledRun { winners, states }
         };
         let names = vec!["A".to_string(), "B".into(), "A2".into()];
-        let task = TaskHmm::train(names, 2, &[one(), one()], TaskInput::Composed, &TaskConfig::default()).unwrap();
+        let task = TaskHmm::train(
+            names,
+            2,
+            &[one(), one()],
+            TaskInput::Composed,
+            &TaskConfig::default(),
+        )
+        .unwrap();
         let mut f = ComposedFilter::new(&models, &task);
         assert_eq!(f.gesteme_of_states(), [0, 1, 0]);
         let run = one();

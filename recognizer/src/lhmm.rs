@@ -6,8 +6,8 @@
 //! the recogniser process can call it on every tick.
 
 use crate::bank::{GestemeBank, OnlineBank, RestartMode};
-use crate::features::Encoder;
 use crate::composed::ComposedFilter;
+use crate::features::Encoder;
 use crate::task::{OnlineTask, TaskHmm, TaskInput};
 
 /// A trained recogniser: gesteme bank, restart scheme and optional task layer.

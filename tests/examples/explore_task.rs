@@ -8,7 +8,10 @@ use teleop_tests::stats::{mean_std, median};
 use teleop_tests::synth::TrialSeeds;
 
 fn main() {
-    let a: Vec<f64> = std::env::args().skip(1).map(|s| s.parse().unwrap()).collect();
+    let a: Vec<f64> = std::env::args()
+        .skip(1)
+        .map(|s| s.parse().unwrap())
+        .collect();
     let setup = five_state_setup(false);
     let (mut acc, mut g, mut d) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..5 {
@@ -16,10 +19,23 @@ fn main() {
         let mut cfg = train_config(Variant::Paper, Kind::Od, seeds.set);
         cfg.task.emission_floor = a[0];
         cfg.task.transition_floor = a[1];
-        cfg.task_input = match a[2] as u32 { 1 => TaskInput::Soft, 2 => TaskInput::Composed, _ => TaskInput::Winner };
-        if a.len() > 7 { cfg.bank.fit.emission_floor = a[7]; }
+        cfg.task_input = match a[2] as u32 {
+            1 => TaskInput::Soft,
+            2 => TaskInput::Composed,
+            _ => TaskInput::Winner,
+        };
+        if a.len() > 7 {
+            cfg.bank.fit.emission_floor = a[7];
+        }
         cfg.restart = match a[3] as u32 {
-            0 => RestartMode::Cusum { config: CusumConfig { drift: a[5], threshold: a[6], ..CusumConfig::default() }, buffer: 32 },
+            0 => RestartMode::Cusum {
+                config: CusumConfig {
+                    drift: a[5],
+                    threshold: a[6],
+                    ..CusumConfig::default()
+                },
+                buffer: 32,
+            },
             1 => RestartMode::StarterReset,
             _ => RestartMode::None,
         };
@@ -29,5 +45,11 @@ fn main() {
         g.push(100.0 * r.gesteme_accuracy);
         d.extend(r.delays);
     }
-    println!("{a:?}: state {:.1} ± {:.1}  gesteme {:.1}  median delay {}", mean_std(&acc).0, mean_std(&acc).1, mean_std(&g).0, median(&d));
+    println!(
+        "{a:?}: state {:.1} ± {:.1}  gesteme {:.1}  median delay {}",
+        mean_std(&acc).0,
+        mean_std(&acc).1,
+        mean_std(&g).0,
+        median(&d)
+    );
 }

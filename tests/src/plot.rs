@@ -201,12 +201,18 @@ pub fn draw(
                     .map_err(|e| fail(&e))?,
             };
             drawn.label(s.name.as_str()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 14, y)], ShapeStyle::from(&c).stroke_width(2))
+                PathElement::new(
+                    vec![(x, y), (x + 14, y)],
+                    ShapeStyle::from(&c).stroke_width(2),
+                )
             });
             if let Some(err) = &s.err {
                 chart
                     .draw_series(s.points.iter().zip(err).map(|(&(x, y), &e)| {
-                        PathElement::new(vec![(x, y - e), (x, y + e)], ShapeStyle::from(&c.mix(0.5)))
+                        PathElement::new(
+                            vec![(x, y - e), (x, y + e)],
+                            ShapeStyle::from(&c.mix(0.5)),
+                        )
                     }))
                     .map_err(|e| fail(&e))?;
             }

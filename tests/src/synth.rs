@@ -138,6 +138,9 @@ mod tests {
         assert_eq!(train.channels, ["x", "y"]);
         assert_eq!(train.sequences.len(), 6);
         assert_ne!(train.sequences[0].samples, test.sequences[0].samples);
-        assert_eq!(train.sequences[0].samples.len(), 2 * train.sequences[0].len());
+        assert_eq!(
+            train.sequences[0].samples.len(),
+            2 * train.sequences[0].len()
+        );
     }
 }

@@ -2,9 +2,7 @@
 //! samples (Fig. 5 right), noise (Fig. 6, 7), number of symbols (Fig. 10, 11), fraction
 //! observed online (Fig. 12), and the headline targets.
 
-use super::{
-    ensure_out, f, kind_label, train_config, ExperimentError, Options, Variant,
-};
+use super::{ensure_out, f, kind_label, train_config, ExperimentError, Options, Variant};
 use crate::parallel;
 use crate::plot::{draw, write_csv, Panel, Series};
 use crate::stats::mean_std;
@@ -179,7 +177,13 @@ fn emit(
         &["panel", "series", "x", "mean", "std", "trials"],
         &rows,
     )?;
-    draw(&opts.path(&format!("{file}.png")), title, &charts, columns, size)?;
+    draw(
+        &opts.path(&format!("{file}.png")),
+        title,
+        &charts,
+        columns,
+        size,
+    )?;
     Ok(())
 }
 

@@ -8,13 +8,13 @@
 //! quantised directions directly, B counted from the labels exactly like the task HMM's —
 //! which is what the paper compares the LHMM's discriminative margin against.
 
-use super::{ensure_out, f, train_config, ExperimentError, Options, Variant};
+use super::{ensure_out, f, task_config, ExperimentError, Options, Variant};
 use crate::parallel;
 use crate::plot::{draw, write_csv, Panel, Series, Style};
 use crate::stats::{mean_std, median};
 use crate::synth::{task_dataset, TrialSeeds};
 use recognizer::data::Dataset;
-use recognizer::features::{Encoder, Kind};
+use recognizer::features::Encoder;
 use recognizer::lhmm::OnlineLhmm;
 use recognizer::pipeline::{train, PipelineError, TrainConfig};
 use recognizer::task::{LabelledRun, OnlineTask, TaskConfig, TaskHmm, TaskInput};
@@ -94,10 +94,15 @@ fn best_two(p: &[f64]) -> f64 {
 }
 
 /// Trains the flat HMM: task states observing the front-end's symbols (dims 1).
-fn train_flat(model_front: &recognizer::features::FrontEnd, data: &Dataset) -> Result<TaskHmm, ExperimentError> {
+fn train_flat(
+    model_front: &recognizer::features::FrontEnd,
+    data: &Dataset,
+) -> Result<TaskHmm, ExperimentError> {
     let mut runs = Vec::new();
     for seq in &data.sequences {
-        let enc = model_front.encode(&seq.samples).map_err(PipelineError::from)?;
+        let enc = model_front
+            .encode(&seq.samples)
+            .map_err(PipelineError::from)?;
         let states = seq.states.as_ref().expect("task data have states");
         runs.push(LabelledRun {
             winners: enc.symbols.clone(),
@@ -229,40 +234,87 @@ fn run_setup(
         opts.workers,
         |&(v, t)| {
             let seeds = TrialSeeds::of(opts.seed, t);
-            task_trial(setup, &train_config(v, Kind::Od, seeds.set), seeds)
+            task_trial(setup, &task_config(v, seeds.set), seeds)
         },
         opts.ticker(name),
     );
-    let mut out: Vec<(Variant, Vec<TaskTrial>)> = variants.iter().map(|&v| (v, Vec::new())).collect();
+    let mut out: Vec<(Variant, Vec<TaskTrial>)> =
+        variants.iter().map(|&v| (v, Vec::new())).collect();
     for (&(v, _), r) in jobs.iter().zip(results) {
-        let slot = out.iter_mut().find(|(w, _)| *w == v).expect("known variant");
+        let slot = out
+            .iter_mut()
+            .find(|(w, _)| *w == v)
+            .expect("known variant");
         slot.1.push(r?);
     }
     Ok(out)
 }
 
 /// Summary rows: variant, metric, mean, std, trials.
-fn summary_rows(opts: &Options, name: &str, results: &[(Variant, Vec<TaskTrial>)]) -> Vec<Vec<String>> {
+fn summary_rows(
+    opts: &Options,
+    name: &str,
+    results: &[(Variant, Vec<TaskTrial>)],
+) -> Vec<Vec<String>> {
     let mut rows = Vec::new();
     for (v, trials) in results {
-        let delays: Vec<f64> = trials.iter().flat_map(|t| t.delays.iter().copied()).collect();
+        let delays: Vec<f64> = trials
+            .iter()
+            .flat_map(|t| t.delays.iter().copied())
+            .collect();
         let missed: usize = trials.iter().map(|t| t.missed).sum();
         let metrics: [(&str, Vec<f64>); 6] = [
-            ("state_accuracy_pct", trials.iter().map(|t| 100.0 * t.state_accuracy).collect()),
-            ("flat_hmm_state_accuracy_pct", trials.iter().map(|t| 100.0 * t.flat_state_accuracy).collect()),
-            ("gesteme_accuracy_pct", trials.iter().map(|t| 100.0 * t.gesteme_accuracy).collect()),
+            (
+                "state_accuracy_pct",
+                trials.iter().map(|t| 100.0 * t.state_accuracy).collect(),
+            ),
+            (
+                "flat_hmm_state_accuracy_pct",
+                trials
+                    .iter()
+                    .map(|t| 100.0 * t.flat_state_accuracy)
+                    .collect(),
+            ),
+            (
+                "gesteme_accuracy_pct",
+                trials.iter().map(|t| 100.0 * t.gesteme_accuracy).collect(),
+            ),
             ("margin", trials.iter().map(|t| t.margin).collect()),
-            ("flat_hmm_margin", trials.iter().map(|t| t.flat_margin).collect()),
-            ("mean_delay_samples", trials.iter().map(|t| mean_std(&t.delays).0).collect()),
+            (
+                "flat_hmm_margin",
+                trials.iter().map(|t| t.flat_margin).collect(),
+            ),
+            (
+                "mean_delay_samples",
+                trials.iter().map(|t| mean_std(&t.delays).0).collect(),
+            ),
         ];
         for (metric, vals) in metrics {
             let (m, s) = mean_std(&vals);
-            rows.push(vec![v.label().into(), metric.into(), f(m), f(s), vals.len().to_string()]);
+            rows.push(vec![
+                v.label().into(),
+                metric.into(),
+                f(m),
+                f(s),
+                vals.len().to_string(),
+            ]);
             opts.say(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
         }
         let med = median(&delays);
-        rows.push(vec![v.label().into(), "median_delay_samples".into(), f(med), String::new(), delays.len().to_string()]);
-        rows.push(vec![v.label().into(), "missed_changes".into(), missed.to_string(), String::new(), delays.len().to_string()]);
+        rows.push(vec![
+            v.label().into(),
+            "median_delay_samples".into(),
+            f(med),
+            String::new(),
+            delays.len().to_string(),
+        ]);
+        rows.push(vec![
+            v.label().into(),
+            "missed_changes".into(),
+            missed.to_string(),
+            String::new(),
+            delays.len().to_string(),
+        ]);
         opts.say(&format!(
             "  {name} {}: median delay {med:.1} samples over {} changes, {missed} missed",
             v.label(),
@@ -283,7 +335,13 @@ fn emit_trace(
     with_flat: bool,
 ) -> Result<(), ExperimentError> {
     let s = state_names.len();
-    let mut header: Vec<String> = vec!["sample".into(), "true_state".into(), "state".into(), "true_gesteme".into(), "gesteme".into()];
+    let mut header: Vec<String> = vec![
+        "sample".into(),
+        "true_state".into(),
+        "state".into(),
+        "true_gesteme".into(),
+        "gesteme".into(),
+    ];
     header.extend(state_names.iter().map(|n| format!("p_{n}")));
     if with_flat {
         header.extend(state_names.iter().map(|n| format!("flat_p_{n}")));
@@ -320,33 +378,67 @@ fn emit_trace(
             .map(|i| {
                 Series::plain(
                     state_names[i].clone(),
-                    p.iter().enumerate().map(|(t, v)| (t as f64, v[i])).collect(),
+                    p.iter()
+                        .enumerate()
+                        .map(|(t, v)| (t as f64, v[i]))
+                        .collect(),
                     Style::Step,
                 )
             })
             .collect(),
         vlines: changes.clone(),
     };
-    let mut panels = vec![probs(&trace.state_probs, "LHMM: per-state probability (grey: true changes)")];
+    let mut panels = vec![probs(
+        &trace.state_probs,
+        "LHMM: per-state probability (grey: true changes)",
+    )];
     if with_flat {
-        panels.push(probs(&trace.flat_probs, "single flat HMM on the direction symbols"));
+        panels.push(probs(
+            &trace.flat_probs,
+            "single flat HMM on the direction symbols",
+        ));
     }
     let mut vl = changes.clone();
     vl.extend(trace.alarms.iter().map(|&t| (t as f64, 3)));
     panels.push(Panel {
-        title: "gesteme layer: winner (blue), true gesteme (orange); red lines: CUSUM alarms".into(),
+        title: "gesteme layer: winner (blue), true gesteme (orange); red lines: CUSUM alarms"
+            .into(),
         x_label: "sample".into(),
         y_label: "gesteme index".into(),
         x_range: (0.0, n),
         y_range: (-0.5, gesteme_names.len() as f64 - 0.5),
         series: vec![
-            Series::plain("winner", trace.gesteme.iter().enumerate().map(|(t, &g)| (t as f64, g as f64)).collect(), Style::Dots),
-            Series::plain("true", trace.true_gesteme.iter().enumerate().map(|(t, &g)| (t as f64, g as f64)).collect(), Style::Step),
+            Series::plain(
+                "winner",
+                trace
+                    .gesteme
+                    .iter()
+                    .enumerate()
+                    .map(|(t, &g)| (t as f64, g as f64))
+                    .collect(),
+                Style::Dots,
+            ),
+            Series::plain(
+                "true",
+                trace
+                    .true_gesteme
+                    .iter()
+                    .enumerate()
+                    .map(|(t, &g)| (t as f64, g as f64))
+                    .collect(),
+                Style::Step,
+            ),
         ],
         vlines: vl,
     });
     let h = 200 * panels.len() as u32 + 40;
-    draw(&opts.path(&format!("{file}.png")), title, &panels, 1, (820, h))?;
+    draw(
+        &opts.path(&format!("{file}.png")),
+        title,
+        &panels,
+        1,
+        (820, h),
+    )?;
     Ok(())
 }
 
@@ -367,7 +459,11 @@ pub fn fig_five_state(opts: &Options) -> Result<(), ExperimentError> {
     let setup = five_state_setup(opts.quick);
     let results = run_setup(opts, "five_state", &setup)?;
     let rows = summary_rows(opts, "five_state", &results);
-    write_csv(&opts.path("five_state.csv"), &["variant", "metric", "mean", "std", "n"], &rows)?;
+    write_csv(
+        &opts.path("five_state.csv"),
+        &["variant", "metric", "mean", "std", "n"],
+        &rows,
+    )?;
     let task = TaskDescription::builtin("five_state")?;
     let states: Vec<String> = task.states.iter().map(|s| s.name.clone()).collect();
     let gestemes: Vec<String> = task.gestemes.iter().map(|g| g.name.clone()).collect();
@@ -375,7 +471,10 @@ pub fn fig_five_state(opts: &Options) -> Result<(), ExperimentError> {
         emit_trace(
             opts,
             &format!("five_state_trace_{}", v.label()),
-            &format!("5-state task l1,c1,l2,c1,l3 ({}), first held-out run", v.label()),
+            &format!(
+                "5-state task l1,c1,l2,c1,l3 ({}), first held-out run",
+                v.label()
+            ),
             &trials[0].trace,
             &states,
             &gestemes,
@@ -394,7 +493,10 @@ pub fn fig_orders(opts: &Options) -> Result<(), ExperimentError> {
     let states: Vec<String> = task.states.iter().map(|s| s.name.clone()).collect();
     let gestemes: Vec<String> = task.gestemes.iter().map(|g| g.name.clone()).collect();
     let mut rows = Vec::new();
-    for (tag, order) in [("trained", vec![0, 1, 2, 3, 4, 5]), ("unseen", vec![0, 1, 2, 5, 4, 3])] {
+    for (tag, order) in [
+        ("trained", vec![0, 1, 2, 3, 4, 5]),
+        ("unseen", vec![0, 1, 2, 5, 4, 3]),
+    ] {
         let setup = TaskSetup {
             task: "planar",
             test_order: order,
@@ -411,7 +513,10 @@ pub fn fig_orders(opts: &Options) -> Result<(), ExperimentError> {
             emit_trace(
                 opts,
                 &format!("orders_{tag}_{}", v.label()),
-                &format!("planar task, {tag} order ({}), first held-out run", v.label()),
+                &format!(
+                    "planar task, {tag} order ({}), first held-out run",
+                    v.label()
+                ),
                 &trials[0].trace,
                 &states,
                 &gestemes,
@@ -419,6 +524,10 @@ pub fn fig_orders(opts: &Options) -> Result<(), ExperimentError> {
             )?;
         }
     }
-    write_csv(&opts.path("orders.csv"), &["order", "variant", "metric", "mean", "std", "n"], &rows)?;
+    write_csv(
+        &opts.path("orders.csv"),
+        &["order", "variant", "metric", "mean", "std", "n"],
+        &rows,
+    )?;
     Ok(())
 }

@@ -16,7 +16,10 @@ pub use gestemes::{
     fig_gestemes, fig_noise, fig_online, fig_samples, fig_symbols, fig_targets, offline_trial,
     online_fraction_trial,
 };
-pub use lhmm::{five_state_setup, fig_five_state, fig_orders, task_trial, TaskSetup, TaskTrial, Trace};
+pub use gestemes::{LOW_NOISE, MEDIUM_NOISE};
+pub use lhmm::{
+    fig_five_state, fig_orders, five_state_setup, task_trial, TaskSetup, TaskTrial, Trace,
+};
 pub use restarts::fig_restarts;
 
 use crate::plot::PlotError;
@@ -148,7 +151,8 @@ pub fn kind_label(kind: Kind) -> &'static str {
 /// Gesteme-model states of our variant.
 pub const OURS_STATES: usize = 6;
 
-/// The training settings of a variant with quantiser `kind`.
+/// The training settings of a variant with quantiser `kind` for isolated gestemes. Ours:
+/// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres.
 pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
     let mut front = FrontEndConfig::new(kind, Features::Direction);
     front.seed = seed;
@@ -165,15 +169,31 @@ pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
     };
     match variant {
         Variant::Paper => config,
-        Variant::Ours => TrainConfig {
-            task_input: TaskInput::Composed,
-            bank: BankConfig {
-                states: OURS_STATES,
-                ..config.bank
-            },
-            ..config
-        },
+        Variant::Ours => {
+            let mut c = config;
+            c.bank.states = 3;
+            c.bank.fit.emission_floor = OURS_GESTEME_FLOOR;
+            if kind == Kind::Od {
+                c.front.symbols = 20;
+            }
+            c
+        }
     }
+}
+
+/// The emission floor of our gesteme models for large random sets: it keeps a model from
+/// ruling out a direction its five training runs happened not to show.
+pub const OURS_GESTEME_FLOOR: f64 = 0.03;
+
+/// The training settings of a variant for the task experiments (OD front-end). Ours =
+/// the library's defaults (composed inference) with 6-state gesteme models.
+pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
+    let mut c = train_config(Variant::Paper, Kind::Od, seed);
+    if variant == Variant::Ours {
+        c.task_input = TaskInput::Composed;
+        c.bank.states = OURS_STATES;
+    }
+    c
 }
 
 /// Runs every figure.
