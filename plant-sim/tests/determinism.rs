@@ -42,5 +42,8 @@ fn same_seed_gives_bit_identical_states() {
         assert_eq!(x, y, "tick {k}");
     }
     let c = run(12);
-    assert_ne!(a.last().unwrap().wrench_sensor, c.last().unwrap().wrench_sensor);
+    assert_ne!(
+        a.last().unwrap().wrench_sensor,
+        c.last().unwrap().wrench_sensor
+    );
 }

@@ -55,7 +55,11 @@ fn plant_steps_allocate_nothing() {
         let order: Vec<usize> = vec![0, 1];
         let script = Script::in_order(&order).with_deviation(
             0,
-            Deviation { leave_at: 0.2, return_at: 0.7, offset: [0.0, 0.0, 0.03] },
+            Deviation {
+                leave_at: 0.2,
+                return_at: 0.7,
+                offset: [0.0, 0.0, 0.03],
+            },
         );
         let mut config = PlantConfig::new(task);
         config.script = script;
@@ -73,7 +77,11 @@ fn plant_steps_allocate_nothing() {
             phases[s.truth.phase as usize] = true;
         }
         COUNTING.store(false, Ordering::SeqCst);
-        assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), 0, "allocations on the tick path");
+        assert_eq!(
+            ALLOCATIONS.load(Ordering::SeqCst),
+            0,
+            "allocations on the tick path"
+        );
         assert!(plant.state().rejected_commands >= 5);
         // The run went through following, deviating and returning.
         assert!(phases[0] && phases[1] && phases[2], "{phases:?}");

@@ -27,6 +27,9 @@ fn main() {
         if a.len() > 7 {
             cfg.bank.fit.emission_floor = a[7];
         }
+        if a.len() > 8 {
+            cfg.front.symbols = a[8] as usize;
+        }
         cfg.restart = match a[3] as u32 {
             0 => RestartMode::Cusum {
                 config: CusumConfig {
@@ -41,6 +44,9 @@ fn main() {
         };
         cfg.bank.states = a[4] as usize;
         let r = task_trial(&setup, &cfg, seeds).unwrap();
+        if t == 0 {
+            println!("errors by distance {:?}, confusion {:?}", r.errors_by_distance, r.confusion);
+        }
         acc.push(100.0 * r.state_accuracy);
         g.push(100.0 * r.gesteme_accuracy);
         d.extend(r.delays);

@@ -72,6 +72,11 @@ pub struct TaskTrial {
     pub delays: Vec<f64>,
     /// Changes the LHMM never caught within the new segment.
     pub missed: usize,
+    /// Wrong task-state samples by their distance since the last true change: 0–4,
+    /// 5–9, 10–19, 20 or more samples.
+    pub errors_by_distance: [usize; 4],
+    /// Wrong task-state samples as confusion counts [true][estimated].
+    pub confusion: Vec<Vec<usize>>,
     /// The first test run, sample by sample.
     pub trace: Trace,
 }
@@ -148,6 +153,9 @@ pub fn task_trial(
     let mut delays = Vec::new();
     let mut missed = 0;
     let mut trace = Trace::default();
+    let mut errors_by_distance = [0usize; 4];
+    let ns = test_set.states.len();
+    let mut confusion = vec![vec![0usize; ns]; ns];
     for (r, seq) in test_set.sequences.iter().enumerate() {
         online.reset();
         flat_online.reset();
@@ -155,7 +163,11 @@ pub fn task_trial(
         let states = seq.states.as_ref().expect("task data have states");
         let mut flat_started = false;
         let mut est_states: Vec<Option<usize>> = Vec::with_capacity(seq.len());
+        let mut last_change = 0;
         for (t, sample) in seq.samples.chunks_exact(3).enumerate() {
+            if t > 0 && states[t] != states[t - 1] {
+                last_change = t;
+            }
             online.push_sample(sample);
             flat_encoder.push(sample, &mut obs, |o| {
                 flat_online.push(o[0], &[]);
@@ -180,6 +192,16 @@ pub fn task_trial(
             judged += 1;
             g_right += usize::from(est.gesteme == seq.labels[t]);
             s_right += usize::from(est.state == Some(states[t]));
+            if let Some(q) = est.state.filter(|&q| q != states[t]) {
+                let d = t - last_change;
+                errors_by_distance[match d {
+                    0..=4 => 0,
+                    5..=9 => 1,
+                    10..=19 => 2,
+                    _ => 3,
+                }] += 1;
+                confusion[states[t]][q] += 1;
+            }
             let fp = flat_online.probabilities();
             f_right += usize::from(recognizer::bank::argmax(fp) == states[t]);
             margin += best_two(&est.state_probs);
@@ -213,6 +235,8 @@ pub fn task_trial(
         flat_margin: flat_margin / n,
         delays,
         missed,
+        errors_by_distance,
+        confusion,
         trace,
     })
 }
@@ -300,6 +324,11 @@ fn summary_rows(
             ]);
             opts.say(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
         }
+        let near: usize = trials.iter().map(|t| t.errors_by_distance[0]).sum();
+        let all: usize = trials.iter().map(|t| t.errors_by_distance.iter().sum::<usize>()).sum();
+        let share = 100.0 * near as f64 / all.max(1) as f64;
+        rows.push(vec![v.label().into(), "errors_within_4_samples_after_change_pct".into(), f(share), String::new(), all.to_string()]);
+        opts.say(&format!("  {name} {}: {share:.0} % of the {all} wrong samples lie within 4 samples after a change", v.label()));
         let med = median(&delays);
         rows.push(vec![
             v.label().into(),
