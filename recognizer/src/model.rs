@@ -20,7 +20,9 @@
 //!  "gestemes": [{"label": "g00", "hmm": {HMM}}, …],
 //!  "restart": {"mode": "cusum", "drift": 0.5, "threshold": 6.0, "lowpass": 0.3,
 //!              "min_segment": 4, "buffer": 32},
-//!  "task": {"states": ["S1", …], "input": "winner", "hmm": {HMM}}}   (lhmm only)
+//!  "task": {"states": ["S1", …], "input": "composed", "hmm": {HMM}}}   (lhmm only;
+//!  input "winner" | "soft" | "composed", files from before composed inference load as
+//!  they were)
 //! ```
 //!
 //! Loading checks everything a run relies on — rows stochastic within 1e−6, no negative

@@ -168,3 +168,30 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
     .unwrap();
     assert_eq!(h.n_states(), 1);
 }
+
+#[test]
+fn composed_inference_tracks_the_task_better_than_winner_takes_all() {
+    use recognizer::task::TaskInput;
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.005, 0.15, 21));
+    let test = common::dataset(&common::task_csv(&task, &order, 4, 0.005, 0.15, 22));
+    let accuracy = |input| {
+        let cfg = TrainConfig {
+            task_input: input,
+            front: FrontEndConfig::new(Kind::Od, Features::Direction),
+            ..config(Kind::Od)
+        };
+        let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
+        let report = pipeline::evaluate(&model, &test).unwrap();
+        report.state_accuracy.unwrap()
+    };
+    let (winner, composed) = (accuracy(TaskInput::Winner), accuracy(TaskInput::Composed));
+    eprintln!("task-state accuracy: winner {winner:.3}, composed {composed:.3}");
+    assert!(composed > 0.85, "composed {composed}");
+    assert!(
+        composed > winner + 0.05,
+        "composed {composed} vs winner {winner}"
+    );
+    assert_eq!(TaskInput::default(), TaskInput::Composed);
+}

@@ -36,7 +36,7 @@ fn main() {
     let mut v = Vec::new();
     for t in 0..10 {
         let seeds = TrialSeeds::of(100, t);
-        let mut cfg = train_config(Variant::Paper, kind, seeds.set);
+        let mut cfg = train_config(Variant::Paper, kind, 2, seeds.set);
         cfg.bank.states = states;
         cfg.front.symbols = symbols;
         cfg.front.resample = if factor > 0.0 {

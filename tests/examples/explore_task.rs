@@ -16,7 +16,7 @@ fn main() {
     let (mut acc, mut g, mut d) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..5 {
         let seeds = TrialSeeds::of(100, t);
-        let mut cfg = train_config(Variant::Paper, Kind::Od, seeds.set);
+        let mut cfg = train_config(Variant::Paper, Kind::Od, 3, seeds.set);
         cfg.task.emission_floor = a[0];
         cfg.task.transition_floor = a[1];
         cfg.task_input = match a[2] as u32 {
@@ -45,7 +45,10 @@ fn main() {
         cfg.bank.states = a[4] as usize;
         let r = task_trial(&setup, &cfg, seeds).unwrap();
         if t == 0 {
-            println!("errors by distance {:?}, confusion {:?}", r.errors_by_distance, r.confusion);
+            println!(
+                "errors by distance {:?}, confusion {:?}",
+                r.errors_by_distance, r.confusion
+            );
         }
         acc.push(100.0 * r.state_accuracy);
         g.push(100.0 * r.gesteme_accuracy);

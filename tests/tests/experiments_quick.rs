@@ -90,7 +90,7 @@ fn held_out_test_data_and_trials_are_deterministic() {
     };
     let seeds = TrialSeeds::of(7, 1);
     assert_ne!(seeds.train, seeds.test);
-    let cfg = train_config(Variant::Paper, Kind::Od, seeds.set);
+    let cfg = train_config(Variant::Paper, Kind::Od, 2, seeds.set);
     let a = offline_trial(&data, &cfg, seeds).unwrap();
     assert_eq!(a, offline_trial(&data, &cfg, seeds).unwrap());
     assert!(a > 0.5, "{a}");

@@ -99,7 +99,7 @@ fn run_jobs(opts: &Options, name: &str, jobs: &[Job]) -> Result<Curves, Experime
         jobs,
         opts.workers,
         |j| {
-            let mut cfg = train_config(j.variant, j.kind, j.seeds.set);
+            let mut cfg = train_config(j.variant, j.kind, j.data.dim, j.seeds.set);
             if let Some(m) = j.symbols {
                 cfg.front.symbols = m;
             }
@@ -505,7 +505,12 @@ pub fn fig_online(opts: &Options) -> Result<(), ExperimentError> {
         |&(s, t)| {
             let (_, data, variant, kind) = &setups[s];
             let seeds = TrialSeeds::of(opts.seed, t);
-            online_fraction_trial(data, &train_config(*variant, *kind, seeds.set), seeds, &fr)
+            online_fraction_trial(
+                data,
+                &train_config(*variant, *kind, data.dim, seeds.set),
+                seeds,
+                &fr,
+            )
         },
         opts.ticker("online"),
     );

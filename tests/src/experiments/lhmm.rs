@@ -325,9 +325,18 @@ fn summary_rows(
             opts.say(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
         }
         let near: usize = trials.iter().map(|t| t.errors_by_distance[0]).sum();
-        let all: usize = trials.iter().map(|t| t.errors_by_distance.iter().sum::<usize>()).sum();
+        let all: usize = trials
+            .iter()
+            .map(|t| t.errors_by_distance.iter().sum::<usize>())
+            .sum();
         let share = 100.0 * near as f64 / all.max(1) as f64;
-        rows.push(vec![v.label().into(), "errors_within_4_samples_after_change_pct".into(), f(share), String::new(), all.to_string()]);
+        rows.push(vec![
+            v.label().into(),
+            "errors_within_4_samples_after_change_pct".into(),
+            f(share),
+            String::new(),
+            all.to_string(),
+        ]);
         opts.say(&format!("  {name} {}: {share:.0} % of the {all} wrong samples lie within 4 samples after a change", v.label()));
         let med = median(&delays);
         rows.push(vec![

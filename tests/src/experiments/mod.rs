@@ -152,8 +152,8 @@ pub fn kind_label(kind: Kind) -> &'static str {
 pub const OURS_STATES: usize = 6;
 
 /// The training settings of a variant with quantiser `kind` for isolated gestemes. Ours:
-/// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres.
-pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
+/// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres in 2D.
+pub fn train_config(variant: Variant, kind: Kind, dim: usize, seed: u64) -> TrainConfig {
     let mut front = FrontEndConfig::new(kind, Features::Direction);
     front.seed = seed;
     let bank = BankConfig {
@@ -173,7 +173,9 @@ pub fn train_config(variant: Variant, kind: Kind, seed: u64) -> TrainConfig {
             let mut c = config;
             c.bank.states = 3;
             c.bank.fit.emission_floor = OURS_GESTEME_FLOOR;
-            if kind == Kind::Od {
+            // Fewer centres generalise better on the circle of 2D directions; the sphere of
+            // 3D directions needs the paper's 25.
+            if kind == Kind::Od && dim == 2 {
                 c.front.symbols = 20;
             }
             c
@@ -188,7 +190,7 @@ pub const OURS_GESTEME_FLOOR: f64 = 0.03;
 /// The training settings of a variant for the task experiments (OD front-end). Ours =
 /// the library's defaults (composed inference) with 6-state gesteme models.
 pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
-    let mut c = train_config(Variant::Paper, Kind::Od, seed);
+    let mut c = train_config(Variant::Paper, Kind::Od, 3, seed);
     if variant == Variant::Ours {
         c.task_input = TaskInput::Composed;
         c.bank.states = OURS_STATES;

@@ -36,7 +36,7 @@ fn restart_trial(opts: &Options, seeds: TrialSeeds) -> Result<RestartTrial, Expe
     let runs = if opts.quick { 3 } else { 10 };
     let train_set = task_dataset(&task, &order, 3, 0.15, seeds.train)?;
     let test_set = task_dataset(&task, &order, runs, 0.15, seeds.test)?;
-    let cfg = train_config(Variant::Paper, Kind::Od, seeds.set);
+    let cfg = train_config(Variant::Paper, Kind::Od, 3, seeds.set);
     let model = train(&train_set, &cfg, |_| {})?;
     let bank = &model.bank;
     let dims = bank.front.dims();
