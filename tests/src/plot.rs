@@ -160,6 +160,7 @@ pub fn draw(
             .label_style(("sans-serif", 11))
             .axis_desc_style(("sans-serif", 12))
             .light_line_style(WHITE.mix(0.0))
+            .bold_line_style(BLACK.mix(0.08))
             .x_labels(6)
             .y_labels(6)
             .draw()

@@ -107,7 +107,9 @@ fn run_jobs(opts: &Options, name: &str, jobs: &[Job]) -> Result<Curves, Experime
         },
         opts.ticker(name),
     );
-    let mut acc: BTreeMap<((usize, usize), u64), (f64, Vec<f64>)> = BTreeMap::new();
+    // (panel, series), x's bits → x and the trial values.
+    type Samples = BTreeMap<((usize, usize), u64), (f64, Vec<f64>)>;
+    let mut acc: Samples = BTreeMap::new();
     for (j, r) in jobs.iter().zip(results) {
         acc.entry((j.key, j.x.to_bits()))
             .or_insert((j.x, Vec::new()))
@@ -267,7 +269,7 @@ pub fn fig_gestemes(opts: &Options) -> Result<(), ExperimentError> {
             &series,
             &curves,
             cols,
-            (320 * cols as u32, 560),
+            (260 * cols as u32, 480),
         )?;
     }
     Ok(())
@@ -380,7 +382,7 @@ pub fn fig_noise(opts: &Options) -> Result<(), ExperimentError> {
         &series,
         &curves,
         2,
-        (900, 360),
+        (760, 320),
     )
 }
 
@@ -435,7 +437,7 @@ pub fn fig_symbols(opts: &Options) -> Result<(), ExperimentError> {
         &series,
         &curves,
         2,
-        (900, 360),
+        (760, 320),
     )
 }
 

@@ -469,13 +469,13 @@ fn emit_trace(
         ],
         vlines: vl,
     });
-    let h = 200 * panels.len() as u32 + 40;
+    let h = 170 * panels.len() as u32 + 40;
     draw(
         &opts.path(&format!("{file}.png")),
         title,
         &panels,
         1,
-        (820, h),
+        (720, h),
     )?;
     Ok(())
 }

@@ -18,6 +18,9 @@ use recognizer::features::Kind;
 use recognizer::pipeline::{train, PipelineError};
 use shm_types::task::TaskDescription;
 
+/// The first run of a trial: per symbol (y_t, g_t); true change symbols; alarms (k*, t_a).
+type RestartTrace = (Vec<(f64, f64)>, Vec<usize>, Vec<(u64, u64)>);
+
 #[derive(Debug, Clone, Default)]
 struct RestartTrial {
     winner_delay: [Vec<f64>; 2],
@@ -27,7 +30,7 @@ struct RestartTrial {
     false_alarms: usize,
     missed: usize,
     /// First run: per symbol (y_t, g_t), true changes, alarms (k*, t_a).
-    trace: (Vec<(f64, f64)>, Vec<usize>, Vec<(u64, u64)>),
+    trace: RestartTrace,
 }
 
 fn restart_trial(opts: &Options, seeds: TrialSeeds) -> Result<RestartTrial, ExperimentError> {
@@ -219,7 +222,7 @@ pub fn fig_restarts(opts: &Options) -> Result<(), ExperimentError> {
             ),
         ],
         1,
-        (820, 440),
+        (720, 400),
     )?;
     Ok(())
 }
