@@ -91,6 +91,9 @@ pub enum PlantError {
     /// Gravity is not finite.
     #[error("gravity must be finite")]
     Gravity,
+    /// A scene parameter is negative or not finite (the tool radius must be positive).
+    #[error("scene parameter {0} must be finite and ≥ 0 (tool_radius > 0)")]
+    Scene(&'static str),
 }
 
 /// What the plant is told each tick.
@@ -154,6 +157,8 @@ pub struct GroundTruth {
     pub contacts: u32,
     /// Ticks with at least one contact since start-up.
     pub contact_ticks: u64,
+    /// Touches since start-up: ticks whose contact follows a tick without one.
+    pub contact_events: u64,
     /// Contact force on the tool, base frame, N.
     pub contact_force: [f64; 3],
 }
@@ -211,6 +216,8 @@ pub struct Plant {
     prev_tool: Vector3<f64>,
     prev_loads: ToolLoads,
     contact_ticks: u64,
+    contact_events: u64,
+    in_contact: bool,
     state: PlantState,
 }
 
@@ -226,6 +233,17 @@ impl Plant {
         }
         if !config.gravity.iter().all(|g| g.is_finite()) {
             return Err(PlantError::Gravity);
+        }
+        let sc = &config.scene;
+        for (name, v, positive) in [
+            ("tool_radius", sc.tool_radius, true),
+            ("table_gap", sc.table_gap, false),
+            ("contact_stiffness", sc.contact_stiffness, false),
+            ("contact_damping", sc.contact_damping, false),
+        ] {
+            if !(v.is_finite() && v >= 0.0 && (!positive || v > 0.0)) {
+                return Err(PlantError::Scene(name));
+            }
         }
         let start = config.start.unwrap_or(config.arm.home);
         let arm = Arm::new(&config.arm, start)?;
@@ -262,6 +280,8 @@ impl Plant {
                 gravity,
             },
             contact_ticks: 0,
+            contact_events: 0,
+            in_contact: false,
             state: PlantState::default(),
         };
         let sensor_pose = plant.arm.sensor_pose();
@@ -362,7 +382,11 @@ impl Plant {
         let contact = self.scene.probe(&tool, &tool_velocity);
         if contact.contacts > 0 {
             self.contact_ticks += 1;
+            if !self.in_contact {
+                self.contact_events += 1;
+            }
         }
+        self.in_contact = contact.contacts > 0;
         let loads = ToolLoads {
             hand_force: hand.force,
             contact_force: contact.force,
@@ -446,6 +470,7 @@ impl Plant {
         t.clearance = contact.clearance;
         t.contacts = contact.contacts;
         t.contact_ticks = self.contact_ticks;
+        t.contact_events = self.contact_events;
         t.contact_force = [contact.force.x, contact.force.y, contact.force.z];
     }
 }
@@ -587,6 +612,7 @@ mod tests {
         assert!(touched.is_some(), "the tool never reached the sphere");
         let s = p.state();
         assert!(s.truth.contact_ticks > 100);
+        assert_eq!(s.truth.contact_events, 1, "one touch, held");
         assert_eq!(s.truth.clearance, 0.0);
         // The sphere pushes the tool up; the sensor, moved to the tool, reads it.
         assert!(
@@ -604,6 +630,57 @@ mod tests {
     }
 
     #[test]
+    fn the_sensor_feels_the_tools_inertia() {
+        // No hand: turn the base at a constant 0.7 rad/s. The tool (pointing down, so its
+        // weight is unchanged) runs on a circle; the sensor, zeroed at rest, reads the
+        // reaction to the centripetal acceleration: m·ω²·r, outwards.
+        let mut c = PlantConfig::new(TaskDescription::builtin("planar").unwrap());
+        c.hand.stiffness = 1e-9;
+        c.hand.damping = 0.0;
+        let arm = c.arm;
+        let mut p = Plant::new(c).unwrap();
+        let omega = 0.7;
+        let mut sum = Vector3::zeros();
+        let mut expected = Vector3::zeros();
+        for k in 0..2000 {
+            let s = *p.step(&JointCommand::velocity([omega, 0.0, 0.0, 0.0, 0.0, 0.0]));
+            if k >= 1500 {
+                let sensor = kinematics::sensor_pose(&arm, &s.joint_positions);
+                let com = sensor * nalgebra::Point3::new(0.0, 0.0, 0.5 * arm.tool_offset);
+                let radial = Vector3::new(com.x, com.y, 0.0);
+                expected += radial * (arm.tool_mass * omega * omega);
+                sum += Vector3::new(
+                    s.wrench_tool_base[0],
+                    s.wrench_tool_base[1],
+                    s.wrench_tool_base[2],
+                );
+            }
+        }
+        let (got, want) = (sum / 500.0, expected / 500.0);
+        assert!(want.norm() > 0.08, "{want}");
+        assert!((got - want).norm() < 0.02, "sensor {got} vs m·ω²·r {want}");
+    }
+
+    #[test]
+    fn an_8_khz_plant_takes_one_sensor_sample_per_step() {
+        let mut c = PlantConfig::new(TaskDescription::builtin("planar").unwrap());
+        c.step_seconds = 1.0 / 8000.0;
+        let mut p = Plant::new(c).unwrap();
+        let mut updates = 0;
+        let mut last = p.state().raw_counts;
+        for _ in 0..800 {
+            let s = p.step(&JointCommand::velocity([0.0, 0.0, 0.0, 0.0, 0.0, 0.3]));
+            if s.raw_counts != last {
+                updates += 1;
+                last = s.raw_counts;
+            }
+        }
+        assert!((p.state().time - 0.1).abs() < 1e-12);
+        // filter3 updates every 16 samples: at most 50 changes in 800 steps.
+        assert!(updates > 5 && updates <= 50, "{updates}");
+    }
+
+    #[test]
     fn bad_configurations_are_refused() {
         let task = TaskDescription::builtin("planar").unwrap();
         let mut c = PlantConfig::new(task.clone());
@@ -612,8 +689,17 @@ mod tests {
         let mut c = PlantConfig::new(task.clone());
         c.sensor.output_filter = 9;
         assert!(matches!(Plant::new(c), Err(PlantError::Sensor(_))));
-        let mut c = PlantConfig::new(task);
+        let mut c = PlantConfig::new(task.clone());
         c.gravity[0] = f64::NAN;
         assert!(matches!(Plant::new(c), Err(PlantError::Gravity)));
+        let mut c = PlantConfig::new(task.clone());
+        c.scene.contact_stiffness = f64::INFINITY;
+        assert!(matches!(
+            Plant::new(c),
+            Err(PlantError::Scene("contact_stiffness"))
+        ));
+        let mut c = PlantConfig::new(task);
+        c.hand.max_force = -1.0;
+        assert!(matches!(Plant::new(c), Err(PlantError::Script(_))));
     }
 }
