@@ -30,6 +30,9 @@ fn main() {
         if a.len() > 8 {
             cfg.front.symbols = a[8] as usize;
         }
+        if a.len() > 9 && a[9] > 0.0 {
+            cfg.front.resample = Some(a[9]);
+        }
         cfg.restart = match a[3] as u32 {
             0 => RestartMode::Cusum {
                 config: CusumConfig {

@@ -135,101 +135,150 @@ pub fn draw(
         path: path.display().to_string(),
         message: e.to_string(),
     };
-    let root = BitMapBackend::new(path, (width, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(&e))?;
-    let root = root
-        .titled(title, ("sans-serif", 18))
-        .map_err(|e| fail(&e))?;
-    let columns = columns.max(1);
-    let rows = panels.len().div_ceil(columns).max(1);
-    let areas = root.split_evenly((rows, columns));
-    for (panel, area) in panels.iter().zip(areas) {
-        let (x0, x1) = widen(panel.x_range);
-        let (y0, y1) = widen(panel.y_range);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(&panel.title, ("sans-serif", 14))
-            .margin(6)
-            .x_label_area_size(30)
-            .y_label_area_size(42)
-            .build_cartesian_2d(x0..x1, y0..y1)
+    let mut pixels = vec![0u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fail(&e))?;
+        let root = root
+            .titled(title, ("sans-serif", 18))
             .map_err(|e| fail(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc(panel.x_label.as_str())
-            .y_desc(panel.y_label.as_str())
-            .label_style(("sans-serif", 11))
-            .axis_desc_style(("sans-serif", 12))
-            .light_line_style(WHITE.mix(0.0))
-            .bold_line_style(BLACK.mix(0.08))
-            .x_labels(6)
-            .y_labels(6)
-            .draw()
-            .map_err(|e| fail(&e))?;
-        for &(x, c) in &panel.vlines {
-            let style = ShapeStyle::from(&colour(c).mix(0.6)).stroke_width(1);
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(x, y0), (x, y1)],
-                    style,
-                )))
+        let columns = columns.max(1);
+        let rows = panels.len().div_ceil(columns).max(1);
+        let areas = root.split_evenly((rows, columns));
+        for (panel, area) in panels.iter().zip(areas) {
+            let (x0, x1) = widen(panel.x_range);
+            let (y0, y1) = widen(panel.y_range);
+            let mut chart = ChartBuilder::on(&area)
+                .caption(&panel.title, ("sans-serif", 14))
+                .margin(6)
+                .x_label_area_size(30)
+                .y_label_area_size(42)
+                .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(|e| fail(&e))?;
-        }
-        for (i, s) in panel.series.iter().enumerate() {
-            let c = colour(i);
-            let style = ShapeStyle::from(&c).stroke_width(2);
-            let drawn = match s.style {
-                Style::Line => {
-                    chart
-                        .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
-                        .map_err(|e| fail(&e))?;
-                    chart
-                        .draw_series(LineSeries::new(s.points.iter().copied(), style))
-                        .map_err(|e| fail(&e))?
-                }
-                Style::Step => {
-                    let mut pts = Vec::with_capacity(2 * s.points.len());
-                    for w in s.points.windows(2) {
-                        pts.push(w[0]);
-                        pts.push((w[1].0, w[0].1));
-                    }
-                    pts.extend(s.points.last());
-                    chart
-                        .draw_series(LineSeries::new(pts, style))
-                        .map_err(|e| fail(&e))?
-                }
-                Style::Dots => chart
-                    .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
-                    .map_err(|e| fail(&e))?,
-            };
-            drawn.label(s.name.as_str()).legend(move |(x, y)| {
-                PathElement::new(
-                    vec![(x, y), (x + 14, y)],
-                    ShapeStyle::from(&c).stroke_width(2),
-                )
-            });
-            if let Some(err) = &s.err {
+            chart
+                .configure_mesh()
+                .x_desc(panel.x_label.as_str())
+                .y_desc(panel.y_label.as_str())
+                .label_style(("sans-serif", 11))
+                .axis_desc_style(("sans-serif", 12))
+                .light_line_style(WHITE.mix(0.0))
+                .bold_line_style(BLACK.mix(0.08))
+                .x_labels(6)
+                .y_labels(6)
+                .draw()
+                .map_err(|e| fail(&e))?;
+            for &(x, c) in &panel.vlines {
+                let style = ShapeStyle::from(&colour(c).mix(0.6)).stroke_width(1);
                 chart
-                    .draw_series(s.points.iter().zip(err).map(|(&(x, y), &e)| {
-                        PathElement::new(
-                            vec![(x, y - e), (x, y + e)],
-                            ShapeStyle::from(&c.mix(0.5)),
-                        )
-                    }))
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(x, y0), (x, y1)],
+                        style,
+                    )))
+                    .map_err(|e| fail(&e))?;
+            }
+            for (i, s) in panel.series.iter().enumerate() {
+                let c = colour(i);
+                let style = ShapeStyle::from(&c).stroke_width(2);
+                let drawn = match s.style {
+                    Style::Line => {
+                        chart
+                            .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                            .map_err(|e| fail(&e))?;
+                        chart
+                            .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                            .map_err(|e| fail(&e))?
+                    }
+                    Style::Step => {
+                        let mut pts = Vec::with_capacity(2 * s.points.len());
+                        for w in s.points.windows(2) {
+                            pts.push(w[0]);
+                            pts.push((w[1].0, w[0].1));
+                        }
+                        pts.extend(s.points.last());
+                        chart
+                            .draw_series(LineSeries::new(pts, style))
+                            .map_err(|e| fail(&e))?
+                    }
+                    Style::Dots => chart
+                        .draw_series(s.points.iter().map(|&p| Circle::new(p, 2, c.filled())))
+                        .map_err(|e| fail(&e))?,
+                };
+                drawn.label(s.name.as_str()).legend(move |(x, y)| {
+                    PathElement::new(
+                        vec![(x, y), (x + 14, y)],
+                        ShapeStyle::from(&c).stroke_width(2),
+                    )
+                });
+                if let Some(err) = &s.err {
+                    chart
+                        .draw_series(s.points.iter().zip(err).map(|(&(x, y), &e)| {
+                            PathElement::new(
+                                vec![(x, y - e), (x, y + e)],
+                                ShapeStyle::from(&c.mix(0.5)),
+                            )
+                        }))
+                        .map_err(|e| fail(&e))?;
+                }
+            }
+            if panel.series.len() > 1 || panel.series.iter().any(|s| !s.name.is_empty()) {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK.mix(0.3))
+                    .label_font(("sans-serif", 11))
+                    .position(SeriesLabelPosition::LowerLeft)
+                    .draw()
                     .map_err(|e| fail(&e))?;
             }
         }
-        if panel.series.len() > 1 || panel.series.iter().any(|s| !s.name.is_empty()) {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 11))
-                .position(SeriesLabelPosition::LowerLeft)
-                .draw()
-                .map_err(|e| fail(&e))?;
-        }
+        root.present().map_err(|e| fail(&e))?;
     }
-    root.present().map_err(|e| fail(&e))?;
+    write_png(path, &pixels, width, height)
+}
+
+/// Encodes RGB pixels as a PNG: indexed colour when the picture has at most 256 colours
+/// (after rounding each channel to 16 levels, invisible in line plots), best compression
+/// either way, so that the committed figures stay small.
+fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), PlotError> {
+    let io = |source: std::io::Error| PlotError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let enc_err = |e: png::EncodingError| PlotError::Draw {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    let round = |v: u8| -> u8 { ((u16::from(v) + 8) / 17 * 17).min(255) as u8 };
+    let mut palette: Vec<[u8; 3]> = Vec::new();
+    let mut index = std::collections::HashMap::new();
+    let mut indexed = Vec::with_capacity(rgb.len() / 3);
+    for p in rgb.chunks_exact(3) {
+        let c = [round(p[0]), round(p[1]), round(p[2])];
+        let next = palette.len();
+        let i = *index.entry(c).or_insert_with(|| {
+            palette.push(c);
+            next
+        });
+        if palette.len() > 256 {
+            break;
+        }
+        indexed.push(i as u8);
+    }
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    enc.set_compression(png::Compression::Best);
+    if palette.len() <= 256 {
+        enc.set_color(png::ColorType::Indexed);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_palette(palette.concat());
+        let mut w = enc.write_header().map_err(enc_err)?;
+        w.write_image_data(&indexed).map_err(enc_err)?;
+    } else {
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(enc_err)?;
+        w.write_image_data(rgb).map_err(enc_err)?;
+    }
     Ok(())
 }
 

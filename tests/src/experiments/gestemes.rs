@@ -269,7 +269,7 @@ pub fn fig_gestemes(opts: &Options) -> Result<(), ExperimentError> {
             &series,
             &curves,
             cols,
-            (260 * cols as u32, 480),
+            ((240 * cols as u32).max(520), 440),
         )?;
     }
     Ok(())
