@@ -33,6 +33,11 @@ fn main() {
         if a.len() > 9 && a[9] > 0.0 {
             cfg.front.resample = Some(a[9]);
         }
+        if a.len() > 10 {
+            cfg.bank.topology = recognizer::hmm::Topology::LeftRight {
+                max_jump: a[10] as usize,
+            };
+        }
         cfg.restart = match a[3] as u32 {
             0 => RestartMode::Cusum {
                 config: CusumConfig {
