@@ -18,7 +18,8 @@
 //! - [`bank`] — the gesteme bank: training, offline classification, and the online bank
 //!   with CUSUM restarts or Li & Okamura's starter/reset states (eq. 1).
 //! - [`task`] — the task HMM: B counted from labels (eq. 5), π and A by Baum-Welch with B
-//!   held; the online filter with winner-takes-all or soft input.
+//!   held; the online filter with winner-takes-all or soft input (the paper's layered
+//!   inference; the default is [`composed`] inference over the same trained models).
 //! - [`composed`] — composed inference: the task states expanded into their gesteme
 //!   models and filtered as one flat HMM (our improvement beyond the paper; the default
 //!   task input).
