@@ -130,6 +130,10 @@ struct ModelOptions {
     /// States per gesteme HMM.
     #[arg(long, default_value_t = 4)]
     states: usize,
+    /// Largest forward jump of the left-right gesteme HMMs (1 = every state is visited,
+    /// a minimum duration; the experiments' composed-inference setting uses 10 states, 1).
+    #[arg(long, default_value_t = 2)]
+    max_jump: usize,
     /// Resampling step for direction features (default: median sample spacing).
     #[arg(long)]
     resample: Option<f64>,
@@ -197,9 +201,16 @@ impl ModelOptions {
             ..BankConfig::default()
         };
         bank.fit.iterations = self.iterations;
-        if self.init == Init::Random {
-            bank.topology = Topology::Ergodic;
+        if self.max_jump == 0 {
+            return Err("--max-jump must be at least 1".into());
         }
+        bank.topology = if self.init == Init::Random {
+            Topology::Ergodic
+        } else {
+            Topology::LeftRight {
+                max_jump: self.max_jump,
+            }
+        };
         Ok(TrainConfig {
             front,
             bank,

@@ -12,7 +12,20 @@ fn main() {
         .skip(1)
         .map(|s| s.parse().unwrap())
         .collect();
-    let setup = five_state_setup(false);
+    let mut setup = five_state_setup(false);
+    if a.len() > 11 && a[11] > 0.0 {
+        setup = teleop_tests::experiments::TaskSetup {
+            task: "planar",
+            test_order: if a[11] == 1.0 {
+                vec![0, 1, 2, 3, 4, 5]
+            } else {
+                vec![0, 1, 2, 5, 4, 3]
+            },
+            train_runs: 3,
+            test_runs: 10,
+            noise: 0.15,
+        };
+    }
     let (mut acc, mut g, mut d) = (Vec::new(), Vec::new(), Vec::new());
     for t in 0..5 {
         let seeds = TrialSeeds::of(100, t);

@@ -25,6 +25,7 @@ pub use restarts::fig_restarts;
 use crate::plot::PlotError;
 use recognizer::bank::{BankConfig, RestartMode};
 use recognizer::features::{Features, FrontEndConfig, Kind};
+use recognizer::hmm::Topology;
 use recognizer::pipeline::{PipelineError, TrainConfig};
 use recognizer::task::{TaskConfig, TaskInput};
 use std::path::PathBuf;
@@ -148,8 +149,9 @@ pub fn kind_label(kind: Kind) -> &'static str {
     }
 }
 
-/// Gesteme-model states of our variant.
-pub const OURS_STATES: usize = 6;
+/// Gesteme-model states of our variant for tasks (left-right, single steps: every state
+/// is visited, which gives each gesteme a minimum duration inside the composed model).
+pub const OURS_STATES: usize = 10;
 
 /// The training settings of a variant with quantiser `kind` for isolated gestemes. Ours:
 /// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres in 2D.
@@ -188,12 +190,14 @@ pub fn train_config(variant: Variant, kind: Kind, dim: usize, seed: u64) -> Trai
 pub const OURS_GESTEME_FLOOR: f64 = 0.03;
 
 /// The training settings of a variant for the task experiments (OD front-end). Ours =
-/// the library's defaults (composed inference) with 6-state gesteme models.
+/// the library's default task input (composed inference) with 10-state single-step
+/// left-right gesteme models.
 pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
     let mut c = train_config(Variant::Paper, Kind::Od, 3, seed);
     if variant == Variant::Ours {
         c.task_input = TaskInput::Composed;
         c.bank.states = OURS_STATES;
+        c.bank.topology = Topology::LeftRight { max_jump: 1 };
     }
     c
 }
