@@ -7,6 +7,7 @@ use recognizer::bank::RestartMode;
 use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::lhmm::OnlineLhmm;
 use recognizer::pipeline::{self, TrainConfig};
+use recognizer::task::TaskInput;
 use shm_types::task::TaskDescription;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -43,10 +44,12 @@ fn push_sample_allocates_nothing_in_every_mode() {
     let train = common::dataset(&common::task_csv(&task, &order, 2, 0.004, 0.1, 1));
     let test = common::dataset(&common::task_csv(&task, &order, 1, 0.004, 0.1, 2));
     for kind in [Kind::Od, Kind::Md, Kind::MdFt] {
-        for restart in [
-            RestartMode::default(),
-            RestartMode::StarterReset,
-            RestartMode::None,
+        for (restart, task_input) in [
+            (RestartMode::default(), TaskInput::Composed),
+            (RestartMode::StarterReset, TaskInput::Composed),
+            (RestartMode::None, TaskInput::Composed),
+            (RestartMode::default(), TaskInput::Winner),
+            (RestartMode::StarterReset, TaskInput::Soft),
         ] {
             let cfg = TrainConfig {
                 front: FrontEndConfig {
@@ -56,7 +59,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
                 bank: Default::default(),
                 restart,
                 task: Default::default(),
-                task_input: Default::default(),
+                task_input,
             };
             let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
             let mut online = OnlineLhmm::new(&model);
@@ -74,7 +77,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
             assert_eq!(
                 n,
                 0,
-                "{kind:?} {restart:?}: {n} allocations over {} samples",
+                "{kind:?} {restart:?} {task_input:?}: {n} allocations over {} samples",
                 samples.len()
             );
             assert!(symbols > 10, "{kind:?}: {symbols} symbols");
