@@ -291,11 +291,20 @@ fn widen((a, b): (f64, f64)) -> (f64, f64) {
 }
 
 /// Writes a CSV table: a header and rows of already formatted cells.
+/// A cell holding a comma or a quote is quoted (RFC 4180).
 pub fn write_csv(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<(), PlotError> {
-    let mut text = header.join(",");
+    let cell = |c: &str| {
+        if c.contains([',', '"', '\n']) {
+            format!("\"{}\"", c.replace('"', "\"\""))
+        } else {
+            c.to_string()
+        }
+    };
+    let line = |cells: &mut dyn Iterator<Item = String>| cells.collect::<Vec<_>>().join(",");
+    let mut text = line(&mut header.iter().map(|c| cell(c)));
     text.push('\n');
     for r in rows {
-        text.push_str(&r.join(","));
+        text.push_str(&line(&mut r.iter().map(|c| cell(c))));
         text.push('\n');
     }
     std::fs::write(path, text).map_err(|source| PlotError::Io {

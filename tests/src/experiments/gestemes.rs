@@ -458,7 +458,7 @@ pub fn fig_online(opts: &Options) -> Result<(), ExperimentError> {
     let fr = fractions(opts.quick);
     let setups: Vec<(String, GestemeData, Variant, Kind)> = vec![
         (
-            "MD paper, 10 mixed 3D, κ=0.15 (Fig. 12)".into(),
+            "MD paper: 10 mixed 3D κ=0.15 (Fig. 12)".into(),
             GestemeData {
                 kind: GestemeKind::Mixed,
                 dim: 3,
@@ -471,7 +471,7 @@ pub fn fig_online(opts: &Options) -> Result<(), ExperimentError> {
             Kind::Md,
         ),
         (
-            "OD paper, 25 mixed 2D, κ=0.2".into(),
+            "OD paper: 25 mixed 2D κ=0.2".into(),
             GestemeData {
                 kind: GestemeKind::Mixed,
                 dim: 2,
@@ -484,7 +484,7 @@ pub fn fig_online(opts: &Options) -> Result<(), ExperimentError> {
             Kind::Od,
         ),
         (
-            "OD ours, 25 mixed 2D, κ=0.2".into(),
+            "OD ours: 25 mixed 2D κ=0.2".into(),
             GestemeData {
                 kind: GestemeKind::Mixed,
                 dim: 2,
