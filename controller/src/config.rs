@@ -226,7 +226,7 @@ impl Default for SafetyConfig {
             max_sensor_age: 0.005,
             halted_status_mask: crate::joint_status::HALTED
                 | crate::joint_status::ERROR
-                | crate::joint_status::BEYOND_HARD_LIMIT,
+                | crate::joint_status::BEYOND_LIMIT,
         }
     }
 }

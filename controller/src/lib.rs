@@ -24,6 +24,10 @@
 //!    rotation in its null space), damping growing near singularities, joints scaled down
 //!    and locked near their limits, uniformly scaled to the velocity limits.
 //!
+//! [`process`] is the controller process of the closed loop (`controller run`): one answer
+//! per plant state over iceoryx2, the newest intent, never waiting for the recogniser. The
+//! `controller` binary also holds the launcher of the whole loop (`controller demo`).
+//!
 //! [`Controller::tick`] is the whole per-tick path: it allocates nothing (a test with a
 //! counting allocator proves it), and its command is always finite.
 //!
@@ -62,6 +66,7 @@ mod controller;
 pub mod fixture;
 pub mod ik;
 pub mod keep_out;
+pub mod process;
 pub mod safety;
 
 pub use crate::config::{AssistMode, ConfigError, ControllerConfig, ParseAssistModeError};

@@ -14,7 +14,7 @@ pub mod reason {
     pub const SATURATED_WRENCH: u32 = 1 << 1;
     /// The sensor data are older than the configured limit (or the age is not finite).
     pub const STALE_SENSOR: u32 = 1 << 2;
-    /// A joint reports a status bit of the halted mask (halt, error, beyond hard limit).
+    /// A joint reports a status bit of the halted mask (by default halted, error, beyond limit).
     pub const JOINT_HALTED: u32 = 1 << 3;
     /// The emergency stop is pressed.
     pub const EMERGENCY_STOP: u32 = 1 << 4;
@@ -48,20 +48,9 @@ pub mod reason {
     }
 }
 
-/// Joint status bits the controller reads (PowerCube-style). The plant's state message in
-/// `shm-types` is expected to carry these; until it does they live here.
-pub mod joint_status {
-    /// The module is halted (it will not move until reset).
-    pub const HALTED: u32 = 1 << 0;
-    /// The module reports an error.
-    pub const ERROR: u32 = 1 << 1;
-    /// The module is beyond its soft limit (it still moves; informational).
-    pub const BEYOND_SOFT_LIMIT: u32 = 1 << 2;
-    /// The module is beyond its hard limit.
-    pub const BEYOND_HARD_LIMIT: u32 = 1 << 3;
-    /// The module is moving.
-    pub const MOTION: u32 = 1 << 4;
-}
+/// Joint status bits the controller reads: the single definition of the loop's contract
+/// (`shm_types::messages::joint_status`), re-exported.
+pub use shm_types::messages::joint_status;
 
 /// How many ticks were answered, and how many were rejected for each reason.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

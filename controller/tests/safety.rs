@@ -128,7 +128,7 @@ fn every_unsafe_input_gives_a_zero_command_with_its_reason() {
     );
     check_rejected(
         "beyond hard limit",
-        |i| i.joint_status[5] = joint_status::BEYOND_HARD_LIMIT,
+        |i| i.joint_status[5] = joint_status::BEYOND_LIMIT,
         reason::JOINT_HALTED,
     );
     check_rejected(
@@ -165,7 +165,7 @@ fn every_unsafe_input_gives_a_zero_command_with_its_reason() {
     );
     // Informational status bits do not stop the arm.
     let (mut controller, mut input) = setup();
-    input.joint_status = [joint_status::MOTION | joint_status::BEYOND_SOFT_LIMIT; 6];
+    input.joint_status = [joint_status::MOTION; 6];
     assert_eq!(controller.tick(&input).mode, CommandMode::Velocity);
 }
 

@@ -27,20 +27,22 @@ use rapier3d::dynamics::{
 use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::parry::mass_properties::MassProperties;
 use shm_types::arm::{ArmDescription, Joint, JOINTS};
+use shm_types::messages::joint_status;
 
-/// Status bits of one module, as a PowerCube reports them.
+/// Status bits of one module, as a PowerCube reports them. The bit values are the loop's
+/// contract, [`shm_types::messages::joint_status`] (the single definition).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct JointStatus(pub u32);
 
 impl JointStatus {
     /// The module is halted: by a halt command (or a rejected command), or at a limit.
-    pub const HALTED: u32 = 1 << 0;
+    pub const HALTED: u32 = joint_status::HALTED;
     /// The module is moving (|velocity| > 1e-9 rad/s).
-    pub const MOTION: u32 = 1 << 1;
+    pub const MOTION: u32 = joint_status::MOTION;
     /// The module stands at (or was driven against) a position limit.
-    pub const BEYOND_LIMIT: u32 = 1 << 2;
+    pub const BEYOND_LIMIT: u32 = joint_status::BEYOND_LIMIT;
     /// The tick's command for this module was refused (not finite); it was halted instead.
-    pub const ERROR: u32 = 1 << 3;
+    pub const ERROR: u32 = joint_status::ERROR;
 
     /// Whether all bits of `mask` are set.
     pub fn has(self, mask: u32) -> bool {

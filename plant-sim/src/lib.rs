@@ -16,6 +16,8 @@
 //!   scripts of sub-tasks with deviation episodes; ground truth per tick.
 //! - [`scene`]: what the tool can touch (parry3d): a table under planar tasks, the obstacle
 //!   sphere of the 3D task; clearance, contacts, contact force.
+//! - [`process`]: the plant process of the closed loop (`plant-sim run`): the loop's clock
+//!   over iceoryx2 channels, lockstep or realtime, with per-tick records.
 //! - [`plant`]: the tick — [`plant::Plant::step`] takes a [`plant::JointCommand`] and returns
 //!   the fixed-size [`plant::PlantState`], allocation-free and deterministic for a seed.
 //!
@@ -61,5 +63,6 @@ pub mod arm;
 pub mod jr3;
 pub mod operator;
 pub mod plant;
+pub mod process;
 pub mod scene;
 pub mod synthetic;

@@ -1,13 +1,17 @@
 //! The `plant-sim` command: the simulated plant's tools.
 //!
-//! Subcommands: `synth` (labelled synthetic trajectories for the recognizer). The plant
-//! process (`run`) and the replay of recordings (`replay`) join with the closed loop.
+//! Subcommands: `synth` (labelled synthetic trajectories for the recognizer) and `run` (the
+//! plant process of the closed loop, `plant_sim::process`).
 
 use clap::{Parser, Subcommand, ValueEnum};
 use plant_sim::synthetic::{
     gesteme_sequences, gesteme_set_task, random_gestemes, task_runs, write_csv, GestemeKind,
     OperatorParams, SynthError,
 };
+use plant_sim::operator::{Deviation, Script};
+use plant_sim::plant::PlantConfig;
+use plant_sim::process::{self, Clock, RunOptions};
+use shm_types::services::ServiceNames;
 use shm_types::task::{TaskDescription, TaskError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -46,6 +50,61 @@ enum Command {
             plant-sim synth --task planar --runs 2 --order S1,S2,S3,S1,S3,S2 --out unseen.csv"
     )]
     Synth(SynthArgs),
+    /// Run the plant process of the closed loop: the clock of the loop. Publishes the
+    /// plant state every tick on the run's iceoryx2 channels, applies the controller's
+    /// commands, records latencies and ground truth.
+    #[command(
+        long_about = "Run the plant process of the closed loop (the loop's clock).\n\n\
+            Publishes a state every tick on teleop/<prefix>/state, waits for the controller's \
+            command (and, in lockstep, the recogniser's intent) answering it, steps the \
+            simulated arm with the newest command. --clock lockstep steps only when both have \
+            arrived (deterministic); --clock realtime keeps absolute deadlines at --rate and \
+            counts late or missing commands. Writes ticks.csv and plant.json to --out.",
+        after_help = "Example (normally started by `controller demo`):\n  \
+            plant-sim run --prefix myrun --clock lockstep --duration 20 --out run/"
+    )]
+    Run(RunArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ClockArg {
+    Lockstep,
+    Realtime,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// Run prefix of the iceoryx2 services (teleop/<prefix>/...).
+    #[arg(long)]
+    prefix: String,
+    /// Pacing: lockstep (deterministic) or realtime (wall clock).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Tick rate, Hz (1000 … 8000; the period must be a whole number of 125 µs).
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Simulated seconds to run (the operator's script repeats).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// The task: builtin (planar, five_state, object3d) or a task file.
+    #[arg(long, default_value = "planar")]
+    task: String,
+    /// Seed of the sensor's and the operator's noise.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A deviation episode: ENTRY:LEAVE:RETURN:DX,DY,DZ (script entry, fractions of the
+    /// sub-task, offset in m). Repeatable.
+    #[arg(long, value_name = "E:L:R:DX,DY,DZ")]
+    deviation: Vec<String>,
+    /// Directory for ticks.csv and plant.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Seconds to wait for the peers to connect and, in lockstep, for each answer.
+    #[arg(long, default_value_t = 20.0)]
+    peer_timeout: f64,
+    /// Do not try mlockall and SCHED_FIFO.
+    #[arg(long)]
+    no_rt: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -126,6 +185,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Synth(args) => synth(&args),
+        Command::Run(args) => run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -222,4 +282,76 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
         .and_then(|_| w.flush())
         .map_err(write_err)
     }
+}
+
+fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
+    let bad = || format!("--deviation {text:?}: expected ENTRY:LEAVE:RETURN:DX,DY,DZ");
+    let parts: Vec<&str> = text.split(':').collect();
+    if parts.len() != 4 {
+        return Err(bad());
+    }
+    let entry: usize = parts[0].parse().map_err(|_| bad())?;
+    let leave_at: f64 = parts[1].parse().map_err(|_| bad())?;
+    let return_at: f64 = parts[2].parse().map_err(|_| bad())?;
+    let offset: Vec<f64> = parts[3]
+        .split(',')
+        .map(|v| v.parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    if offset.len() != 3 {
+        return Err(bad());
+    }
+    Ok((
+        entry,
+        Deviation {
+            leave_at,
+            return_at,
+            offset: [offset[0], offset[1], offset[2]],
+        },
+    ))
+}
+
+fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
+    let usage = SynthCommandError::Usage;
+    let task = load_task(&args.task)?;
+    let names = ServiceNames::new(&args.prefix).map_err(|e| usage(e.to_string()))?;
+    if !(args.rate.is_finite() && (1.0..=8000.0).contains(&args.rate)) {
+        return Err(usage(format!("--rate {} must be within 1 … 8000 Hz", args.rate)));
+    }
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(usage(format!("--duration {} must be positive", args.duration)));
+    }
+    if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
+        return Err(usage("--peer-timeout must be positive".into()));
+    }
+    let mut script = Script::trained(&task);
+    for d in &args.deviation {
+        let (entry, dev) = parse_deviation(d).map_err(usage)?;
+        if entry >= script.entries.len() {
+            return Err(usage(format!("--deviation {d:?}: the script has {} entries", script.entries.len())));
+        }
+        script = script.with_deviation(entry, dev);
+    }
+    let mut config = PlantConfig::new(task);
+    config.script = script;
+    config.seed = args.seed;
+    config.step_seconds = 1.0 / args.rate;
+    let ticks = (args.duration * args.rate).round() as u64;
+    let options = RunOptions {
+        names,
+        clock: match args.clock {
+            ClockArg::Lockstep => Clock::Lockstep,
+            ClockArg::Realtime => Clock::Realtime,
+        },
+        ticks,
+        peer_timeout: std::time::Duration::from_secs_f64(args.peer_timeout),
+        out: args.out.clone(),
+        realtime_scheduling: !args.no_rt,
+    };
+    let counters = process::run(config, &options).map_err(|e| usage(e.to_string()))?;
+    eprintln!(
+        "plant-sim: {} ticks, {} deadline misses, {} commands missing",
+        counters.ticks, counters.deadline_misses, counters.commands_missing
+    );
+    Ok(())
 }

@@ -20,6 +20,8 @@
 //! - [`task`] — the task HMM: B counted from labels (eq. 5), π and A by Baum-Welch with B
 //!   held; the online filter with winner-takes-all or soft input.
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
+//! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
+//!   state over iceoryx2, overruns counted and skipped.
 //! - [`data`], [`model`], [`pipeline`] — CSV datasets, JSON model files, and the training
 //!   and evaluation that the `recognizer` command runs.
 //!
@@ -49,4 +51,5 @@ pub mod hmm;
 pub mod lhmm;
 pub mod model;
 pub mod pipeline;
+pub mod process;
 pub mod task;

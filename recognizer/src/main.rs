@@ -41,6 +41,45 @@ enum Command {
     /// Run the online engine over a CSV file and print, per sample, what it recognised
     /// (CSV on stdout: the data for plots of state probabilities and the CUSUM test).
     Trace(TraceArgs),
+    /// Run the recogniser process of the closed loop: wake on each plant state on the
+    /// run's iceoryx2 channels, update the LHMM with the tool position, publish the intent.
+    #[command(after_help = "Example (normally started by `controller demo`):\n  \
+        recognizer run --prefix myrun --model model.json")]
+    Run(RunArgs),
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Run prefix of the iceoryx2 services (teleop/<prefix>/...).
+    #[arg(long)]
+    prefix: String,
+    /// Model JSON written by `recognizer train` (with a task layer, x,y,z channels).
+    #[arg(long)]
+    model: PathBuf,
+    /// Exit with an error when no plant state comes for this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    idle_timeout: f64,
+    /// Do not try mlockall and SCHED_FIFO.
+    #[arg(long)]
+    no_rt: bool,
+}
+
+fn run_process(a: &RunArgs) -> Result<(), String> {
+    use recognizer::process::{self, RecognizerLoop};
+    let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
+    let names = shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
+    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
+        return Err("--idle-timeout must be positive".into());
+    }
+    let node = shm_types::services::node("recognizer").map_err(|e| e.to_string())?;
+    let rl = RecognizerLoop::new(&model, &node, &names).map_err(|e| e.to_string())?;
+    let (processed, overruns) = process::run(
+        rl,
+        std::time::Duration::from_secs_f64(a.idle_timeout),
+        !a.no_rt,
+    )?;
+    eprintln!("recognizer: {processed} states processed, {overruns} overruns skipped");
+    Ok(())
 }
 
 #[derive(Args)]
@@ -263,6 +302,7 @@ fn main() -> ExitCode {
         Command::Train(a) => run_train(&a),
         Command::Eval(a) => run_eval(&a),
         Command::Demo(a) => run_demo(&a),
+        Command::Run(a) => run_process(&a),
         Command::Trace(a) => run_trace(&a),
     };
     match result {

@@ -10,8 +10,13 @@
 //! - [`kinematics`]: forward kinematics and the tool-point Jacobian of that description
 //!   (nalgebra, fixed-size, allocation-free).
 //!
-//! The zero-copy message types and service names of the iceoryx2 channels join here with
-//! the closed loop.
+//! - [`messages`]: the zero-copy `#[repr(C)]` messages of the closed loop's iceoryx2
+//!   channels (plant state, command, intent), versioned by their type names, and the joint
+//!   status bits.
+//! - [`services`]: the service names under a per-run prefix and the channel ends
+//!   ([`services::Outbox`], [`services::Inbox`]) every process opens.
+//! - [`rt`]: one monotonic clock for all processes, absolute sleeps, `mlockall` and
+//!   `SCHED_FIFO`.
 //!
 //! Units are SI (metres, radians, newtons, seconds) and the frame is the robot's base frame
 //! unless a field says otherwise.
@@ -19,4 +24,7 @@
 
 pub mod arm;
 pub mod kinematics;
+pub mod messages;
+pub mod rt;
+pub mod services;
 pub mod task;

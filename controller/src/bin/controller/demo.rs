@@ -1,0 +1,272 @@
+//! `controller demo`: the launcher of the closed loop.
+//!
+//! 1. Finds the sibling binaries `plant-sim` and `recognizer` next to its own executable;
+//!    run under cargo (`CARGO` is set) it first runs `$CARGO build [--release] -p plant-sim
+//!    -p recognizer` so that they exist and are up to date.
+//! 2. Without `--model`: trains a recogniser on the spot from three scripted
+//!    demonstrations — three runs of the paper's synthetic operator along the task
+//!    (`plant-sim synth --task T --runs 3 --seed S`), then `recognizer train`.
+//! 3. Starts `recognizer run`, `controller run` and `plant-sim run` as three OS processes
+//!    on a fresh run prefix, under a watchdog; children are always killed and reaped, and
+//!    what dead nodes left in shared memory is removed.
+//! 4. Reads the plant's records and writes the run folder: `summary.json`, HdrHistogram
+//!    interval logs per stage, `path.png` and `state_probabilities.png`.
+
+use crate::summary::{self, Summary};
+use crate::ClockArg;
+use clap::Args;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug, Clone)]
+pub struct DemoArgs {
+    /// Simulated seconds to run (the operator's script repeats when it is shorter).
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// Pacing: lockstep (deterministic, as fast as possible) or realtime.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Tick rate, Hz (up to 8000).
+    #[arg(long, default_value_t = 1000.0)]
+    rate: f64,
+    /// Assist: off, hard or adaptive.
+    #[arg(long, default_value = "adaptive")]
+    assist: String,
+    /// Task file (default: the builtin planar task, the paper's l1 l2 c1 l2 c1 l1).
+    #[arg(long)]
+    task: Option<PathBuf>,
+    /// Recogniser model JSON (default: trained on the spot from three demonstrations).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Seed of the plant's noise and of the training demonstrations.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The operator's deviation episode, ENTRY:LEAVE:RETURN:DX,DY,DZ, or "none".
+    #[arg(long, default_value = "1:0.3:0.8:0,0.03,0")]
+    deviation: String,
+    /// Run folder.
+    #[arg(long, default_value = "out/loop")]
+    out: PathBuf,
+    /// Print the summary JSON on stdout (instead of the human summary).
+    #[arg(long)]
+    json: bool,
+    /// Directory holding plant-sim and recognizer (default: next to this executable).
+    #[arg(long)]
+    bin_dir: Option<PathBuf>,
+    /// Do not build the sibling binaries even under cargo.
+    #[arg(long)]
+    no_build: bool,
+    /// Seconds the whole run may take before the watchdog kills it (default: generous,
+    /// from --duration and --clock).
+    #[arg(long)]
+    timeout: Option<f64>,
+    /// Do not try mlockall and SCHED_FIFO in the three processes.
+    #[arg(long)]
+    no_rt: bool,
+}
+
+/// Kills and reaps the children however the launcher leaves.
+struct Children(Vec<(String, Child)>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        shm_types::services::cleanup_dead_nodes();
+    }
+}
+
+fn exe_name(name: &str) -> String {
+    format!("{name}{}", std::env::consts::EXE_SUFFIX)
+}
+
+/// The directory of the sibling binaries, built first when run under cargo.
+fn sibling_dir(a: &DemoArgs) -> Result<PathBuf, String> {
+    if let Some(d) = &a.bin_dir {
+        return Ok(d.clone());
+    }
+    let me = std::env::current_exe().map_err(|e| format!("cannot find own executable: {e}"))?;
+    let dir = me
+        .parent()
+        .ok_or("own executable has no directory")?
+        .to_path_buf();
+    // Test binaries live in target/<profile>/deps; the binaries one level up.
+    let dir = if dir.file_name().is_some_and(|n| n == "deps") {
+        dir.parent().unwrap_or(&dir).to_path_buf()
+    } else {
+        dir
+    };
+    if let (Ok(cargo), false) = (std::env::var("CARGO"), a.no_build) {
+        let release = dir.file_name().is_some_and(|n| n == "release");
+        eprintln!(
+            "controller demo: building the sibling processes (plant-sim, recognizer) with cargo{}…",
+            if release { " --release" } else { "" }
+        );
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "-p", "plant-sim", "-p", "recognizer"]);
+        if release {
+            cmd.arg("--release");
+        }
+        let status = cmd
+            .stdout(Stdio::null())
+            .status()
+            .map_err(|e| format!("cannot run cargo: {e}"))?;
+        if !status.success() {
+            return Err("building plant-sim and recognizer failed (see cargo's output)".into());
+        }
+    }
+    for name in ["plant-sim", "recognizer"] {
+        if !dir.join(exe_name(name)).exists() {
+            return Err(format!(
+                "{} not found in {}: build it with `cargo build --release -p plant-sim -p \
+                 recognizer`, or run the demo through `cargo run --release -p controller -- demo`",
+                exe_name(name),
+                dir.display()
+            ));
+        }
+    }
+    Ok(dir)
+}
+
+fn run_to_end(mut cmd: Command, what: &str) -> Result<(), String> {
+    let out = cmd
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .output()
+        .map_err(|e| format!("cannot start {what}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{what} failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    Ok(())
+}
+
+pub fn demo(a: &DemoArgs) -> Result<(), String> {
+    if !(a.duration.is_finite() && a.duration > 0.0) {
+        return Err(format!("--duration {} must be positive", a.duration));
+    }
+    let _: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    let task_arg = a
+        .task
+        .as_ref()
+        .map_or_else(|| "planar".to_string(), |p| p.display().to_string());
+    let task = crate::load_task(&task_arg)?;
+    let dir = sibling_dir(a)?;
+    let plant_exe = dir.join(exe_name("plant-sim"));
+    let recognizer_exe = dir.join(exe_name("recognizer"));
+    let me = std::env::current_exe().map_err(|e| e.to_string())?;
+    let me = if me.parent().is_some_and(|p| p.ends_with("deps")) {
+        dir.join(exe_name("controller"))
+    } else {
+        me
+    };
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let out = &a.out;
+
+    // The recogniser's model.
+    let model = match &a.model {
+        Some(m) => m.clone(),
+        None => {
+            let train = out.join("train.csv");
+            let model = out.join("model.json");
+            if !a.json {
+                eprintln!(
+                    "controller demo: training the recogniser on three synthetic-operator runs of the task"
+                );
+            }
+            let mut synth = Command::new(&plant_exe);
+            synth.args(["synth", "--task", &task_arg, "--runs", "3", "--seed"]);
+            synth.arg((a.seed + 1000).to_string()).arg("--out").arg(&train);
+            run_to_end(synth, "plant-sim synth")?;
+            let mut tr = Command::new(&recognizer_exe);
+            tr.arg("train").arg("--data").arg(&train).arg("--out").arg(&model);
+            tr.args(["--seed", &a.seed.to_string()]);
+            run_to_end(tr, "recognizer train")?;
+            model
+        }
+    };
+
+    let prefix = shm_types::services::unique_run_prefix("demo");
+    let clock = a.clock.name();
+    let rt_flag: &[&str] = if a.no_rt { &["--no-rt"] } else { &[] };
+    let mut children = Children(Vec::new());
+    let logs = |name: &str| -> Result<Stdio, String> {
+        let f = std::fs::File::create(out.join(format!("{name}.log")))
+            .map_err(|e| format!("cannot create log: {e}"))?;
+        Ok(Stdio::from(f))
+    };
+    let mut rec = Command::new(&recognizer_exe);
+    rec.args(["run", "--prefix", &prefix, "--model"]).arg(&model).args(rt_flag);
+    rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
+    children.0.push(("recognizer".into(), rec.spawn().map_err(|e| format!("cannot start recognizer: {e}"))?));
+    let mut ctl = Command::new(&me);
+    ctl.args(["run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg]);
+    ctl.args(rt_flag);
+    ctl.stdout(Stdio::null()).stderr(logs("controller")?);
+    children.0.push(("controller".into(), ctl.spawn().map_err(|e| format!("cannot start controller: {e}"))?));
+    let mut plant = Command::new(&plant_exe);
+    plant.args(["run", "--prefix", &prefix, "--clock", clock, "--task", &task_arg]);
+    plant.arg("--rate").arg(a.rate.to_string());
+    plant.arg("--duration").arg(a.duration.to_string());
+    plant.arg("--seed").arg(a.seed.to_string());
+    if a.deviation != "none" {
+        plant.arg("--deviation").arg(&a.deviation);
+    }
+    plant.arg("--out").arg(out).args(rt_flag);
+    plant.stdout(Stdio::null()).stderr(logs("plant")?);
+    let started = Instant::now();
+    children.0.push(("plant".into(), plant.spawn().map_err(|e| format!("cannot start plant-sim: {e}"))?));
+
+    let limit = Duration::from_secs_f64(a.timeout.unwrap_or(match a.clock {
+        ClockArg::Realtime => a.duration * 2.0 + 60.0,
+        ClockArg::Lockstep => a.duration * a.rate / 1000.0 * 3.0 + 120.0,
+    }));
+    let mut failed = Vec::new();
+    let mut running: Vec<bool> = vec![true; children.0.len()];
+    while running.iter().any(|r| *r) {
+        if started.elapsed() > limit {
+            return Err(format!(
+                "watchdog: the loop did not finish within {limit:?}; killed (logs in {})",
+                out.display()
+            ));
+        }
+        for (i, (name, c)) in children.0.iter_mut().enumerate() {
+            if running[i] {
+                if let Some(status) = c.try_wait().map_err(|e| e.to_string())? {
+                    running[i] = false;
+                    if !status.success() {
+                        failed.push(name.clone());
+                    }
+                }
+            }
+        }
+        if !failed.is_empty() {
+            let log = |n: &str| std::fs::read_to_string(out.join(format!("{n}.log"))).unwrap_or_default();
+            let detail: Vec<String> = failed
+                .iter()
+                .map(|n| format!("{n}: {}", log(n).trim()))
+                .collect();
+            return Err(format!("a process of the loop failed: {}", detail.join(" | ")));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let wall = started.elapsed().as_secs_f64();
+    drop(children);
+
+    let mut s: Summary = summary::summarise(out, &task, &a.assist, wall)?;
+    s.model = Some(model.display().to_string());
+    summary::write_run_folder(out, &s)?;
+    crate::plots::plot_run(out, &task).map_err(|e| format!("plots: {e}"))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&s.to_json()).unwrap_or_default());
+    } else {
+        summary::print_human(&s, out);
+    }
+    Ok(())
+}
+

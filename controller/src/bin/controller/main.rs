@@ -1,0 +1,147 @@
+//! `controller`: the controller process of the closed loop (`run`) and the launcher of the
+//! whole loop (`demo`).
+
+mod demo;
+mod plots;
+mod summary;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use controller::process::{self, ControllerLoop};
+use controller::{AssistMode, Controller, ControllerConfig};
+use shm_types::arm::ArmDescription;
+use shm_types::services::ServiceNames;
+use shm_types::task::TaskDescription;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Admittance control with a probability-weighted virtual fixture: the controller process
+/// of the closed loop, and the demo that runs the whole loop.
+#[derive(Parser)]
+#[command(name = "controller", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the controller process: answer every plant state on the run's iceoryx2
+    /// channels with a joint velocity command, using the newest intent.
+    #[command(after_help = "Example (normally started by `controller demo`):\n  \
+        controller run --prefix myrun --assist adaptive --clock lockstep")]
+    Run(RunArgs),
+    /// Run the whole loop: train a recogniser (unless --model), start the plant, the
+    /// controller and the recogniser as three processes, then write a summary, histogram
+    /// logs and plots to the run folder.
+    #[command(after_help = "Example:\n  \
+        cargo run --release -p controller -- demo --duration 20 --assist adaptive --out out/demo")]
+    Demo(demo::DemoArgs),
+}
+
+/// The loop's pacing (`plant-sim run --clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ClockArg {
+    /// The plant steps when the tick's command and intent arrived: deterministic.
+    Lockstep,
+    /// Wall clock, absolute deadlines.
+    Realtime,
+}
+
+impl ClockArg {
+    fn name(self) -> &'static str {
+        match self {
+            ClockArg::Lockstep => "lockstep",
+            ClockArg::Realtime => "realtime",
+        }
+    }
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Run prefix of the iceoryx2 services (teleop/<prefix>/...).
+    #[arg(long)]
+    prefix: String,
+    /// The plant's pacing (in lockstep the controller uses the intent of the previous
+    /// state exactly, so runs repeat).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Assist: off, hard or adaptive.
+    #[arg(long, default_value = "adaptive")]
+    assist: String,
+    /// The task: builtin (planar, five_state, object3d) or a task file.
+    #[arg(long, default_value = "planar")]
+    task: String,
+    /// Controller configuration JSON (every field optional).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Exit with an error when no plant state comes for this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    idle_timeout: f64,
+    /// Do not try mlockall and SCHED_FIFO.
+    #[arg(long)]
+    no_rt: bool,
+}
+
+/// A builtin task name or a task file.
+pub fn load_task(name: &str) -> Result<TaskDescription, String> {
+    match name {
+        "planar" | "five_state" | "object3d" => {
+            TaskDescription::builtin(name).map_err(|e| e.to_string())
+        }
+        file => TaskDescription::load(Path::new(file)).map_err(|e| e.to_string()),
+    }
+}
+
+fn run(a: &RunArgs) -> Result<(), String> {
+    let task = load_task(&a.task)?;
+    let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    let mut config = match &a.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            serde_json::from_str::<ControllerConfig>(&text)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => ControllerConfig::default(),
+    };
+    config.fixture.mode = mode;
+    if a.config.is_none() {
+        // The simulated PowerCube reports HALTED on the tick after a halt command and at a
+        // limit: both are answers to the controller's own commands, not faults. Halting on
+        // them would latch the loop in a halt; only a module error halts here.
+        config.safety.halted_status_mask = controller::joint_status::ERROR;
+    }
+    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
+        return Err("--idle-timeout must be positive".into());
+    }
+    let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
+    let ctl = Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
+    let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
+    let cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
+        .map_err(|e| e.to_string())?;
+    let counters = process::run(
+        cl,
+        std::time::Duration::from_secs_f64(a.idle_timeout),
+        !a.no_rt,
+    )?;
+    eprintln!(
+        "controller: {} states answered, {} skipped, {} intents",
+        counters.answered, counters.skipped_states, counters.intents
+    );
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => run(&a),
+        Command::Demo(a) => demo::demo(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("controller: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

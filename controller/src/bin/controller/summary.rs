@@ -1,0 +1,319 @@
+//! The run summary: read the plant's records, compute the figures, write the run folder.
+
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::Histogram;
+use serde_json::{json, Value};
+use shm_types::task::{TaskDescription, MAX_TASK_STATES};
+use std::path::Path;
+
+/// One tick of `ticks.csv`.
+#[derive(Debug, Clone)]
+pub struct Tick {
+    pub time: f64,
+    pub tool: [f64; 3],
+    pub phase: String,
+    pub sub_task: i32,
+    pub hand_force: [f64; 3],
+    pub latency_ns: Option<u64>,
+    pub controller_ns: Option<u64>,
+    pub recognizer_ns: Option<u64>,
+    pub intent_state: i32,
+    pub probs: [f64; MAX_TASK_STATES],
+}
+
+/// Reads `ticks.csv` of a run folder.
+pub fn read_ticks(dir: &Path) -> Result<Vec<Tick>, String> {
+    let path = dir.join("ticks.csv");
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or("ticks.csv is empty")?.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("ticks.csv lacks {name}"));
+    let (ct, cx, cph, cst, cf, cl, cc, cr, ci, cp0) = (
+        col("time")?,
+        col("x")?,
+        col("phase")?,
+        col("sub_task")?,
+        col("hand_fx")?,
+        col("latency_ns")?,
+        col("controller_ns")?,
+        col("recognizer_ns")?,
+        col("intent_state")?,
+        col("p0")?,
+    );
+    let mut ticks = Vec::new();
+    for (n, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let bad = || format!("ticks.csv line {}: malformed", n + 2);
+        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad);
+        let opt = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok());
+        let mut probs = [0.0; MAX_TASK_STATES];
+        for (k, p) in probs.iter_mut().enumerate() {
+            *p = num(cp0 + k)?;
+        }
+        ticks.push(Tick {
+            time: num(ct)?,
+            tool: [num(cx)?, num(cx + 1)?, num(cx + 2)?],
+            phase: f.get(cph).ok_or_else(bad)?.to_string(),
+            sub_task: num(cst)? as i32,
+            hand_force: [num(cf)?, num(cf + 1)?, num(cf + 2)?],
+            latency_ns: opt(cl),
+            controller_ns: opt(cc),
+            recognizer_ns: opt(cr),
+            intent_state: num(ci)? as i32,
+            probs,
+        });
+    }
+    Ok(ticks)
+}
+
+/// Distance from `p` to a polyline, m.
+pub fn distance_to_polyline(p: [f64; 3], pts: &[[f64; 3]]) -> f64 {
+    let mut best = f64::INFINITY;
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let ab = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let ap = [p[0] - a[0], p[1] - a[1], p[2] - a[2]];
+        let l2 = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+        let t = if l2 > 0.0 {
+            ((ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let d = [ap[0] - t * ab[0], ap[1] - t * ab[1], ap[2] - t * ab[2]];
+        best = best.min((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+    best
+}
+
+/// The run's figures.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub ticks: u64,
+    pub deadline_misses: u64,
+    pub commands_missing: u64,
+    pub watchdog_halts: u64,
+    pub latency: [(String, Histogram<u64>); 3],
+    pub tracking_rms_mm: Option<f64>,
+    pub max_deviation_mm: Option<f64>,
+    pub deviation_force_n: Option<f64>,
+    pub following_force_n: Option<f64>,
+    pub state_accuracy: Option<f64>,
+    pub assist: String,
+    pub clock: String,
+    pub rate_hz: f64,
+    pub period_ns: u64,
+    pub wall_seconds: f64,
+    pub simulated_seconds: f64,
+    pub model: Option<String>,
+    /// Per-second interval histograms per stage: (start s, histogram).
+    pub intervals: [Vec<(f64, Histogram<u64>)>; 3],
+}
+
+fn histogram() -> Histogram<u64> {
+    // 1 ns … 10 s, 3 significant digits.
+    Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
+}
+
+fn quantiles_us(h: &Histogram<u64>) -> Value {
+    if h.is_empty() {
+        return json!(null);
+    }
+    let us = |v: u64| (v as f64 / 1000.0 * 1000.0).round() / 1000.0;
+    json!({
+        "p50": us(h.value_at_quantile(0.5)),
+        "p99": us(h.value_at_quantile(0.99)),
+        "p999": us(h.value_at_quantile(0.999)),
+        "max": us(h.max()),
+        "count": h.len(),
+    })
+}
+
+impl Summary {
+    pub fn to_json(&self) -> Value {
+        let mut latency = serde_json::Map::new();
+        for (name, h) in &self.latency {
+            latency.insert(name.clone(), quantiles_us(h));
+        }
+        json!({
+            "ticks": self.ticks,
+            "deadline_misses": self.deadline_misses,
+            "commands_missing": self.commands_missing,
+            "watchdog_halts": self.watchdog_halts,
+            "latency_us": latency,
+            "tracking_rms_mm": self.tracking_rms_mm,
+            "max_deviation_mm": self.max_deviation_mm,
+            "deviation_force_n": self.deviation_force_n,
+            "following_force_n": self.following_force_n,
+            "state_accuracy": self.state_accuracy,
+            "assist": self.assist,
+            "clock": self.clock,
+            "rate_hz": self.rate_hz,
+            "deadline_us": self.period_ns as f64 / 1000.0,
+            "simulated_seconds": self.simulated_seconds,
+            "wall_seconds": self.wall_seconds,
+            "model": self.model,
+        })
+    }
+}
+
+/// Computes the summary of a run folder written by `plant-sim run`.
+pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) -> Result<Summary, String> {
+    let plant_path = dir.join("plant.json");
+    let plant: Value = serde_json::from_str(
+        &std::fs::read_to_string(&plant_path).map_err(|e| format!("cannot read {}: {e}", plant_path.display()))?,
+    )
+    .map_err(|e| format!("{}: {e}", plant_path.display()))?;
+    let get = |k: &str| plant.get(k).and_then(Value::as_u64).unwrap_or(0);
+    let ticks = read_ticks(dir)?;
+    let path = task.trained_path();
+    let polylines: Vec<Vec<[f64; 3]>> = path
+        .segments()
+        .iter()
+        .map(|seg| {
+            let n = (seg.primitive.length() / 0.0005).ceil().max(1.0) as usize;
+            (0..=n)
+                .map(|i| seg.primitive.point_at(seg.primitive.length() * i as f64 / n as f64))
+                .collect()
+        })
+        .collect();
+    let mut latency = [
+        ("sensor_to_command".to_string(), histogram()),
+        ("recognizer_compute".to_string(), histogram()),
+        ("controller_compute".to_string(), histogram()),
+    ];
+    let mut intervals: [Vec<(f64, Histogram<u64>)>; 3] = Default::default();
+    let (mut sq, mut n_follow, mut max_dev) = (0.0, 0usize, 0.0f64);
+    let (mut dev_force, mut n_dev) = (0.0, 0usize);
+    let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
+    for t in &ticks {
+        let second = t.time.floor();
+        for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns].into_iter().enumerate() {
+            if let Some(v) = v {
+                let v = v.max(1);
+                let _ = latency[k].1.record(v);
+                if intervals[k].last().is_none_or(|(s, _)| *s != second) {
+                    intervals[k].push((second, histogram()));
+                }
+                if let Some((_, h)) = intervals[k].last_mut() {
+                    let _ = h.record(v);
+                }
+            }
+        }
+        let force = (t.hand_force[0].powi(2) + t.hand_force[1].powi(2) + t.hand_force[2].powi(2)).sqrt();
+        if t.sub_task >= 0 && (t.sub_task as usize) < polylines.len() {
+            n_task += 1;
+            if t.intent_state == t.sub_task {
+                correct += 1;
+            }
+            if t.phase == "following" {
+                let d = distance_to_polyline(t.tool, &polylines[t.sub_task as usize]);
+                sq += d * d;
+                n_follow += 1;
+                max_dev = max_dev.max(d);
+                follow_force += force;
+            }
+        }
+        if t.phase == "deviating" {
+            dev_force += force;
+            n_dev += 1;
+        }
+    }
+    let rate_hz = plant.get("rate_hz").and_then(Value::as_f64).unwrap_or(0.0);
+    Ok(Summary {
+        ticks: ticks.len() as u64,
+        deadline_misses: get("deadline_misses"),
+        commands_missing: get("commands_missing"),
+        watchdog_halts: get("watchdog_halts"),
+        latency,
+        tracking_rms_mm: (n_follow > 0).then(|| (sq / n_follow as f64).sqrt() * 1000.0),
+        max_deviation_mm: (n_follow > 0).then(|| max_dev * 1000.0),
+        deviation_force_n: (n_dev > 0).then(|| dev_force / n_dev as f64),
+        following_force_n: (n_follow > 0).then(|| follow_force / n_follow as f64),
+        state_accuracy: (n_task > 0).then(|| correct as f64 / n_task as f64),
+        assist: assist.to_string(),
+        clock: plant.get("clock").and_then(Value::as_str).unwrap_or("").to_string(),
+        rate_hz,
+        period_ns: get("period_ns"),
+        wall_seconds: wall,
+        simulated_seconds: ticks.last().map_or(0.0, |t| t.time),
+        model: None,
+        intervals,
+    })
+}
+
+/// Writes `summary.json` and one HdrHistogram interval log per stage
+/// (`latency_<stage>.hlog`, values in ns, one interval per simulated second).
+pub fn write_run_folder(dir: &Path, s: &Summary) -> Result<(), String> {
+    let p = dir.join("summary.json");
+    std::fs::write(&p, serde_json::to_string_pretty(&s.to_json()).unwrap_or_default() + "\n")
+        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    for (k, (name, _)) in s.latency.iter().enumerate() {
+        let p = dir.join(format!("latency_{name}.hlog"));
+        let mut buf = Vec::new();
+        {
+            let mut ser = V2DeflateSerializer::new();
+            let mut w = IntervalLogWriterBuilder::new()
+                .add_comment(&format!("teleop loop, stage {name}, values in ns, intervals = simulated seconds"))
+                .with_base_time(std::time::SystemTime::UNIX_EPOCH)
+                .with_max_value_divisor(1000.0)
+                .begin_log_with(&mut buf, &mut ser)
+                .map_err(|e| e.to_string())?;
+            for (start, h) in &s.intervals[k] {
+                w.write_histogram(
+                    h,
+                    std::time::Duration::from_secs_f64(*start),
+                    std::time::Duration::from_secs(1),
+                    Tag::new(name),
+                )
+                .map_err(|e| format!("{e:?}"))?;
+            }
+        }
+        std::fs::write(&p, buf).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn fmt_mm(v: Option<f64>) -> String {
+    v.map_or("n/a".into(), |v| format!("{v:.2} mm"))
+}
+
+/// The human summary on stdout.
+pub fn print_human(s: &Summary, dir: &Path) {
+    println!(
+        "loop: {} ticks at {} Hz ({}), assist {}, {:.1} simulated s in {:.1} s wall",
+        s.ticks, s.rate_hz, s.clock, s.assist, s.simulated_seconds, s.wall_seconds
+    );
+    println!(
+        "deadline misses: {} (commands missing {}, watchdog halts {})",
+        s.deadline_misses, s.commands_missing, s.watchdog_halts
+    );
+    for (name, h) in &s.latency {
+        if h.is_empty() {
+            println!("{name:>20}: no samples");
+        } else {
+            println!(
+                "{name:>20}: p50 {:.1} µs  p99 {:.1} µs  p99.9 {:.1} µs  max {:.1} µs",
+                h.value_at_quantile(0.5) as f64 / 1e3,
+                h.value_at_quantile(0.99) as f64 / 1e3,
+                h.value_at_quantile(0.999) as f64 / 1e3,
+                h.max() as f64 / 1e3
+            );
+        }
+    }
+    println!(
+        "tracking while following: RMS {}, max {}",
+        fmt_mm(s.tracking_rms_mm),
+        fmt_mm(s.max_deviation_mm)
+    );
+    println!(
+        "hand force: {} while deviating, {} while following",
+        s.deviation_force_n.map_or("n/a (no deviation)".into(), |f| format!("{f:.2} N")),
+        s.following_force_n.map_or("n/a".into(), |f| format!("{f:.2} N"))
+    );
+    println!(
+        "task-state accuracy: {}",
+        s.state_accuracy.map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
+    );
+    println!("run folder: {}", dir.display());
+}

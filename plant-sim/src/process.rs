@@ -1,0 +1,526 @@
+//! The plant process of the closed loop (`plant-sim run`): the clock of the loop.
+//!
+//! Every tick the plant publishes its state on `state`, collects the controller's command
+//! answering it (and the recogniser's intent, which it records), then steps the simulation
+//! with the newest command:
+//!
+//! - **`lockstep`**: the plant steps only when the tick's command *and* intent have arrived
+//!   (deterministic: the same seed gives the same numbers; as fast as the three can go);
+//! - **`realtime`**: absolute deadlines every period (`t₀ + n·T`, no drift); the command is
+//!   waited for until the tick's deadline, one period after the state was published; one
+//!   that has not arrived by then is a *deadline miss* (so is, in lockstep, a command that
+//!   took longer than a period) and the plant applies the newest command it has; when the newest command is more
+//!   than [`WATCHDOG_TICKS`] ticks old the plant halts the arm (flag `WATCHDOG_HALT`).
+//!
+//! Per tick the plant records (into memory allocated before the first tick) what the run
+//! summary needs: the sensor-to-command latency (state published → command received, one
+//! `CLOCK_MONOTONIC` for all processes), the controller's and recogniser's compute times,
+//! the intent, and the ground truth a real plant would not know (operator phase, sub-task,
+//! hand force). After the run it writes them as `ticks.csv` and its counters as
+//! `plant.json`.
+//!
+//! [`PlantLoop`] holds the tick's pieces as non-blocking, allocation-free methods
+//! ([`PlantLoop::publish`], [`PlantLoop::collect`], [`PlantLoop::step`]) so that a test
+//! can drive them with a counting allocator; [`run`] adds the waiting.
+
+use crate::operator::Phase;
+use crate::plant::{CommandMode, JointCommand, Plant, PlantConfig, PlantError};
+use shm_types::messages::{
+    command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg,
+};
+use shm_types::rt;
+use shm_types::services::{ChannelError, LoopNode, PlantPorts, ServiceNames};
+use shm_types::task::MAX_TASK_STATES;
+use std::io::Write;
+use std::path::Path;
+use std::time::Duration;
+
+/// Ticks a realtime plant goes on with the newest command before it halts the arm.
+pub const WATCHDOG_TICKS: u64 = 2;
+
+/// How the plant paces the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Clock {
+    /// Step when the tick's command and intent arrived.
+    Lockstep,
+    /// Wall clock, absolute deadlines.
+    Realtime,
+}
+
+impl Clock {
+    /// `lockstep` or `realtime`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Clock::Lockstep => "lockstep",
+            Clock::Realtime => "realtime",
+        }
+    }
+}
+
+/// What went wrong running the plant.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The plant could not be built.
+    #[error(transparent)]
+    Plant(#[from] PlantError),
+    /// A channel could not be opened or used.
+    #[error(transparent)]
+    Channel(#[from] ChannelError),
+    /// The peers did not connect, or stopped answering in lockstep.
+    #[error("{0}")]
+    Peer(String),
+    /// Writing the run's records failed.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// One tick as the plant saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TickRecord {
+    /// State sequence number.
+    pub sequence: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Tool point, base frame, m.
+    pub tool: [f64; 3],
+    /// Operator phase (ground truth).
+    pub phase: u8,
+    /// Sub-task performed (ground truth), −1 when none.
+    pub sub_task: i32,
+    /// Hand force on the tool, base frame, N (ground truth).
+    pub hand_force: [f64; 3],
+    /// `CLOCK_MONOTONIC` when the state was published, ns.
+    pub publish_ns: u64,
+    /// State published → its command received, ns (`u64::MAX`: never arrived).
+    pub latency_ns: u64,
+    /// The controller's compute time for this state, ns (`u64::MAX`: no command).
+    pub controller_ns: u64,
+    /// The recogniser's compute time of the intent recorded, ns (`u64::MAX`: none).
+    pub recognizer_ns: u64,
+    /// Sequence of the intent recorded (`u64::MAX`: none yet).
+    pub intent_sequence: u64,
+    /// Most probable state of that intent (−1: none, or no symbol yet).
+    pub intent_state: i32,
+    /// The intent's state probabilities.
+    pub state_probs: [f32; MAX_TASK_STATES],
+    /// The command's reason bits (0 for a velocity command).
+    pub reasons: u32,
+    /// The command for this state came after the tick's deadline (or never).
+    pub missed: bool,
+}
+
+/// Counters of a plant run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PlantCounters {
+    /// Ticks stepped.
+    pub ticks: u64,
+    /// Ticks whose command was late (after the deadline) or missing.
+    pub deadline_misses: u64,
+    /// Commands that never arrived.
+    pub commands_missing: u64,
+    /// Commands refused (not finite, unknown mode) and treated as a halt.
+    pub commands_rejected: u64,
+    /// Ticks halted by the watchdog.
+    pub watchdog_halts: u64,
+    /// Commands received that answered no state the plant still waited for (late ones).
+    pub late_commands: u64,
+}
+
+/// The plant's side of the loop, tick by tick.
+pub struct PlantLoop {
+    plant: Plant,
+    ports: PlantPorts,
+    state_count: usize,
+    period: f64,
+    period_ns: u64,
+    message: PlantStateMsg,
+    newest_command: Option<CommandMsg>,
+    newest_intent: Option<IntentMsg>,
+    records: Vec<TickRecord>,
+    current: TickRecord,
+    counters: PlantCounters,
+    got_command: bool,
+    got_intent: bool,
+}
+
+impl PlantLoop {
+    /// Builds the plant and opens its ports; reserves room for `ticks` records.
+    pub fn new(
+        config: PlantConfig,
+        node: &LoopNode,
+        names: &ServiceNames,
+        ticks: u64,
+    ) -> Result<PlantLoop, RunError> {
+        let period = config.step_seconds;
+        let state_count = config.task.states.len();
+        let plant = Plant::new(config)?;
+        let ports = PlantPorts::open(node, names)?;
+        Ok(PlantLoop {
+            plant,
+            ports,
+            state_count,
+            period,
+            period_ns: (period * 1e9).round() as u64,
+            message: PlantStateMsg::default(),
+            newest_command: None,
+            newest_intent: None,
+            records: Vec::with_capacity(ticks as usize + 1),
+            current: TickRecord::default(),
+            counters: PlantCounters::default(),
+            got_command: false,
+            got_intent: false,
+        })
+    }
+
+    /// The ports (for waiting on them).
+    pub fn ports(&self) -> &PlantPorts {
+        &self.ports
+    }
+
+    /// When the current state was published, ns.
+    pub fn published_ns(&self) -> u64 {
+        self.message.publish_ns
+    }
+
+    /// The period, ns.
+    pub fn period_ns(&self) -> u64 {
+        self.period_ns
+    }
+
+    /// Whether the controller and recogniser are connected: two subscribers of `state` and
+    /// a publisher of each of `command` and `intent`.
+    pub fn peers_connected(&self) -> bool {
+        self.ports.state.subscribers() >= 2
+            && self.ports.command.publishers() >= 1
+            && self.ports.intent.publishers() >= 1
+    }
+
+    /// Publishes the current state (with `flags`) and starts its record.
+    pub fn publish(&mut self, flags: u32) -> Result<(), RunError> {
+        let s = self.plant.state();
+        let m = &mut self.message;
+        m.sequence = s.sequence;
+        m.time = s.time;
+        m.period = self.period;
+        m.joint_positions = s.joint_positions;
+        m.joint_velocities = s.joint_velocities;
+        m.applied_commands = s.applied_commands;
+        m.wrench_sensor = s.wrench_sensor;
+        m.wrench_tool_base = s.wrench_tool_base;
+        m.tool_position = s.tool_position;
+        m.tool_orientation = s.tool_orientation;
+        m.sensor_age = 0.0;
+        m.joint_status = s.joint_status;
+        m.sensor_status = s.sensor_status;
+        m.flags = flags;
+        m.raw_counts = s.raw_counts;
+        m.filter_id = s.filter;
+        m.rejected_commands = s.rejected_commands;
+        self.current = TickRecord {
+            sequence: s.sequence,
+            time: s.time,
+            tool: s.tool_position,
+            phase: s.truth.phase as u8,
+            sub_task: s.truth.sub_task,
+            hand_force: s.truth.hand_force,
+            publish_ns: 0,
+            latency_ns: u64::MAX,
+            controller_ns: u64::MAX,
+            recognizer_ns: u64::MAX,
+            intent_sequence: u64::MAX,
+            intent_state: -1,
+            state_probs: [0.0; MAX_TASK_STATES],
+            reasons: 0,
+            missed: false,
+        };
+        self.got_command = false;
+        self.got_intent = false;
+        m.publish_ns = rt::monotonic_ns();
+        self.current.publish_ns = m.publish_ns;
+        self.ports.state.send(m)?;
+        Ok(())
+    }
+
+    /// Drains both inboxes (non-blocking); returns whether the command and the intent of the
+    /// current state have arrived.
+    pub fn collect(&mut self) -> Result<(bool, bool), RunError> {
+        let seq = self.message.sequence;
+        while let Some(c) = self.ports.command.receive()? {
+            let now = rt::monotonic_ns();
+            if c.sequence == seq {
+                self.got_command = true;
+                self.current.latency_ns = now.saturating_sub(self.message.publish_ns);
+                self.current.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
+                self.current.reasons = c.reasons;
+            } else if c.sequence < seq {
+                // The answer to a state whose tick is over: late; its latency was long.
+                self.counters.late_commands += 1;
+                if let Some(r) = self.records.iter_mut().rev().find(|r| r.sequence == c.sequence) {
+                    if r.latency_ns == u64::MAX {
+                        r.latency_ns = now.saturating_sub(r.publish_ns);
+                        r.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
+                    }
+                }
+            }
+            if self.newest_command.is_none_or(|n| c.sequence >= n.sequence) {
+                self.newest_command = Some(c);
+            }
+        }
+        while let Some(i) = self.ports.intent.receive()? {
+            if i.sequence == seq {
+                self.got_intent = true;
+            }
+            if self.newest_intent.is_none_or(|n| i.sequence >= n.sequence) {
+                self.newest_intent = Some(i);
+            }
+        }
+        Ok((self.got_command, self.got_intent))
+    }
+
+    /// Finishes the current tick's record and steps the plant with the newest command
+    /// (lockstep: the tick's own; realtime: the newest, or a halt from the watchdog).
+    pub fn step(&mut self) {
+        let seq = self.message.sequence;
+        let _ = self.ports.command.clear_wakeups();
+        let _ = self.ports.intent.clear_wakeups();
+        // A miss: the command came more than one period after the state, or not at all.
+        if !self.got_command || self.current.latency_ns > self.period_ns {
+            self.current.missed = true;
+            self.counters.deadline_misses += 1;
+        }
+        if let Some(i) = &self.newest_intent {
+            self.current.intent_sequence = i.sequence;
+            self.current.recognizer_ns = i.compute_ns;
+            if i.symbols > 0 && (i.most_probable as usize) < self.state_count {
+                self.current.intent_state = i.most_probable as i32;
+            }
+            for (p, q) in self.current.state_probs.iter_mut().zip(i.state_probs.iter()) {
+                *p = *q as f32;
+            }
+        }
+        let command = match &self.newest_command {
+            Some(c) if c.sequence + WATCHDOG_TICKS >= seq => {
+                if c.mode == command_mode::HALT {
+                    JointCommand::halt()
+                } else if c.is_valid_velocity() {
+                    JointCommand {
+                        mode: CommandMode::Velocity,
+                        velocities: c.joint_velocities,
+                    }
+                } else {
+                    self.counters.commands_rejected += 1;
+                    JointCommand::halt()
+                }
+            }
+            _ => {
+                self.counters.watchdog_halts += 1;
+                JointCommand::halt()
+            }
+        };
+        if self.records.len() < self.records.capacity() {
+            self.records.push(self.current);
+        }
+        self.counters.ticks += 1;
+        self.plant.step(&command);
+    }
+
+    /// The records so far.
+    pub fn records(&self) -> &[TickRecord] {
+        &self.records
+    }
+
+    /// The counters so far (commands still missing are counted by [`PlantLoop::finish`]).
+    pub fn counters(&self) -> PlantCounters {
+        self.counters
+    }
+
+    /// Counts the commands that never arrived.
+    pub fn finish(&mut self) -> PlantCounters {
+        self.counters.commands_missing =
+            self.records.iter().filter(|r| r.latency_ns == u64::MAX).count() as u64;
+        self.counters
+    }
+}
+
+/// Options of a plant run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// The run's services.
+    pub names: ServiceNames,
+    /// Pacing.
+    pub clock: Clock,
+    /// Ticks to run.
+    pub ticks: u64,
+    /// How long to wait for the peers to connect, and (lockstep) for an answer.
+    pub peer_timeout: Duration,
+    /// Where to write `ticks.csv` and `plant.json` (none: no files).
+    pub out: Option<std::path::PathBuf>,
+    /// Try mlockall and SCHED_FIFO.
+    pub realtime_scheduling: bool,
+}
+
+/// Runs the plant for `options.ticks` ticks and writes its records.
+pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, RunError> {
+    let node = shm_types::services::node("plant")?;
+    let mut pl = PlantLoop::new(config, &node, &options.names, options.ticks)?;
+    let t_wait = rt::monotonic_ns();
+    while !pl.peers_connected() {
+        if rt::monotonic_ns() - t_wait > options.peer_timeout.as_nanos() as u64 {
+            return Err(RunError::Peer(format!(
+                "the controller and recogniser did not connect within {:?}",
+                options.peer_timeout
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    if options.realtime_scheduling {
+        if let Some(w) = rt::try_realtime(80).warning("plant-sim") {
+            eprintln!("{w}");
+        }
+    }
+    let period = pl.period_ns();
+    let t0 = rt::monotonic_ns() + 5_000_000;
+    if options.clock == Clock::Realtime {
+        rt::sleep_until_ns(t0);
+    }
+    pl.publish(0)?;
+    for n in 0..options.ticks {
+        match options.clock {
+            Clock::Lockstep => {
+                let started = rt::monotonic_ns();
+                loop {
+                    let (c, i) = pl.collect()?;
+                    if c && i {
+                        break;
+                    }
+                    if rt::monotonic_ns() - started > options.peer_timeout.as_nanos() as u64 {
+                        return Err(RunError::Peer(format!(
+                            "tick {n}: no {} within {:?}",
+                            if c { "intent" } else { "command" },
+                            options.peer_timeout
+                        )));
+                    }
+                    let inbox_wait = Duration::from_millis(50);
+                    if !c {
+                        pl.ports().command.wait(inbox_wait)?;
+                    } else {
+                        pl.ports().intent.wait(inbox_wait)?;
+                    }
+                }
+            }
+            Clock::Realtime => {
+                // The tick's deadline: one period after the state went out.
+                let deadline = pl.published_ns() + period;
+                loop {
+                    let (c, _) = pl.collect()?;
+                    let now = rt::monotonic_ns();
+                    if c || now >= deadline {
+                        break;
+                    }
+                    pl.ports().command.wait(Duration::from_nanos(deadline - now))?;
+                }
+            }
+        }
+        pl.step();
+        if options.clock == Clock::Realtime {
+            rt::sleep_until_ns(t0 + (n + 1) * period);
+        }
+        let flags = if n + 1 == options.ticks {
+            state_flags::END_OF_RUN
+        } else {
+            0
+        };
+        pl.publish(flags)?;
+    }
+    // Late answers to the last ticks.
+    std::thread::sleep(Duration::from_millis(20));
+    pl.collect()?;
+    let counters = pl.finish();
+    if let Some(dir) = &options.out {
+        write_records(dir, pl.records(), &counters, options, period)?;
+    }
+    Ok(counters)
+}
+
+fn write_records(
+    dir: &Path,
+    records: &[TickRecord],
+    counters: &PlantCounters,
+    options: &RunOptions,
+    period_ns: u64,
+) -> Result<(), RunError> {
+    let werr = |path: &Path| {
+        let path = path.display().to_string();
+        move |source| RunError::Write { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(werr(dir))?;
+    let path = dir.join("ticks.csv");
+    let file = std::fs::File::create(&path).map_err(werr(&path))?;
+    let mut w = std::io::BufWriter::new(file);
+    let opt = |v: u64| if v == u64::MAX { String::new() } else { v.to_string() };
+    let mut text = String::from(
+        "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
+         recognizer_ns,intent_sequence,intent_state,reasons,missed",
+    );
+    for k in 0..MAX_TASK_STATES {
+        text.push_str(&format!(",p{k}"));
+    }
+    writeln!(w, "{text}").map_err(werr(&path))?;
+    for r in records {
+        let mut line = format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.sequence,
+            r.time,
+            r.tool[0],
+            r.tool[1],
+            r.tool[2],
+            phase_name(r.phase),
+            r.sub_task,
+            r.hand_force[0],
+            r.hand_force[1],
+            r.hand_force[2],
+            opt(r.latency_ns),
+            opt(r.controller_ns),
+            opt(r.recognizer_ns),
+            opt(r.intent_sequence),
+            r.intent_state,
+            r.reasons,
+            r.missed as u8
+        );
+        for p in r.state_probs {
+            line.push_str(&format!(",{p}"));
+        }
+        writeln!(w, "{line}").map_err(werr(&path))?;
+    }
+    w.flush().map_err(werr(&path))?;
+    let json = serde_json::json!({
+        "clock": options.clock.name(),
+        "rate_hz": 1e9 / period_ns as f64,
+        "period_ns": period_ns,
+        "ticks": counters.ticks,
+        "deadline_misses": counters.deadline_misses,
+        "commands_missing": counters.commands_missing,
+        "commands_rejected": counters.commands_rejected,
+        "watchdog_halts": counters.watchdog_halts,
+        "late_commands": counters.late_commands,
+    });
+    let path = dir.join("plant.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&json).unwrap_or_default() + "\n")
+        .map_err(werr(&path))?;
+    Ok(())
+}
+
+/// The name of a [`Phase`] value in the records.
+pub fn phase_name(phase: u8) -> &'static str {
+    match phase {
+        x if x == Phase::Following as u8 => "following",
+        x if x == Phase::Deviating as u8 => "deviating",
+        x if x == Phase::Returning as u8 => "returning",
+        _ => "done",
+    }
+}

@@ -1,0 +1,312 @@
+//! The zero-copy messages of the loop's iceoryx2 channels.
+//!
+//! Three channels, each with one publisher (see [`crate::services`]):
+//!
+//! | channel | publisher | message | subscribers |
+//! |---|---|---|---|
+//! | `state` | the plant (simulator or driver), once per tick | [`PlantStateMsg`] | controller, recogniser |
+//! | `command` | the controller, once per state | [`CommandMsg`] | the plant |
+//! | `intent` | the recogniser, once per state it processed | [`IntentMsg`] | controller (and the plant, which records it) |
+//!
+//! Every message is `#[repr(C)]`, fixed-size and free of pointers, so it lives in shared
+//! memory as it is (iceoryx2's `ZeroCopySend`). Each type carries an explicit iceoryx2 type
+//! name that ends in the contract version ([`CONTRACT_VERSION`]): a peer built against
+//! another layout opens the service with another type name and iceoryx2 refuses the
+//! connection, instead of reading garbage. The layout tests at the bottom of this file pin
+//! size, alignment and every offset, so a change of layout cannot pass unnoticed — change
+//! the layout, bump [`CONTRACT_VERSION`] and the type names together.
+//!
+//! Units are SI, times are nanoseconds of `CLOCK_MONOTONIC` (one clock for all processes of
+//! the machine, [`crate::rt::monotonic_ns`]) or simulated seconds where a field says so;
+//! the frame is the robot's base frame unless a field says otherwise.
+
+use crate::arm::JOINTS;
+use crate::task::{MAX_GESTEMES, MAX_TASK_STATES};
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Version of the message contract; part of every type name.
+pub const CONTRACT_VERSION: u32 = 1;
+
+/// Joint status bits of [`PlantStateMsg::joint_status`] (PowerCube-style), the single
+/// definition used by the plant and the controller.
+pub mod joint_status {
+    /// The module is halted: by a halt command (or a refused command), or at a limit.
+    pub const HALTED: u32 = 1 << 0;
+    /// The module is moving (|velocity| > 1e-9 rad/s).
+    pub const MOTION: u32 = 1 << 1;
+    /// The module stands at (or was driven against) a position limit.
+    pub const BEYOND_LIMIT: u32 = 1 << 2;
+    /// The tick's command for this module was refused (not finite); it was halted instead.
+    pub const ERROR: u32 = 1 << 3;
+}
+
+/// Bits of [`PlantStateMsg::flags`].
+pub mod state_flags {
+    /// The last state of the run: the plant stops after it (subscribers may exit).
+    pub const END_OF_RUN: u32 = 1 << 0;
+    /// The plant's emergency stop is pressed.
+    pub const EMERGENCY_STOP: u32 = 1 << 1;
+    /// The plant halted this tick because the newest command was too old (watchdog).
+    pub const WATCHDOG_HALT: u32 = 1 << 2;
+}
+
+/// Values of [`CommandMsg::mode`].
+pub mod command_mode {
+    /// Run the joints at the joint velocities.
+    pub const VELOCITY: u32 = 0;
+    /// Stop every joint now (the joint velocities are zero).
+    pub const HALT: u32 = 1;
+}
+
+/// The plant's state after one tick: what the plant publishes on `state`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("teleop::PlantState::v1")]
+#[repr(C)]
+pub struct PlantStateMsg {
+    /// Tick number, counting from 0 (the start-up state); +1 per tick.
+    pub sequence: u64,
+    /// `CLOCK_MONOTONIC` when the state was published, ns.
+    pub publish_ns: u64,
+    /// Simulated (plant) time of the state, s: `sequence · period`. The controller's and
+    /// recogniser's time base.
+    pub time: f64,
+    /// The plant's tick period, s.
+    pub period: f64,
+    /// Joint positions, rad.
+    pub joint_positions: [f64; JOINTS],
+    /// Joint velocities, rad/s.
+    pub joint_velocities: [f64; JOINTS],
+    /// The velocity each module was commanded after clamping, rad/s (0 when halted).
+    pub applied_commands: [f64; JOINTS],
+    /// The force-torque reading of the output filter: force N then torque N·m, in the
+    /// **sensor frame**, about the sensor's measuring point.
+    pub wrench_sensor: [f64; 6],
+    /// The same wrench moved to the tool point, in the **base frame**: N, N·m.
+    pub wrench_tool_base: [f64; 6],
+    /// Tool point position, base frame, m.
+    pub tool_position: [f64; 3],
+    /// Tool orientation (that of the flange), unit quaternion `[x, y, z, w]`, base frame.
+    pub tool_orientation: [f64; 4],
+    /// Age of the sensor reading at publication, s.
+    pub sensor_age: f64,
+    /// Joint status bits per module ([`joint_status`]).
+    pub joint_status: [u32; JOINTS],
+    /// The sensor's status bits (JR3: bit *a* saturated axis *a*, bit 8 + *a* near
+    /// saturation, axes Fx Fy Fz Mx My Mz).
+    pub sensor_status: u32,
+    /// [`state_flags`] bits.
+    pub flags: u32,
+    /// The output filter's reading in raw counts, sensor frame (±16384 = full scale).
+    pub raw_counts: [i16; 6],
+    /// Which filter the reading is (JR3 filter 0…6).
+    pub filter_id: u8,
+    /// Explicit padding (zero).
+    pub _pad: [u8; 3],
+    /// Commands the plant refused (non-finite, or in an unknown mode) since start-up.
+    pub rejected_commands: u64,
+}
+
+/// The controller's answer to one state: what it publishes on `command`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("teleop::Command::v1")]
+#[repr(C)]
+pub struct CommandMsg {
+    /// Sequence number of the state this command answers.
+    pub sequence: u64,
+    /// Simulated time of that state, s.
+    pub time: f64,
+    /// `CLOCK_MONOTONIC` when the controller received that state, ns.
+    pub receive_ns: u64,
+    /// `CLOCK_MONOTONIC` when the command was sent, ns.
+    pub send_ns: u64,
+    /// Joint velocities, rad/s; all zero in [`command_mode::HALT`]; always finite.
+    pub joint_velocities: [f64; JOINTS],
+    /// [`command_mode`] value.
+    pub mode: u32,
+    /// Why the command is a halt (the controller's reason bits); 0 for a velocity command.
+    pub reasons: u32,
+    /// Sequence number of the intent the controller used (`u64::MAX` = none).
+    pub intent_sequence: u64,
+}
+
+/// The recogniser's estimate after one state: what it publishes on `intent`.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("teleop::Intent::v1")]
+#[repr(C)]
+pub struct IntentMsg {
+    /// Sequence number of the state this estimate was computed from.
+    pub sequence: u64,
+    /// Simulated time of that state, s.
+    pub time: f64,
+    /// `CLOCK_MONOTONIC` when the intent was sent, ns.
+    pub send_ns: u64,
+    /// Time the LHMM update took, ns.
+    pub compute_ns: u64,
+    /// Probability of each task state; entries at and beyond `state_count` are zero.
+    pub state_probs: [f64; MAX_TASK_STATES],
+    /// Normalised probability of each gesteme; entries at and beyond `gesteme_count` are 0.
+    pub gesteme_probs: [f64; MAX_GESTEMES],
+    /// The task HMM's c_t, the unnormalised likelihood of the newest symbol (1 before the
+    /// first symbol).
+    pub confidence: f64,
+    /// Symbols processed since the stream started.
+    pub symbols: u64,
+    /// States skipped because the recogniser fell behind (overruns), since start-up.
+    pub overruns: u64,
+    /// Number of task states of the model.
+    pub state_count: u32,
+    /// Number of gestemes of the model.
+    pub gesteme_count: u32,
+    /// Most probable task state (meaningful once `symbols > 0`).
+    pub most_probable: u32,
+    /// The winning gesteme.
+    pub gesteme: u32,
+    /// 1 when a CUSUM alarm (a gesteme restart) fired on this state, else 0.
+    pub cusum_alarm: u32,
+    /// Explicit padding (zero).
+    pub _pad: u32,
+}
+
+macro_rules! zeroed_default {
+    ($($t:ty),*) => {$(
+        impl Default for $t {
+            fn default() -> Self {
+                // SAFETY: every field is an integer, a float or an array of them; the
+                // all-zero bit pattern is a valid value of each.
+                unsafe { core::mem::zeroed() }
+            }
+        }
+    )*};
+}
+zeroed_default!(PlantStateMsg, CommandMsg, IntentMsg);
+
+impl CommandMsg {
+    /// Whether this is a velocity command whose velocities are all finite.
+    pub fn is_valid_velocity(&self) -> bool {
+        self.mode == command_mode::VELOCITY && self.joint_velocities.iter().all(|v| v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use core::mem::{align_of, offset_of, size_of};
+    use iceoryx2::prelude::ZeroCopySend;
+
+    #[test]
+    fn plant_state_layout_is_pinned() {
+        type M = PlantStateMsg;
+        assert_eq!(size_of::<M>(), 392);
+        assert_eq!(align_of::<M>(), 8);
+        let offsets = [
+            offset_of!(M, sequence),
+            offset_of!(M, publish_ns),
+            offset_of!(M, time),
+            offset_of!(M, period),
+            offset_of!(M, joint_positions),
+            offset_of!(M, joint_velocities),
+            offset_of!(M, applied_commands),
+            offset_of!(M, wrench_sensor),
+            offset_of!(M, wrench_tool_base),
+            offset_of!(M, tool_position),
+            offset_of!(M, tool_orientation),
+            offset_of!(M, sensor_age),
+            offset_of!(M, joint_status),
+            offset_of!(M, sensor_status),
+            offset_of!(M, flags),
+            offset_of!(M, raw_counts),
+            offset_of!(M, filter_id),
+            offset_of!(M, _pad),
+            offset_of!(M, rejected_commands),
+        ];
+        assert_eq!(
+            offsets,
+            [0, 8, 16, 24, 32, 80, 128, 176, 224, 272, 296, 328, 336, 360, 364, 368, 380, 381, 384]
+        );
+    }
+
+    #[test]
+    fn command_layout_is_pinned() {
+        type M = CommandMsg;
+        assert_eq!(size_of::<M>(), 96);
+        assert_eq!(align_of::<M>(), 8);
+        let offsets = [
+            offset_of!(M, sequence),
+            offset_of!(M, time),
+            offset_of!(M, receive_ns),
+            offset_of!(M, send_ns),
+            offset_of!(M, joint_velocities),
+            offset_of!(M, mode),
+            offset_of!(M, reasons),
+            offset_of!(M, intent_sequence),
+        ];
+        assert_eq!(offsets, [0, 8, 16, 24, 32, 80, 84, 88]);
+    }
+
+    #[test]
+    fn intent_layout_is_pinned() {
+        type M = IntentMsg;
+        assert_eq!(size_of::<M>(), 464);
+        assert_eq!(align_of::<M>(), 8);
+        let offsets = [
+            offset_of!(M, sequence),
+            offset_of!(M, time),
+            offset_of!(M, send_ns),
+            offset_of!(M, compute_ns),
+            offset_of!(M, state_probs),
+            offset_of!(M, gesteme_probs),
+            offset_of!(M, confidence),
+            offset_of!(M, symbols),
+            offset_of!(M, overruns),
+            offset_of!(M, state_count),
+            offset_of!(M, gesteme_count),
+            offset_of!(M, most_probable),
+            offset_of!(M, gesteme),
+            offset_of!(M, cusum_alarm),
+            offset_of!(M, _pad),
+        ];
+        assert_eq!(
+            offsets,
+            [0, 8, 16, 24, 32, 160, 416, 424, 432, 440, 444, 448, 452, 456, 460]
+        );
+    }
+
+    #[test]
+    fn type_names_carry_the_contract_version() {
+        // SAFETY: type_name only returns the derive's string literal.
+        let names = unsafe {
+            [
+                PlantStateMsg::type_name(),
+                CommandMsg::type_name(),
+                IntentMsg::type_name(),
+            ]
+        };
+        for name in names {
+            assert!(name.starts_with("teleop::"), "{name}");
+            assert!(name.ends_with(&format!("::v{CONTRACT_VERSION}")), "{name}");
+        }
+    }
+
+    #[test]
+    fn joint_status_bits_are_distinct() {
+        let bits = [
+            joint_status::HALTED,
+            joint_status::MOTION,
+            joint_status::BEYOND_LIMIT,
+            joint_status::ERROR,
+        ];
+        assert_eq!(bits.iter().fold(0, |a, b| a | b), 0b1111);
+    }
+
+    #[test]
+    fn defaults_are_zero_and_validity_checks_mode_and_finiteness() {
+        let mut c = CommandMsg::default();
+        assert_eq!(c.sequence, 0);
+        assert!(c.is_valid_velocity());
+        c.joint_velocities[2] = f64::NAN;
+        assert!(!c.is_valid_velocity());
+        c.joint_velocities[2] = 0.0;
+        c.mode = command_mode::HALT;
+        assert!(!c.is_valid_velocity());
+    }
+}
