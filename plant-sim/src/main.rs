@@ -102,9 +102,20 @@ struct RunArgs {
     /// Seconds to wait for the peers to connect and, in lockstep, for each answer.
     #[arg(long, default_value_t = 20.0)]
     peer_timeout: f64,
+    /// Where the arm starts: at the start of the path (joint positions by IK, the tool
+    /// pointing down as at home) or at its home pose (the operator then first brings the
+    /// tool to the path).
+    #[arg(long, value_enum, default_value = "path")]
+    start: StartArg,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum StartArg {
+    Path,
+    Home,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -332,7 +343,13 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
         }
         script = script.with_deviation(entry, dev);
     }
+    let start_point = task.trained_path().point_at(0.0);
     let mut config = PlantConfig::new(task);
+    if let StartArg::Path = args.start {
+        config.start = Some(process::start_at(&config.arm, start_point).ok_or_else(|| {
+            usage(format!("no joint configuration puts the tool at the path's start {start_point:?}"))
+        })?);
+    }
     config.script = script;
     config.seed = args.seed;
     config.step_seconds = 1.0 / args.rate;

@@ -347,6 +347,40 @@ impl PlantLoop {
     }
 }
 
+/// Joint positions that put the tool point at `target` with the home pose's orientation
+/// (damped least squares from home, 6-D: position and orientation; at most 2000 steps).
+/// Returns `None` if it does not converge to 0.1 mm and 1 mrad, or leaves the joint
+/// limits.
+pub fn start_at(arm: &shm_types::arm::ArmDescription, target: [f64; 3]) -> Option<[f64; 6]> {
+    use nalgebra::{Matrix6, Vector3, Vector6};
+    use shm_types::kinematics::{tool_jacobian, tool_pose};
+    let goal_rotation = tool_pose(arm, &arm.home).rotation;
+    let goal = Vector3::from(target);
+    let mut q = arm.home;
+    for _ in 0..2000 {
+        let pose = tool_pose(arm, &q);
+        let dp = goal - pose.translation.vector;
+        let dr = (goal_rotation * pose.rotation.inverse()).scaled_axis();
+        if dp.norm() < 1e-4 && dr.norm() < 1e-3 {
+            let inside = q
+                .iter()
+                .zip(arm.joints.iter())
+                .all(|(q, j)| *q > j.min_position && *q < j.max_position);
+            return inside.then_some(q);
+        }
+        let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
+        // Small steps: at most 2 cm and 0.1 rad of error per iteration.
+        let e = e * (0.02 / dp.norm().max(0.02)).min(0.1 / dr.norm().max(0.1));
+        let j = tool_jacobian(arm, &q);
+        let jjt = j * j.transpose() + Matrix6::identity() * 1e-4;
+        let dq = j.transpose() * jjt.try_inverse()? * e;
+        for (qi, d) in q.iter_mut().zip(dq.iter()) {
+            *qi += d;
+        }
+    }
+    None
+}
+
 /// Options of a plant run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
