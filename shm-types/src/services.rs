@@ -56,10 +56,11 @@ pub enum ChannelError {
     },
 }
 
-fn ice<E: Debug>(what: impl Into<String>) -> impl FnOnce(E) -> ChannelError {
-    let what = what.into();
+// Lazy: on the tick path `what` is a `&'static str` and nothing is allocated unless an
+// error actually occurs.
+fn ice<E: Debug, S: Into<String>>(what: S) -> impl FnOnce(E) -> ChannelError {
     move |e| ChannelError::Iceoryx {
-        what,
+        what: what.into(),
         detail: format!("{e:?}"),
     }
 }

@@ -98,6 +98,8 @@ pub struct Summary {
     pub max_deviation_mm: Option<f64>,
     pub deviation_force_n: Option<f64>,
     pub following_force_n: Option<f64>,
+    pub deviation_offset_mm: Option<f64>,
+    pub deviation_max_offset_mm: Option<f64>,
     pub state_accuracy: Option<f64>,
     pub assist: String,
     pub clock: String,
@@ -145,6 +147,8 @@ impl Summary {
             "max_deviation_mm": self.max_deviation_mm,
             "deviation_force_n": self.deviation_force_n,
             "following_force_n": self.following_force_n,
+            "deviation_offset_mm": self.deviation_offset_mm,
+            "deviation_max_offset_mm": self.deviation_max_offset_mm,
             "state_accuracy": self.state_accuracy,
             "assist": self.assist,
             "clock": self.clock,
@@ -185,6 +189,7 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
     let mut intervals: [Vec<(f64, Histogram<u64>)>; 3] = Default::default();
     let (mut sq, mut n_follow, mut max_dev) = (0.0, 0usize, 0.0f64);
     let (mut dev_force, mut n_dev) = (0.0, 0usize);
+    let (mut dev_offset, mut dev_max) = (0.0, 0.0f64);
     let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
     for t in &ticks {
         let second = t.time.floor();
@@ -217,6 +222,11 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
         if t.phase == "deviating" {
             dev_force += force;
             n_dev += 1;
+            if t.sub_task >= 0 && (t.sub_task as usize) < polylines.len() {
+                let d = distance_to_polyline(t.tool, &polylines[t.sub_task as usize]);
+                dev_offset += d;
+                dev_max = dev_max.max(d);
+            }
         }
     }
     let rate_hz = plant.get("rate_hz").and_then(Value::as_f64).unwrap_or(0.0);
@@ -230,6 +240,8 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
         max_deviation_mm: (n_follow > 0).then(|| max_dev * 1000.0),
         deviation_force_n: (n_dev > 0).then(|| dev_force / n_dev as f64),
         following_force_n: (n_follow > 0).then(|| follow_force / n_follow as f64),
+        deviation_offset_mm: (n_dev > 0).then(|| dev_offset / n_dev as f64 * 1000.0),
+        deviation_max_offset_mm: (n_dev > 0).then(|| dev_max * 1000.0),
         state_accuracy: (n_task > 0).then(|| correct as f64 / n_task as f64),
         assist: assist.to_string(),
         clock: plant.get("clock").and_then(Value::as_str).unwrap_or("").to_string(),
@@ -311,6 +323,9 @@ pub fn print_human(s: &Summary, dir: &Path) {
         s.deviation_force_n.map_or("n/a (no deviation)".into(), |f| format!("{f:.2} N")),
         s.following_force_n.map_or("n/a".into(), |f| format!("{f:.2} N"))
     );
+    if let (Some(m), Some(x)) = (s.deviation_offset_mm, s.deviation_max_offset_mm) {
+        println!("distance from the path while deviating: mean {m:.2} mm, max {x:.2} mm");
+    }
     println!(
         "task-state accuracy: {}",
         s.state_accuracy.map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))

@@ -1,0 +1,101 @@
+//! Shared helpers of the closed-loop integration tests: the sibling binaries, a demo run
+//! under a watchdog, and the shared-memory leak check.
+#![allow(dead_code)]
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The loop tests run one at a time: each starts three processes on a 2-core machine, and
+/// the shared-memory check counts files machine-wide.
+pub static SERIAL: Mutex<()> = Mutex::new(());
+
+/// The directory of `controller`, `plant-sim` and `recognizer` (the same target dir). The
+/// siblings are built with the test's profile when missing.
+pub fn bin_dir() -> PathBuf {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_controller"));
+    let dir = me.parent().unwrap().to_path_buf();
+    let missing = ["plant-sim", "recognizer"]
+        .iter()
+        .any(|n| !dir.join(n).exists());
+    if missing {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "-p", "plant-sim", "-p", "recognizer"]);
+        if dir.ends_with("release") {
+            cmd.arg("--release");
+        }
+        let status = cmd.status().expect("cargo runs");
+        assert!(status.success(), "building the sibling binaries failed");
+    }
+    dir
+}
+
+/// A fresh output folder under the target dir.
+pub fn out_dir(name: &str) -> PathBuf {
+    let d = bin_dir().join("loop-tests").join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// iceoryx2's files in /dev/shm and /tmp/iceoryx2 (machine-wide).
+pub fn iceoryx_files() -> usize {
+    let count = |p: &str| {
+        std::fs::read_dir(p)
+            .map(|r| r.filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with("iox2")).count())
+            .unwrap_or(0)
+    };
+    count("/dev/shm") + count("/tmp/iceoryx2") + count("/tmp/iceoryx2/nodes")
+}
+
+/// Runs `controller demo` with `args` (plus `--json --no-build --no-rt --bin-dir --out`)
+/// under a watchdog of `limit`; the child is killed and reaped if it overruns. Returns the
+/// summary JSON.
+pub fn demo(out: &Path, args: &[&str], limit: Duration) -> Value {
+    let dir = bin_dir();
+    let mut child = Command::new(dir.join("controller"))
+        .arg("demo")
+        .args(args)
+        .args(["--json", "--no-build", "--no-rt"])
+        .arg("--bin-dir")
+        .arg(&dir)
+        .arg("--out")
+        .arg(out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("controller demo starts");
+    let started = Instant::now();
+    loop {
+        if let Some(_status) = child.try_wait().unwrap() {
+            break;
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("watchdog: controller demo {args:?} did not finish within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let output = child.wait_with_output().unwrap();
+    assert!(
+        output.status.success(),
+        "controller demo {args:?} failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("summary JSON on stdout")
+}
+
+/// The `latency_ns` column of a run's ticks.csv (None = no command).
+pub fn latencies(out: &Path) -> Vec<Option<u64>> {
+    let text = std::fs::read_to_string(out.join("ticks.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "latency_ns").unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().parse().ok())
+        .collect()
+}

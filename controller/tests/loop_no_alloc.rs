@@ -1,0 +1,129 @@
+//! The three tick loop bodies — plant ([`PlantLoop`]), controller ([`ControllerLoop`]) and
+//! recogniser ([`RecognizerLoop`]) — allocate nothing per tick of their own, with real
+//! iceoryx2 channels (driven in lockstep from one thread, so one counting allocator sees
+//! each body alone). The one allocation per *send* that remains is iceoryx2 0.10's own
+//! (`Rc` of a loaned sample, see `shm-types/tests/no_alloc.rs`): each body sends one
+//! message per tick, so the test pins exactly one allocation per body per tick that sends
+//! and none in the plant's collect-and-step.
+
+mod loop_common;
+
+use controller::process::{ControllerLoop, Poll};
+use controller::{AssistMode, Controller, ControllerConfig};
+use plant_sim::plant::PlantConfig;
+use plant_sim::process::{start_at, PlantLoop};
+use recognizer::process::RecognizerLoop;
+use shm_types::arm::ArmDescription;
+use shm_types::services::{node, unique_run_prefix, ServiceNames};
+use shm_types::task::TaskDescription;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::process::Command;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+struct Counting;
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let r = f();
+    (r, ALLOCATIONS.load(Ordering::Relaxed) - before)
+}
+
+#[test]
+fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
+    let _g = loop_common::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let bins = loop_common::bin_dir();
+    let dir = loop_common::out_dir("no-alloc");
+    let train = dir.join("train.csv");
+    let model_path = dir.join("model.json");
+    assert!(Command::new(bins.join("plant-sim"))
+        .args(["synth", "--task", "planar", "--runs", "3", "--seed", "1", "--out"])
+        .arg(&train)
+        .status()
+        .unwrap()
+        .success());
+    assert!(Command::new(bins.join("recognizer"))
+        .arg("train")
+        .arg("--data")
+        .arg(&train)
+        .arg("--out")
+        .arg(&model_path)
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap()
+        .success());
+    let model = recognizer::model::load_lhmm(&model_path).unwrap();
+
+    let task = TaskDescription::builtin("planar").unwrap();
+    let names = ServiceNames::new(&unique_run_prefix("noalloc")).unwrap();
+    let node = node("no-alloc-test").unwrap();
+    let mut config = PlantConfig::new(task.clone());
+    config.start = start_at(&config.arm, task.trained_path().point_at(0.0));
+    assert!(config.start.is_some());
+    let ticks = 6000;
+    let mut plant = PlantLoop::new(config, &node, &names, ticks).unwrap();
+    let ctl = Controller::new(
+        ControllerConfig::with_mode(AssistMode::Adaptive),
+        ArmDescription::powercube(),
+        &task,
+    )
+    .unwrap();
+    let mut ctl = ControllerLoop::new(ctl, &node, &names, true).unwrap();
+    let mut rec = RecognizerLoop::new(&model, &node, &names).unwrap();
+
+    let mut counted = [0u64; 4];
+    for n in 0..ticks {
+        let measure = n >= 1000;
+        let (r, a_pub) = allocations(|| plant.publish(0));
+        r.unwrap();
+        let (r, a_ctl) = allocations(|| ctl.poll());
+        assert_eq!(r.unwrap(), Poll::Answered, "tick {n}");
+        let (r, a_rec) = allocations(|| rec.poll());
+        r.unwrap();
+        let (r, a_col) = allocations(|| {
+            let got = plant.collect();
+            plant.step();
+            got
+        });
+        assert_eq!(r.unwrap(), (true, true), "tick {n}");
+        if measure {
+            counted[0] += a_pub;
+            counted[1] += a_ctl;
+            counted[2] += a_rec;
+            counted[3] += a_col;
+        }
+    }
+    assert_eq!(
+        counted,
+        [5000, 5000, 5000, 0],
+        "allocations in 5000 ticks: plant publish, controller, recogniser, plant collect+step \
+         (one per send is iceoryx2's)"
+    );
+    let records = plant.records();
+    assert_eq!(records.len() as u64, ticks);
+    // The loop did something: the tool moved, the recogniser produced symbols.
+    let first = records[0].tool;
+    let last = records[records.len() - 1].tool;
+    let moved = ((first[0] - last[0]).powi(2) + (first[1] - last[1]).powi(2)).sqrt();
+    assert!(moved > 0.01, "the tool moved {moved} m");
+    assert!(records.iter().any(|r| r.intent_state >= 0));
+    assert_eq!(ctl.counters().answered, ticks);
+    assert_eq!(rec.counts(), (ticks, 0));
+}
