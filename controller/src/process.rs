@@ -8,10 +8,12 @@
 //! *n − 1*, so the controller uses exactly the newest intent computed from a state
 //! *before* the one it answers — an intent for *n* itself that happens to have arrived
 //! already is kept for the next tick. That makes the run deterministic. In **realtime** it
-//! uses whatever is newest.
+//! uses whatever is newest and never waits for the recogniser.
 //!
-//! [`ControllerLoop::poll`] is the non-blocking, allocation-free tick body; [`run`] adds
-//! the waiting.
+//! [`ControllerLoop::poll`] is the allocation-free tick body; it does not block, except
+//! in lockstep for the previous state's intent, which the plant has already received and
+//! which is on its way to this inbox (iceoryx2 delivers to its subscribers one after the
+//! other); [`run`] adds the waiting for states.
 
 use crate::{CommandMode, Controller, ControllerInput, Intent};
 use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
@@ -43,7 +45,13 @@ pub struct LoopCounters {
     pub skipped_states: u64,
     /// Intents received.
     pub intents: u64,
+    /// Lockstep: states answered without the previous state's intent after waiting
+    /// [`LOCKSTEP_INTENT_WAIT_NS`] (the recogniser is gone or far behind).
+    pub intent_waits_timed_out: u64,
 }
+
+/// Lockstep: how long the controller waits for the intent of the previous state, ns.
+pub const LOCKSTEP_INTENT_WAIT_NS: u64 = 50_000_000;
 
 /// The controller's side of the loop.
 pub struct ControllerLoop {
@@ -52,6 +60,7 @@ pub struct ControllerLoop {
     lockstep: bool,
     usable_intent: Option<IntentMsg>,
     pending_intent: Option<IntentMsg>,
+    last_intent_sequence: Option<u64>,
     counters: LoopCounters,
 }
 
@@ -69,6 +78,7 @@ impl ControllerLoop {
             lockstep,
             usable_intent: None,
             pending_intent: None,
+            last_intent_sequence: None,
             counters: LoopCounters::default(),
         })
     }
@@ -101,17 +111,41 @@ impl ControllerLoop {
             return Ok(Poll::Idle);
         };
         let receive_ns = rt::monotonic_ns();
-        while let Some(i) = self.ports.intent.receive()? {
-            self.counters.intents += 1;
-            if i.symbols == 0 {
-                // Before the first symbol the recogniser knows nothing yet.
-                continue;
+        loop {
+            while let Some(i) = self.ports.intent.receive()? {
+                self.counters.intents += 1;
+                self.last_intent_sequence = Some(i.sequence);
+                if i.symbols == 0 {
+                    // Before the first symbol the recogniser knows nothing yet.
+                    continue;
+                }
+                if self.lockstep && i.sequence >= state.sequence {
+                    // An intent kept from an earlier tick is due now; promote it before a
+                    // newer one takes its place.
+                    if let Some(p) = self.pending_intent.take() {
+                        if p.sequence < state.sequence {
+                            self.usable_intent = Some(p);
+                        }
+                    }
+                    self.pending_intent = Some(i);
+                } else {
+                    self.usable_intent = Some(i);
+                }
             }
-            if self.lockstep && i.sequence >= state.sequence {
-                self.pending_intent = Some(i);
-            } else {
-                self.usable_intent = Some(i);
+            // Lockstep: the plant published this state only after it had the intent of the
+            // previous one, but iceoryx2 delivers to its subscribers one after the other, so
+            // that intent may reach this inbox a moment later. Wait for it (briefly): the
+            // run must not depend on who wins that race.
+            let behind = state.sequence > 0
+                && self.last_intent_sequence.is_none_or(|s| s + 1 < state.sequence);
+            if !(self.lockstep && behind) {
+                break;
             }
+            if rt::monotonic_ns() - receive_ns > LOCKSTEP_INTENT_WAIT_NS {
+                self.counters.intent_waits_timed_out += 1;
+                break;
+            }
+            self.ports.intent.wait(Duration::from_micros(200))?;
         }
         if let Some(p) = self.pending_intent {
             if p.sequence < state.sequence {

@@ -68,7 +68,7 @@ fn same_seed_gives_the_same_lockstep_numbers() {
             .lines()
             .map(|l| {
                 let f: Vec<&str> = l.split(',').collect();
-                format!("{}|{}|{}", f[..10].join(","), f[14], f[17..].join(","))
+                format!("{}|{}|{}", f[..10].join(","), f[14], f[18..].join(","))
             })
             .collect()
     };

@@ -110,6 +110,9 @@ pub struct TickRecord {
     pub state_probs: [f32; MAX_TASK_STATES],
     /// The command's reason bits (0 for a velocity command).
     pub reasons: u32,
+    /// Sequence of the intent the controller used for this state's command (`u64::MAX`:
+    /// none).
+    pub command_intent_sequence: u64,
     /// The command for this state came after the tick's deadline (or never).
     pub missed: bool,
 }
@@ -236,6 +239,7 @@ impl PlantLoop {
             intent_state: -1,
             state_probs: [0.0; MAX_TASK_STATES],
             reasons: 0,
+            command_intent_sequence: u64::MAX,
             missed: false,
         };
         self.got_command = false;
@@ -257,6 +261,7 @@ impl PlantLoop {
                 self.current.latency_ns = now.saturating_sub(self.message.publish_ns);
                 self.current.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
                 self.current.reasons = c.reasons;
+                self.current.command_intent_sequence = c.intent_sequence;
             } else if c.sequence < seq {
                 // The answer to a state whose tick is over: late; its latency was long.
                 self.counters.late_commands += 1;
@@ -499,7 +504,7 @@ fn write_records(
     let opt = |v: u64| if v == u64::MAX { String::new() } else { v.to_string() };
     let mut text = String::from(
         "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
-         recognizer_ns,intent_sequence,intent_state,reasons,missed",
+         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
     );
     for k in 0..MAX_TASK_STATES {
         text.push_str(&format!(",p{k}"));
@@ -507,7 +512,7 @@ fn write_records(
     writeln!(w, "{text}").map_err(werr(&path))?;
     for r in records {
         let mut line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.sequence,
             r.time,
             r.tool[0],
@@ -524,7 +529,8 @@ fn write_records(
             opt(r.intent_sequence),
             r.intent_state,
             r.reasons,
-            r.missed as u8
+            r.missed as u8,
+            opt(r.command_intent_sequence)
         );
         for p in r.state_probs {
             line.push_str(&format!(",{p}"));
