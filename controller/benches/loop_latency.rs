@@ -80,13 +80,14 @@ fn raw_round_trip(rate_hz: f64, samples: u64) -> Histogram<u64> {
     h
 }
 
-fn loop_run(rate_hz: f64, seconds: f64) -> serde_json::Value {
+fn loop_run(rate_hz: f64, seconds: f64, fifo: bool) -> serde_json::Value {
     let exe = std::env::current_exe().unwrap();
     // target/release/deps/loop_latency-… → target/release
     let dir: PathBuf = exe.parent().unwrap().parent().unwrap().to_path_buf();
-    let out = dir.join("loop-bench").join(format!("{rate_hz}"));
+    let out = dir.join("loop-bench").join(format!("{rate_hz}-{fifo}"));
     let output = Command::new(dir.join("controller"))
         .args(["demo", "--clock", "realtime", "--json", "--no-build"])
+        .args(if fifo { &[][..] } else { &["--no-rt"][..] })
         .arg("--rate")
         .arg(rate_hz.to_string())
         .arg("--duration")
@@ -124,8 +125,6 @@ fn main() {
     println!("stage | rate | p50 µs | p99 µs | p99.9 µs | max µs");
     for rate in [1000.0, 8000.0] {
         let raw = raw_round_trip(rate, (seconds * rate) as u64);
-        let l = loop_run(rate, seconds);
-        let s = &l["latency_us"]["sensor_to_command"];
         println!(
             "raw iceoryx2 round trip | {rate} Hz | {:.1} | {:.1} | {:.1} | {:.1}",
             us(raw.value_at_quantile(0.5)),
@@ -133,21 +132,30 @@ fn main() {
             us(raw.value_at_quantile(0.999)),
             us(raw.max())
         );
-        println!(
-            "loop sensor-to-command | {rate} Hz | {} | {} | {} | {}",
-            s["p50"], s["p99"], s["p999"], s["max"]
-        );
-        let r = &l["latency_us"]["recognizer_compute"];
-        println!(
-            "recognizer compute | {rate} Hz | {} | {} | {} | {}",
-            r["p50"], r["p99"], r["p999"], r["max"]
-        );
-        println!(
-            "ratio loop/raw at {rate} Hz: p50 {:.2}, p99 {:.2}; deadline misses {} of {} ticks",
-            s["p50"].as_f64().unwrap_or(f64::NAN) / us(raw.value_at_quantile(0.5)),
-            s["p99"].as_f64().unwrap_or(f64::NAN) / us(raw.value_at_quantile(0.99)),
-            l["deadline_misses"],
-            l["ticks"]
-        );
+        for fifo in [true, false] {
+            let l = loop_run(rate, seconds, fifo);
+            let what = if fifo {
+                "mlockall + SCHED_FIFO"
+            } else {
+                "--no-rt"
+            };
+            let s = &l["latency_us"]["sensor_to_command"];
+            println!(
+                "loop sensor-to-command ({what}) | {rate} Hz | {} | {} | {} | {}",
+                s["p50"], s["p99"], s["p999"], s["max"]
+            );
+            let r = &l["latency_us"]["recognizer_compute"];
+            println!(
+                "recognizer compute ({what}) | {rate} Hz | {} | {} | {} | {}",
+                r["p50"], r["p99"], r["p999"], r["max"]
+            );
+            println!(
+                "ratio loop/raw at {rate} Hz ({what}): p50 {:.2}, p99 {:.2}; deadline misses {} of {} ticks",
+                s["p50"].as_f64().unwrap_or(f64::NAN) / us(raw.value_at_quantile(0.5)),
+                s["p99"].as_f64().unwrap_or(f64::NAN) / us(raw.value_at_quantile(0.99)),
+                l["deadline_misses"],
+                l["ticks"]
+            );
+        }
     }
 }

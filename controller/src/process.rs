@@ -137,7 +137,9 @@ impl ControllerLoop {
             // that intent may reach this inbox a moment later. Wait for it (briefly): the
             // run must not depend on who wins that race.
             let behind = state.sequence > 0
-                && self.last_intent_sequence.is_none_or(|s| s + 1 < state.sequence);
+                && self
+                    .last_intent_sequence
+                    .is_none_or(|s| s + 1 < state.sequence);
             if !(self.lockstep && behind) {
                 break;
             }

@@ -48,7 +48,9 @@ fn allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
 
 #[test]
 fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
-    let _g = loop_common::SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = loop_common::SERIAL
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
     let bins = loop_common::bin_dir();
     let dir = loop_common::out_dir("no-alloc");
     let train = dir.join("train.csv");

@@ -12,7 +12,10 @@ fn check_histogram_against_records(summary: &Value, out: &std::path::Path) {
     let ticks = summary["ticks"].as_u64().unwrap();
     assert_eq!(lat.len() as u64, ticks, "every tick recorded");
     let period_ns = (summary["deadline_us"].as_f64().unwrap() * 1000.0).round() as u64;
-    let above = lat.iter().filter(|l| l.is_some_and(|v| v > period_ns)).count() as u64;
+    let above = lat
+        .iter()
+        .filter(|l| l.is_some_and(|v| v > period_ns))
+        .count() as u64;
     let missing = lat.iter().filter(|l| l.is_none()).count() as u64;
     assert_eq!(summary["commands_missing"].as_u64().unwrap(), missing);
     assert_eq!(
@@ -20,7 +23,9 @@ fn check_histogram_against_records(summary: &Value, out: &std::path::Path) {
         above + missing,
         "the miss counter equals the histogram's count above the deadline (+ missing)"
     );
-    let recorded = summary["latency_us"]["sensor_to_command"]["count"].as_u64().unwrap();
+    let recorded = summary["latency_us"]["sensor_to_command"]["count"]
+        .as_u64()
+        .unwrap();
     assert_eq!(recorded + missing, ticks);
 }
 
@@ -29,35 +34,71 @@ fn lockstep_records_every_tick_and_loses_none() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let files_before = iceoryx_files();
     let out = out_dir("lockstep");
-    let s = demo(&out, &["--duration", "4", "--clock", "lockstep", "--seed", "3"], Duration::from_secs(240));
+    let s = demo(
+        &out,
+        &["--duration", "4", "--clock", "lockstep", "--seed", "3"],
+        Duration::from_secs(240),
+    );
     assert_eq!(s["ticks"], 4000);
     assert_eq!(s["commands_missing"], 0, "none lost in lockstep");
     assert_eq!(s["clock"], "lockstep");
     assert_eq!(s["rate_hz"], 1000.0);
     check_histogram_against_records(&s, &out);
-    for stage in ["sensor_to_command", "recognizer_compute", "controller_compute"] {
+    for stage in [
+        "sensor_to_command",
+        "recognizer_compute",
+        "controller_compute",
+    ] {
         assert_eq!(s["latency_us"][stage]["count"], 4000, "{stage}");
     }
     // Generous for a shared, noisy 2-core machine: the p99 of a ~50 µs round trip.
-    let p99 = s["latency_us"]["sensor_to_command"]["p99"].as_f64().unwrap();
+    let p99 = s["latency_us"]["sensor_to_command"]["p99"]
+        .as_f64()
+        .unwrap();
     assert!(p99 < 5000.0, "p99 sensor-to-command {p99} µs");
-    for f in ["summary.json", "path.png", "state_probabilities.png", "latency_sensor_to_command.hlog"] {
+    for f in [
+        "summary.json",
+        "path.png",
+        "state_probabilities.png",
+        "latency_sensor_to_command.hlog",
+    ] {
         assert!(out.join(f).exists(), "{f}");
     }
     let hlog = std::fs::read_to_string(out.join("latency_sensor_to_command.hlog")).unwrap();
-    assert!(hlog.lines().filter(|l| !l.starts_with('#')).count() >= 4, "one interval per second");
-    assert!(iceoryx_files() <= files_before, "no stale iceoryx2 resources left");
+    assert!(
+        hlog.lines().filter(|l| !l.starts_with('#')).count() >= 4,
+        "one interval per second"
+    );
+    assert!(
+        iceoryx_files() <= files_before,
+        "no stale iceoryx2 resources left"
+    );
 }
 
 #[test]
 fn same_seed_gives_the_same_lockstep_numbers() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let args = ["--duration", "3", "--clock", "lockstep", "--seed", "5", "--assist", "adaptive"];
+    let args = [
+        "--duration",
+        "3",
+        "--clock",
+        "lockstep",
+        "--seed",
+        "5",
+        "--assist",
+        "adaptive",
+    ];
     let a_out = out_dir("det-a");
     let b_out = out_dir("det-b");
     let a = demo(&a_out, &args, Duration::from_secs(240));
     let b = demo(&b_out, &args, Duration::from_secs(240));
-    for k in ["ticks", "tracking_rms_mm", "max_deviation_mm", "state_accuracy", "following_force_n"] {
+    for k in [
+        "ticks",
+        "tracking_rms_mm",
+        "max_deviation_mm",
+        "state_accuracy",
+        "following_force_n",
+    ] {
         assert_eq!(a[k], b[k], "{k}");
     }
     // The trajectories and the recognised states are identical tick by tick (columns
@@ -73,19 +114,32 @@ fn same_seed_gives_the_same_lockstep_numbers() {
             .collect()
     };
     assert_eq!(cols(&a_out), cols(&b_out));
-    let c = demo(&out_dir("det-c"), &["--duration", "3", "--clock", "lockstep", "--seed", "6"], Duration::from_secs(240));
-    assert_ne!(a["tracking_rms_mm"], c["tracking_rms_mm"], "another seed, another run");
+    let c = demo(
+        &out_dir("det-c"),
+        &["--duration", "3", "--clock", "lockstep", "--seed", "6"],
+        Duration::from_secs(240),
+    );
+    assert_ne!(
+        a["tracking_rms_mm"], c["tracking_rms_mm"],
+        "another seed, another run"
+    );
 }
 
 #[test]
 fn realtime_counts_misses_as_the_histogram_does() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("realtime");
-    let s = demo(&out, &["--duration", "2", "--clock", "realtime"], Duration::from_secs(240));
+    let s = demo(
+        &out,
+        &["--duration", "2", "--clock", "realtime"],
+        Duration::from_secs(240),
+    );
     assert_eq!(s["ticks"], 2000);
     assert_eq!(s["clock"], "realtime");
     check_histogram_against_records(&s, &out);
-    let p99 = s["latency_us"]["sensor_to_command"]["p99"].as_f64().unwrap();
+    let p99 = s["latency_us"]["sensor_to_command"]["p99"]
+        .as_f64()
+        .unwrap();
     assert!(p99 < 5000.0, "p99 sensor-to-command {p99} µs");
 }
 
@@ -93,7 +147,11 @@ fn realtime_counts_misses_as_the_histogram_does() {
 fn eight_khz_lockstep_runs() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("8k");
-    let s = demo(&out, &["--duration", "1", "--rate", "8000"], Duration::from_secs(240));
+    let s = demo(
+        &out,
+        &["--duration", "1", "--rate", "8000"],
+        Duration::from_secs(240),
+    );
     assert_eq!(s["ticks"], 8000);
     assert_eq!(s["rate_hz"], 8000.0);
     assert_eq!(s["commands_missing"], 0);

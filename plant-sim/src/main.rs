@@ -4,13 +4,13 @@
 //! plant process of the closed loop, `plant_sim::process`).
 
 use clap::{Parser, Subcommand, ValueEnum};
+use plant_sim::operator::{Deviation, Script};
+use plant_sim::plant::PlantConfig;
+use plant_sim::process::{self, Clock, RunOptions};
 use plant_sim::synthetic::{
     gesteme_sequences, gesteme_set_task, random_gestemes, task_runs, write_csv, GestemeKind,
     OperatorParams, SynthError,
 };
-use plant_sim::operator::{Deviation, Script};
-use plant_sim::plant::PlantConfig;
-use plant_sim::process::{self, Clock, RunOptions};
 use shm_types::services::ServiceNames;
 use shm_types::task::{TaskDescription, TaskError};
 use std::io::Write;
@@ -327,10 +327,16 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     let task = load_task(&args.task)?;
     let names = ServiceNames::new(&args.prefix).map_err(|e| usage(e.to_string()))?;
     if !(args.rate.is_finite() && (1.0..=8000.0).contains(&args.rate)) {
-        return Err(usage(format!("--rate {} must be within 1 … 8000 Hz", args.rate)));
+        return Err(usage(format!(
+            "--rate {} must be within 1 … 8000 Hz",
+            args.rate
+        )));
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
-        return Err(usage(format!("--duration {} must be positive", args.duration)));
+        return Err(usage(format!(
+            "--duration {} must be positive",
+            args.duration
+        )));
     }
     if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
         return Err(usage("--peer-timeout must be positive".into()));
@@ -339,7 +345,10 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     for d in &args.deviation {
         let (entry, dev) = parse_deviation(d).map_err(usage)?;
         if entry >= script.entries.len() {
-            return Err(usage(format!("--deviation {d:?}: the script has {} entries", script.entries.len())));
+            return Err(usage(format!(
+                "--deviation {d:?}: the script has {} entries",
+                script.entries.len()
+            )));
         }
         script = script.with_deviation(entry, dev);
     }
@@ -347,7 +356,9 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     let mut config = PlantConfig::new(task);
     if let StartArg::Path = args.start {
         config.start = Some(process::start_at(&config.arm, start_point).ok_or_else(|| {
-            usage(format!("no joint configuration puts the tool at the path's start {start_point:?}"))
+            usage(format!(
+                "no joint configuration puts the tool at the path's start {start_point:?}"
+            ))
         })?);
     }
     config.script = script;

@@ -25,9 +25,7 @@
 
 use crate::operator::Phase;
 use crate::plant::{CommandMode, JointCommand, Plant, PlantConfig, PlantError};
-use shm_types::messages::{
-    command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg,
-};
+use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, PlantPorts, ServiceNames};
 use shm_types::task::MAX_TASK_STATES;
@@ -265,7 +263,12 @@ impl PlantLoop {
             } else if c.sequence < seq {
                 // The answer to a state whose tick is over: late; its latency was long.
                 self.counters.late_commands += 1;
-                if let Some(r) = self.records.iter_mut().rev().find(|r| r.sequence == c.sequence) {
+                if let Some(r) = self
+                    .records
+                    .iter_mut()
+                    .rev()
+                    .find(|r| r.sequence == c.sequence)
+                {
                     if r.latency_ns == u64::MAX {
                         r.latency_ns = now.saturating_sub(r.publish_ns);
                         r.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
@@ -304,7 +307,12 @@ impl PlantLoop {
             if i.symbols > 0 && (i.most_probable as usize) < self.state_count {
                 self.current.intent_state = i.most_probable as i32;
             }
-            for (p, q) in self.current.state_probs.iter_mut().zip(i.state_probs.iter()) {
+            for (p, q) in self
+                .current
+                .state_probs
+                .iter_mut()
+                .zip(i.state_probs.iter())
+            {
                 *p = *q as f32;
             }
         }
@@ -346,8 +354,11 @@ impl PlantLoop {
 
     /// Counts the commands that never arrived.
     pub fn finish(&mut self) -> PlantCounters {
-        self.counters.commands_missing =
-            self.records.iter().filter(|r| r.latency_ns == u64::MAX).count() as u64;
+        self.counters.commands_missing = self
+            .records
+            .iter()
+            .filter(|r| r.latency_ns == u64::MAX)
+            .count() as u64;
         self.counters
     }
 }
@@ -461,7 +472,9 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                     if c || now >= deadline {
                         break;
                     }
-                    pl.ports().command.wait(Duration::from_nanos(deadline - now))?;
+                    pl.ports()
+                        .command
+                        .wait(Duration::from_nanos(deadline - now))?;
                 }
             }
         }
@@ -501,7 +514,13 @@ fn write_records(
     let path = dir.join("ticks.csv");
     let file = std::fs::File::create(&path).map_err(werr(&path))?;
     let mut w = std::io::BufWriter::new(file);
-    let opt = |v: u64| if v == u64::MAX { String::new() } else { v.to_string() };
+    let opt = |v: u64| {
+        if v == u64::MAX {
+            String::new()
+        } else {
+            v.to_string()
+        }
+    };
     let mut text = String::from(
         "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
          recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
@@ -550,8 +569,11 @@ fn write_records(
         "late_commands": counters.late_commands,
     });
     let path = dir.join("plant.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&json).unwrap_or_default() + "\n")
-        .map_err(werr(&path))?;
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&json).unwrap_or_default() + "\n",
+    )
+    .map_err(werr(&path))?;
     Ok(())
 }
 

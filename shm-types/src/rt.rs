@@ -51,10 +51,16 @@ impl RealtimeReport {
     pub fn warning(&self, process: &str) -> Option<String> {
         let mut parts = Vec::new();
         if let Err(e) = self.memory_locked {
-            parts.push(format!("mlockall not permitted ({})", std::io::Error::from_raw_os_error(e)));
+            parts.push(format!(
+                "mlockall not permitted ({})",
+                std::io::Error::from_raw_os_error(e)
+            ));
         }
         if let Err(e) = self.fifo {
-            parts.push(format!("SCHED_FIFO not permitted ({})", std::io::Error::from_raw_os_error(e)));
+            parts.push(format!(
+                "SCHED_FIFO not permitted ({})",
+                std::io::Error::from_raw_os_error(e)
+            ));
         }
         (!parts.is_empty()).then(|| format!("{process}: {}; carrying on without", parts.join(", ")))
     }
@@ -80,7 +86,10 @@ pub fn try_realtime(priority: i32) -> RealtimeReport {
     } else {
         Err(errno())
     };
-    RealtimeReport { memory_locked, fifo }
+    RealtimeReport {
+        memory_locked,
+        fifo,
+    }
 }
 
 fn errno() -> i32 {

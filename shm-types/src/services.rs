@@ -148,7 +148,8 @@ pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
     listener: Listener<ipc::Service>,
 }
 
-type PubSub<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
+type PubSub<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
 
 fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
     node: &LoopNode,
@@ -213,10 +214,9 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     /// Opens channel `name` as its (only) publisher.
     pub fn open(node: &LoopNode, name: &str) -> Result<Outbox<T>, ChannelError> {
         let service = open_pubsub::<T>(node, name)?;
-        let publisher = service
-            .publisher_builder()
-            .create()
-            .map_err(ice(format!("publisher of {name} (is another process publishing?)")))?;
+        let publisher = service.publisher_builder().create().map_err(ice(format!(
+            "publisher of {name} (is another process publishing?)"
+        )))?;
         let notifier = open_event(node, name)?
             .notifier_builder()
             .create()
@@ -236,10 +236,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     /// Sends `message` zero-copy (loaned from shared memory, written in place) and wakes the
     /// listeners. Allocation-free.
     pub fn send(&self, message: &T) -> Result<(), ChannelError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(ice("loan"))?;
+        let sample = self.publisher.loan_uninit().map_err(ice("loan"))?;
         let sample = sample.write_payload(*message);
         sample.send().map_err(ice("send"))?;
         self.notifier.notify().map_err(ice("notify"))?;
@@ -364,7 +361,11 @@ pub fn unique_run_prefix(tag: &str) -> String {
         .filter(|c| c.is_ascii_alphanumeric())
         .take(16)
         .collect();
-    format!("{tag}-{}-{}", std::process::id(), crate::rt::monotonic_ns() % 1_000_000_000_000)
+    format!(
+        "{tag}-{}-{}",
+        std::process::id(),
+        crate::rt::monotonic_ns() % 1_000_000_000_000
+    )
 }
 
 #[cfg(test)]
@@ -377,7 +378,10 @@ mod tests {
         assert_eq!(n.state, "teleop/t1-x_2/state");
         assert_eq!(ServiceNames::wake(&n.command), "teleop/t1-x_2/command/wake");
         for bad in ["", "a/b", "a b", &"x".repeat(65)] {
-            assert!(matches!(ServiceNames::new(bad), Err(ChannelError::Prefix(_))));
+            assert!(matches!(
+                ServiceNames::new(bad),
+                Err(ChannelError::Prefix(_))
+            ));
         }
     }
 

@@ -53,5 +53,8 @@ fn a_send_allocates_only_iceoryx2s_sample_rc_and_receive_and_wait_nothing() {
     }
     let allocated = ALLOCATIONS.load(Ordering::Relaxed) - before;
     assert_eq!(received, 1000);
-    assert_eq!(allocated, 1000, "allocations in 1000 send/wait/receive rounds");
+    assert_eq!(
+        allocated, 1000,
+        "allocations in 1000 send/wait/receive rounds"
+    );
 }

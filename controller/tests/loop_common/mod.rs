@@ -35,7 +35,9 @@ pub fn bin_dir() -> PathBuf {
 
 /// A fresh output folder under the target dir.
 pub fn out_dir(name: &str) -> PathBuf {
-    let d = bin_dir().join("loop-tests").join(format!("{name}-{}", std::process::id()));
+    let d = bin_dir()
+        .join("loop-tests")
+        .join(format!("{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -45,7 +47,11 @@ pub fn out_dir(name: &str) -> PathBuf {
 pub fn iceoryx_files() -> usize {
     let count = |p: &str| {
         std::fs::read_dir(p)
-            .map(|r| r.filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with("iox2")).count())
+            .map(|r| {
+                r.filter_map(|e| e.ok())
+                    .filter(|e| e.file_name().to_string_lossy().starts_with("iox2"))
+                    .count()
+            })
             .unwrap_or(0)
     };
     count("/dev/shm") + count("/tmp/iceoryx2") + count("/tmp/iceoryx2/nodes")

@@ -165,7 +165,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     } else {
         me
     };
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
     let out = &a.out;
 
     // The recogniser's model.
@@ -181,10 +182,17 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             }
             let mut synth = Command::new(&plant_exe);
             synth.args(["synth", "--task", &task_arg, "--runs", "3", "--seed"]);
-            synth.arg((a.seed + 1000).to_string()).arg("--out").arg(&train);
+            synth
+                .arg((a.seed + 1000).to_string())
+                .arg("--out")
+                .arg(&train);
             run_to_end(synth, "plant-sim synth")?;
             let mut tr = Command::new(&recognizer_exe);
-            tr.arg("train").arg("--data").arg(&train).arg("--out").arg(&model);
+            tr.arg("train")
+                .arg("--data")
+                .arg(&train)
+                .arg("--out")
+                .arg(&model);
             tr.args(["--seed", &a.seed.to_string()]);
             run_to_end(tr, "recognizer train")?;
             model
@@ -201,16 +209,30 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         Ok(Stdio::from(f))
     };
     let mut rec = Command::new(&recognizer_exe);
-    rec.args(["run", "--prefix", &prefix, "--model"]).arg(&model).args(rt_flag);
+    rec.args(["run", "--prefix", &prefix, "--model"])
+        .arg(&model)
+        .args(rt_flag);
     rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
-    children.0.push(("recognizer".into(), rec.spawn().map_err(|e| format!("cannot start recognizer: {e}"))?));
+    children.0.push((
+        "recognizer".into(),
+        rec.spawn()
+            .map_err(|e| format!("cannot start recognizer: {e}"))?,
+    ));
     let mut ctl = Command::new(&me);
-    ctl.args(["run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg]);
+    ctl.args([
+        "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
+    ]);
     ctl.args(rt_flag);
     ctl.stdout(Stdio::null()).stderr(logs("controller")?);
-    children.0.push(("controller".into(), ctl.spawn().map_err(|e| format!("cannot start controller: {e}"))?));
+    children.0.push((
+        "controller".into(),
+        ctl.spawn()
+            .map_err(|e| format!("cannot start controller: {e}"))?,
+    ));
     let mut plant = Command::new(&plant_exe);
-    plant.args(["run", "--prefix", &prefix, "--clock", clock, "--task", &task_arg]);
+    plant.args([
+        "run", "--prefix", &prefix, "--clock", clock, "--task", &task_arg,
+    ]);
     plant.arg("--rate").arg(a.rate.to_string());
     plant.arg("--duration").arg(a.duration.to_string());
     plant.arg("--seed").arg(a.seed.to_string());
@@ -220,7 +242,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     plant.arg("--out").arg(out).args(rt_flag);
     plant.stdout(Stdio::null()).stderr(logs("plant")?);
     let started = Instant::now();
-    children.0.push(("plant".into(), plant.spawn().map_err(|e| format!("cannot start plant-sim: {e}"))?));
+    children.0.push((
+        "plant".into(),
+        plant
+            .spawn()
+            .map_err(|e| format!("cannot start plant-sim: {e}"))?,
+    ));
 
     let limit = Duration::from_secs_f64(a.timeout.unwrap_or(match a.clock {
         ClockArg::Realtime => a.duration * 2.0 + 60.0,
@@ -246,12 +273,16 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             }
         }
         if !failed.is_empty() {
-            let log = |n: &str| std::fs::read_to_string(out.join(format!("{n}.log"))).unwrap_or_default();
+            let log =
+                |n: &str| std::fs::read_to_string(out.join(format!("{n}.log"))).unwrap_or_default();
             let detail: Vec<String> = failed
                 .iter()
                 .map(|n| format!("{n}: {}", log(n).trim()))
                 .collect();
-            return Err(format!("a process of the loop failed: {}", detail.join(" | ")));
+            return Err(format!(
+                "a process of the loop failed: {}",
+                detail.join(" | ")
+            ));
         }
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -263,10 +294,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     summary::write_run_folder(out, &s)?;
     crate::plots::plot_run(out, &task).map_err(|e| format!("plots: {e}"))?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&s.to_json()).unwrap_or_default());
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&s.to_json()).unwrap_or_default()
+        );
     } else {
         summary::print_human(&s, out);
     }
     Ok(())
 }
-

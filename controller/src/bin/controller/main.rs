@@ -115,7 +115,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
         return Err("--idle-timeout must be positive".into());
     }
     let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
-    let ctl = Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
+    let ctl =
+        Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
     let cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
         .map_err(|e| e.to_string())?;

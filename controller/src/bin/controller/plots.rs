@@ -42,21 +42,35 @@ pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
         let root = BitMapBackend::new(&file, (900, 800)).into_drawing_area();
         root.fill(&WHITE)?;
         let mut chart = ChartBuilder::on(&root)
-            .caption("tool path (top view) against the reference", ("sans-serif", 22))
+            .caption(
+                "tool path (top view) against the reference",
+                ("sans-serif", 22),
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
             .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
-        chart.configure_mesh().x_desc("x, m (base frame)").y_desc("y, m").draw()?;
         chart
-            .draw_series(LineSeries::new(reference.iter().copied(), BLACK.stroke_width(2)))?
+            .configure_mesh()
+            .x_desc("x, m (base frame)")
+            .y_desc("y, m")
+            .draw()?;
+        chart
+            .draw_series(LineSeries::new(
+                reference.iter().copied(),
+                BLACK.stroke_width(2),
+            ))?
             .label("reference (trained path)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
         chart
             .draw_series(LineSeries::new(tool.iter().copied(), RED.mix(0.6)))?
             .label("tool")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
         root.present()?;
     }
     {
@@ -66,7 +80,10 @@ pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
         root.fill(&WHITE)?;
         let t_end = ticks.last().map_or(1.0, |t| t.time).max(1e-3);
         let mut chart = ChartBuilder::on(&root)
-            .caption("task-state probabilities (colour) and the true sub-task (black)", ("sans-serif", 22))
+            .caption(
+                "task-state probabilities (colour) and the true sub-task (black)",
+                ("sans-serif", 22),
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(60)
@@ -82,7 +99,10 @@ pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
             let colour = Palette99::pick(k).to_rgba();
             chart
                 .draw_series(LineSeries::new(
-                    ticks.iter().step_by(stride).map(|t| (t.time, k as f64 + 0.9 * t.probs[k])),
+                    ticks
+                        .iter()
+                        .step_by(stride)
+                        .map(|t| (t.time, k as f64 + 0.9 * t.probs[k])),
                     colour.stroke_width(2),
                 ))?
                 .label(task.states[k].name.clone())
@@ -96,7 +116,11 @@ pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
                 .map(|t| (t.time, t.sub_task as f64 + 0.95)),
             BLACK.stroke_width(1),
         ))?;
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
         root.present()?;
     }
     Ok(())

@@ -25,10 +25,20 @@ pub struct Tick {
 /// Reads `ticks.csv` of a run folder.
 pub fn read_ticks(dir: &Path) -> Result<Vec<Tick>, String> {
     let path = dir.join("ticks.csv");
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or("ticks.csv is empty")?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("ticks.csv lacks {name}"));
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or("ticks.csv is empty")?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or(format!("ticks.csv lacks {name}"))
+    };
     let (ct, cx, cph, cst, cf, cl, cc, cr, ci, cp0) = (
         col("time")?,
         col("x")?,
@@ -162,10 +172,16 @@ impl Summary {
 }
 
 /// Computes the summary of a run folder written by `plant-sim run`.
-pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) -> Result<Summary, String> {
+pub fn summarise(
+    dir: &Path,
+    task: &TaskDescription,
+    assist: &str,
+    wall: f64,
+) -> Result<Summary, String> {
     let plant_path = dir.join("plant.json");
     let plant: Value = serde_json::from_str(
-        &std::fs::read_to_string(&plant_path).map_err(|e| format!("cannot read {}: {e}", plant_path.display()))?,
+        &std::fs::read_to_string(&plant_path)
+            .map_err(|e| format!("cannot read {}: {e}", plant_path.display()))?,
     )
     .map_err(|e| format!("{}: {e}", plant_path.display()))?;
     let get = |k: &str| plant.get(k).and_then(Value::as_u64).unwrap_or(0);
@@ -177,7 +193,10 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
         .map(|seg| {
             let n = (seg.primitive.length() / 0.0005).ceil().max(1.0) as usize;
             (0..=n)
-                .map(|i| seg.primitive.point_at(seg.primitive.length() * i as f64 / n as f64))
+                .map(|i| {
+                    seg.primitive
+                        .point_at(seg.primitive.length() * i as f64 / n as f64)
+                })
                 .collect()
         })
         .collect();
@@ -193,7 +212,10 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
     let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
     for t in &ticks {
         let second = t.time.floor();
-        for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns].into_iter().enumerate() {
+        for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns]
+            .into_iter()
+            .enumerate()
+        {
             if let Some(v) = v {
                 let v = v.max(1);
                 let _ = latency[k].1.record(v);
@@ -205,7 +227,8 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
                 }
             }
         }
-        let force = (t.hand_force[0].powi(2) + t.hand_force[1].powi(2) + t.hand_force[2].powi(2)).sqrt();
+        let force =
+            (t.hand_force[0].powi(2) + t.hand_force[1].powi(2) + t.hand_force[2].powi(2)).sqrt();
         if t.sub_task >= 0 && (t.sub_task as usize) < polylines.len() {
             n_task += 1;
             if t.intent_state == t.sub_task {
@@ -237,14 +260,18 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
         watchdog_halts: get("watchdog_halts"),
         latency,
         tracking_rms_mm: (n_follow > 0).then(|| (sq / n_follow as f64).sqrt() * 1000.0),
-        max_deviation_mm: (n_follow > 0).then(|| max_dev * 1000.0),
+        max_deviation_mm: (n_follow > 0).then_some(max_dev * 1000.0),
         deviation_force_n: (n_dev > 0).then(|| dev_force / n_dev as f64),
         following_force_n: (n_follow > 0).then(|| follow_force / n_follow as f64),
         deviation_offset_mm: (n_dev > 0).then(|| dev_offset / n_dev as f64 * 1000.0),
-        deviation_max_offset_mm: (n_dev > 0).then(|| dev_max * 1000.0),
+        deviation_max_offset_mm: (n_dev > 0).then_some(dev_max * 1000.0),
         state_accuracy: (n_task > 0).then(|| correct as f64 / n_task as f64),
         assist: assist.to_string(),
-        clock: plant.get("clock").and_then(Value::as_str).unwrap_or("").to_string(),
+        clock: plant
+            .get("clock")
+            .and_then(Value::as_str)
+            .unwrap_or("")
+            .to_string(),
         rate_hz,
         period_ns: get("period_ns"),
         wall_seconds: wall,
@@ -258,15 +285,20 @@ pub fn summarise(dir: &Path, task: &TaskDescription, assist: &str, wall: f64) ->
 /// (`latency_<stage>.hlog`, values in ns, one interval per simulated second).
 pub fn write_run_folder(dir: &Path, s: &Summary) -> Result<(), String> {
     let p = dir.join("summary.json");
-    std::fs::write(&p, serde_json::to_string_pretty(&s.to_json()).unwrap_or_default() + "\n")
-        .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&s.to_json()).unwrap_or_default() + "\n",
+    )
+    .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
     for (k, (name, _)) in s.latency.iter().enumerate() {
         let p = dir.join(format!("latency_{name}.hlog"));
         let mut buf = Vec::new();
         {
             let mut ser = V2DeflateSerializer::new();
             let mut w = IntervalLogWriterBuilder::new()
-                .add_comment(&format!("teleop loop, stage {name}, values in ns, intervals = simulated seconds"))
+                .add_comment(&format!(
+                    "teleop loop, stage {name}, values in ns, intervals = simulated seconds"
+                ))
                 .with_base_time(std::time::SystemTime::UNIX_EPOCH)
                 .with_max_value_divisor(1000.0)
                 .begin_log_with(&mut buf, &mut ser)
@@ -320,15 +352,18 @@ pub fn print_human(s: &Summary, dir: &Path) {
     );
     println!(
         "hand force: {} while deviating, {} while following",
-        s.deviation_force_n.map_or("n/a (no deviation)".into(), |f| format!("{f:.2} N")),
-        s.following_force_n.map_or("n/a".into(), |f| format!("{f:.2} N"))
+        s.deviation_force_n
+            .map_or("n/a (no deviation)".into(), |f| format!("{f:.2} N")),
+        s.following_force_n
+            .map_or("n/a".into(), |f| format!("{f:.2} N"))
     );
     if let (Some(m), Some(x)) = (s.deviation_offset_mm, s.deviation_max_offset_mm) {
         println!("distance from the path while deviating: mean {m:.2} mm, max {x:.2} mm");
     }
     println!(
         "task-state accuracy: {}",
-        s.state_accuracy.map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
+        s.state_accuracy
+            .map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
     );
     println!("run folder: {}", dir.display());
 }
