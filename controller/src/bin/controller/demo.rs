@@ -21,8 +21,9 @@ use std::time::{Duration, Instant};
 
 #[derive(Args, Debug, Clone)]
 pub struct DemoArgs {
-    /// Simulated seconds to run (the operator's script repeats when it is shorter).
-    #[arg(long, default_value_t = 20.0)]
+    /// Simulated seconds to run (the operator's script repeats when it is shorter; one
+    /// pass of the planar task with its deviation takes about 50 s).
+    #[arg(long, default_value_t = 60.0)]
     duration: f64,
     /// Pacing: lockstep (deterministic, as fast as possible) or realtime.
     #[arg(long, value_enum, default_value = "lockstep")]
