@@ -110,6 +110,8 @@ pub struct Summary {
     pub following_force_n: Option<f64>,
     pub deviation_offset_mm: Option<f64>,
     pub deviation_max_offset_mm: Option<f64>,
+    /// Tracking RMS per task state while following (None: never followed), mm.
+    pub tracking_rms_mm_by_state: Vec<Option<f64>>,
     pub state_accuracy: Option<f64>,
     pub assist: String,
     pub clock: String,
@@ -159,6 +161,7 @@ impl Summary {
             "following_force_n": self.following_force_n,
             "deviation_offset_mm": self.deviation_offset_mm,
             "deviation_max_offset_mm": self.deviation_max_offset_mm,
+            "tracking_rms_mm_by_state": self.tracking_rms_mm_by_state,
             "state_accuracy": self.state_accuracy,
             "assist": self.assist,
             "clock": self.clock,
@@ -209,6 +212,7 @@ pub fn summarise(
     let (mut sq, mut n_follow, mut max_dev) = (0.0, 0usize, 0.0f64);
     let (mut dev_force, mut n_dev) = (0.0, 0usize);
     let (mut dev_offset, mut dev_max) = (0.0, 0.0f64);
+    let mut by_state = vec![(0.0, 0usize); polylines.len()];
     let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
     for t in &ticks {
         let second = t.time.floor();
@@ -238,6 +242,8 @@ pub fn summarise(
                 let d = distance_to_polyline(t.tool, &polylines[t.sub_task as usize]);
                 sq += d * d;
                 n_follow += 1;
+                by_state[t.sub_task as usize].0 += d * d;
+                by_state[t.sub_task as usize].1 += 1;
                 max_dev = max_dev.max(d);
                 follow_force += force;
             }
@@ -265,6 +271,10 @@ pub fn summarise(
         following_force_n: (n_follow > 0).then(|| follow_force / n_follow as f64),
         deviation_offset_mm: (n_dev > 0).then(|| dev_offset / n_dev as f64 * 1000.0),
         deviation_max_offset_mm: (n_dev > 0).then_some(dev_max * 1000.0),
+        tracking_rms_mm_by_state: by_state
+            .iter()
+            .map(|(sq, n)| (*n > 0).then(|| (sq / *n as f64).sqrt() * 1000.0))
+            .collect(),
         state_accuracy: (n_task > 0).then(|| correct as f64 / n_task as f64),
         assist: assist.to_string(),
         clock: plant
