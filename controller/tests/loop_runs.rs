@@ -157,3 +157,62 @@ fn eight_khz_lockstep_runs() {
     assert_eq!(s["commands_missing"], 0);
     check_histogram_against_records(&s, &out);
 }
+
+#[test]
+fn every_process_has_help_and_refuses_bad_options_with_a_message() {
+    let dir = bin_dir();
+    let run = |exe: &str, args: &[&str]| {
+        std::process::Command::new(dir.join(exe))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    for (exe, args) in [
+        ("plant-sim", &["run", "--help"][..]),
+        ("controller", &["run", "--help"][..]),
+        ("recognizer", &["run", "--help"][..]),
+        ("controller", &["demo", "--help"][..]),
+    ] {
+        let out = run(exe, args);
+        assert!(out.status.success(), "{exe} {args:?}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            text.contains("--prefix") || text.contains("--duration"),
+            "{exe}: {text}"
+        );
+    }
+    for (exe, args, needle) in [
+        (
+            "plant-sim",
+            &["run", "--prefix", "x", "--rate", "3000"][..],
+            "125",
+        ),
+        ("plant-sim", &["run", "--prefix", "a/b"][..], "prefix"),
+        (
+            "plant-sim",
+            &["run", "--prefix", "x", "--deviation", "9:0.1:0.2:0,0,0"][..],
+            "entries",
+        ),
+        (
+            "controller",
+            &["demo", "--duration=-1", "--no-build"][..],
+            "duration",
+        ),
+        (
+            "controller",
+            &["run", "--prefix", "x", "--assist", "sideways"][..],
+            "assist",
+        ),
+        (
+            "recognizer",
+            &["run", "--prefix", "x", "--model", "/nonexistent.json"][..],
+            "nonexistent",
+        ),
+    ] {
+        let out = run(exe, args);
+        assert_eq!(out.status.code(), Some(1), "{exe} {args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{exe} {args:?}: {err}");
+        assert!(!err.contains("panicked"), "{exe} {args:?}: {err}");
+    }
+}

@@ -586,3 +586,39 @@ pub fn phase_name(phase: u8) -> &'static str {
         _ => "done",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shm_types::arm::ArmDescription;
+    use shm_types::kinematics::tool_pose;
+    use shm_types::task::TaskDescription;
+
+    #[test]
+    fn the_start_pose_puts_the_tool_on_the_path_start_pointing_as_at_home() {
+        let arm = ArmDescription::powercube();
+        let home = tool_pose(&arm, &arm.home).rotation;
+        for name in ["planar", "five_state", "object3d"] {
+            let task = TaskDescription::builtin(name).unwrap();
+            let target = task.trained_path().point_at(0.0);
+            let q = start_at(&arm, target).unwrap_or_else(|| panic!("{name}: no start pose"));
+            let pose = tool_pose(&arm, &q);
+            let p = pose.translation.vector;
+            let err =
+                ((p.x - target[0]).powi(2) + (p.y - target[1]).powi(2) + (p.z - target[2]).powi(2))
+                    .sqrt();
+            assert!(err < 1e-4, "{name}: {err} m from the start");
+            assert!(pose.rotation.angle_to(&home) < 1e-3, "{name}");
+        }
+        // Out of reach: refused, not a wrong pose.
+        assert!(start_at(&arm, [5.0, 0.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn phase_names_cover_every_phase() {
+        assert_eq!(phase_name(Phase::Following as u8), "following");
+        assert_eq!(phase_name(Phase::Deviating as u8), "deviating");
+        assert_eq!(phase_name(Phase::Returning as u8), "returning");
+        assert_eq!(phase_name(Phase::Done as u8), "done");
+    }
+}
