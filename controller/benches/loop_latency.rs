@@ -1,7 +1,8 @@
 //! Latency benchmark of the closed loop against the raw iceoryx2 round trip.
 //!
 //! In one run, at 1 kHz and at 8 kHz:
-//! 1. **raw round trip**: this program sends a [`PlantStateMsg`] to a child process (itself,
+//! 1. **raw round trip**: (and once more with a third process that, like the recogniser,
+//!    receives every state and answers with an intent-sized message) this program sends a [`PlantStateMsg`] to a child process (itself,
 //!    re-executed as an echo) which answers with a [`CommandMsg`] at once — the same
 //!    channels, event wake-ups and message sizes as the loop, nothing computed; paced at
 //!    the loop's rate with absolute deadlines;
@@ -13,7 +14,7 @@
 //! `cargo bench -p controller --bench loop_latency` (env `LOOP_BENCH_SECONDS`, default 10).
 
 use hdrhistogram::Histogram;
-use shm_types::messages::{CommandMsg, PlantStateMsg};
+use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use std::path::PathBuf;
@@ -42,7 +43,31 @@ fn echo(prefix: &str) {
     }
 }
 
-fn raw_round_trip(rate_hz: f64, samples: u64) -> Histogram<u64> {
+// A stand-in for the recogniser: receives every state, answers with an intent-sized
+// message, computes nothing.
+fn sink(prefix: &str) {
+    let names = ServiceNames::new(prefix).unwrap();
+    let node = node("bench-sink").unwrap();
+    let inbox: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
+    let out: Outbox<IntentMsg> = Outbox::open(&node, &names.intent).unwrap();
+    loop {
+        while let Some(s) = inbox.receive().unwrap() {
+            let i = IntentMsg {
+                sequence: s.sequence,
+                ..IntentMsg::default()
+            };
+            out.send(&i).unwrap();
+            if s.flags != 0 {
+                return;
+            }
+        }
+        if !inbox.wait(Duration::from_secs(10)).unwrap() {
+            return;
+        }
+    }
+}
+
+fn raw_round_trip(rate_hz: f64, samples: u64, with_sink: bool) -> Histogram<u64> {
     let prefix = unique_run_prefix("benchraw");
     let names = ServiceNames::new(&prefix).unwrap();
     let node = node("bench-ping").unwrap();
@@ -53,13 +78,22 @@ fn raw_round_trip(rate_hz: f64, samples: u64) -> Histogram<u64> {
         .stdout(Stdio::null())
         .spawn()
         .unwrap();
-    while out.subscribers() < 1 || inbox.publishers() < 1 {
+    let mut sink_child = with_sink.then(|| {
+        Command::new(std::env::current_exe().unwrap())
+            .env("LOOP_BENCH_SINK", &prefix)
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap()
+    });
+    let needed = 1 + with_sink as usize;
+    while out.subscribers() < needed || inbox.publishers() < 1 {
         std::thread::sleep(Duration::from_millis(2));
     }
     let mut h = Histogram::<u64>::new_with_bounds(1, 10_000_000_000, 3).unwrap();
     let period = (1e9 / rate_hz) as u64;
     let t0 = rt::monotonic_ns() + 5_000_000;
     let mut msg = PlantStateMsg::default();
+    let mut lost = 0u64;
     for n in 0..samples {
         rt::sleep_until_ns(t0 + n * period);
         msg.sequence = n;
@@ -73,10 +107,24 @@ fn raw_round_trip(rate_hz: f64, samples: u64) -> Histogram<u64> {
                     break 'wait;
                 }
             }
-            inbox.wait(Duration::from_millis(100)).unwrap();
+            // An answer can be lost when the echo falls more than a buffer behind (safe
+            // overflow); count it and go on rather than wait for ever.
+            if rt::monotonic_ns() - sent > 100_000_000 {
+                lost += 1;
+                break;
+            }
+            inbox.wait(Duration::from_millis(10)).unwrap();
         }
     }
+    if lost > 0 {
+        println!("({lost} of {samples} raw answers lost at {rate_hz} Hz)");
+    }
+    let _ = child.kill();
     let _ = child.wait();
+    if let Some(c) = sink_child.as_mut() {
+        let _ = c.kill();
+        let _ = c.wait();
+    }
     h
 }
 
@@ -115,6 +163,10 @@ fn main() {
         echo(&prefix);
         return;
     }
+    if let Ok(prefix) = std::env::var("LOOP_BENCH_SINK") {
+        sink(&prefix);
+        return;
+    }
     if std::env::args().any(|a| a == "--list") {
         return;
     }
@@ -124,7 +176,15 @@ fn main() {
         .unwrap_or(10.0);
     println!("stage | rate | p50 µs | p99 µs | p99.9 µs | max µs");
     for rate in [1000.0, 8000.0] {
-        let raw = raw_round_trip(rate, (seconds * rate) as u64);
+        let raw = raw_round_trip(rate, (seconds * rate) as u64, false);
+        let raw3 = raw_round_trip(rate, (seconds * rate) as u64, true);
+        println!(
+            "raw round trip + a second subscriber answering (3 processes) | {rate} Hz | {:.1} | {:.1} | {:.1} | {:.1}",
+            us(raw3.value_at_quantile(0.5)),
+            us(raw3.value_at_quantile(0.99)),
+            us(raw3.value_at_quantile(0.999)),
+            us(raw3.max())
+        );
         println!(
             "raw iceoryx2 round trip | {rate} Hz | {:.1} | {:.1} | {:.1} | {:.1}",
             us(raw.value_at_quantile(0.5)),
