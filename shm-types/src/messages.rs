@@ -19,6 +19,16 @@
 //! Units are SI, times are nanoseconds of `CLOCK_MONOTONIC` (one clock for all processes of
 //! the machine, [`crate::rt::monotonic_ns`]) or simulated seconds where a field says so;
 //! the frame is the robot's base frame unless a field says otherwise.
+//!
+//! ```
+//! use shm_types::messages::{command_mode, joint_status, CommandMsg, PlantStateMsg};
+//! let mut state = PlantStateMsg::default(); // all zero
+//! state.sequence = 42;
+//! state.joint_status[2] = joint_status::HALTED | joint_status::BEYOND_LIMIT;
+//! let command = CommandMsg { sequence: state.sequence, mode: command_mode::HALT, ..CommandMsg::default() };
+//! assert!(!command.is_valid_velocity()); // a halt is not a velocity command
+//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 392);
+//! ```
 
 use crate::arm::JOINTS;
 use crate::task::{MAX_GESTEMES, MAX_TASK_STATES};
