@@ -24,6 +24,8 @@
 //!   models and filtered as one flat HMM (our improvement beyond the paper; the default
 //!   task input).
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
+//! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
+//!   state over iceoryx2, overruns counted and skipped.
 //! - [`data`], [`model`], [`pipeline`] — CSV datasets, JSON model files, and the training
 //!   and evaluation that the `recognizer` command runs.
 //!
@@ -54,4 +56,5 @@ pub mod hmm;
 pub mod lhmm;
 pub mod model;
 pub mod pipeline;
+pub mod process;
 pub mod task;

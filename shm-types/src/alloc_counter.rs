@@ -1,7 +1,6 @@
 //! A counting global allocator, for the tests that prove a tick path allocates nothing.
 //!
-//! Enabled by the `alloc-counter` feature (tests only). A test binary installs it and
-//! measures a closure:
+//! A test binary installs it and measures a closure:
 //!
 //! ```ignore
 //! use shm_types::alloc_counter::{allocations_during, CountingAllocator};
@@ -52,12 +51,17 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 }
 
-/// Runs `f` and returns how many heap allocations this thread made meanwhile (only
-/// meaningful when [`CountingAllocator`] is the global allocator). Not reentrant.
-pub fn allocations_during<R>(f: impl FnOnce() -> R) -> u64 {
+/// Runs `f` and returns its result and how many heap allocations this thread made
+/// meanwhile (only meaningful when [`CountingAllocator`] is the global allocator). Not
+/// reentrant.
+pub fn count_allocations<R>(f: impl FnOnce() -> R) -> (R, u64) {
     COUNT.with(|c| c.set(Some(0)));
     let result = f();
     let n = COUNT.with(|c| c.replace(None)).unwrap_or(0);
-    drop(result);
-    n
+    (result, n)
+}
+
+/// [`count_allocations`] without the result: the number of allocations `f` made.
+pub fn allocations_during<R>(f: impl FnOnce() -> R) -> u64 {
+    count_allocations(f).1
 }

@@ -9,18 +9,25 @@
 //!   offsets) from which the plant builds its arm and the controller its Jacobian.
 //! - [`kinematics`]: forward kinematics and the tool-point Jacobian of that description
 //!   (nalgebra, fixed-size, allocation-free).
-//! - `alloc_counter` (feature `alloc-counter`, for tests): a counting global allocator that
-//!   proves a tick path allocates nothing.
+//! - [`alloc_counter`] (for tests): a counting global allocator that proves a tick path
+//!   allocates nothing.
 //!
-//! The zero-copy message types and service names of the iceoryx2 channels join here with
-//! the closed loop.
+//! - [`messages`]: the zero-copy `#[repr(C)]` messages of the closed loop's iceoryx2
+//!   channels (plant state, command, intent), versioned by their type names, and the joint
+//!   status bits.
+//! - [`services`]: the service names under a per-run prefix and the channel ends
+//!   ([`services::Outbox`], [`services::Inbox`]) every process opens.
+//! - [`rt`]: one monotonic clock for all processes, absolute sleeps, `mlockall` and
+//!   `SCHED_FIFO`.
 //!
 //! Units are SI (metres, radians, newtons, seconds) and the frame is the robot's base frame
 //! unless a field says otherwise.
 #![warn(missing_docs)]
 
-#[cfg(feature = "alloc-counter")]
 pub mod alloc_counter;
 pub mod arm;
 pub mod kinematics;
+pub mod messages;
+pub mod rt;
+pub mod services;
 pub mod task;
