@@ -6,7 +6,7 @@ use plotters::style::{register_font, FontStyle};
 use shm_types::task::TaskDescription;
 use std::path::Path;
 
-static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../../../assets/DejaVuSans.ttf");
 
 fn font() {
     // Registering twice is harmless; an invalid font only costs the labels.
