@@ -106,7 +106,9 @@ pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
                     colour.stroke_width(2),
                 ))?
                 .label(task.states[k].name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
         }
         chart.draw_series(LineSeries::new(
             ticks
