@@ -10,7 +10,6 @@ mod common;
 use common::*;
 use controller::{AssistMode, Controller, ControllerConfig, ControllerInput, Intent};
 use criterion::{criterion_group, Criterion};
-use nalgebra::Vector3;
 use shm_types::arm::ArmDescription;
 use std::hint::black_box;
 use std::time::Instant;
@@ -25,17 +24,7 @@ fn scenario(mode: AssistMode) -> (Controller, Sim) {
     let arm = ArmDescription::powercube();
     let q = start_pose();
     let start = tool(&arm, &q);
-    let gestemes = format!(
-        "{}, {}, {}",
-        line(1, [1.0, 0.0, 0.0], 0.05),
-        line(2, [0.0, 1.0, 0.0], 0.05),
-        line(3, [0.0, 0.0, 1.0], 0.05)
-    );
-    let task = task_at(
-        start,
-        &gestemes,
-        Some((start + Vector3::new(0.09, 0.0, 0.0), 0.03)),
-    );
+    let task = three_lines_with_obstacle(start, 0.09);
     let controller = Controller::new(ControllerConfig::with_mode(mode), arm, &task).unwrap();
     (controller, Sim::new(arm, q))
 }

@@ -6,7 +6,6 @@ mod common;
 
 use common::*;
 use controller::{AssistMode, Controller, ControllerConfig, ControllerInput, Intent};
-use nalgebra::Vector3;
 use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::arm::ArmDescription;
 use shm_types::task::TaskDescription;
@@ -55,17 +54,7 @@ fn tick_allocates_nothing_on_any_branch() {
     let start = tool(&arm, &q);
     // A 3-state path through the tool and an obstacle right ahead: the run switches
     // sub-tasks, enters the keep-out margin, and pushes joints towards their limits.
-    let gestemes = format!(
-        "{}, {}, {}",
-        line(1, [1.0, 0.0, 0.0], 0.05),
-        line(2, [0.0, 1.0, 0.0], 0.05),
-        line(3, [0.0, 0.0, 1.0], 0.05)
-    );
-    let task = task_at(
-        start,
-        &gestemes,
-        Some((start + Vector3::new(0.08, 0.0, 0.0), 0.03)),
-    );
+    let task = three_lines_with_obstacle(start, 0.08);
     let object3d = TaskDescription::builtin("object3d").unwrap();
     let mut total_ticks = 0;
     let mut branches = Branches::default();

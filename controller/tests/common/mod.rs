@@ -124,6 +124,23 @@ pub fn task_at(
     TaskDescription::from_json_str(&json, "test").unwrap()
 }
 
+/// Three 5 cm lines along +x, +y, +z starting at `start`, with a 3 cm sphere `ahead` metres
+/// along +x: the scenario that switches sub-tasks, enters the keep-out margin and pushes
+/// joints towards their limits (shared by the allocation test and the tick benchmark).
+pub fn three_lines_with_obstacle(start: Vector3<f64>, ahead: f64) -> TaskDescription {
+    let gestemes = format!(
+        "{}, {}, {}",
+        line(1, [1.0, 0.0, 0.0], 0.05),
+        line(2, [0.0, 1.0, 0.0], 0.05),
+        line(3, [0.0, 0.0, 1.0], 0.05)
+    );
+    task_at(
+        start,
+        &gestemes,
+        Some((start + Vector3::new(ahead, 0.0, 0.0), 0.03)),
+    )
+}
+
 /// A line gesteme `g{i}` along `dir` of length `len`.
 pub fn line(i: usize, dir: [f64; 3], len: f64) -> String {
     format!(
