@@ -167,7 +167,11 @@ impl PlantLoop {
             state_count,
             period,
             period_ns: (period * 1e9).round() as u64,
-            message: PlantStateMsg::default(),
+            message: PlantStateMsg {
+                // A new session per plant start (see `PlantStateMsg::session`).
+                session: rt::monotonic_ns(),
+                ..PlantStateMsg::default()
+            },
             newest_command: None,
             newest_intent: None,
             records: Vec::with_capacity(ticks as usize + 1),

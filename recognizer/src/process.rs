@@ -114,6 +114,15 @@ impl RecognizerLoop {
         self.engine.push_sample(&state.tool_position);
         let e = self.engine.estimate();
         let m = &mut self.message;
+        if e.symbols > m.symbols && e.confidence > 0.0 {
+            // A new symbol: its c_t joins the running log-likelihood.
+            m.log_likelihood += e.confidence.ln();
+        }
+        m.cusum_statistic = self
+            .engine
+            .bank()
+            .cusum()
+            .map_or(0.0, |c| c.statistic());
         m.sequence = state.sequence;
         m.time = state.time;
         m.symbols = e.symbols;

@@ -27,7 +27,7 @@
 //! state.joint_status[2] = joint_status::HALTED | joint_status::BEYOND_LIMIT;
 //! let command = CommandMsg { sequence: state.sequence, mode: command_mode::HALT, ..CommandMsg::default() };
 //! assert!(!command.is_valid_velocity()); // a halt is not a velocity command
-//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 392);
+//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 400);
 //! ```
 
 use crate::arm::JOINTS;
@@ -35,7 +35,7 @@ use crate::task::{MAX_GESTEMES, MAX_TASK_STATES};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message contract; part of every type name.
-pub const CONTRACT_VERSION: u32 = 1;
+pub const CONTRACT_VERSION: u32 = 2;
 
 /// Joint status bits of [`PlantStateMsg::joint_status`] (PowerCube-style), the single
 /// definition used by the plant and the controller.
@@ -70,7 +70,7 @@ pub mod command_mode {
 
 /// The plant's state after one tick: what the plant publishes on `state`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::PlantState::v1")]
+#[type_name("teleop::PlantState::v2")]
 #[repr(C)]
 pub struct PlantStateMsg {
     /// Tick number, counting from 0 (the start-up state); +1 per tick.
@@ -114,11 +114,16 @@ pub struct PlantStateMsg {
     pub _pad: [u8; 3],
     /// Commands the plant refused (non-finite, or in an unknown mode) since start-up.
     pub rejected_commands: u64,
+    /// Identifies the plant's session: `CLOCK_MONOTONIC` ns when the plant (simulator or
+    /// driver) started publishing. A restarted plant has a new session and counts its
+    /// sequence numbers from 0 again; within one session sequence numbers only grow, so a
+    /// reader rejects a smaller or repeated one as out of order or duplicate.
+    pub session: u64,
 }
 
 /// The controller's answer to one state: what it publishes on `command`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Command::v1")]
+#[type_name("teleop::Command::v2")]
 #[repr(C)]
 pub struct CommandMsg {
     /// Sequence number of the state this command answers.
@@ -141,7 +146,7 @@ pub struct CommandMsg {
 
 /// The recogniser's estimate after one state: what it publishes on `intent`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Intent::v1")]
+#[type_name("teleop::Intent::v2")]
 #[repr(C)]
 pub struct IntentMsg {
     /// Sequence number of the state this estimate was computed from.
@@ -175,6 +180,13 @@ pub struct IntentMsg {
     pub cusum_alarm: u32,
     /// Explicit padding (zero).
     pub _pad: u32,
+    /// ln P(O₁…O_t), the task layer's log-likelihood of every symbol so far (Σ ln c_t; 0
+    /// before the first symbol). With [`IntentMsg::state_probs`] it gives each state's
+    /// unnormalised log-likelihood ln P(O₁…O_t, q_t = i) (the paper's Fig. 13, top).
+    pub log_likelihood: f64,
+    /// The CUSUM detector's statistic g_t (0 when the recogniser restarts gestemes by
+    /// another scheme); an alarm fires when it falls below −h.
+    pub cusum_statistic: f64,
 }
 
 macro_rules! zeroed_default {
@@ -206,7 +218,7 @@ mod tests {
     #[test]
     fn plant_state_layout_is_pinned() {
         type M = PlantStateMsg;
-        assert_eq!(size_of::<M>(), 392);
+        assert_eq!(size_of::<M>(), 400);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -228,12 +240,13 @@ mod tests {
             offset_of!(M, filter_id),
             offset_of!(M, _pad),
             offset_of!(M, rejected_commands),
+            offset_of!(M, session),
         ];
         assert_eq!(
             offsets,
             [
                 0, 8, 16, 24, 32, 80, 128, 176, 224, 272, 296, 328, 336, 360, 364, 368, 380, 381,
-                384
+                384, 392
             ]
         );
     }
@@ -259,7 +272,7 @@ mod tests {
     #[test]
     fn intent_layout_is_pinned() {
         type M = IntentMsg;
-        assert_eq!(size_of::<M>(), 464);
+        assert_eq!(size_of::<M>(), 480);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -277,10 +290,12 @@ mod tests {
             offset_of!(M, gesteme),
             offset_of!(M, cusum_alarm),
             offset_of!(M, _pad),
+            offset_of!(M, log_likelihood),
+            offset_of!(M, cusum_statistic),
         ];
         assert_eq!(
             offsets,
-            [0, 8, 16, 24, 32, 160, 416, 424, 432, 440, 444, 448, 452, 456, 460]
+            [0, 8, 16, 24, 32, 160, 416, 424, 432, 440, 444, 448, 452, 456, 460, 464, 472]
         );
     }
 
