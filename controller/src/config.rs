@@ -109,6 +109,18 @@ pub struct FixtureConfig {
     pub capture_distance: f64,
     /// Distance from the path beyond which the fixture has no effect, m.
     pub release_distance: f64,
+    /// Adaptive mode: how far past either end of its primitive a sub-task's fixture fades
+    /// out, m (its effect falls linearly from the end to this distance beyond it). A
+    /// sub-task's fixture must not hold the operator at its end: there the operator goes on
+    /// to the next sub-task, and the recogniser can only see that once the tool moves.
+    pub end_release: f64,
+    /// Adaptive mode: share |⟨D⟩f|/|f| of the operator's force across the fixture (low-
+    /// passed) at which the fixture starts to soften: the operator is deviating.
+    pub deviation_start: f64,
+    /// Share of the force across the fixture at which the adaptive fixture is gone.
+    pub deviation_full: f64,
+    /// Time constant of the low-pass on that share, s.
+    pub deviation_time_constant: f64,
     /// Time over which the fixture blends from one sub-task's primitive to the next, s.
     pub switch_time: f64,
     /// Fastest change of the probability-driven stiffness, 1/s (removes steps when the
@@ -136,6 +148,13 @@ impl Default for FixtureConfig {
             fade_end_age: 0.008,
             capture_distance: 0.05,
             release_distance: 0.10,
+            end_release: 0.002,
+            // The scripted operator's hand wanders ±20–30° about the path while following
+            // (its noise and lookahead); a turn into the next sub-task or off the path
+            // pushes at 45–90°.
+            deviation_start: 0.6,
+            deviation_full: 0.9,
+            deviation_time_constant: 0.3,
             switch_time: 0.1,
             c_tau_rate: 10.0,
             search_window: 0.05,
@@ -362,6 +381,16 @@ impl ControllerConfig {
                 why: "must not exceed fixture.c_tau_unsure (sure means stiffer)",
             });
         }
+        non_negative("fixture.end_release", f.end_release)?;
+        unit("fixture.deviation_start", f.deviation_start)?;
+        unit("fixture.deviation_full", f.deviation_full)?;
+        ordered(
+            "fixture.deviation_full",
+            f.deviation_start,
+            f.deviation_full,
+            "must be above fixture.deviation_start",
+        )?;
+        non_negative("fixture.deviation_time_constant", f.deviation_time_constant)?;
         non_negative("fixture.fade_start_age", f.fade_start_age)?;
         ordered(
             "fixture.fade_end_age",

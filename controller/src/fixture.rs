@@ -333,6 +333,10 @@ pub struct Fixture {
     progress: f64,
     /// A switch requested while one was running; starts when that one ends.
     pending: Option<usize>,
+    /// The operator's force, low-passed (N).
+    push: Vector3<f64>,
+    /// Share of that force across the current fixture, |⟨D⟩f| / |f|.
+    across: f64,
 }
 
 impl Fixture {
@@ -345,6 +349,8 @@ impl Fixture {
             previous: None,
             progress: 1.0,
             pending: None,
+            push: Vector3::zeros(),
+            across: 0.0,
         }
     }
 
@@ -359,6 +365,14 @@ impl Fixture {
         self.previous = None;
         self.progress = 1.0;
         self.pending = None;
+        self.push = Vector3::zeros();
+        self.across = 0.0;
+    }
+
+    /// The share of the operator's low-passed force across the current fixture (0 along
+    /// it, 1 straight across), which softens the adaptive fixture when it is high.
+    pub fn across(&self) -> f64 {
+        self.across
     }
 
     /// Whether a switch between sub-tasks is being blended.
@@ -415,6 +429,23 @@ impl Fixture {
         }
         self.current = Some(current);
 
+        // How much the operator pushes across the fixture: a persistent push across it
+        // means the operator is leaving the path (or turning into the next sub-task) —
+        // deviating, which softens the adaptive fixture at once, before the recogniser can
+        // see it in the motion (which a stiff fixture would hold back).
+        // The force is low-passed as a vector first, so that a tremor across the path
+        // (zero mean) cancels and only a persistent push counts.
+        let tau = self.config.deviation_time_constant;
+        let k = if tau > 0.0 {
+            1.0 - (-dt.max(0.0) / tau).exp()
+        } else {
+            1.0
+        };
+        if force.iter().all(|v| v.is_finite()) {
+            self.push += (force - self.push) * k;
+        }
+        self.across = self.across_share(&current, tool);
+
         // Which sub-task should the fixture follow?
         let wanted = match self.config.mode {
             AssistMode::Adaptive => intent
@@ -450,7 +481,8 @@ impl Fixture {
             slot.map(|mut slot| {
                 let target = self.stiffness_target(&slot, intent);
                 slot.stiffness += (target - slot.stiffness).clamp(-max_step, max_step);
-                slot.c_tau = 1.0 - self.gain(&slot, intent) * (1.0 - slot.stiffness);
+                let across = self.across_share(&slot, tool);
+                slot.c_tau = 1.0 - self.gain(&slot, intent, across) * (1.0 - slot.stiffness);
                 slot
             })
         };
@@ -566,15 +598,60 @@ impl Fixture {
 
     /// How much of the stiffness acts: the distance fade, and in the adaptive mode the
     /// intent-age fade (a missing intent is `off`).
-    fn gain(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
+    fn gain(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>, across: f64) -> f64 {
         let distance = distance_gain(&self.config, slot.closest.distance);
         match self.config.mode {
             AssistMode::Off => 0.0,
             AssistMode::Hard => distance,
             AssistMode::Adaptive => {
-                intent.map_or(0.0, |i| age_gain(&self.config, i.age)) * distance
+                intent.map_or(0.0, |i| age_gain(&self.config, i.age))
+                    * distance
+                    * self.end_gain(slot)
+                    * self.deviation_gain(across)
             }
         }
+    }
+
+    /// Adaptive mode: 1 while the operator pushes along the fixture, falling smoothly to 0
+    /// as the low-passed share of the force across it rises from `deviation_start` to
+    /// `deviation_full`.
+    fn deviation_gain(&self, across: f64) -> f64 {
+        let (a, b) = (self.config.deviation_start, self.config.deviation_full);
+        if b <= a {
+            return if across >= b { 0.0 } else { 1.0 };
+        }
+        1.0 - smoothstep(((across - a) / (b - a)).clamp(0.0, 1.0))
+    }
+
+    /// The share |⟨D⟩f̄|/|f̄| of the low-passed force f̄ across a slot's fixture direction
+    /// D (each slot its own, so that a switch blends it like everything else).
+    fn across_share(&self, slot: &FixtureSlot, tool: &Vector3<f64>) -> f64 {
+        let f = self.push.norm();
+        if f <= 1e-9 {
+            return 0.0;
+        }
+        let d = slot.closest.tangent + (slot.closest.point - tool) * self.config.error_gain;
+        ((self.push - projector(&d) * self.push).norm() / f).clamp(0.0, 1.0)
+    }
+
+    /// Adaptive mode: 1 along the slot's primitive, falling linearly to 0 at
+    /// `end_release` past either of its ends (where the closest point is the end point).
+    fn end_gain(&self, slot: &FixtureSlot) -> f64 {
+        let tolerance = 1e-9;
+        let s = slot.closest.s;
+        let length = self.geometry.length(slot.state);
+        let at_end = s <= tolerance || s >= length - tolerance;
+        if !at_end {
+            return 1.0;
+        }
+        if self.config.end_release <= 0.0 {
+            return if slot.closest.distance > 0.0 {
+                0.0
+            } else {
+                1.0
+            };
+        }
+        1.0 - (slot.closest.distance / self.config.end_release).clamp(0.0, 1.0)
     }
 
     /// \[D\] + c_τ⟨D⟩ of one slot, with D = t′ + k_e·e.
@@ -742,5 +819,74 @@ mod tests {
             largest < instant / 10.0,
             "largest step {largest} vs instant {instant}"
         );
+    }
+
+    /// An adaptive fixture on the planar task's first line, the recogniser sure of it; the
+    /// tool `ahead` m along the line from its start plus `side`; the force each tick.
+    fn sure_line_run(
+        ahead: f64,
+        side: Vector3<f64>,
+        force: impl Fn(usize) -> Vector3<f64>,
+        ticks: usize,
+    ) -> FixtureOutput {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let path = task.trained_path();
+        let config = FixtureConfig::default();
+        let mut fixture = Fixture::new(config, FixtureGeometry::new(&path, 0.005));
+        let p = path.segments()[0].primitive.point_at(ahead);
+        let tool = Vector3::new(p[0], p[1], p[2]) + side;
+        let probabilities = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let view = IntentView {
+            probabilities: &probabilities,
+            most_probable: 0,
+            age: 0.0,
+        };
+        let mut out = FixtureOutput::default();
+        for tick in 0..ticks {
+            out = fixture.update(&tool, &force(tick), 0.01, Some(view), 0.001);
+        }
+        out
+    }
+
+    #[test]
+    fn a_persistent_push_across_the_adaptive_fixture_softens_it_and_a_tremor_does_not() {
+        // The first line runs along +y; +x is straight across it.
+        let along = Vector3::new(0.0, 5.0, 0.0);
+        let following = sure_line_run(0.06, Vector3::zeros(), |_| along, 2000);
+        assert!(
+            following.c_tau < 0.11,
+            "following: c_tau {}",
+            following.c_tau
+        );
+        let tremor = sure_line_run(
+            0.06,
+            Vector3::zeros(),
+            |t| along + Vector3::new(if t % 20 < 10 { 4.0 } else { -4.0 }, 0.0, 0.0),
+            2000,
+        );
+        assert!(tremor.c_tau < 0.11, "tremor: c_tau {}", tremor.c_tau);
+        let across = sure_line_run(
+            0.06,
+            Vector3::zeros(),
+            |_| Vector3::new(4.0, 1.0, 0.0),
+            2000,
+        );
+        assert!(across.c_tau > 0.99, "deviating: c_tau {}", across.c_tau);
+        // The motion across the path is then that of plain admittance.
+        assert!(
+            (across.velocity.x - 0.04).abs() < 1e-3,
+            "{}",
+            across.velocity
+        );
+    }
+
+    #[test]
+    fn the_adaptive_fixture_lets_go_past_the_end_of_its_primitive() {
+        let along = Vector3::new(0.0, 5.0, 0.0);
+        let length = 0.12;
+        let inside = sure_line_run(length - 0.001, Vector3::zeros(), |_| along, 500);
+        assert!(inside.c_tau < 0.11, "inside: c_tau {}", inside.c_tau);
+        let past = sure_line_run(length, Vector3::new(0.0, 0.003, 0.0), |_| along, 500);
+        assert!(past.c_tau > 0.99, "past the end: c_tau {}", past.c_tau);
     }
 }

@@ -264,14 +264,15 @@ fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
     let c = config(AssistMode::Adaptive, 0.0);
     let fc = c.fixture;
 
-    // Probability → c_τ, fresh intents, after settling.
+    // Probability → c_τ, fresh intents, after settling. The operator pushes mostly along
+    // the line (a push straight across it would be a deviation, which softens the fixture).
     let c_tau_for = |p: f64| {
         let mut controller = Controller::new(c, arm, &task).unwrap();
         let mut sim = Sim::new(arm, q);
         for _ in 0..50 {
             let mut intent = Intent::certain(0, 1, sim.time);
             intent.probabilities[0] = p;
-            let input = sim.input(force(n1 * 5.0), Some(intent));
+            let input = sim.input(force(u * 5.0 + n1 * 1.0), Some(intent));
             controller.tick(&input);
             sim.time += DT;
         }
@@ -290,7 +291,7 @@ fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
     let intent = Intent::certain(0, 1, 0.0);
     let mut by_age = Vec::new();
     for _ in 0..20 {
-        let input = sim.input(force(n1 * 5.0), Some(intent));
+        let input = sim.input(force(u * 5.0 + n1 * 1.0), Some(intent));
         controller.tick(&input);
         by_age.push((sim.time, controller.report().fixture.c_tau));
         sim.time += DT;
@@ -325,7 +326,7 @@ fn adaptive_fixture_follows_probability_and_fades_with_intent_age() {
     // No intent ever: off.
     let mut controller = Controller::new(c, arm, &task).unwrap();
     let mut sim = Sim::new(arm, q);
-    sim.step(&mut controller, force(n1 * 5.0), None);
+    sim.step(&mut controller, force(u * 5.0 + n1 * 1.0), None);
     assert_eq!(controller.report().fixture.c_tau, 1.0);
 }
 

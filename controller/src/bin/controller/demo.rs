@@ -40,6 +40,10 @@ pub struct DemoArgs {
     /// Recogniser model JSON (default: trained on the spot from three demonstrations).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Controller configuration JSON for `controller run --config` (every field optional;
+    /// `--assist` still sets the mode).
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Seed of the plant's noise and of the training demonstrations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -224,6 +228,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
     ctl.args(rt_flag);
+    if let Some(c) = &a.config {
+        ctl.arg("--config").arg(c);
+    }
     ctl.stdout(Stdio::null()).stderr(logs("controller")?);
     children.0.push((
         "controller".into(),

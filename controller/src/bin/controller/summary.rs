@@ -104,15 +104,22 @@ pub struct Summary {
     pub commands_missing: u64,
     pub watchdog_halts: u64,
     pub latency: [(String, Histogram<u64>); 3],
+    /// RMS distance from the tool to the reference path (all of it) while following, mm.
     pub tracking_rms_mm: Option<f64>,
     pub max_deviation_mm: Option<f64>,
+    /// RMS distance from the tool to the *current* sub-task's primitive while following,
+    /// mm: stricter, it also counts the tool lagging the script at a sub-task change.
+    pub sub_task_rms_mm: Option<f64>,
     pub deviation_force_n: Option<f64>,
     pub following_force_n: Option<f64>,
     pub deviation_offset_mm: Option<f64>,
     pub deviation_max_offset_mm: Option<f64>,
     /// Tracking RMS per task state while following (None: never followed), mm.
     pub tracking_rms_mm_by_state: Vec<Option<f64>>,
+    /// Per-tick task state vs the script's sub-task while following, fraction.
     pub state_accuracy: Option<f64>,
+    /// The same over every tick with a sub-task (following and deviating), fraction.
+    pub state_accuracy_all: Option<f64>,
     pub assist: String,
     pub clock: String,
     pub rate_hz: f64,
@@ -157,12 +164,14 @@ impl Summary {
             "latency_us": latency,
             "tracking_rms_mm": self.tracking_rms_mm,
             "max_deviation_mm": self.max_deviation_mm,
+            "sub_task_rms_mm": self.sub_task_rms_mm,
             "deviation_force_n": self.deviation_force_n,
             "following_force_n": self.following_force_n,
             "deviation_offset_mm": self.deviation_offset_mm,
             "deviation_max_offset_mm": self.deviation_max_offset_mm,
             "tracking_rms_mm_by_state": self.tracking_rms_mm_by_state,
             "state_accuracy": self.state_accuracy,
+            "state_accuracy_all": self.state_accuracy_all,
             "assist": self.assist,
             "clock": self.clock,
             "rate_hz": self.rate_hz,
@@ -210,10 +219,12 @@ pub fn summarise(
     ];
     let mut intervals: [Vec<(f64, Histogram<u64>)>; 3] = Default::default();
     let (mut sq, mut n_follow, mut max_dev) = (0.0, 0usize, 0.0f64);
+    let mut sq_sub = 0.0;
     let (mut dev_force, mut n_dev) = (0.0, 0usize);
     let (mut dev_offset, mut dev_max) = (0.0, 0.0f64);
     let mut by_state = vec![(0.0, 0usize); polylines.len()];
     let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
+    let (mut correct_following, mut n_following_task) = (0usize, 0usize);
     for t in &ticks {
         let second = t.time.floor();
         for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns]
@@ -239,12 +250,21 @@ pub fn summarise(
                 correct += 1;
             }
             if t.phase == "following" {
+                n_following_task += 1;
+                if t.intent_state == t.sub_task {
+                    correct_following += 1;
+                }
                 let d = distance_to_polyline(t.tool, &polylines[t.sub_task as usize]);
-                sq += d * d;
+                let to_path = polylines
+                    .iter()
+                    .map(|p| distance_to_polyline(t.tool, p))
+                    .fold(f64::INFINITY, f64::min);
+                sq += to_path * to_path;
+                sq_sub += d * d;
                 n_follow += 1;
                 by_state[t.sub_task as usize].0 += d * d;
                 by_state[t.sub_task as usize].1 += 1;
-                max_dev = max_dev.max(d);
+                max_dev = max_dev.max(to_path);
                 follow_force += force;
             }
         }
@@ -267,6 +287,7 @@ pub fn summarise(
         latency,
         tracking_rms_mm: (n_follow > 0).then(|| (sq / n_follow as f64).sqrt() * 1000.0),
         max_deviation_mm: (n_follow > 0).then_some(max_dev * 1000.0),
+        sub_task_rms_mm: (n_follow > 0).then(|| (sq_sub / n_follow as f64).sqrt() * 1000.0),
         deviation_force_n: (n_dev > 0).then(|| dev_force / n_dev as f64),
         following_force_n: (n_follow > 0).then(|| follow_force / n_follow as f64),
         deviation_offset_mm: (n_dev > 0).then(|| dev_offset / n_dev as f64 * 1000.0),
@@ -275,7 +296,9 @@ pub fn summarise(
             .iter()
             .map(|(sq, n)| (*n > 0).then(|| (sq / *n as f64).sqrt() * 1000.0))
             .collect(),
-        state_accuracy: (n_task > 0).then(|| correct as f64 / n_task as f64),
+        state_accuracy: (n_following_task > 0)
+            .then(|| correct_following as f64 / n_following_task as f64),
+        state_accuracy_all: (n_task > 0).then(|| correct as f64 / n_task as f64),
         assist: assist.to_string(),
         clock: plant
             .get("clock")
@@ -356,9 +379,10 @@ pub fn print_human(s: &Summary, dir: &Path) {
         }
     }
     println!(
-        "tracking while following: RMS {}, max {}",
+        "tracking while following: RMS {}, max {} (to the path); RMS {} to the current sub-task",
         fmt_mm(s.tracking_rms_mm),
-        fmt_mm(s.max_deviation_mm)
+        fmt_mm(s.max_deviation_mm),
+        fmt_mm(s.sub_task_rms_mm)
     );
     println!(
         "hand force: {} while deviating, {} while following",
@@ -371,8 +395,10 @@ pub fn print_human(s: &Summary, dir: &Path) {
         println!("distance from the path while deviating: mean {m:.2} mm, max {x:.2} mm");
     }
     println!(
-        "task-state accuracy: {}",
+        "task-state accuracy: {} while following, {} with the deviation",
         s.state_accuracy
+            .map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0)),
+        s.state_accuracy_all
             .map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
     );
     println!("run folder: {}", dir.display());
