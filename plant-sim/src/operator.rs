@@ -149,6 +149,13 @@ pub enum Phase {
     Done = 3,
 }
 
+/// How near the path (m) the tool must be again after a deviation before the truth says
+/// `Following` once more: the way back belongs to the deviation episode.
+pub const REJOIN_TOLERANCE: f64 = 0.005;
+
+/// The longest the way back after a deviation counts as part of it, s.
+pub const MAX_REJOIN_TIME: f64 = 3.0;
+
 /// Ground truth of one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HandTruth {
@@ -228,6 +235,11 @@ pub struct ScriptedOperator {
     side_path: Polyline,
     /// Where the operator rejoins the path after a detour (arc length).
     rejoin_s: f64,
+    /// After a detour: the operator follows the path again, but the tool is not back on
+    /// it yet; the truth still says `Deviating` (see [`REJOIN_TOLERANCE`]).
+    rejoining: bool,
+    /// When the way back began, s.
+    rejoin_started: f64,
     /// Per entry: its deviation has been done in this round.
     deviated: Vec<bool>,
     current_entry: usize,
@@ -298,6 +310,8 @@ impl ScriptedOperator {
             phase: Phase::Following,
             side_path: Polyline::new(&[start]),
             rejoin_s: 0.0,
+            rejoining: false,
+            rejoin_started: 0.0,
             current_entry: 0,
             next_decision: 0.0,
             decision_time: 0.0,
@@ -336,7 +350,11 @@ impl ScriptedOperator {
             }
         }
         if time >= self.next_decision {
+            let was_rejoining = self.rejoining;
             self.decide(q);
+            if self.rejoining && !was_rejoining {
+                self.rejoin_started = time;
+            }
             self.decision_time = time;
             self.intent_from = self.intent;
             self.next_decision = time + self.hand.decision_period;
@@ -355,6 +373,28 @@ impl ScriptedOperator {
         } else if f > self.hand.max_force {
             force *= self.hand.max_force / f;
         }
+        if self.rejoining && self.phase == Phase::Following {
+            // Back on the path when within the tolerance of any part of it (searched at
+            // 1 mm steps; only while rejoining, which ends at the latest after
+            // `MAX_REJOIN_TIME`).
+            let len = self.path.length();
+            let mut s = 0.0;
+            let mut nearest = f64::INFINITY;
+            while s <= len && nearest > REJOIN_TOLERANCE {
+                nearest = nearest.min(norm(sub(self.path.point_at(s), q)));
+                s += 0.001;
+            }
+            if nearest <= REJOIN_TOLERANCE || time - self.rejoin_started >= MAX_REJOIN_TIME {
+                self.rejoining = false;
+            }
+        } else {
+            self.rejoining = false;
+        }
+        let truth_phase = if self.rejoining {
+            Phase::Deviating
+        } else {
+            self.phase
+        };
         let (sub_task, gesteme, entry) = match self.phase {
             Phase::Following | Phase::Deviating => {
                 let seg = &self.path.segments()[self.current_entry];
@@ -370,7 +410,7 @@ impl ScriptedOperator {
             sub_task,
             gesteme,
             entry,
-            phase: self.phase,
+            phase: truth_phase,
             intent: self.intent,
             force,
         }
@@ -421,6 +461,7 @@ impl ScriptedOperator {
                 let step = self.operator.next(&self.side_path, q);
                 if step.finished {
                     self.phase = Phase::Following;
+                    self.rejoining = true;
                     self.operator.restart_at(self.rejoin_s, false);
                     let step = self.operator.next(&self.path, q);
                     self.intent_to = step.apply(q);
@@ -545,6 +586,14 @@ mod tests {
             .filter(|(_, t)| t.phase == Phase::Following)
             .collect();
         assert!(after.iter().any(|(_, t)| t.sub_task == 5));
+        // The way back belongs to the episode: the truth says Following again only once
+        // the tool is back within the tolerance of the path.
+        let back = &trace[last_dev + 1].0;
+        assert!(
+            distance_to_path(op.path(), back) <= REJOIN_TOLERANCE + 1e-3,
+            "{}",
+            distance_to_path(op.path(), back)
+        );
     }
 
     #[test]

@@ -198,6 +198,19 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 .arg(&train)
                 .arg("--out")
                 .arg(&model);
+            // Composed inference with 10-state strictly left-right gestemes (each gesteme
+            // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
+            // small transition floor: the loop's operator keeps the trained order; other
+            // orders stay reachable, only slower. Chosen on loop runs of three seeds
+            // (docs: README, "What the assist does").
+            tr.args([
+                "--states",
+                "10",
+                "--max-jump",
+                "1",
+                "--task-transition-floor",
+                "1e-7",
+            ]);
             tr.args(["--seed", &a.seed.to_string()]);
             run_to_end(tr, "recognizer train")?;
             model
