@@ -280,6 +280,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     /// Waits until the publisher signals (or `timeout` passes); consumes the pending
     /// wake-ups. Returns whether any wake-up came.
     pub fn wait(&self, timeout: Duration) -> Result<bool, ChannelError> {
+        // iceoryx2 0.10 waits with SO_RCVTIMEO in whole microseconds, and a zero timeval
+        // means "for ever": a timeout below 1 µs would block until the next wake-up, which
+        // never comes once the publisher is dead. Round up to the next microsecond.
+        let timeout = Duration::from_micros(timeout.as_nanos().div_ceil(1000) as u64);
         let n = self
             .listener
             .timed_wait(|_| {}, timeout)
@@ -400,5 +404,21 @@ mod tests {
         assert_eq!(inbox.receive().unwrap().map(|m| m.sequence), Some(7));
         assert_eq!(inbox.receive().unwrap(), None);
         assert!(Outbox::<CommandMsg>::open(&node, &names.command).is_err());
+    }
+
+    #[test]
+    fn a_wait_shorter_than_a_microsecond_still_times_out() {
+        let names = ServiceNames::new(&unique_run_prefix("unitwait")).unwrap();
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let node = node("unit-wait").unwrap();
+            let inbox: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
+            let woke = [1, 500, 999].map(|ns| inbox.wait(Duration::from_nanos(ns)).unwrap());
+            let _ = done.send(woke);
+        });
+        let woke = finished
+            .recv_timeout(Duration::from_secs(10))
+            .expect("sub-microsecond waits return (not block for ever)");
+        assert_eq!(woke, [false; 3]);
     }
 }

@@ -1,0 +1,253 @@
+//! The example driver as the plant of the real loop: `example-driver`, `controller run` and
+//! `recognizer run` as three processes on real iceoryx2 channels (a fresh run prefix, a
+//! watchdog, children always killed and reaped). The controller is SIGKILLed half-way; the
+//! driver's watchdog must halt the robot.
+
+use serde_json::Value;
+use shm_types::messages::PlantStateMsg;
+use shm_types::services::{self, unique_run_prefix, Inbox, ServiceNames};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Kills and reaps every child however the test ends, then removes what they left.
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        services::cleanup_dead_nodes();
+    }
+}
+
+/// The directory of `example-driver`; `controller`, `recognizer` and `plant-sim` live in
+/// the same target dir (built with the test's profile when missing).
+fn bin_dir() -> PathBuf {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_example-driver"));
+    let dir = me.parent().unwrap().to_path_buf();
+    if ["controller", "recognizer", "plant-sim"]
+        .iter()
+        .any(|n| !dir.join(n).exists())
+    {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args([
+            "build",
+            "-p",
+            "controller",
+            "-p",
+            "recognizer",
+            "-p",
+            "plant-sim",
+        ]);
+        if dir.ends_with("release") {
+            cmd.arg("--release");
+        }
+        assert!(cmd.status().unwrap().success(), "building the loop failed");
+    }
+    dir
+}
+
+fn run_ok(cmd: &mut Command, what: &str) {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+    assert!(
+        out.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// A recogniser model trained like the demo's: three synthetic-operator runs of the planar
+/// task, `recognizer train` with its defaults.
+fn train_model(dir: &Path, out: &Path) -> PathBuf {
+    let data = out.join("train.csv");
+    let model = out.join("model.json");
+    run_ok(
+        Command::new(dir.join("plant-sim"))
+            .args([
+                "synth", "--task", "planar", "--runs", "3", "--seed", "1001", "--out",
+            ])
+            .arg(&data),
+        "plant-sim synth",
+    );
+    run_ok(
+        Command::new(dir.join("recognizer"))
+            .arg("train")
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&model),
+        "recognizer train",
+    );
+    model
+}
+
+#[test]
+fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_controller_dies() {
+    let dir = bin_dir();
+    let out = dir
+        .join("driver-tests")
+        .join(format!("loop-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let model = train_model(&dir, &out);
+    let prefix = unique_run_prefix("driver");
+    let log = |name: &str| Stdio::from(std::fs::File::create(out.join(name)).unwrap());
+
+    let mut children = Children(Vec::new());
+    children.0.push(
+        Command::new(dir.join("recognizer"))
+            .args(["run", "--prefix", &prefix, "--no-rt", "--model"])
+            .arg(&model)
+            .stdout(Stdio::null())
+            .stderr(log("recognizer.log"))
+            .spawn()
+            .unwrap(),
+    );
+    // Plain admittance: the command's tool velocity is c·(filtered push) along the push.
+    children.0.push(
+        Command::new(dir.join("controller"))
+            .args(["run", "--prefix", &prefix, "--clock", "realtime"])
+            .args(["--assist", "off", "--no-rt", "--idle-timeout", "20"])
+            .stdout(Stdio::null())
+            .stderr(log("controller.log"))
+            .spawn()
+            .unwrap(),
+    );
+    children.0.push(
+        Command::new(dir.join("example-driver"))
+            .args([
+                "--run",
+                &prefix,
+                "--rate",
+                "1000",
+                "--duration",
+                "3",
+                "--json",
+            ])
+            .args(["--wrench", "5,0,0,0,0,0", "--peer-timeout", "20"])
+            .stdout(Stdio::piped())
+            .stderr(log("driver.log"))
+            .spawn()
+            .unwrap(),
+    );
+
+    // Watch the state channel as a monitor (a third subscriber): once 1.5 s of states went
+    // out, kill the controller.
+    let node = services::node("driver-test").unwrap();
+    let names = ServiceNames::new(&prefix).unwrap();
+    let monitor: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
+    let started = Instant::now();
+    let limit = Duration::from_secs(60);
+    let mut newest = None;
+    while newest.is_none_or(|s: u64| s < 1500) {
+        assert!(
+            started.elapsed() < limit,
+            "watchdog: no state 1500 within {limit:?} (newest {newest:?}); logs in {}",
+            out.display()
+        );
+        monitor.wait(Duration::from_millis(20)).unwrap();
+        while let Some(s) = monitor.receive().unwrap() {
+            newest = Some(s.sequence);
+        }
+    }
+    let controller = &mut children.0[1];
+    controller.kill().unwrap(); // SIGKILL
+    controller.wait().unwrap();
+
+    // The driver runs to its end (3 s) and the recogniser stops on END_OF_RUN.
+    let mut end = None;
+    while end.is_none() {
+        assert!(
+            started.elapsed() < limit,
+            "watchdog: the driver did not finish within {limit:?}; logs in {}",
+            out.display()
+        );
+        while monitor.receive().unwrap().is_some() {}
+        end = children.0[2].try_wait().unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        end.unwrap().success(),
+        "example-driver failed; logs in {}",
+        out.display()
+    );
+    let driver = children.0.remove(2);
+    let output = driver.wait_with_output().unwrap();
+    let report: Value = serde_json::from_slice(&output.stdout).expect("the driver's JSON");
+    let recognizer_end = Instant::now();
+    while children.0[0].try_wait().unwrap().is_none() {
+        assert!(
+            recognizer_end.elapsed() < Duration::from_secs(10),
+            "the recogniser did not stop on END_OF_RUN"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(children.0[0].try_wait().unwrap().unwrap().success());
+    drop(children);
+
+    let get = |k: &str| {
+        report[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{k}: {report}"))
+    };
+    assert_eq!(get("ticks"), 3000);
+    assert_eq!(get("states_published"), 3001);
+    // Commands answered the driver's states: every one for a state it had published (none
+    // foreign), none refused, and many (the controller lived for half the run and more).
+    let commands = get("commands");
+    let last = get("last_command_sequence");
+    assert!(last >= 1500, "{report}");
+    assert!(
+        commands > last / 2,
+        "most states up to the kill answered: {report}"
+    );
+    assert_eq!(get("foreign_commands"), 0);
+    assert_eq!(get("rejected_commands"), 0);
+    // The answer is the admittance's to the driver's wrench: the tool is sent along the push.
+    let v: Vec<f64> = report["last_velocity_command_tool_velocity"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(v[0] > 0.01, "the tool is commanded along +x: {v:?}");
+    assert!(v[1].abs() < 0.1 * v[0] && v[2].abs() < 0.1 * v[0], "{v:?}");
+    // Intents arrived, for states of this run.
+    assert!(get("intents") > 1000, "{report}");
+    assert!(get("newest_intent_sequence") >= 2900, "{report}");
+    // The watchdog halted the robot at the latest on the third tick after the last command
+    // (exactly the third unless that command itself came late; the rule is unit-tested),
+    // and it stayed halted to the end.
+    let halt = get("watchdog_halt_ticks_after_last_command");
+    assert!((1..=3).contains(&halt), "{report}");
+    assert_eq!(report["halted_at_end"], true);
+    assert!(get("watchdog_halts") >= 2997 - last, "{report}");
+}
+
+#[test]
+fn the_driver_has_help_and_refuses_bad_options_with_a_message() {
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_example-driver"));
+    let help = Command::new(&exe).arg("--help").output().unwrap();
+    assert!(help.status.success());
+    let text = String::from_utf8_lossy(&help.stdout);
+    for option in ["--run", "--rate", "--duration", "--wrench"] {
+        assert!(text.contains(option), "{option}: {text}");
+    }
+    for (args, needle) in [
+        (&["--run", "a/b"][..], "prefix"),
+        (&["--run", "x", "--rate", "0"][..], "--rate"),
+        (&["--run", "x", "--duration", "nan"][..], "--duration"),
+        (&["--run", "x", "--wrench", "1,2,3"][..], "six"),
+        (&["--run", "x", "--wrench", "1,2,3,4,5,inf"][..], "inf"),
+    ] {
+        let out = Command::new(&exe).args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
