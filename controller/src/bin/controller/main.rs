@@ -1,7 +1,8 @@
-//! `controller`: the controller process of the closed loop (`run`) and the launcher of the
-//! whole loop (`demo`).
+//! `controller`: the controller process of the closed loop (`run`), the launcher of the
+//! whole loop (`demo`) and its latency regression check (`latency`).
 
 mod demo;
+mod latency;
 mod plots;
 mod summary;
 
@@ -36,6 +37,18 @@ enum Command {
     #[command(after_help = "Example:\n  \
         cargo run --release -p controller -- demo --duration 20 --assist adaptive --out out/demo")]
     Demo(demo::DemoArgs),
+    /// Run the latency benchmark and compare it with the baseline: at each rate the raw
+    /// iceoryx2 round trip and the loop in realtime (sensor-to-command, recogniser and
+    /// controller compute); writes HdrHistogram interval logs and latency.json, and fails
+    /// when a stage's p99 or p99.9 ratio to the raw round trip grew by more than --factor.
+    #[command(after_help = "Examples:\n  \
+        cargo run --release -p controller -- latency\n  \
+        cargo run --release -p controller -- latency --seconds 20 --update-baseline\n  \
+        controller latency --compare out/latency/latency.json --baseline docs/latency-baseline.json")]
+    Latency(latency::LatencyArgs),
+    /// The raw round trip's echo (started by `latency`).
+    #[command(hide = true)]
+    LatencyEcho(latency::EchoArgs),
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -137,6 +150,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run(&a),
         Command::Demo(a) => demo::demo(&a),
+        Command::Latency(a) => latency::latency(&a),
+        Command::LatencyEcho(a) => latency::echo(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
