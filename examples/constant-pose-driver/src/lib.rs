@@ -35,10 +35,12 @@
 //! robot.receive_command(&command);
 //! robot.step();
 //! assert_eq!(robot.state(0, 0).applied_commands[0], 0.1);
-//! // No more commands: after WATCHDOG_TICKS more ticks the watchdog halts the robot.
-//! for _ in 0..=WATCHDOG_TICKS {
+//! // No more commands: WATCHDOG_TICKS ticks after the last command the watchdog halts it.
+//! for _ in 1..WATCHDOG_TICKS {
 //!     robot.step();
 //! }
+//! assert_eq!(robot.state(0, 0).applied_commands[0], 0.1);
+//! robot.step(); // the step from state 0 + WATCHDOG_TICKS
 //! let state = robot.state(0, 0);
 //! assert_ne!(state.flags & state_flags::WATCHDOG_HALT, 0);
 //! assert_eq!(state.applied_commands, [0.0; 6]);
@@ -53,10 +55,11 @@ use shm_types::messages::{command_mode, joint_status, state_flags, CommandMsg, P
 #[doc = include_str!("../../../docs/DRIVER.md")]
 pub mod contract {}
 
-/// Ticks the robot goes on with the newest command before its watchdog halts it: the
-/// command answering state *n* drives the motors for the ticks that follow states *n*,
-/// *n* + 1 and *n* + 2; after state *n* + 3 the robot halts unless a newer command came.
-/// The same rule as `plant-sim`'s (`plant_sim::process::WATCHDOG_TICKS`).
+/// Ticks after its last command at which the robot's watchdog halts it: the command
+/// answering state *L* drives the motors on the steps from states *L* and *L* + 1 (one
+/// late command is a deadline miss, not a fault); the step from *L* + `WATCHDOG_TICKS` is a
+/// halt unless a newer command came. The same rule as `plant-sim`'s
+/// (`plant_sim::process::WATCHDOG_TICKS`).
 pub const WATCHDOG_TICKS: u64 = 2;
 
 /// The JR3's full scale per axis (Fx Fy Fz in N, Mx My Mz in N·m): ±16384 counts.
@@ -263,7 +266,7 @@ impl ConstantPoseRobot {
     pub fn step(&mut self) {
         let seq = self.sequence;
         self.applied = match &self.newest {
-            Some(c) if c.sequence + WATCHDOG_TICKS >= seq => {
+            Some(c) if c.sequence + WATCHDOG_TICKS > seq => {
                 if !self.newest_valid {
                     self.counters.refused_halts += 1;
                     Applied::Halted(Halt::Refused)
@@ -423,11 +426,11 @@ mod tests {
     }
 
     #[test]
-    fn the_watchdog_halts_on_the_third_tick_without_a_newer_command() {
+    fn the_watchdog_halts_two_ticks_after_the_last_command() {
         let mut r = robot();
         r.receive_command(&velocity(0, 0.2));
-        // Ticks of states 0, 1, 2 run on command 0; the tick of state 3 halts.
-        for seq in 0..=WATCHDOG_TICKS {
+        // The steps from states 0 and 1 run on command 0; the step from state 2 halts.
+        for seq in 0..WATCHDOG_TICKS {
             r.step();
             assert!(matches!(r.applied(), Applied::Velocity(_)), "tick {seq}");
         }

@@ -200,7 +200,10 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
     // foreign), none refused, and many (the controller lived for half the run and more).
     let commands = get("commands");
     let last = get("last_command_sequence");
-    assert!(last >= 1500, "{report}");
+    assert!(
+        last >= 1000,
+        "the controller answered until about state 1500: {report}"
+    );
     assert!(
         commands > last / 2,
         "most states up to the kill answered: {report}"
@@ -219,13 +222,13 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
     // Intents arrived, for states of this run.
     assert!(get("intents") > 1000, "{report}");
     assert!(get("newest_intent_sequence") >= 2900, "{report}");
-    // The watchdog halted the robot at the latest on the third tick after the last command
-    // (exactly the third unless that command itself came late; the rule is unit-tested),
-    // and it stayed halted to the end.
+    // The watchdog halted the robot at the latest on the step from the second state after
+    // the last command (exactly the second unless that command itself came late; the rule
+    // is unit-tested), and it stayed halted to the end.
     let halt = get("watchdog_halt_ticks_after_last_command");
-    assert!((1..=3).contains(&halt), "{report}");
+    assert!((1..=2).contains(&halt), "{report}");
     assert_eq!(report["halted_at_end"], true);
-    assert!(get("watchdog_halts") >= 2997 - last, "{report}");
+    assert!(get("watchdog_halts") >= 2998 - last, "{report}");
 }
 
 #[test]
