@@ -388,9 +388,10 @@ mod tests {
             assert!((got - want).abs() < 1e-12, "{t:?}");
         }
         // Counts against full scale.
-        for a in 0..6 {
-            let expect = (s.wrench_sensor[a] / FULL_SCALE[a] * 16384.0).round() as i16;
-            assert_eq!(s.raw_counts[a], expect);
+        for ((counts, value), full_scale) in
+            s.raw_counts.iter().zip(s.wrench_sensor).zip(FULL_SCALE)
+        {
+            assert_eq!(*counts, (value / full_scale * 16384.0).round() as i16);
         }
         assert_eq!(s.sensor_status, 0);
         // 300 N along z saturates axis 2 (full scale 200 N).

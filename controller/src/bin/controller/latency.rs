@@ -5,7 +5,8 @@
 //! 1. **the raw iceoryx2 round trip** (`raw_round_trip`): this process sends a
 //!    `PlantStateMsg` to a child (`controller latency-echo`, hidden) that answers at once
 //!    with a `CommandMsg` — the loop's channels, event wake-ups and message sizes, nothing
-//!    computed — paced at the rate with absolute deadlines;
+//!    computed — paced at the rate with absolute deadlines; half of it before the loop,
+//!    half after, pooled (so that it sees the same machine load as the loop);
 //! 2. **the loop**: `controller demo --clock realtime --rate R` (three processes), its
 //!    sensor-to-command latency (state published → command received by the plant) and the
 //!    recogniser's and the controller's compute times.
@@ -242,16 +243,24 @@ impl Comparison {
 
 impl std::fmt::Display for Comparison {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Compute times are thousandths of the round trip: keep their digits.
+        let ratio = |x: f64| {
+            if x >= 0.1 {
+                format!("{x:.3}")
+            } else {
+                format!("{x:.3e}")
+            }
+        };
         write!(
             f,
-            "{} at {} Hz, {}: {:.3}× the raw round trip (baseline {:.3}×, factor {}: limit {:.3}×)",
+            "{} at {} Hz, {}: {}× the raw round trip (baseline {}×, factor {}: limit {}×)",
             self.stage,
             self.rate_hz,
             self.percentile,
-            self.measured_ratio,
-            self.baseline_ratio,
+            ratio(self.measured_ratio),
+            ratio(self.baseline_ratio),
             self.factor,
-            self.factor * self.baseline_ratio
+            ratio(self.factor * self.baseline_ratio)
         )
     }
 }
@@ -353,8 +362,10 @@ pub fn echo(a: &EchoArgs) -> Result<(), String> {
             eprintln!("{w}");
         }
     }
+    let mut last_state = rt::monotonic_ns();
     loop {
         while let Some(s) = inbox.receive().map_err(|e| e.to_string())? {
+            last_state = rt::monotonic_ns();
             let c = CommandMsg {
                 sequence: s.sequence,
                 ..CommandMsg::default()
@@ -364,10 +375,13 @@ pub fn echo(a: &EchoArgs) -> Result<(), String> {
                 return Ok(());
             }
         }
-        if !inbox
-            .wait(Duration::from_secs(10))
-            .map_err(|e| e.to_string())?
-        {
+        // Wake on the event, but look again after 1 ms even without one: a wake-up that
+        // never arrives (seen once on the loaded machine) then costs a millisecond in the
+        // histogram instead of hanging the benchmark.
+        inbox
+            .wait(Duration::from_millis(1))
+            .map_err(|e| e.to_string())?;
+        if rt::monotonic_ns() - last_state > 10_000_000_000 {
             return Err("no state for 10 s".into());
         }
     }
@@ -383,6 +397,10 @@ impl Drop for Reaped {
     }
 }
 
+/// A round trip's figures: the whole histogram, one per second (start s, histogram), and
+/// the answers lost.
+type RoundTrip = (Histogram<u64>, Vec<(f64, Histogram<u64>)>, u64);
+
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
 }
@@ -394,7 +412,7 @@ fn raw_round_trip(
     rate_hz: f64,
     samples: u64,
     realtime: bool,
-) -> Result<(Histogram<u64>, Vec<(f64, Histogram<u64>)>, u64), String> {
+) -> Result<RoundTrip, String> {
     let prefix = unique_run_prefix("latencyraw");
     let names = ServiceNames::new(&prefix).map_err(|e| e.to_string())?;
     let node = node("latency-ping").map_err(|e| e.to_string())?;
@@ -458,6 +476,12 @@ fn raw_round_trip(
             // overflow): count it and go on rather than wait for ever.
             if rt::monotonic_ns() - sent > 100_000_000 {
                 lost += 1;
+                if lost > 10 + samples / 100 {
+                    return Err(format!(
+                        "the echo stopped answering at {rate_hz} Hz ({lost} answers lost by \
+                         state {n}); the measurement is void"
+                    ));
+                }
                 break;
             }
             inbox.wait(Duration::from_millis(10)).map_err(ice)?;
@@ -622,20 +646,15 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
     let mut rates = Vec::new();
     let mut model: Option<PathBuf> = None;
     for (k, &rate) in a.rates.iter().enumerate() {
+        // The reference is measured in two halves, before and after the loop, and pooled:
+        // on a shared machine the load changes within a minute, and the ratio should
+        // compare the loop with a round trip that saw the same load, not an earlier one.
+        let half = (a.seconds * rate / 2.0).round().max(1.0) as u64;
         eprintln!(
             "controller latency: {rate} Hz: raw round trip, {} s",
-            a.seconds
+            half as f64 / rate
         );
-        let samples = (a.seconds * rate).round().max(1.0) as u64;
-        let (raw, intervals, lost) = raw_round_trip(&me, rate, samples, a.rt)?;
-        if raw.is_empty() {
-            return Err(format!("no raw round trip answered at {rate} Hz"));
-        }
-        write_interval_log(
-            &a.out.join(format!("{REFERENCE}_{rate}hz.hlog")),
-            REFERENCE,
-            &intervals,
-        )?;
+        let (mut raw, mut intervals, mut lost) = raw_round_trip(&me, rate, half, a.rt)?;
         eprintln!(
             "controller latency: {rate} Hz: the loop (controller demo --clock realtime), {} s",
             a.seconds
@@ -654,6 +673,24 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
             let m = loop_dir.join("model.json");
             model = m.exists().then_some(m);
         }
+        eprintln!(
+            "controller latency: {rate} Hz: raw round trip again, {} s",
+            half as f64 / rate
+        );
+        let (after, after_intervals, after_lost) = raw_round_trip(&me, rate, half, a.rt)?;
+        raw.add(&after)
+            .map_err(|e| format!("pooling the round trips: {e:?}"))?;
+        let offset = intervals.last().map_or(0.0, |(s, _)| s + 1.0);
+        intervals.extend(after_intervals.into_iter().map(|(s, h)| (s + offset, h)));
+        lost += after_lost;
+        if raw.is_empty() {
+            return Err(format!("no raw round trip answered at {rate} Hz"));
+        }
+        write_interval_log(
+            &a.out.join(format!("{REFERENCE}_{rate}hz.hlog")),
+            REFERENCE,
+            &intervals,
+        )?;
         let mut stages = BTreeMap::new();
         stages.insert(REFERENCE.to_string(), Percentiles::of(&raw));
         for name in STAGES {
