@@ -15,7 +15,9 @@
 //! point of the example: it is the loop's clock (absolute deadlines), it publishes a state
 //! every tick with a fresh session and sequence numbers from 0, it applies the newest
 //! command, halts when commands stop (the watchdog, [`WATCHDOG_TICKS`]), refuses and counts
-//! non-finite or unknown-mode commands, and ends with an `END_OF_RUN` state.
+//! non-finite or unknown-mode commands, and ends with an `END_OF_RUN` state. One duty is
+//! missing: SIGINT / SIGTERM end it at once (the default action) instead of with a last
+//! `END_OF_RUN` state, since `shm-types` has no shutdown handler on this branch yet.
 //!
 //! The tick logic is [`ConstantPoseRobot`], free of channels and clocks so that it can be
 //! tested directly; the `example-driver` binary (`src/main.rs`) adds the iceoryx2 ports
