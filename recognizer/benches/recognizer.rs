@@ -1,14 +1,21 @@
 //! Speed of the recogniser's hot paths (criterion):
 //! - forward scoring throughput for (N=5, M=25) and (N=10, M=125);
 //! - one online bank update (K=25 gestemes, N=10 states) — the per-symbol tick cost;
-//! - training a 25-gesteme bank from 5 examples each.
+//! - training a 25-gesteme bank from 5 examples each;
+//! - one symbol step of the whole LHMM as the loop demo trains it (composed inference over
+//!   10-state left-right gestemes, CUSUM restarts): the recogniser's worst regular tick.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use recognizer::bank::{BankConfig, GestemeBank, OnlineBank, RestartMode};
+use recognizer::data::Dataset;
+use recognizer::features::FrontEndConfig;
 use recognizer::features::{Features, FrontEnd, Kind, Quantiser};
 use recognizer::hmm::{Hmm, Topology};
+use recognizer::lhmm::OnlineLhmm;
+use recognizer::pipeline::{train, TrainConfig};
+use recognizer::task::{TaskConfig, TaskInput};
 
 fn symbols(rng: &mut ChaCha8Rng, m: usize, t: usize) -> Vec<usize> {
     (0..t).map(|_| rng.random_range(0..m)).collect()
@@ -108,5 +115,61 @@ fn training(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, scoring, online_update, training);
+fn lhmm_symbol_step(c: &mut Criterion) {
+    // The five-state demo data (`plant-sim synth`), trained like `controller demo` trains.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let data = Dataset::load(&dir.join("five_state_train.csv")).expect("demo data");
+    let test = Dataset::load(&dir.join("five_state_test.csv")).expect("demo data");
+    let config = TrainConfig {
+        front: FrontEndConfig::new(Kind::Od, Features::Direction),
+        bank: BankConfig {
+            states: 10,
+            topology: Topology::LeftRight { max_jump: 1 },
+            ..BankConfig::default()
+        },
+        restart: RestartMode::default(),
+        task: TaskConfig {
+            transition_floor: 1e-7,
+            ..TaskConfig::default()
+        },
+        task_input: TaskInput::Composed,
+    };
+    let model = train(&data, &config, |_| {}).expect("trains");
+    // Keep only the samples that complete a symbol, so that every push is a symbol step.
+    let mut probe = OnlineLhmm::new(&model);
+    let channels = test.channel_count();
+    let mut symbol_samples: Vec<Vec<f64>> = Vec::new();
+    for seq in &test.sequences {
+        probe.reset();
+        for sample in seq.samples.chunks(channels) {
+            if probe.push_sample(sample) > 0 {
+                symbol_samples.push(sample.to_vec());
+            }
+        }
+    }
+    // Replayed as a stream, consecutive symbol samples are one resampling step or more
+    // apart, so (nearly) each push emits a symbol.
+    let mut online = OnlineLhmm::new(&model);
+    let emitted: usize = symbol_samples.iter().map(|s| online.push_sample(s)).sum();
+    eprintln!(
+        "lhmm_symbol_step: {emitted} symbols from {} pushes; a {}-state composed model",
+        symbol_samples.len(),
+        5 * 10
+    );
+    online.reset();
+    let mut i = 0;
+    let mut group = c.benchmark_group("lhmm_symbol_step");
+    group.bench_function("composed_5states_3gestemes_N10", |b| {
+        b.iter(|| {
+            i = (i + 1) % symbol_samples.len();
+            if i == 0 {
+                online.reset();
+            }
+            black_box(online.push_sample(black_box(&symbol_samples[i])))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, scoring, online_update, training, lhmm_symbol_step);
 criterion_main!(benches);
