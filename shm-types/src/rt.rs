@@ -1,5 +1,77 @@
 //! Real-time helpers shared by the loop's processes: one monotonic clock for all of them,
-//! absolute sleeps (no drift), and the attempt to lock memory and run under `SCHED_FIFO`.
+//! absolute sleeps (no drift), the attempt to lock memory and run under `SCHED_FIFO`, and
+//! the shutdown request of SIGINT / SIGTERM.
+//!
+//! **Shutdown.** [`install_shutdown_handler`] installs a handler for SIGINT and SIGTERM that
+//! only sets an atomic flag (async-signal-safe); the loops check [`shutdown_requested`]
+//! between ticks and wind down cleanly: the plant publishes a last state with `END_OF_RUN`
+//! and writes its records, every process drops its iceoryx2 ports and node (so nothing is
+//! left in shared memory) and exits with status 0. A second signal while shutting down
+//! ends the process at once (the default action is restored after the first).
+
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+
+static SHUTDOWN: AtomicBool = AtomicBool::new(false);
+static SHUTDOWN_SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_shutdown_signal(signal: libc::c_int) {
+    // Only atomics here: a signal handler may do nothing that is not async-signal-safe.
+    SHUTDOWN_SIGNAL.store(signal, Ordering::SeqCst);
+    SHUTDOWN.store(true, Ordering::SeqCst);
+    // SAFETY: `signal` is the signal being handled; restoring its default action is
+    // async-signal-safe, so that a second SIGINT/SIGTERM ends a process that hangs.
+    unsafe {
+        libc::signal(signal, libc::SIG_DFL);
+    }
+}
+
+/// Installs the SIGINT / SIGTERM handler that sets the shutdown flag (idempotent). Returns
+/// an error (the errno) if the kernel refused it.
+pub fn install_shutdown_handler() -> Result<(), std::io::Error> {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction is valid; the handler is an `extern "C" fn(c_int)`
+        // that only touches atomics. No SA_RESTART: a blocking wait returns EINTR and the
+        // loop sees the flag at once.
+        let rc = unsafe {
+            let mut action: libc::sigaction = core::mem::zeroed();
+            action.sa_sigaction = on_shutdown_signal as *const () as libc::sighandler_t;
+            libc::sigemptyset(&mut action.sa_mask);
+            action.sa_flags = 0;
+            libc::sigaction(signal, &action, std::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
+/// Whether SIGINT or SIGTERM arrived (after [`install_shutdown_handler`]), or
+/// [`request_shutdown`] was called. Allocation-free, lock-free.
+pub fn shutdown_requested() -> bool {
+    SHUTDOWN.load(Ordering::Relaxed)
+}
+
+/// The signal that asked for the shutdown (`SIGINT`, `SIGTERM`), or 0 (none, or asked by
+/// [`request_shutdown`]).
+pub fn shutdown_signal() -> i32 {
+    SHUTDOWN_SIGNAL.load(Ordering::Relaxed)
+}
+
+/// The name of a shutdown signal for a log line.
+pub fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        0 => "request",
+        _ => "signal",
+    }
+}
+
+/// Asks the loops to shut down as a signal would (for tests and embedding).
+pub fn request_shutdown() {
+    SHUTDOWN.store(true, Ordering::SeqCst);
+}
 
 /// `CLOCK_MONOTONIC` now, ns. The same clock in every process of the machine, so time
 /// stamps taken by different processes can be subtracted.
@@ -31,7 +103,8 @@ pub fn sleep_until_ns(deadline_ns: u64) {
                 std::ptr::null_mut(),
             )
         };
-        if rc != libc::EINTR {
+        // A shutdown signal interrupts the sleep: return, the loop checks the flag.
+        if rc != libc::EINTR || shutdown_requested() {
             return;
         }
     }
@@ -109,5 +182,16 @@ mod tests {
         // A past deadline returns at once.
         sleep_until_ns(t0);
         assert!(monotonic_ns() >= t1);
+    }
+
+    #[test]
+    fn a_sigterm_sets_the_shutdown_flag_and_does_not_end_the_process() {
+        install_shutdown_handler().unwrap();
+        assert!(!shutdown_requested());
+        // SAFETY: raising a signal at the own process; the handler is installed.
+        unsafe { libc::raise(libc::SIGTERM) };
+        assert!(shutdown_requested());
+        assert_eq!(shutdown_signal(), libc::SIGTERM);
+        assert_eq!(signal_name(shutdown_signal()), "SIGTERM");
     }
 }

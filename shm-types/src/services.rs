@@ -18,9 +18,15 @@
 //! safe overflow (a slow reader loses the oldest samples, it never blocks the writer).
 //! A subscriber wakes on the event service's listener, then drains its samples.
 //!
-//! Nodes are created without iceoryx2's signal handling, so SIGTERM and SIGINT end a
-//! process; what a killed process leaves behind is removed by [`cleanup_dead_nodes`], which
-//! every process calls at start-up.
+//! Nodes are created without iceoryx2's signal handling: the processes install their own
+//! ([`crate::rt::install_shutdown_handler`]) and shut down cleanly on SIGINT / SIGTERM;
+//! what a killed process leaves behind is removed by [`cleanup_dead_nodes`], which every
+//! process calls at start-up (so a restarted publisher is not refused by the
+//! one-publisher rule because of its dead predecessor).
+//!
+//! A peer built against another contract version opens a service with another message
+//! type name (`teleop::PlantState::v1` against `v2`); iceoryx2 refuses it and the opening
+//! fails with [`ChannelError::ContractMismatch`], whose message says so.
 //!
 //! [`PlantStateMsg`]: crate::messages::PlantStateMsg
 //! [`CommandMsg`]: crate::messages::CommandMsg
@@ -29,7 +35,10 @@
 use crate::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use core::fmt::Debug;
 use core::time::Duration;
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -46,6 +55,22 @@ pub enum ChannelError {
     /// The run prefix is empty, too long or has characters other than `A–Z a–z 0–9 _ -`.
     #[error("run prefix {0:?} must be 1–64 characters of A-Z a-z 0-9 _ -")]
     Prefix(String),
+    /// The service exists with another message type: the peer that created it (or this
+    /// process) was built against another contract version (see
+    /// [`crate::messages::CONTRACT_VERSION`]); the two cannot talk.
+    #[error(
+        "contract versions differ on {service}: this process speaks {ours} (contract \
+         v{contract}), the peer that opened the service another message type \
+         (rebuild both against the same shm-types)"
+    )]
+    ContractMismatch {
+        /// The service.
+        service: String,
+        /// This process's iceoryx2 type name, e.g. `teleop::PlantState::v2`.
+        ours: &'static str,
+        /// This build's [`crate::messages::CONTRACT_VERSION`].
+        contract: u32,
+    },
     /// iceoryx2 refused an operation (the service, port or node named).
     #[error("iceoryx2: {what}: {detail}")]
     Iceoryx {
@@ -170,6 +195,17 @@ fn open_pubsub<T: Debug + ZeroCopySend + 'static>(
             .open_or_create()
         {
             Ok(s) => return Ok(s),
+            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IncompatibleTypes,
+            )) => {
+                // Not a race to wait out: the service carries another message type.
+                return Err(ChannelError::ContractMismatch {
+                    service: name.to_string(),
+                    // SAFETY: reading the type's name; nothing is assumed about a layout.
+                    ours: unsafe { <T as ZeroCopySend>::type_name() },
+                    contract: crate::messages::CONTRACT_VERSION,
+                });
+            }
             Err(e) => {
                 last = Some(format!("{e:?}"));
                 std::thread::sleep(Duration::from_millis(5));
@@ -278,13 +314,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 
     /// Waits until the publisher signals (or `timeout` passes); consumes the pending
-    /// wake-ups. Returns whether any wake-up came.
+    /// wake-ups. Returns whether any wake-up came. A signal that interrupts the wait (a
+    /// shutdown request, see [`crate::rt::shutdown_requested`]) ends it early: no wake-up.
     pub fn wait(&self, timeout: Duration) -> Result<bool, ChannelError> {
-        let n = self
-            .listener
-            .timed_wait(|_| {}, timeout)
-            .map_err(ice("wait"))?;
-        Ok(n > 0)
+        match self.listener.timed_wait(|_| {}, timeout) {
+            Ok(n) => Ok(n > 0),
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(ice("wait")(e)),
+        }
     }
 
     /// Consumes pending wake-ups without blocking.
@@ -400,5 +437,52 @@ mod tests {
         assert_eq!(inbox.receive().unwrap().map(|m| m.sequence), Some(7));
         assert_eq!(inbox.receive().unwrap(), None);
         assert!(Outbox::<CommandMsg>::open(&node, &names.command).is_err());
+    }
+
+    /// The state message as a peer built against contract v1 would declare it (the layout
+    /// does not matter: the type name alone differs).
+    #[derive(Debug, Clone, Copy, ZeroCopySend)]
+    #[type_name("teleop::PlantState::v1")]
+    #[repr(C)]
+    struct PlantStateV1 {
+        sequence: u64,
+        time: f64,
+    }
+
+    #[test]
+    fn a_peer_of_another_contract_version_is_refused_with_a_clear_error() {
+        let names = ServiceNames::new(&unique_run_prefix("contract")).unwrap();
+        let node = node("contract-test").unwrap();
+        // This build's plant created the service; an old recogniser tries to subscribe.
+        let _plant: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
+        let err = match Inbox::<PlantStateV1>::open(&node, &names.state) {
+            Ok(_) => panic!("a v1 subscriber was let onto the v2 state channel"),
+            Err(e) => e,
+        };
+        assert!(
+            matches!(&err, ChannelError::ContractMismatch { service, ours, contract: 2 }
+                if service == &names.state && *ours == "teleop::PlantState::v1"),
+            "{err:?}"
+        );
+        let text = err.to_string();
+        assert!(text.contains("contract versions differ"), "{text}");
+        assert!(text.contains(&names.state), "{text}");
+
+        // The other way round: an old plant's service, this build's controller.
+        let names = ServiceNames::new(&unique_run_prefix("contract")).unwrap();
+        let _old: Outbox<PlantStateV1> = Outbox::open(&node, &names.state).unwrap();
+        let started = std::time::Instant::now();
+        let err = match Inbox::<PlantStateMsg>::open(&node, &names.state) {
+            Ok(_) => panic!("a v2 subscriber was let onto a v1 state channel"),
+            Err(e) => e,
+        };
+        assert!(
+            matches!(&err, ChannelError::ContractMismatch { ours, .. }
+                if *ours == "teleop::PlantState::v2"),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains("contract versions differ"));
+        // Refused at once, not after the retries meant for a service being created.
+        assert!(started.elapsed() < Duration::from_millis(500));
     }
 }
