@@ -14,11 +14,37 @@
 //! in lockstep for the previous state's intent, which the plant has already received and
 //! which is on its way to this inbox (iceoryx2 delivers to its subscribers one after the
 //! other); [`run`] adds the waiting for states.
+//!
+//! ## Faults and bad input
+//!
+//! - Every state passes the [`SessionGate`]: a duplicate, an out-of-order state or one of
+//!   an older plant session is **dropped, not answered** and counted
+//!   ([`LoopCounters::duplicates`], [`LoopCounters::out_of_order`],
+//!   [`LoopCounters::stale_sessions`]); a state of a newer session (a restarted plant)
+//!   **resets** the controller (wrench filter, tracked sub-task, intent, sequence check)
+//!   and is answered ([`LoopCounters::sessions`]).
+//! - A state with a non-finite or saturated wrench, non-finite joint state, stale sensor,
+//!   … is answered with a zero-velocity halt whose reason bits say why
+//!   ([`Controller::tick`]; counted per reason in [`Controller::counters`]). A command
+//!   that is not finite never leaves: the loop checks it once more before sending
+//!   ([`LoopCounters::nonfinite_commands_blocked`], which stays 0 unless there is a defect).
+//! - An intent with non-finite or out-of-range probabilities is refused by the controller
+//!   (`rejected_intents`); one whose sequence is ahead of the newest state by more than one
+//!   (another session's leftover) is refused here ([`LoopCounters::foreign_intents`]).
+//! - The recogniser gone: no fresh intent, so the fixture fades out as the intent ages
+//!   (3 → 8 ms by default) and the controller goes on as plain admittance; [`run`] says so
+//!   once on stderr (`fixture faded out at state N …`).
+//! - The plant gone: no state, so the controller sends nothing; [`run`] reports the stale
+//!   state once (last sequence, session, age) and keeps waiting for a plant until the
+//!   idle timeout. A restarted plant (new session) is picked up at once.
+//! - SIGINT / SIGTERM ([`shm_types::rt::install_shutdown_handler`]): [`run`] returns its
+//!   counters between two ticks, the ports are dropped, the process exits with status 0.
 
-use crate::{CommandMode, Controller, ControllerInput, Intent};
+use crate::{reason, CommandMode, Controller, ControllerInput, Intent};
 use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, ControllerPorts, LoopNode, ServiceNames};
+use shm_types::session::{Admit, SessionGate};
 use shm_types::task::MAX_TASK_STATES;
 use std::time::Duration;
 
@@ -48,6 +74,22 @@ pub struct LoopCounters {
     /// Lockstep: states answered without the previous state's intent after waiting
     /// [`LOCKSTEP_INTENT_WAIT_NS`] (the recogniser is gone or far behind).
     pub intent_waits_timed_out: u64,
+    /// States dropped unanswered: the same sequence number as the last one (one session).
+    pub duplicates: u64,
+    /// States dropped unanswered: a smaller sequence number than the last one.
+    pub out_of_order: u64,
+    /// States dropped unanswered: from an older plant session than the current one.
+    pub stale_sessions: u64,
+    /// Plant sessions seen (1 unless the plant restarted); each new one reset the controller.
+    pub sessions: u64,
+    /// Intents refused because their sequence is ahead of the newest state by more than one
+    /// (left over from another plant session).
+    pub foreign_intents: u64,
+    /// Commands the last check found not finite and replaced by a halt (a defect if ever
+    /// non-zero: [`Controller::tick`] already guarantees finite commands).
+    pub nonfinite_commands_blocked: u64,
+    /// States answered with a halt (any reason bit set).
+    pub halts_sent: u64,
 }
 
 /// Lockstep: how long the controller waits for the intent of the previous state, ns.
@@ -61,6 +103,8 @@ pub struct ControllerLoop {
     usable_intent: Option<IntentMsg>,
     pending_intent: Option<IntentMsg>,
     last_intent_sequence: Option<u64>,
+    gate: SessionGate,
+    last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
 }
 
@@ -79,6 +123,8 @@ impl ControllerLoop {
             usable_intent: None,
             pending_intent: None,
             last_intent_sequence: None,
+            gate: SessionGate::default(),
+            last_state: None,
             counters: LoopCounters::default(),
         })
     }
@@ -98,10 +144,46 @@ impl ControllerLoop {
         self.counters
     }
 
+    /// The last state answered, if any.
+    pub fn last_state(&self) -> Option<&PlantStateMsg> {
+        self.last_state.as_ref()
+    }
+
+    /// The intent the controller uses now, if any.
+    pub fn usable_intent(&self) -> Option<&IntentMsg> {
+        self.usable_intent.as_ref()
+    }
+
+    /// Starts over for a new plant session: the controller's filters, tracked sub-task and
+    /// intent, and the intents kept here.
+    fn reset_session(&mut self) {
+        self.controller.reset();
+        self.usable_intent = None;
+        self.pending_intent = None;
+        self.last_intent_sequence = None;
+    }
+
     /// Answers the newest waiting state, if any. Non-blocking, allocation-free.
     pub fn poll(&mut self) -> Result<Poll, ChannelError> {
         let mut newest: Option<PlantStateMsg> = None;
+        let mut new_session = false;
         while let Some(s) = self.ports.state.receive()? {
+            match self.gate.admit(s.session, s.sequence) {
+                Admit::NewSession => new_session = true,
+                Admit::Next => {}
+                Admit::Duplicate => {
+                    self.counters.duplicates += 1;
+                    continue;
+                }
+                Admit::OutOfOrder => {
+                    self.counters.out_of_order += 1;
+                    continue;
+                }
+                Admit::StaleSession => {
+                    self.counters.stale_sessions += 1;
+                    continue;
+                }
+            }
             if newest.is_some() {
                 self.counters.skipped_states += 1;
             }
@@ -110,10 +192,20 @@ impl ControllerLoop {
         let Some(state) = newest else {
             return Ok(Poll::Idle);
         };
+        if new_session {
+            self.counters.sessions += 1;
+            self.reset_session();
+        }
         let receive_ns = rt::monotonic_ns();
         loop {
             while let Some(i) = self.ports.intent.receive()? {
                 self.counters.intents += 1;
+                if i.sequence > state.sequence.saturating_add(1) {
+                    // No recogniser can be ahead of the plant: a leftover of another
+                    // session (its time would make it look fresh).
+                    self.counters.foreign_intents += 1;
+                    continue;
+                }
                 self.last_intent_sequence = Some(i.sequence);
                 if i.symbols == 0 {
                     // Before the first symbol the recogniser knows nothing yet.
@@ -180,11 +272,11 @@ impl ControllerLoop {
             intent,
         };
         let command = self.controller.tick(&input);
-        let msg = CommandMsg {
+        let mut msg = CommandMsg {
             sequence: command.sequence,
             time: command.time,
             receive_ns,
-            send_ns: rt::monotonic_ns(),
+            send_ns: 0,
             joint_velocities: command.joint_velocities,
             mode: match command.mode {
                 CommandMode::Velocity => command_mode::VELOCITY,
@@ -193,8 +285,20 @@ impl ControllerLoop {
             reasons: command.reasons,
             intent_sequence: self.usable_intent.map_or(u64::MAX, |i| i.sequence),
         };
+        if !msg.joint_velocities.iter().all(|v| v.is_finite()) {
+            // Never a NaN to a motor, whatever happened above.
+            self.counters.nonfinite_commands_blocked += 1;
+            msg.joint_velocities = [0.0; shm_types::arm::JOINTS];
+            msg.mode = command_mode::HALT;
+            msg.reasons |= reason::NONFINITE_COMMAND;
+        }
+        if msg.mode == command_mode::HALT {
+            self.counters.halts_sent += 1;
+        }
+        msg.send_ns = rt::monotonic_ns();
         self.ports.command.send(&msg)?;
         self.counters.answered += 1;
+        self.last_state = Some(state);
         Ok(if state.flags & state_flags::END_OF_RUN != 0 {
             Poll::EndOfRun
         } else {
@@ -203,33 +307,139 @@ impl ControllerLoop {
     }
 }
 
+/// How [`run`] waits and reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSettings {
+    /// Give up (an error) when no state came for this long.
+    pub idle_timeout: Duration,
+    /// Report the plant's state as stale (once) when none came for this long.
+    pub stale_after: Duration,
+    /// Try mlockall and SCHED_FIFO.
+    pub realtime_scheduling: bool,
+}
+
+impl RunSettings {
+    /// The defaults with `idle_timeout`: stale after 50 ms.
+    pub fn new(idle_timeout: Duration, realtime_scheduling: bool) -> RunSettings {
+        RunSettings {
+            idle_timeout,
+            stale_after: Duration::from_millis(50),
+            realtime_scheduling,
+        }
+    }
+}
+
 /// Runs the controller until the plant's last state, or until no state came for
 /// `idle_timeout` (an error: the plant is gone).
 pub fn run(
-    mut cl: ControllerLoop,
+    cl: ControllerLoop,
     idle_timeout: Duration,
     realtime_scheduling: bool,
 ) -> Result<LoopCounters, String> {
-    if realtime_scheduling {
+    run_with(cl, &RunSettings::new(idle_timeout, realtime_scheduling))
+}
+
+/// Runs the controller until the plant's last state, a shutdown request (SIGINT /
+/// SIGTERM, see [`shm_types::rt::install_shutdown_handler`]), or until no state came for
+/// `settings.idle_timeout` (an error). Reports on stderr, once per episode: the plant's
+/// state gone stale (the controller then sends nothing) and back, the fixture faded out
+/// for want of a fresh intent (plain admittance) and back.
+pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCounters, String> {
+    if settings.realtime_scheduling {
         if let Some(w) = rt::try_realtime(79).warning("controller") {
             eprintln!("{w}");
         }
     }
+    let fade_end = cl.controller().config().fixture.fade_end_age;
     let mut last = rt::monotonic_ns();
+    let mut stale = false;
+    let mut had_fresh_intent = false;
+    let mut faded = false;
+    let mut sessions = 0;
     loop {
-        match cl.poll().map_err(|e| e.to_string())? {
+        if rt::shutdown_requested() {
+            eprintln!(
+                "controller: {}: shutting down",
+                rt::signal_name(rt::shutdown_signal())
+            );
+            return Ok(cl.counters());
+        }
+        let polled = cl.poll().map_err(|e| e.to_string())?;
+        if polled != Poll::Idle {
+            last = rt::monotonic_ns();
+            let state = *cl.last_state().expect("answered a state");
+            let c = cl.counters();
+            if stale || c.sessions != sessions {
+                eprintln!(
+                    "controller: plant state {} of session {}{}; commanding again",
+                    state.sequence,
+                    state.session,
+                    if c.sessions != sessions && sessions > 0 {
+                        " (a new session: reset)"
+                    } else {
+                        ""
+                    }
+                );
+                stale = false;
+                sessions = c.sessions;
+            }
+            // The fixture's intent: fresh, or aged past the fade (plain admittance).
+            let intent_age = cl
+                .usable_intent()
+                .map_or(f64::INFINITY, |i| (state.time - i.time).max(0.0));
+            if intent_age < fade_end {
+                if faded {
+                    eprintln!(
+                        "controller: intent fresh again at state {} (intent {}); fixture back",
+                        state.sequence,
+                        cl.usable_intent().map_or(0, |i| i.sequence)
+                    );
+                }
+                had_fresh_intent = true;
+                faded = false;
+            } else if had_fresh_intent && !faded {
+                faded = true;
+                eprintln!(
+                    "controller: no fresh intent: fixture faded out at state {} (intent {}, \
+                     {:.1} ms old); plain admittance",
+                    state.sequence,
+                    cl.usable_intent().map_or(u64::MAX, |i| i.sequence),
+                    intent_age * 1e3
+                );
+            }
+        }
+        match polled {
             Poll::EndOfRun => return Ok(cl.counters()),
-            Poll::Answered => last = rt::monotonic_ns(),
+            Poll::Answered => {}
             Poll::Idle => {
-                if rt::monotonic_ns() - last > idle_timeout.as_nanos() as u64 {
+                let idle = rt::monotonic_ns() - last;
+                if !stale && idle > settings.stale_after.as_nanos() as u64 {
+                    stale = true;
+                    match cl.last_state() {
+                        Some(s) => eprintln!(
+                            "controller: plant state stale: last state {} of session {}, \
+                             {:.0} ms ago; sending no commands, waiting for the plant (idle \
+                             timeout {:?})",
+                            s.sequence,
+                            s.session,
+                            idle as f64 / 1e6,
+                            settings.idle_timeout
+                        ),
+                        None => {
+                            // Not started yet: nothing stale to report.
+                        }
+                    }
+                }
+                if idle > settings.idle_timeout.as_nanos() as u64 {
                     return Err(format!(
-                        "no plant state for {idle_timeout:?} (answered {})",
+                        "no plant state for {:?} (answered {})",
+                        settings.idle_timeout,
                         cl.counters().answered
                     ));
                 }
                 cl.ports()
                     .state
-                    .wait(Duration::from_millis(100))
+                    .wait(Duration::from_millis(10))
                     .map_err(|e| e.to_string())?;
             }
         }

@@ -56,9 +56,14 @@ struct RunArgs {
     /// Model JSON written by `recognizer train` (with a task layer, x,y,z channels).
     #[arg(long)]
     model: PathBuf,
-    /// Exit with an error when no plant state comes for this many seconds.
+    /// Exit with an error when no plant state comes for this many seconds (the plant is
+    /// gone and did not come back).
     #[arg(long, default_value_t = 30.0)]
     idle_timeout: f64,
+    /// Report the plant's state as stale (once, on stderr) after this many seconds without
+    /// a state.
+    #[arg(long, default_value_t = 0.05)]
+    stale_after: f64,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
@@ -71,14 +76,32 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
     if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
         return Err("--idle-timeout must be positive".into());
     }
+    if !(a.stale_after.is_finite() && a.stale_after > 0.0) {
+        return Err("--stale-after must be positive".into());
+    }
+    shm_types::rt::install_shutdown_handler()
+        .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let node = shm_types::services::node("recognizer").map_err(|e| e.to_string())?;
     let rl = RecognizerLoop::new(&model, &node, &names).map_err(|e| e.to_string())?;
-    let (processed, overruns) = process::run(
+    let c = process::run_with(
         rl,
         std::time::Duration::from_secs_f64(a.idle_timeout),
+        std::time::Duration::from_secs_f64(a.stale_after),
         !a.no_rt,
     )?;
-    eprintln!("recognizer: {processed} states processed, {overruns} overruns skipped");
+    eprintln!(
+        "recognizer: {} states processed, {} overruns skipped, {} rejected (tool position); \
+         dropped: {} duplicate, {} out-of-order, {} stale-session states; {} sessions, {} \
+         non-finite estimates",
+        c.processed,
+        c.overruns,
+        c.rejected_states,
+        c.duplicates,
+        c.out_of_order,
+        c.stale_sessions,
+        c.sessions,
+        c.nonfinite_estimates
+    );
     Ok(())
 }
 

@@ -8,11 +8,26 @@
 //!
 //! [`RecognizerLoop::poll`] is the non-blocking, allocation-free tick body; [`run`] adds the
 //! waiting.
+//!
+//! ## Faults and bad input
+//!
+//! - Every state passes the [`SessionGate`]: a duplicate, an out-of-order state or one of
+//!   an older plant session is dropped (no intent published) and counted
+//!   ([`RecognizerCounts`]); a state of a newer session (a restarted plant) **resets the
+//!   LHMM** and the running log-likelihood, and is processed as the stream's first sample.
+//! - A state whose tool position is not finite or lies beyond [`MAX_TOOL_POSITION_M`] is
+//!   not fed to the LHMM (`rejected_states`); the intent for it is still published (the
+//!   previous estimate, for this state's sequence), so a lockstep plant is not held up.
+//! - The published probabilities are always finite: should the LHMM ever produce a
+//!   non-finite estimate it is reset and the prior is published (`nonfinite_estimates`).
+//! - The plant gone: [`run`] reports the stale state once (last sequence, age) and waits
+//!   for a plant until the idle timeout; SIGINT / SIGTERM end it cleanly (status 0).
 
 use crate::lhmm::{Lhmm, OnlineLhmm};
 use shm_types::messages::{state_flags, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, RecognizerPorts, ServiceNames};
+use shm_types::session::{Admit, SessionGate};
 use shm_types::task::{MAX_GESTEMES, MAX_TASK_STATES};
 use std::time::Duration;
 
@@ -38,13 +53,41 @@ pub enum Poll {
     EndOfRun,
 }
 
+/// A tool position farther than this from the base (any coordinate, m) is refused as
+/// implausible: no arm reaches it, and such values would only feed the front-end overflow.
+pub const MAX_TOOL_POSITION_M: f64 = 100.0;
+
+/// What the recogniser has seen and refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecognizerCounts {
+    /// States processed (an intent published for each).
+    pub processed: u64,
+    /// States skipped because a newer one was already waiting (the recogniser fell behind).
+    pub overruns: u64,
+    /// States whose tool position was not finite or implausible: not fed to the LHMM (their
+    /// intent repeats the previous estimate).
+    pub rejected_states: u64,
+    /// States dropped (no intent): the same sequence number as the last one.
+    pub duplicates: u64,
+    /// States dropped (no intent): a smaller sequence number than the last one.
+    pub out_of_order: u64,
+    /// States dropped (no intent): from an older plant session.
+    pub stale_sessions: u64,
+    /// Plant sessions seen; each new one reset the LHMM.
+    pub sessions: u64,
+    /// Estimates that were not finite (the LHMM was reset, the prior published instead).
+    pub nonfinite_estimates: u64,
+}
+
 /// The recogniser's side of the loop.
 pub struct RecognizerLoop {
     engine: OnlineLhmm,
     ports: RecognizerPorts,
     message: IntentMsg,
-    processed: u64,
-    overruns: u64,
+    initial: IntentMsg,
+    gate: SessionGate,
+    last_state: Option<PlantStateMsg>,
+    counts: RecognizerCounts,
 }
 
 impl RecognizerLoop {
@@ -73,19 +116,44 @@ impl RecognizerLoop {
                 model.bank.front.channels
             )));
         }
-        let message = IntentMsg {
+        let mut message = IntentMsg {
             state_count: s as u32,
             gesteme_count: k as u32,
             confidence: 1.0,
             ..IntentMsg::default()
         };
+        let engine = OnlineLhmm::new(model);
+        let e = engine.estimate();
+        message.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
+        message.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
         Ok(RecognizerLoop {
-            engine: OnlineLhmm::new(model),
+            engine,
             ports: RecognizerPorts::open(node, names)?,
             message,
-            processed: 0,
-            overruns: 0,
+            initial: message,
+            gate: SessionGate::default(),
+            last_state: None,
+            counts: RecognizerCounts::default(),
         })
+    }
+
+    /// Everything counted so far.
+    pub fn stats(&self) -> RecognizerCounts {
+        self.counts
+    }
+
+    /// The last state processed, if any.
+    pub fn last_state(&self) -> Option<&PlantStateMsg> {
+        self.last_state.as_ref()
+    }
+
+    /// Back to the start of a stream: the LHMM, the running log-likelihood, the prior as
+    /// the estimate (the overrun count is kept).
+    fn reset_stream(&mut self) {
+        self.engine.reset();
+        let overruns = self.message.overruns;
+        self.message = self.initial;
+        self.message.overruns = overruns;
     }
 
     /// The ports (for waiting on them).
@@ -95,49 +163,91 @@ impl RecognizerLoop {
 
     /// States processed, and states skipped as overruns.
     pub fn counts(&self) -> (u64, u64) {
-        (self.processed, self.overruns)
+        (self.counts.processed, self.counts.overruns)
     }
 
     /// Processes the newest waiting state, if any. Non-blocking, allocation-free.
     pub fn poll(&mut self) -> Result<Poll, ChannelError> {
         let mut newest: Option<PlantStateMsg> = None;
+        let mut new_session = false;
         while let Some(s) = self.ports.state.receive()? {
+            match self.gate.admit(s.session, s.sequence) {
+                Admit::NewSession => new_session = true,
+                Admit::Next => {}
+                Admit::Duplicate => {
+                    self.counts.duplicates += 1;
+                    continue;
+                }
+                Admit::OutOfOrder => {
+                    self.counts.out_of_order += 1;
+                    continue;
+                }
+                Admit::StaleSession => {
+                    self.counts.stale_sessions += 1;
+                    continue;
+                }
+            }
             if newest.is_some() {
-                self.overruns += 1;
+                self.counts.overruns += 1;
             }
             newest = Some(s);
         }
         let Some(state) = newest else {
             return Ok(Poll::Idle);
         };
-        let started = rt::monotonic_ns();
-        self.engine.push_sample(&state.tool_position);
-        let e = self.engine.estimate();
-        let m = &mut self.message;
-        if e.symbols > m.symbols && e.confidence > 0.0 {
-            // A new symbol: its c_t joins the running log-likelihood.
-            m.log_likelihood += e.confidence.ln();
+        if new_session {
+            self.counts.sessions += 1;
+            self.reset_stream();
         }
-        m.cusum_statistic = self
-            .engine
-            .bank()
-            .cusum()
-            .map_or(0.0, |c| c.statistic());
+        let started = rt::monotonic_ns();
+        let plausible = state
+            .tool_position
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_TOOL_POSITION_M);
+        if plausible {
+            self.engine.push_sample(&state.tool_position);
+        } else {
+            self.counts.rejected_states += 1;
+        }
+        let e = self.engine.estimate();
+        let finite = e.confidence.is_finite()
+            && e.state_probs.iter().all(|p| p.is_finite())
+            && e.gesteme_probs.iter().all(|p| p.is_finite());
+        if !finite {
+            // Never a NaN on the channel: start the stream over and publish the prior.
+            self.counts.nonfinite_estimates += 1;
+            self.reset_stream();
+        } else if plausible {
+            let m = &mut self.message;
+            if e.symbols > m.symbols && e.confidence > 0.0 {
+                // A new symbol: its c_t joins the running log-likelihood.
+                m.log_likelihood += e.confidence.ln();
+            }
+            m.cusum_statistic = self
+                .engine
+                .bank()
+                .cusum()
+                .map_or(0.0, |c| c.statistic());
+            if e.symbols > 0 {
+                m.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
+                m.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
+            }
+            m.symbols = e.symbols;
+            m.confidence = e.confidence;
+            m.gesteme = e.gesteme as u32;
+            m.most_probable = e.state.unwrap_or(0) as u32;
+            m.cusum_alarm = e.alarm as u32;
+        }
+        let m = &mut self.message;
         m.sequence = state.sequence;
         m.time = state.time;
-        m.symbols = e.symbols;
-        m.overruns = self.overruns;
-        m.confidence = e.confidence;
-        m.gesteme = e.gesteme as u32;
-        m.most_probable = e.state.unwrap_or(0) as u32;
-        m.cusum_alarm = e.alarm as u32;
-        m.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
-        m.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
+        m.overruns = self.counts.overruns;
         let now = rt::monotonic_ns();
         m.compute_ns = now - started;
         m.send_ns = now;
         self.ports.intent.send(m)?;
-        self.processed += 1;
+        self.counts.processed += 1;
+        self.last_state = Some(state);
         Ok(if state.flags & state_flags::END_OF_RUN != 0 {
             Poll::EndOfRun
         } else {
@@ -149,27 +259,84 @@ impl RecognizerLoop {
 /// Runs until the plant's last state, or until no state came for `idle_timeout` (an
 /// error). Returns (processed, overruns).
 pub fn run(
-    mut rl: RecognizerLoop,
+    rl: RecognizerLoop,
     idle_timeout: Duration,
     realtime_scheduling: bool,
 ) -> Result<(u64, u64), String> {
+    let c = run_with(rl, idle_timeout, Duration::from_millis(50), realtime_scheduling)?;
+    Ok((c.processed, c.overruns))
+}
+
+/// Runs until the plant's last state, a shutdown request (SIGINT / SIGTERM, see
+/// [`shm_types::rt::install_shutdown_handler`]), or until no state came for `idle_timeout`
+/// (an error). Reports the plant's state stale (once, after `stale_after` without one) and
+/// back on stderr.
+pub fn run_with(
+    mut rl: RecognizerLoop,
+    idle_timeout: Duration,
+    stale_after: Duration,
+    realtime_scheduling: bool,
+) -> Result<RecognizerCounts, String> {
     if realtime_scheduling {
         if let Some(w) = rt::try_realtime(78).warning("recognizer") {
             eprintln!("{w}");
         }
     }
     let mut last = rt::monotonic_ns();
+    let mut stale = false;
+    let mut sessions = 0;
     loop {
-        match rl.poll().map_err(|e| e.to_string())? {
-            Poll::EndOfRun => return Ok(rl.counts()),
-            Poll::Published => last = rt::monotonic_ns(),
+        if rt::shutdown_requested() {
+            eprintln!(
+                "recognizer: {}: shutting down",
+                rt::signal_name(rt::shutdown_signal())
+            );
+            return Ok(rl.stats());
+        }
+        let polled = rl.poll().map_err(|e| e.to_string())?;
+        if polled != Poll::Idle {
+            last = rt::monotonic_ns();
+            let c = rl.stats();
+            if stale || c.sessions != sessions {
+                let s = rl.last_state().expect("processed a state");
+                eprintln!(
+                    "recognizer: plant state {} of session {}{}",
+                    s.sequence,
+                    s.session,
+                    if c.sessions != sessions && sessions > 0 {
+                        " (a new session: LHMM reset)"
+                    } else {
+                        ""
+                    }
+                );
+                stale = false;
+                sessions = c.sessions;
+            }
+        }
+        match polled {
+            Poll::EndOfRun => return Ok(rl.stats()),
+            Poll::Published => {}
             Poll::Idle => {
-                if rt::monotonic_ns() - last > idle_timeout.as_nanos() as u64 {
+                let idle = rt::monotonic_ns() - last;
+                if !stale && idle > stale_after.as_nanos() as u64 {
+                    if let Some(s) = rl.last_state() {
+                        stale = true;
+                        eprintln!(
+                            "recognizer: plant state stale: last state {} of session {}, \
+                             {:.0} ms ago; waiting for the plant (idle timeout {:?})",
+                            s.sequence,
+                            s.session,
+                            idle as f64 / 1e6,
+                            idle_timeout
+                        );
+                    }
+                }
+                if idle > idle_timeout.as_nanos() as u64 {
                     return Err(format!("no plant state for {idle_timeout:?}"));
                 }
                 rl.ports()
                     .state
-                    .wait(Duration::from_millis(100))
+                    .wait(Duration::from_millis(10))
                     .map_err(|e| e.to_string())?;
             }
         }

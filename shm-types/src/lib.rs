@@ -18,7 +18,9 @@
 //! - [`services`]: the service names under a per-run prefix and the channel ends
 //!   ([`services::Outbox`], [`services::Inbox`]) every process opens.
 //! - [`rt`]: one monotonic clock for all processes, absolute sleeps, `mlockall` and
-//!   `SCHED_FIFO`.
+//!   `SCHED_FIFO`, the SIGINT / SIGTERM shutdown flag.
+//! - [`session`]: the rule by which a reader of the state channel accepts, drops or
+//!   restarts on a state (plant sessions, duplicate and out-of-order sequence numbers).
 //!
 //! Units are SI (metres, radians, newtons, seconds) and the frame is the robot's base frame
 //! unless a field says otherwise.
@@ -30,4 +32,5 @@ pub mod kinematics;
 pub mod messages;
 pub mod rt;
 pub mod services;
+pub mod session;
 pub mod task;

@@ -74,9 +74,14 @@ struct RunArgs {
     /// Controller configuration JSON (every field optional).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Exit with an error when no plant state comes for this many seconds.
+    /// Exit with an error when no plant state comes for this many seconds (the plant is
+    /// gone and did not come back).
     #[arg(long, default_value_t = 30.0)]
     idle_timeout: f64,
+    /// Report the plant's state as stale (once, on stderr) after this many seconds without
+    /// a state.
+    #[arg(long, default_value_t = 0.05)]
+    stale_after: f64,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
@@ -114,20 +119,35 @@ fn run(a: &RunArgs) -> Result<(), String> {
     if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
         return Err("--idle-timeout must be positive".into());
     }
+    if !(a.stale_after.is_finite() && a.stale_after > 0.0) {
+        return Err("--stale-after must be positive".into());
+    }
+    shm_types::rt::install_shutdown_handler()
+        .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
     let ctl =
         Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
     let cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
         .map_err(|e| e.to_string())?;
-    let counters = process::run(
-        cl,
-        std::time::Duration::from_secs_f64(a.idle_timeout),
-        !a.no_rt,
-    )?;
+    let settings = process::RunSettings {
+        idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout),
+        stale_after: std::time::Duration::from_secs_f64(a.stale_after),
+        realtime_scheduling: !a.no_rt,
+    };
+    let c = process::run_with(cl, &settings)?;
     eprintln!(
-        "controller: {} states answered, {} skipped, {} intents",
-        counters.answered, counters.skipped_states, counters.intents
+        "controller: {} states answered, {} skipped, {} intents, {} halts sent; dropped: {} \
+         duplicate, {} out-of-order, {} stale-session states, {} foreign intents; {} sessions",
+        c.answered,
+        c.skipped_states,
+        c.intents,
+        c.halts_sent,
+        c.duplicates,
+        c.out_of_order,
+        c.stale_sessions,
+        c.foreign_intents,
+        c.sessions
     );
     Ok(())
 }
