@@ -99,7 +99,8 @@ struct RunArgs {
     /// Directory for ticks.csv and plant.json.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Seconds to wait for the peers to connect and, in lockstep, for each answer.
+    /// Seconds to wait for the peers to connect and, in lockstep, for each answer (then the
+    /// arm is halted, the records written and the run ends with an error).
     #[arg(long, default_value_t = 20.0)]
     peer_timeout: f64,
     /// Where the arm starts: at the start of the path (joint positions by IK, the tool
@@ -376,10 +377,23 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
         out: args.out.clone(),
         realtime_scheduling: !args.no_rt,
     };
+    shm_types::rt::install_shutdown_handler()
+        .map_err(|e| usage(format!("cannot install the SIGINT/SIGTERM handler: {e}")))?;
     let counters = process::run(config, &options).map_err(|e| usage(e.to_string()))?;
     eprintln!(
-        "plant-sim: {} ticks, {} deadline misses, {} commands missing",
-        counters.ticks, counters.deadline_misses, counters.commands_missing
+        "plant-sim: {} ticks, {} deadline misses, {} commands missing, {} watchdog halts in \
+         {} episodes (worst {} ticks after the last command); commands refused: {} \
+         non-finite, {} duplicate, {} out-of-order, {} foreign",
+        counters.ticks,
+        counters.deadline_misses,
+        counters.commands_missing,
+        counters.watchdog_halts,
+        counters.watchdog_trips,
+        counters.worst_halt_delay_ticks,
+        counters.commands_rejected,
+        counters.duplicate_commands,
+        counters.out_of_order_commands,
+        counters.foreign_commands
     );
     Ok(())
 }

@@ -9,8 +9,9 @@
 //! - **`realtime`**: absolute deadlines every period (`t₀ + n·T`, no drift); the command is
 //!   waited for until the tick's deadline, one period after the state was published; one
 //!   that has not arrived by then is a *deadline miss* (so is, in lockstep, a command that
-//!   took longer than a period) and the plant applies the newest command it has; when the newest command is more
-//!   than [`WATCHDOG_TICKS`] ticks old the plant halts the arm (flag `WATCHDOG_HALT`).
+//!   took longer than a period) and the plant applies the newest command it has; when the
+//!   newest command is [`WATCHDOG_TICKS`] or more ticks old the plant halts the arm (flag
+//!   `WATCHDOG_HALT`; see *Faults* below).
 //!
 //! Per tick the plant records (into memory allocated before the first tick) what the run
 //! summary needs: the sensor-to-command latency (state published → command received, one
@@ -22,6 +23,31 @@
 //! [`PlantLoop`] holds the tick's pieces as non-blocking, allocation-free methods
 //! ([`PlantLoop::publish`], [`PlantLoop::collect`], [`PlantLoop::step`]) so that a test
 //! can drive them with a counting allocator; [`run`] adds the waiting.
+//!
+//! ## Faults
+//!
+//! - **The controller gone (realtime).** The command for state *L* is applied on the step
+//!   from *L*; on the step from *L + 1* the plant still applies it (one late command is a
+//!   deadline miss, not a fault); on the step from *L + 2* — [`WATCHDOG_TICKS`] after the
+//!   last command — it halts the arm (zero applied velocity), and keeps it halted until a
+//!   fresh command comes. Every state published after a watchdog halt carries
+//!   `WATCHDOG_HALT`; the halted ticks are counted (`watchdog_halts`), each episode once
+//!   (`watchdog_trips`, with the worst delay in ticks from the last command to the halt),
+//!   and [`run`] writes one stderr line per episode. A restarted controller's commands are
+//!   applied at once.
+//! - **The controller or recogniser gone (lockstep).** The plant waits
+//!   [`RunOptions::peer_timeout`] for the tick's command and intent; then it halts the arm
+//!   (one watchdog step), publishes a last state with `END_OF_RUN | WATCHDOG_HALT`, writes
+//!   its records and ends with [`RunError::Peer`] (non-zero exit) saying which answer is
+//!   missing.
+//! - **Bad commands.** A command for a state not yet published (another session's
+//!   leftover) is refused (`foreign_commands`); one with the sequence of the newest command
+//!   already received is a duplicate (`duplicate_commands`), one older than it out of order
+//!   (`out_of_order_commands`) — neither replaces the newest. A non-finite velocity or an
+//!   unknown mode is refused and treated as a halt (`commands_rejected`).
+//! - **SIGINT / SIGTERM** (after [`shm_types::rt::install_shutdown_handler`]): the plant
+//!   publishes a last state with `END_OF_RUN` (the controller and recogniser end too),
+//!   writes its records and returns normally.
 
 use crate::operator::Phase;
 use crate::plant::{CommandMode, JointCommand, Plant, PlantConfig, PlantError};
@@ -33,7 +59,9 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Duration;
 
-/// Ticks a realtime plant goes on with the newest command before it halts the arm.
+/// Ticks after its last command at which a realtime plant halts the arm: the command
+/// answering state *L* is applied on the steps from *L* and *L + 1*; the step from
+/// *L + `WATCHDOG_TICKS`* is a halt.
 pub const WATCHDOG_TICKS: u64 = 2;
 
 /// How the plant paces the loop.
@@ -113,6 +141,14 @@ pub struct TickRecord {
     pub command_intent_sequence: u64,
     /// The command for this state came after the tick's deadline (or never).
     pub missed: bool,
+    /// This tick's step was a watchdog halt (no fresh command).
+    pub watchdog: bool,
+    /// The step from this state halted the arm (a halt command, a refused command or the
+    /// watchdog).
+    pub halted: bool,
+    /// Largest |applied joint velocity| of this state (what the previous step applied),
+    /// rad/s.
+    pub applied_max: f64,
 }
 
 /// Counters of a plant run.
@@ -130,6 +166,16 @@ pub struct PlantCounters {
     pub watchdog_halts: u64,
     /// Commands received that answered no state the plant still waited for (late ones).
     pub late_commands: u64,
+    /// Watchdog episodes: times the arm was halted after commands stopped.
+    pub watchdog_trips: u64,
+    /// The largest delay, in ticks, from the last command's state to the watchdog's halt.
+    pub worst_halt_delay_ticks: u64,
+    /// Commands with the sequence of the newest command already received (ignored).
+    pub duplicate_commands: u64,
+    /// Commands older than the newest already received (ignored).
+    pub out_of_order_commands: u64,
+    /// Commands answering a state not yet published (another session's; refused).
+    pub foreign_commands: u64,
 }
 
 /// The plant's side of the loop, tick by tick.
@@ -147,6 +193,9 @@ pub struct PlantLoop {
     counters: PlantCounters,
     got_command: bool,
     got_intent: bool,
+    watchdog_active: bool,
+    trip_pending: Option<(u64, u64)>,
+    force_halt: bool,
 }
 
 impl PlantLoop {
@@ -179,12 +228,41 @@ impl PlantLoop {
             counters: PlantCounters::default(),
             got_command: false,
             got_intent: false,
+            watchdog_active: false,
+            trip_pending: None,
+            force_halt: false,
         })
     }
 
     /// The ports (for waiting on them).
     pub fn ports(&self) -> &PlantPorts {
         &self.ports
+    }
+
+    /// The plant's session (`CLOCK_MONOTONIC` ns at start-up; see `PlantStateMsg::session`).
+    pub fn session(&self) -> u64 {
+        self.message.session
+    }
+
+    /// The sequence number of the current state.
+    pub fn sequence(&self) -> u64 {
+        self.message.sequence
+    }
+
+    /// Whether the arm is held halted by the watchdog now.
+    pub fn watchdog_active(&self) -> bool {
+        self.watchdog_active
+    }
+
+    /// A watchdog episode that began since the last call: (the last command's state, the
+    /// halted state). For the process's log line, outside the tick body.
+    pub fn take_watchdog_trip(&mut self) -> Option<(u64, u64)> {
+        self.trip_pending.take()
+    }
+
+    /// The newest command received, if any.
+    pub fn newest_command(&self) -> Option<&CommandMsg> {
+        self.newest_command.as_ref()
     }
 
     /// When the current state was published, ns.
@@ -222,7 +300,12 @@ impl PlantLoop {
         m.sensor_age = 0.0;
         m.joint_status = s.joint_status;
         m.sensor_status = s.sensor_status;
-        m.flags = flags;
+        m.flags = flags
+            | if self.watchdog_active {
+                state_flags::WATCHDOG_HALT
+            } else {
+                0
+            };
         m.raw_counts = s.raw_counts;
         m.filter_id = s.filter;
         m.rejected_commands = s.rejected_commands;
@@ -243,6 +326,9 @@ impl PlantLoop {
             reasons: 0,
             command_intent_sequence: u64::MAX,
             missed: false,
+            watchdog: false,
+            halted: false,
+            applied_max: s.applied_commands.iter().fold(0.0, |a, v| a.max(v.abs())),
         };
         self.got_command = false;
         self.got_intent = false;
@@ -258,6 +344,21 @@ impl PlantLoop {
         let seq = self.message.sequence;
         while let Some(c) = self.ports.command.receive()? {
             let now = rt::monotonic_ns();
+            if c.sequence > seq {
+                // No controller answers a state before it is published: another session's.
+                self.counters.foreign_commands += 1;
+                continue;
+            }
+            if let Some(n) = &self.newest_command {
+                if c.sequence == n.sequence {
+                    self.counters.duplicate_commands += 1;
+                    continue;
+                }
+                if c.sequence < n.sequence {
+                    self.counters.out_of_order_commands += 1;
+                    continue;
+                }
+            }
             if c.sequence == seq {
                 self.got_command = true;
                 self.current.latency_ns = now.saturating_sub(self.message.publish_ns);
@@ -279,9 +380,7 @@ impl PlantLoop {
                     }
                 }
             }
-            if self.newest_command.is_none_or(|n| c.sequence >= n.sequence) {
-                self.newest_command = Some(c);
-            }
+            self.newest_command = Some(c);
         }
         while let Some(i) = self.ports.intent.receive()? {
             if i.sequence == seq {
@@ -321,7 +420,8 @@ impl PlantLoop {
             }
         }
         let command = match &self.newest_command {
-            Some(c) if c.sequence + WATCHDOG_TICKS >= seq => {
+            Some(c) if !self.force_halt && c.sequence + WATCHDOG_TICKS > seq => {
+                self.watchdog_active = false;
                 if c.mode == command_mode::HALT {
                     JointCommand::halt()
                 } else if c.is_valid_velocity() {
@@ -334,16 +434,38 @@ impl PlantLoop {
                     JointCommand::halt()
                 }
             }
-            _ => {
+            newest => {
                 self.counters.watchdog_halts += 1;
+                self.current.watchdog = true;
+                if !self.watchdog_active {
+                    self.watchdog_active = true;
+                    // An episode: commands had come and stopped (before the first command
+                    // the arm simply waits, halted).
+                    if let Some(c) = newest {
+                        self.counters.watchdog_trips += 1;
+                        let delay = seq.saturating_sub(c.sequence);
+                        self.counters.worst_halt_delay_ticks =
+                            self.counters.worst_halt_delay_ticks.max(delay);
+                        self.trip_pending = Some((c.sequence, seq));
+                    }
+                }
                 JointCommand::halt()
             }
         };
+        self.current.halted = command.mode == CommandMode::Halt;
         if self.records.len() < self.records.capacity() {
             self.records.push(self.current);
         }
         self.counters.ticks += 1;
         self.plant.step(&command);
+    }
+
+    /// Ends the current tick with a watchdog halt whatever the newest command (lockstep:
+    /// an answer never came). Allocation-free.
+    pub fn halt_step(&mut self) {
+        self.force_halt = true;
+        self.step();
+        self.force_halt = false;
     }
 
     /// The records so far.
@@ -410,7 +532,8 @@ pub struct RunOptions {
     pub clock: Clock,
     /// Ticks to run.
     pub ticks: u64,
-    /// How long to wait for the peers to connect, and (lockstep) for an answer.
+    /// How long to wait for the peers to connect, and (lockstep) for an answer before the
+    /// plant halts the arm and ends the run.
     pub peer_timeout: Duration,
     /// Where to write `ticks.csv` and `plant.json` (none: no files).
     pub out: Option<std::path::PathBuf>,
@@ -418,12 +541,43 @@ pub struct RunOptions {
     pub realtime_scheduling: bool,
 }
 
-/// Runs the plant for `options.ticks` ticks and writes its records.
+/// How a plant run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// Every tick ran.
+    Complete,
+    /// SIGINT / SIGTERM (or [`rt::request_shutdown`]) asked for a shutdown.
+    Shutdown,
+    /// Lockstep: an answer did not come within the peer timeout; the arm was halted.
+    PeerTimeout,
+}
+
+impl RunEnd {
+    /// `complete`, `shutdown` or `peer_timeout` (in `plant.json`).
+    pub fn name(self) -> &'static str {
+        match self {
+            RunEnd::Complete => "complete",
+            RunEnd::Shutdown => "shutdown",
+            RunEnd::PeerTimeout => "peer_timeout",
+        }
+    }
+}
+
+/// Runs the plant for `options.ticks` ticks (or until a shutdown request) and writes its
+/// records. In lockstep, an answer missing for `options.peer_timeout` halts the arm, ends
+/// the run with its records written, and returns [`RunError::Peer`].
 pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, RunError> {
     let node = shm_types::services::node("plant")?;
     let mut pl = PlantLoop::new(config, &node, &options.names, options.ticks)?;
     let t_wait = rt::monotonic_ns();
     while !pl.peers_connected() {
+        if rt::shutdown_requested() {
+            eprintln!(
+                "plant-sim: {} before the peers connected: shutting down",
+                rt::signal_name(rt::shutdown_signal())
+            );
+            return Ok(pl.finish());
+        }
         if rt::monotonic_ns() - t_wait > options.peer_timeout.as_nanos() as u64 {
             return Err(RunError::Peer(format!(
                 "the controller and recogniser did not connect within {:?}",
@@ -437,12 +591,15 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
             eprintln!("{w}");
         }
     }
+    eprintln!("plant-sim: session {} started", pl.session());
     let period = pl.period_ns();
     let t0 = rt::monotonic_ns() + 5_000_000;
     if options.clock == Clock::Realtime {
         rt::sleep_until_ns(t0);
     }
     pl.publish(0)?;
+    let mut end = RunEnd::Complete;
+    let mut timeout_reason = String::new();
     for n in 0..options.ticks {
         match options.clock {
             Clock::Lockstep => {
@@ -452,14 +609,20 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                     if c && i {
                         break;
                     }
-                    if rt::monotonic_ns() - started > options.peer_timeout.as_nanos() as u64 {
-                        return Err(RunError::Peer(format!(
-                            "tick {n}: no {} within {:?}",
-                            if c { "intent" } else { "command" },
-                            options.peer_timeout
-                        )));
+                    if rt::shutdown_requested() {
+                        break;
                     }
-                    let inbox_wait = Duration::from_millis(50);
+                    if rt::monotonic_ns() - started > options.peer_timeout.as_nanos() as u64 {
+                        end = RunEnd::PeerTimeout;
+                        timeout_reason = format!(
+                            "tick {n}: no {} within {:?} (the {} is gone?)",
+                            if c { "intent" } else { "command" },
+                            options.peer_timeout,
+                            if c { "recogniser" } else { "controller" }
+                        );
+                        break;
+                    }
+                    let inbox_wait = Duration::from_millis(10);
                     if !c {
                         pl.ports().command.wait(inbox_wait)?;
                     } else {
@@ -482,7 +645,35 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                 }
             }
         }
+        if end == RunEnd::PeerTimeout {
+            // Halt the arm: the watchdog's step (no stale command is applied), then a last
+            // state that says so and ends the run.
+            pl.halt_step();
+            eprintln!(
+                "plant-sim: {timeout_reason}: arm halted (watchdog), run ended at state {}",
+                pl.sequence() + 1
+            );
+            pl.publish(state_flags::END_OF_RUN)?;
+            break;
+        }
+        if rt::shutdown_requested() {
+            end = RunEnd::Shutdown;
+            eprintln!(
+                "plant-sim: {} at tick {n}: shutting down",
+                rt::signal_name(rt::shutdown_signal())
+            );
+            // The last state tells the peers to end.
+            pl.publish(state_flags::END_OF_RUN)?;
+            break;
+        }
         pl.step();
+        if let Some((last, halted)) = pl.take_watchdog_trip() {
+            eprintln!(
+                "plant-sim: watchdog: no command since state {last}; arm halted at state \
+                 {halted} ({} ticks later; the controller is gone or late)",
+                halted - last
+            );
+        }
         if options.clock == Clock::Realtime {
             rt::sleep_until_ns(t0 + (n + 1) * period);
         }
@@ -498,7 +689,12 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     pl.collect()?;
     let counters = pl.finish();
     if let Some(dir) = &options.out {
-        write_records(dir, pl.records(), &counters, options, period)?;
+        write_records(dir, pl.records(), &counters, options, period, end)?;
+    }
+    if end == RunEnd::PeerTimeout {
+        return Err(RunError::Peer(format!(
+            "{timeout_reason}; the arm was halted (records written)"
+        )));
     }
     Ok(counters)
 }
@@ -509,6 +705,7 @@ fn write_records(
     counters: &PlantCounters,
     options: &RunOptions,
     period_ns: u64,
+    end: RunEnd,
 ) -> Result<(), RunError> {
     let werr = |path: &Path| {
         let path = path.display().to_string();
@@ -527,7 +724,8 @@ fn write_records(
     };
     let mut text = String::from(
         "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
-         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
+         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence,\
+         watchdog,halted,applied_max,publish_ns",
     );
     for k in 0..MAX_TASK_STATES {
         text.push_str(&format!(",p{k}"));
@@ -535,7 +733,7 @@ fn write_records(
     writeln!(w, "{text}").map_err(werr(&path))?;
     for r in records {
         let mut line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.sequence,
             r.time,
             r.tool[0],
@@ -553,7 +751,11 @@ fn write_records(
             r.intent_state,
             r.reasons,
             r.missed as u8,
-            opt(r.command_intent_sequence)
+            opt(r.command_intent_sequence),
+            r.watchdog as u8,
+            r.halted as u8,
+            r.applied_max,
+            r.publish_ns
         );
         for p in r.state_probs {
             line.push_str(&format!(",{p}"));
@@ -571,6 +773,12 @@ fn write_records(
         "commands_rejected": counters.commands_rejected,
         "watchdog_halts": counters.watchdog_halts,
         "late_commands": counters.late_commands,
+        "watchdog_trips": counters.watchdog_trips,
+        "worst_halt_delay_ticks": counters.worst_halt_delay_ticks,
+        "duplicate_commands": counters.duplicate_commands,
+        "out_of_order_commands": counters.out_of_order_commands,
+        "foreign_commands": counters.foreign_commands,
+        "ended": end.name(),
     });
     let path = dir.join("plant.json");
     std::fs::write(
