@@ -371,15 +371,22 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             let c = cl.counters();
             if stale || c.sessions != sessions {
                 eprintln!(
-                    "controller: plant state {} of session {}{}; commanding again",
+                    "controller: plant state {} of session {}{}",
                     state.sequence,
                     state.session,
                     if c.sessions != sessions && sessions > 0 {
-                        " (a new session: reset)"
+                        " (a new session: reset); commanding again"
+                    } else if stale {
+                        "; commanding again"
                     } else {
                         ""
                     }
                 );
+                if c.sessions != sessions {
+                    // A new session starts without an intent: nothing has faded yet.
+                    had_fresh_intent = false;
+                    faded = false;
+                }
                 stale = false;
                 sessions = c.sessions;
             }

@@ -195,7 +195,7 @@ pub struct PlantLoop {
     got_intent: bool,
     watchdog_active: bool,
     trip_pending: Option<(u64, u64)>,
-    force_halt: bool,
+    force_halt: Option<bool>,
 }
 
 impl PlantLoop {
@@ -230,7 +230,7 @@ impl PlantLoop {
             got_intent: false,
             watchdog_active: false,
             trip_pending: None,
-            force_halt: false,
+            force_halt: None,
         })
     }
 
@@ -420,7 +420,8 @@ impl PlantLoop {
             }
         }
         let command = match &self.newest_command {
-            Some(c) if !self.force_halt && c.sequence + WATCHDOG_TICKS > seq => {
+            _ if self.force_halt == Some(false) => JointCommand::halt(),
+            Some(c) if self.force_halt.is_none() && c.sequence + WATCHDOG_TICKS > seq => {
                 self.watchdog_active = false;
                 if c.mode == command_mode::HALT {
                     JointCommand::halt()
@@ -463,9 +464,17 @@ impl PlantLoop {
     /// Ends the current tick with a watchdog halt whatever the newest command (lockstep:
     /// an answer never came). Allocation-free.
     pub fn halt_step(&mut self) {
-        self.force_halt = true;
+        self.force_halt = Some(true);
         self.step();
-        self.force_halt = false;
+        self.force_halt = None;
+    }
+
+    /// Ends the current tick with a halt that is not the watchdog's (a shutdown: the arm
+    /// stops, then the last state goes out). Allocation-free.
+    pub fn final_halt_step(&mut self) {
+        self.force_halt = Some(false);
+        self.step();
+        self.force_halt = None;
     }
 
     /// The records so far.
@@ -662,7 +671,9 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                 "plant-sim: {} at tick {n}: shutting down",
                 rt::signal_name(rt::shutdown_signal())
             );
-            // The last state tells the peers to end.
+            // Stop the arm; the last state (a new sequence number, not a repeat the peers
+            // would drop as a duplicate) tells the peers to end.
+            pl.final_halt_step();
             pl.publish(state_flags::END_OF_RUN)?;
             break;
         }

@@ -223,11 +223,7 @@ impl RecognizerLoop {
                 // A new symbol: its c_t joins the running log-likelihood.
                 m.log_likelihood += e.confidence.ln();
             }
-            m.cusum_statistic = self
-                .engine
-                .bank()
-                .cusum()
-                .map_or(0.0, |c| c.statistic());
+            m.cusum_statistic = self.engine.bank().cusum().map_or(0.0, |c| c.statistic());
             if e.symbols > 0 {
                 m.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
                 m.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
@@ -263,7 +259,12 @@ pub fn run(
     idle_timeout: Duration,
     realtime_scheduling: bool,
 ) -> Result<(u64, u64), String> {
-    let c = run_with(rl, idle_timeout, Duration::from_millis(50), realtime_scheduling)?;
+    let c = run_with(
+        rl,
+        idle_timeout,
+        Duration::from_millis(50),
+        realtime_scheduling,
+    )?;
     Ok((c.processed, c.overruns))
 }
 

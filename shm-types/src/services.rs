@@ -36,13 +36,13 @@ use crate::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use core::fmt::Debug;
 use core::time::Duration;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::service::builder::publish_subscribe::{
-    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
-};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 
 /// Subscribers per channel (controller, recogniser, plant's recorder, a monitor).
 pub const MAX_SUBSCRIBERS: usize = 4;

@@ -129,7 +129,13 @@ mod tests {
         assert_eq!(g.current(), Some((8, 0)));
         let c = g.counts();
         assert_eq!(
-            (c.accepted, c.duplicates, c.out_of_order, c.stale_sessions, c.sessions),
+            (
+                c.accepted,
+                c.duplicates,
+                c.out_of_order,
+                c.stale_sessions,
+                c.sessions
+            ),
             (3, 1, 1, 1, 2)
         );
     }
