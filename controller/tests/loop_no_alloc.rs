@@ -15,7 +15,8 @@ use plant_sim::process::{start_at, PlantLoop};
 use recognizer::process::RecognizerLoop;
 use shm_types::alloc_counter::{count_allocations, CountingAllocator};
 use shm_types::arm::ArmDescription;
-use shm_types::services::{node, unique_run_prefix, ServiceNames};
+use shm_types::messages::{CommandMsg, IntentMsg};
+use shm_types::services::{node, unique_run_prefix, Inbox, ServiceNames};
 use shm_types::task::TaskDescription;
 use std::process::Command;
 
@@ -108,4 +109,68 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     assert!(records.iter().any(|r| r.intent_state >= 0));
     assert_eq!(ctl.counters().answered, ticks);
     assert_eq!(rec.counts(), (ticks, 0));
+
+    // What iceoryx2 allocates when a publisher meets a new subscriber (its connection is
+    // set up on the next send): a monitor subscribes to `command` and `intent`, one tick.
+    let tick = |plant: &mut PlantLoop, ctl: &mut ControllerLoop, rec: &mut RecognizerLoop| {
+        let (r, a_pub) = allocations(|| plant.publish(0));
+        r.unwrap();
+        let (r, a_ctl) = allocations(|| ctl.poll());
+        assert_eq!(r.unwrap(), Poll::Answered);
+        let (r, a_rec) = allocations(|| rec.poll());
+        r.unwrap();
+        let (r, a_col) = allocations(|| {
+            let got = plant.collect();
+            plant.step();
+            got
+        });
+        assert_eq!(r.unwrap(), (true, true));
+        [a_pub, a_ctl, a_rec, a_col]
+    };
+    let monitor_commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
+    let monitor_intents: Inbox<IntentMsg> = Inbox::open(&node, &names.intent).unwrap();
+    let connect = tick(&mut plant, &mut ctl, &mut rec);
+    assert!(connect[1] > 1 && connect[2] > 1, "{connect:?}");
+    assert_eq!(
+        tick(&mut plant, &mut ctl, &mut rec),
+        [1, 1, 1, 0],
+        "after the connect"
+    );
+    drop((monitor_commands, monitor_intents));
+
+    // A restarted plant (a new session): the controller's and the recogniser's session
+    // resets, and the ticks after them, allocate nothing of their own: the first tick costs
+    // exactly iceoryx2's connection to the new plant's subscribers, then one per send.
+    drop(plant);
+    let mut config = PlantConfig::new(task.clone());
+    config.start = start_at(&config.arm, task.trained_path().point_at(0.0));
+    let mut plant = PlantLoop::new(config, &node, &names, 2000).unwrap();
+    // The first tick's sends connect to the new plant's subscribers (and drop the dead
+    // one's): iceoryx2's, like the monitor's connect above; the resets themselves are
+    // measured alone below (the recogniser's `OnlineLhmm::reset` in recognizer/tests/no_alloc.rs).
+    let first = tick(&mut plant, &mut ctl, &mut rec);
+    assert!(first[0] == 1 && first[3] == 0, "{first:?}");
+    assert!(first[1] > 1 && first[2] > 1, "{first:?}");
+    let mut counted = [0u64; 4];
+    for _ in 1..2000 {
+        for (c, a) in counted.iter_mut().zip(tick(&mut plant, &mut ctl, &mut rec)) {
+            *c += a;
+        }
+    }
+    assert_eq!(counted, [1999, 1999, 1999, 0], "after the session change");
+    assert_eq!(ctl.counters().sessions, 2);
+    assert_eq!(rec.stats().sessions, 2);
+    assert_eq!(ctl.counters().out_of_order + ctl.counters().duplicates, 0);
+
+    // The controller's session reset alone, after it has run.
+    let mut alone = Controller::new(
+        ControllerConfig::with_mode(AssistMode::Adaptive),
+        ArmDescription::powercube(),
+        &task,
+    )
+    .unwrap();
+    let input = controller::ControllerInput::at_rest(1, 0.001, ArmDescription::powercube().home);
+    alone.tick(&input);
+    let ((), n) = allocations(|| alone.reset());
+    assert_eq!(n, 0, "Controller::reset allocates");
 }
