@@ -118,7 +118,7 @@ fn bad_states_and_intents_are_dropped_or_halted_and_counted_never_a_nan_command(
     let node = node("bad-input-test").unwrap();
     let ctl = Controller::new(
         ControllerConfig::with_mode(AssistMode::Adaptive),
-        arm.clone(),
+        arm,
         &task,
     )
     .unwrap();
