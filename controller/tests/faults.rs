@@ -443,11 +443,19 @@ fn controller_killed_the_realtime_plant_halts_within_two_ticks_and_says_why() {
         col(&h, "watchdog"),
         col(&h, "applied_max"),
     );
-    let published = col(&h, "publish_ns");
-    // The halt after the kill (a stall of the noisy machine may have tripped it before).
+    // The halt after the kill (a stall of the noisy machine may have tripped it before):
+    // after the last command the monitor saw before the kill.
+    let before_kill = seen
+        .commands
+        .iter()
+        .filter(|c| c.at < killed)
+        .map(|c| c.sequence as usize)
+        .max()
+        .unwrap();
     let first_halt = rows
         .iter()
-        .position(|r| r[wd] == "1" && r[published].parse::<u64>().unwrap() + 3_000_000 > killed)
+        .enumerate()
+        .position(|(i, r)| i > before_kill && r[wd] == "1")
         .expect("the watchdog halted the arm");
     let last_answered = rows[..first_halt]
         .iter()
@@ -474,8 +482,22 @@ fn controller_killed_the_realtime_plant_halts_within_two_ticks_and_says_why() {
         .iter()
         .filter(|s| s.flags & state_flags::WATCHDOG_HALT != 0)
         .collect();
-    assert!(!flagged.is_empty());
-    assert!(flagged.iter().all(|s| s.at > killed - 5_000_000));
+    assert!(flagged.iter().any(|s| s.at > killed));
+    // Held halted from the halt on: every later state says so and shows no motion (before
+    // the kill a stall of the noisy machine may have tripped the watchdog too; it recovered).
+    let last_free = seen
+        .states
+        .iter()
+        .rposition(|s| s.flags & state_flags::WATCHDOG_HALT == 0)
+        .unwrap();
+    let held = &seen.states[last_free + 1..];
+    assert!(held.len() > 100, "{} halted states", held.len());
+    assert!(held.iter().all(|s| s.applied_max == 0.0));
+    assert!(
+        seen.states[last_free].sequence <= first_halt as u64,
+        "the channel's last unhalted state {} comes before the recorded halt {first_halt}",
+        seen.states[last_free].sequence
+    );
     let j = plant_json(&out);
     assert!(j["watchdog_trips"].as_u64().unwrap() >= 1);
     assert!(j["worst_halt_delay_ticks"].as_u64().unwrap() <= 2);

@@ -735,16 +735,17 @@ fn write_records(
     };
     let mut text = String::from(
         "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
-         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence,\
-         watchdog,halted,applied_max,publish_ns",
+         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
     );
     for k in 0..MAX_TASK_STATES {
         text.push_str(&format!(",p{k}"));
     }
+    // Added by the fault handling; last, so that the columns before keep their places.
+    text.push_str(",watchdog,halted,applied_max");
     writeln!(w, "{text}").map_err(werr(&path))?;
     for r in records {
         let mut line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             r.sequence,
             r.time,
             r.tool[0],
@@ -762,15 +763,15 @@ fn write_records(
             r.intent_state,
             r.reasons,
             r.missed as u8,
-            opt(r.command_intent_sequence),
-            r.watchdog as u8,
-            r.halted as u8,
-            r.applied_max,
-            r.publish_ns
+            opt(r.command_intent_sequence)
         );
         for p in r.state_probs {
             line.push_str(&format!(",{p}"));
         }
+        line.push_str(&format!(
+            ",{},{},{}",
+            r.watchdog as u8, r.halted as u8, r.applied_max
+        ));
         writeln!(w, "{line}").map_err(werr(&path))?;
     }
     w.flush().map_err(werr(&path))?;
