@@ -317,6 +317,10 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     /// wake-ups. Returns whether any wake-up came. A signal that interrupts the wait (a
     /// shutdown request, see [`crate::rt::shutdown_requested`]) ends it early: no wake-up.
     pub fn wait(&self, timeout: Duration) -> Result<bool, ChannelError> {
+        // iceoryx2 0.10 waits with SO_RCVTIMEO in whole microseconds, and a zero timeval
+        // means "for ever": a timeout below 1 µs would block until the next wake-up, which
+        // never comes once the publisher is dead. Round up to the next microsecond.
+        let timeout = Duration::from_micros(timeout.as_nanos().div_ceil(1000) as u64);
         match self.listener.timed_wait(|_| {}, timeout) {
             Ok(n) => Ok(n > 0),
             Err(ListenerWaitError::InterruptSignal) => Ok(false),
@@ -484,5 +488,21 @@ mod tests {
         assert!(err.to_string().contains("contract versions differ"));
         // Refused at once, not after the retries meant for a service being created.
         assert!(started.elapsed() < Duration::from_millis(500));
+    }
+
+    #[test]
+    fn a_wait_shorter_than_a_microsecond_still_times_out() {
+        let names = ServiceNames::new(&unique_run_prefix("unitwait")).unwrap();
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let node = node("unit-wait").unwrap();
+            let inbox: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
+            let woke = [1, 500, 999].map(|ns| inbox.wait(Duration::from_nanos(ns)).unwrap());
+            let _ = done.send(woke);
+        });
+        let woke = finished
+            .recv_timeout(Duration::from_secs(10))
+            .expect("sub-microsecond waits return (not block for ever)");
+        assert_eq!(woke, [false; 3]);
     }
 }

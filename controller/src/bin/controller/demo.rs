@@ -40,6 +40,10 @@ pub struct DemoArgs {
     /// Recogniser model JSON (default: trained on the spot from three demonstrations).
     #[arg(long)]
     model: Option<PathBuf>,
+    /// Controller configuration JSON for `controller run --config` (every field optional;
+    /// `--assist` still sets the mode).
+    #[arg(long)]
+    config: Option<PathBuf>,
     /// Seed of the plant's noise and of the training demonstrations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -194,6 +198,19 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 .arg(&train)
                 .arg("--out")
                 .arg(&model);
+            // Composed inference with 10-state strictly left-right gestemes (each gesteme
+            // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
+            // small transition floor: the loop's operator keeps the trained order; other
+            // orders stay reachable, only slower. Chosen on loop runs of three seeds
+            // (docs: README, "What the assist does").
+            tr.args([
+                "--states",
+                "10",
+                "--max-jump",
+                "1",
+                "--task-transition-floor",
+                "1e-7",
+            ]);
             tr.args(["--seed", &a.seed.to_string()]);
             run_to_end(tr, "recognizer train")?;
             model
@@ -224,6 +241,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
     ctl.args(rt_flag);
+    if let Some(c) = &a.config {
+        ctl.arg("--config").arg(c);
+    }
     ctl.stdout(Stdio::null()).stderr(logs("controller")?);
     children.0.push((
         "controller".into(),
