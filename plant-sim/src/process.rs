@@ -308,7 +308,9 @@ impl PlantLoop {
             };
         m.raw_counts = s.raw_counts;
         m.filter_id = s.filter;
-        m.rejected_commands = s.rejected_commands;
+        // The loop refuses a bad command before the simulation sees it (it steps with a
+        // halt instead): both counts together are the plant's refusals.
+        m.rejected_commands = s.rejected_commands + self.counters.commands_rejected;
         self.current = TickRecord {
             sequence: s.sequence,
             time: s.time,

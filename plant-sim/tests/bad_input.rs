@@ -183,6 +183,7 @@ fn bad_commands_are_refused_and_counted_and_never_reach_a_joint() {
                         state.applied_commands
                     );
                 }
+                prop_assert_eq!(state.rejected_commands, e.rejected, "the state's own count");
                 let watchdog = !matches!(*newest, Some((n, _)) if n + WATCHDOG_TICKS > seq);
                 prop_assert_eq!(state.flags & state_flags::WATCHDOG_HALT != 0, watchdog);
             }
