@@ -15,9 +15,8 @@
 //! point of the example: it is the loop's clock (absolute deadlines), it publishes a state
 //! every tick with a fresh session and sequence numbers from 0, it applies the newest
 //! command, halts when commands stop (the watchdog, [`WATCHDOG_TICKS`]), refuses and counts
-//! non-finite or unknown-mode commands, and ends with an `END_OF_RUN` state. One duty is
-//! missing: SIGINT / SIGTERM end it at once (the default action) instead of with a last
-//! `END_OF_RUN` state, since `shm-types` has no shutdown handler on this branch yet.
+//! non-finite or unknown-mode commands, and ends with an `END_OF_RUN` state — also on
+//! SIGINT / SIGTERM (`shm_types::rt::install_shutdown_handler`), after halting the motors.
 //!
 //! The tick logic is [`ConstantPoseRobot`], free of channels and clocks so that it can be
 //! tested directly; the `example-driver` binary (`src/main.rs`) adds the iceoryx2 ports
@@ -79,6 +78,8 @@ pub enum Halt {
     Refused,
     /// No command, or the newest is more than [`WATCHDOG_TICKS`] ticks old.
     Watchdog,
+    /// The driver is shutting down (SIGINT / SIGTERM).
+    Shutdown,
 }
 
 /// What the robot's motors did on the last tick.
@@ -261,6 +262,11 @@ impl ConstantPoseRobot {
     /// The newest command taken (valid or not).
     pub fn newest_command(&self) -> Option<&CommandMsg> {
         self.newest.as_ref()
+    }
+
+    /// Halts every module now (shut-down): the next state reports them standing.
+    pub fn halt(&mut self) {
+        self.applied = Applied::Halted(Halt::Shutdown);
     }
 
     /// Ends the tick of the newest state: applies the newest command (or halts) and moves on

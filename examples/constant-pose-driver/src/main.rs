@@ -25,8 +25,8 @@ use std::time::Duration;
         controller run --prefix myrun --clock realtime --assist off &\n  \
         recognizer run --prefix myrun --model model.json &\n  \
         example-driver --run myrun --rate 1000 --duration 10\n\n\
-        SIGTERM and SIGINT end the driver at once (their default action); the next process \
-        to start on the machine removes what it left in shared memory."
+        SIGINT and SIGTERM end the run cleanly: the motors halt and the next state, the \
+        last, carries END_OF_RUN."
 )]
 struct Cli {
     /// Run prefix of the loop's iceoryx2 services (teleop/<PREFIX>/…): the controller's
@@ -105,6 +105,10 @@ fn run(cli: &Cli) -> Result<(), String> {
 
     // Start-up: a node (removing what dead nodes left behind), the plant's three ports,
     // then wait for the peers before the first state.
+    // SIGINT / SIGTERM only set a flag; the tick loop ends the run with END_OF_RUN.
+    if let Err(e) = rt::install_shutdown_handler() {
+        eprintln!("example-driver: no shutdown handler ({e}); a signal ends the driver at once");
+    }
     let node = services::node("example-driver").map_err(|e| e.to_string())?;
     let ports = PlantPorts::open(&node, &names).map_err(|e| e.to_string())?;
     let state_readers = if cli.no_recognizer { 1 } else { 2 };
@@ -134,9 +138,16 @@ fn run(cli: &Cli) -> Result<(), String> {
     let mut report = Report::default();
     let t0 = rt::monotonic_ns() + 5_000_000;
     let channel = |e: services::ChannelError| e.to_string();
+    let mut last = ticks;
     for n in 0..=ticks {
         rt::sleep_until_ns(t0 + n * period_ns);
-        let flags = if n == ticks {
+        let stop = rt::shutdown_requested();
+        if stop {
+            // Halt the motors first: the last state reports them standing.
+            robot.halt();
+            eprintln!("example-driver: shutting down at state {n}");
+        }
+        let flags = if n == ticks || stop {
             state_flags::END_OF_RUN
         } else {
             0
@@ -145,7 +156,8 @@ fn run(cli: &Cli) -> Result<(), String> {
             .state
             .send(&robot.state(flags, rt::monotonic_ns()))
             .map_err(channel)?;
-        if n == ticks {
+        if n == ticks || stop {
+            last = n;
             break;
         }
         // Collect the answer to state n until the next deadline.
@@ -177,8 +189,8 @@ fn run(cli: &Cli) -> Result<(), String> {
     }
     // Late answers to the last states (the command answering END_OF_RUN among them).
     std::thread::sleep(Duration::from_millis(20));
-    drain(&ports, &mut robot, &mut report, ticks)?;
-    print_report(cli, &robot, &report, ticks);
+    drain(&ports, &mut robot, &mut report, last)?;
+    print_report(cli, &robot, &report, last);
     Ok(())
 }
 

@@ -1,7 +1,7 @@
 //! The example driver as the plant of the real loop: `example-driver`, `controller run` and
 //! `recognizer run` as three processes on real iceoryx2 channels (a fresh run prefix, a
 //! watchdog, children always killed and reaped). The controller is SIGKILLed half-way; the
-//! driver's watchdog must halt the robot.
+//! driver's watchdog must halt the robot. And SIGTERM ends the driver with a last END_OF_RUN state.
 
 use serde_json::Value;
 use shm_types::messages::PlantStateMsg;
@@ -253,4 +253,86 @@ fn the_driver_has_help_and_refuses_bad_options_with_a_message() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
+    let dir = bin_dir();
+    let out = dir
+        .join("driver-tests")
+        .join(format!("sigterm-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    std::fs::create_dir_all(&out).unwrap();
+    let prefix = unique_run_prefix("driver-term");
+    let log = |name: &str| Stdio::from(std::fs::File::create(out.join(name)).unwrap());
+    let mut children = Children(Vec::new());
+    children.0.push(
+        Command::new(dir.join("controller"))
+            .args(["run", "--prefix", &prefix, "--clock", "realtime"])
+            .args(["--assist", "off", "--no-rt", "--idle-timeout", "20"])
+            .stdout(Stdio::null())
+            .stderr(log("controller.log"))
+            .spawn()
+            .unwrap(),
+    );
+    children.0.push(
+        Command::new(dir.join("example-driver"))
+            .args(["--run", &prefix, "--duration", "60", "--no-recognizer"])
+            .args(["--peer-timeout", "20", "--json"])
+            .stdout(Stdio::piped())
+            .stderr(log("driver.log"))
+            .spawn()
+            .unwrap(),
+    );
+    let node = services::node("driver-term-test").unwrap();
+    let names = ServiceNames::new(&prefix).unwrap();
+    let monitor: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
+    let started = Instant::now();
+    let limit = Duration::from_secs(60);
+    let mut newest: Option<PlantStateMsg> = None;
+    while newest.is_none_or(|s| s.sequence < 300) {
+        assert!(started.elapsed() < limit, "no state 300; logs in {}", out.display());
+        monitor.wait(Duration::from_millis(20)).unwrap();
+        while let Some(s) = monitor.receive().unwrap() {
+            newest = Some(s);
+        }
+    }
+    let pid = children.0[1].id() as i32;
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    let mut end = None;
+    while end.is_none() {
+        assert!(
+            started.elapsed() < limit,
+            "the driver did not end on SIGTERM; logs in {}",
+            out.display()
+        );
+        while let Some(s) = monitor.receive().unwrap() {
+            newest = Some(s);
+        }
+        end = children.0[1].try_wait().unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    while let Some(s) = monitor.receive().unwrap() {
+        newest = Some(s);
+    }
+    assert!(end.unwrap().success(), "exit status {end:?}; logs in {}", out.display());
+    let last = newest.unwrap();
+    assert_ne!(last.flags & shm_types::messages::state_flags::END_OF_RUN, 0);
+    assert!(last.sequence < 60_000, "ended early, at {}", last.sequence);
+    // The last state reports the motors halted.
+    assert!(last
+        .joint_status
+        .iter()
+        .all(|s| s & shm_types::messages::joint_status::HALTED != 0));
+    // The controller saw the END_OF_RUN and ended too.
+    let controller_end = Instant::now();
+    while children.0[0].try_wait().unwrap().is_none() {
+        assert!(
+            controller_end.elapsed() < Duration::from_secs(10),
+            "the controller did not stop on END_OF_RUN"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(children.0[0].try_wait().unwrap().unwrap().success());
 }
