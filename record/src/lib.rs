@@ -1,0 +1,145 @@
+//! MCAP recordings of the assistive teleoperation loop.
+//!
+//! A recording holds the loop's three channels and, from the simulator, its ground truth:
+//!
+//! | topic | message | log time | publish time |
+//! |---|---|---|---|
+//! | `/teleop/state` | [`PlantStateMsg`] | `publish_ns` | simulated `time` |
+//! | `/teleop/command` | [`CommandMsg`] | `send_ns` | simulated `time` of the state answered |
+//! | `/teleop/intent` | [`IntentMsg`] | `send_ns` | simulated `time` of the state used |
+//! | `/teleop/truth` | [`Truth`] (simulator only) | the state's `publish_ns` | simulated `time` |
+//!
+//! Log times are `CLOCK_MONOTONIC` nanoseconds (one clock for every process of the
+//! machine), publish times simulated nanoseconds (`round(time · 10⁹)`). Messages are JSON
+//! (`message_encoding = "json"`) with one JSON Schema per channel (`encoding = "jsonschema"`),
+//! so Foxglove opens the file and decodes every field; chunks are zstd-compressed. A
+//! metadata record named [`METADATA_NAME`] holds the contract version, the rate, the clock,
+//! the task (its name and its JSON, so that a plot can draw the reference path) and the
+//! recording tool with its version ([`RecordingInfo`]).
+//!
+//! [`Recorder`] writes a file synchronously; [`BackgroundRecorder`] does so on a writer
+//! thread fed through a preallocated bounded channel, for the plant's tick path (which
+//! then copies plain `Copy` structs and allocates nothing). [`read`] gives back typed
+//! messages, each channel in log order, and refuses a file of another contract version, a
+//! malformed file and a file that is not MCAP.
+//!
+//! ```
+//! use shm_types::messages::{CommandMsg, PlantStateMsg};
+//! use teleop_record::{read_bytes, Recorder, RecordingInfo};
+//! let mut file = std::io::Cursor::new(Vec::new());
+//! let mut rec = Recorder::new(&mut file, &RecordingInfo::new("doc", "lockstep", 1000.0, "planar")).unwrap();
+//! let state = PlantStateMsg { sequence: 7, time: 0.007, publish_ns: 123, ..Default::default() };
+//! rec.state(&state).unwrap();
+//! rec.command(&CommandMsg { sequence: 7, send_ns: 130, ..Default::default() }).unwrap();
+//! rec.finish().unwrap();
+//! let recording = read_bytes(file.get_ref()).unwrap();
+//! assert_eq!(recording.states, vec![state]);
+//! assert_eq!(recording.commands[0].sequence, 7);
+//! assert_eq!(recording.info.task_name, "planar");
+//! ```
+
+#![warn(missing_docs)]
+
+mod background;
+mod json;
+mod read;
+mod write;
+
+pub use background::{BackgroundRecorder, Entry, Overflow, RecorderStats, TickTap};
+pub use read::{read, read_bytes, ReadError, Recording};
+pub use write::{RecordCounts, Recorder, WriteError};
+
+pub use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
+
+/// Topic of the plant state channel.
+pub const TOPIC_STATE: &str = "/teleop/state";
+/// Topic of the command channel.
+pub const TOPIC_COMMAND: &str = "/teleop/command";
+/// Topic of the intent channel.
+pub const TOPIC_INTENT: &str = "/teleop/intent";
+/// Topic of the simulator's ground truth.
+pub const TOPIC_TRUTH: &str = "/teleop/truth";
+/// Name of the recording's metadata record.
+pub const METADATA_NAME: &str = "teleop";
+/// The MCAP profile written in the header (none of the well-known ones applies).
+pub const PROFILE: &str = "teleop";
+
+/// The simulator's ground truth of one tick (what a real plant does not know).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Truth {
+    /// Sequence number of the state.
+    pub sequence: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// The task state (sub-task) the operator performs, −1 when none.
+    pub sub_task: i32,
+    /// The operator's phase: 0 following, 1 deviating, 2 returning, 3 done (plant-sim's
+    /// `operator::Phase`).
+    pub phase: u8,
+    /// The operator's hand force on the tool, base frame, N.
+    pub hand_force: [f64; 3],
+    /// The operator follows the reference path (phase following, on a sub-task): the ticks
+    /// the summary's tracking error counts.
+    pub following: bool,
+}
+
+/// The name of a [`Truth::phase`] value.
+pub fn phase_name(phase: u8) -> &'static str {
+    match phase {
+        0 => "following",
+        1 => "deviating",
+        2 => "returning",
+        _ => "done",
+    }
+}
+
+/// What a recording says about its run (the metadata record).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingInfo {
+    /// The message contract's version ([`CONTRACT_VERSION`] when written by this build).
+    pub contract_version: u32,
+    /// Tick rate, Hz.
+    pub rate_hz: f64,
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// The task's name (a builtin name or the task file given).
+    pub task_name: String,
+    /// The task description's JSON (none: only the name is known).
+    pub task_json: Option<String>,
+    /// The tool that wrote the file, e.g. `plant-sim run`.
+    pub tool: String,
+    /// That tool's version.
+    pub tool_version: String,
+}
+
+impl RecordingInfo {
+    /// Info for `tool` at this crate's version, contract [`CONTRACT_VERSION`], no task JSON.
+    pub fn new(tool: &str, clock: &str, rate_hz: f64, task_name: &str) -> RecordingInfo {
+        RecordingInfo {
+            contract_version: CONTRACT_VERSION,
+            rate_hz,
+            clock: clock.to_string(),
+            task_name: task_name.to_string(),
+            task_json: None,
+            tool: tool.to_string(),
+            tool_version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    }
+
+    /// The task description: from the embedded JSON, else by builtin name.
+    pub fn task(&self) -> Result<shm_types::task::TaskDescription, shm_types::task::TaskError> {
+        match &self.task_json {
+            Some(j) => shm_types::task::TaskDescription::from_json_str(j, "the recording"),
+            None => shm_types::task::TaskDescription::builtin(&self.task_name),
+        }
+    }
+}
+
+/// Simulated seconds as MCAP publish time, ns (non-finite or negative: 0).
+pub(crate) fn sim_ns(time: f64) -> u64 {
+    if time.is_finite() && time > 0.0 {
+        (time * 1e9).round() as u64
+    } else {
+        0
+    }
+}

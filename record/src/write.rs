@@ -1,0 +1,179 @@
+//! Writing a recording: [`Recorder`].
+
+use crate::json::{self, CommandJson, IntentJson, StateJson, TruthJson};
+use crate::{sim_ns, RecordingInfo, Truth, METADATA_NAME, PROFILE};
+use crate::{TOPIC_COMMAND, TOPIC_INTENT, TOPIC_STATE, TOPIC_TRUTH};
+use mcap::records::{MessageHeader, Metadata};
+use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+/// Why a recording could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// The file could not be created.
+    #[error("cannot create {path}: {source}")]
+    Create {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (an I/O error underneath, usually).
+    #[error("writing the MCAP recording: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// A message could not be serialised.
+    #[error("serialising a message: {0}")]
+    Json(#[from] serde_json::Error),
+    /// The writer thread panicked or went away.
+    #[error("the recording's writer thread failed")]
+    Thread,
+}
+
+/// Messages written per channel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RecordCounts {
+    /// `state` messages.
+    pub states: u64,
+    /// `command` messages.
+    pub commands: u64,
+    /// `intent` messages.
+    pub intents: u64,
+    /// `truth` messages.
+    pub truths: u64,
+}
+
+/// Writes one recording: call a method per message, then [`Recorder::finish`].
+pub struct Recorder<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    channels: [u16; 4],
+    counts: RecordCounts,
+    buffer: Vec<u8>,
+}
+
+impl<W: Write + Seek> Recorder<W> {
+    /// Starts a recording on `w`: header, schemas, channels, the metadata record.
+    pub fn new(w: W, info: &RecordingInfo) -> Result<Recorder<W>, WriteError> {
+        let options = mcap::WriteOptions::new()
+            .profile(PROFILE)
+            .compression(Some(mcap::Compression::Zstd))
+            // One thread: the machine's other cores belong to the loop.
+            .compression_threads(0);
+        let mut writer = options.create(w)?;
+        let empty = BTreeMap::new();
+        let mut channels = [0u16; 4];
+        for (i, (topic, name, schema)) in [
+            (TOPIC_STATE, "teleop.PlantState.v2", json::state_schema()),
+            (TOPIC_COMMAND, "teleop.Command.v2", json::command_schema()),
+            (TOPIC_INTENT, "teleop.Intent.v2", json::intent_schema()),
+            (TOPIC_TRUTH, "teleop.Truth.v2", json::truth_schema()),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
+            channels[i] = writer.add_channel(schema_id, topic, "json", &empty)?;
+        }
+        let mut metadata = BTreeMap::new();
+        metadata.insert(
+            "contract_version".to_string(),
+            info.contract_version.to_string(),
+        );
+        metadata.insert("rate_hz".to_string(), info.rate_hz.to_string());
+        metadata.insert("clock".to_string(), info.clock.clone());
+        metadata.insert("task_name".to_string(), info.task_name.clone());
+        if let Some(j) = &info.task_json {
+            metadata.insert("task_json".to_string(), j.clone());
+        }
+        metadata.insert("tool".to_string(), info.tool.clone());
+        metadata.insert("tool_version".to_string(), info.tool_version.clone());
+        writer.write_metadata(&Metadata {
+            name: METADATA_NAME.to_string(),
+            metadata,
+        })?;
+        Ok(Recorder {
+            writer,
+            channels,
+            counts: RecordCounts::default(),
+            buffer: Vec::with_capacity(4096),
+        })
+    }
+
+    fn put(&mut self, channel: usize, log_time: u64, publish_time: u64) -> Result<(), WriteError> {
+        let sequence = match channel {
+            0 => self.counts.states,
+            1 => self.counts.commands,
+            2 => self.counts.intents,
+            _ => self.counts.truths,
+        };
+        self.writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: self.channels[channel],
+                // MCAP's per-channel counter (wraps after 2³² messages; ours is in the JSON).
+                sequence: sequence as u32,
+                log_time,
+                publish_time,
+            },
+            &self.buffer,
+        )?;
+        match channel {
+            0 => self.counts.states += 1,
+            1 => self.counts.commands += 1,
+            2 => self.counts.intents += 1,
+            _ => self.counts.truths += 1,
+        }
+        Ok(())
+    }
+
+    /// Records a plant state.
+    pub fn state(&mut self, m: &PlantStateMsg) -> Result<(), WriteError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, &StateJson::from(m))?;
+        self.put(0, m.publish_ns, sim_ns(m.time))
+    }
+
+    /// Records a command.
+    pub fn command(&mut self, m: &CommandMsg) -> Result<(), WriteError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, &CommandJson::from(m))?;
+        self.put(1, m.send_ns, sim_ns(m.time))
+    }
+
+    /// Records an intent.
+    pub fn intent(&mut self, m: &IntentMsg) -> Result<(), WriteError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, &IntentJson::from(m))?;
+        self.put(2, m.send_ns, sim_ns(m.time))
+    }
+
+    /// Records the ground truth of a state published at `log_ns` (`CLOCK_MONOTONIC`).
+    pub fn truth(&mut self, t: &Truth, log_ns: u64) -> Result<(), WriteError> {
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, &TruthJson::from(t))?;
+        self.put(3, log_ns, sim_ns(t.time))
+    }
+
+    /// Messages written so far.
+    pub fn counts(&self) -> RecordCounts {
+        self.counts
+    }
+
+    /// Writes the summary section and the footer; returns the counts.
+    pub fn finish(mut self) -> Result<RecordCounts, WriteError> {
+        self.writer.finish()?;
+        let mut w = self.writer.into_inner();
+        w.flush().map_err(mcap::McapError::from)?;
+        Ok(self.counts)
+    }
+}
+
+impl Recorder<std::io::BufWriter<std::fs::File>> {
+    /// Starts a recording in a new file at `path`.
+    pub fn create(path: &std::path::Path, info: &RecordingInfo) -> Result<Self, WriteError> {
+        let file = std::fs::File::create(path).map_err(|source| WriteError::Create {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Recorder::new(std::io::BufWriter::new(file), info)
+    }
+}
