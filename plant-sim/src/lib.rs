@@ -18,6 +18,8 @@
 //!   sphere of the 3D task; clearance, contacts, contact force.
 //! - [`process`]: the plant process of the closed loop (`plant-sim run`): the loop's clock
 //!   over iceoryx2 channels, lockstep or realtime, with per-tick records.
+//! - [`recording`]: `--record FILE.mcap`, the run in MCAP (teleop-record) off the tick path.
+//! - [`replay`]: `plant-sim replay`, a recording played back as the plant.
 //! - [`plant`]: the tick — [`plant::Plant::step`] takes a [`plant::JointCommand`] and returns
 //!   the fixed-size [`plant::PlantState`], allocation-free and deterministic for a seed.
 //!
@@ -64,5 +66,7 @@ pub mod jr3;
 pub mod operator;
 pub mod plant;
 pub mod process;
+pub mod recording;
+pub mod replay;
 pub mod scene;
 pub mod synthetic;

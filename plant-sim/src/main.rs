@@ -64,6 +64,48 @@ enum Command {
             plant-sim run --prefix myrun --clock lockstep --duration 20 --out run/"
     )]
     Run(RunArgs),
+    /// Play a recording (`--record FILE.mcap`) back as the plant, so that `controller run`
+    /// and `recognizer run` re-run on recorded data; compare their answers with the
+    /// recorded ones.
+    #[command(
+        long_about = "Play a recording back as the plant.\n\n\
+            Publishes the recorded states on teleop/<prefix>/state with their sequence \
+            numbers and contents, a fresh session id and END_OF_RUN on the last, paced like \
+            `plant-sim run` (lockstep: the next state when the command and intent of this one \
+            arrived; realtime: every period). Start `controller run` and `recognizer run` on \
+            the same prefix (with the recording's task and model). Collects the new commands \
+            and intents and writes the comparison with the recorded ones to --out/replay.json \
+            (commands bit-identical, max |Δ joint velocity|, intent agreement); --record \
+            records the re-run.",
+        after_help = "Example:\n  \
+            controller demo --duration 5 --out out/loop   # records out/loop/run.mcap\n  \
+            recognizer run --prefix rp --model out/loop/model.json &\n  \
+            controller run --prefix rp --clock lockstep &\n  \
+            plant-sim replay out/loop/run.mcap --run rp --out out/replay"
+    )]
+    Replay(ReplayArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct ReplayArgs {
+    /// The recording (MCAP, from `plant-sim run --record` or `controller demo`).
+    file: PathBuf,
+    /// Run prefix of the iceoryx2 services (teleop/<prefix>/...) [default: a fresh one,
+    /// printed].
+    #[arg(long, value_name = "PREFIX")]
+    run: Option<String>,
+    /// Pacing: lockstep (deterministic) or realtime (the recording's rate).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Directory for replay.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Record the re-run in MCAP.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Seconds to wait for the peers to connect and, in lockstep, for each answer.
+    #[arg(long, default_value_t = 20.0)]
+    peer_timeout: f64,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -110,6 +152,10 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+    /// Record the run (state, command, intent and ground truth) in MCAP, readable in
+    /// Foxglove and by `plant-sim replay` and `teleop-plot`.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -197,6 +243,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Synth(args) => synth(&args),
         Command::Run(args) => run(&args),
+        Command::Replay(args) => replay(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -375,11 +422,69 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
         peer_timeout: std::time::Duration::from_secs_f64(args.peer_timeout),
         out: args.out.clone(),
         realtime_scheduling: !args.no_rt,
+        record: args
+            .record
+            .as_ref()
+            .map(|path| plant_sim::recording::RecordTo {
+                path: path.clone(),
+                task_name: args.task.clone(),
+                tool: "plant-sim run".into(),
+            }),
     };
     let counters = process::run(config, &options).map_err(|e| usage(e.to_string()))?;
     eprintln!(
         "plant-sim: {} ticks, {} deadline misses, {} commands missing",
         counters.ticks, counters.deadline_misses, counters.commands_missing
+    );
+    Ok(())
+}
+
+fn replay(args: &ReplayArgs) -> Result<(), SynthCommandError> {
+    let usage = SynthCommandError::Usage;
+    let recording = teleop_record::read(&args.file)
+        .map_err(|e| usage(format!("{}: {e}", args.file.display())))?;
+    let prefix = args
+        .run
+        .clone()
+        .unwrap_or_else(|| shm_types::services::unique_run_prefix("replay"));
+    let names = ServiceNames::new(&prefix).map_err(|e| usage(e.to_string()))?;
+    if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
+        return Err(usage("--peer-timeout must be positive".into()));
+    }
+    if args.run.is_none() {
+        eprintln!(
+            "plant-sim replay: run prefix {prefix} (start `controller run --prefix {prefix}` and \
+             `recognizer run --prefix {prefix}`)"
+        );
+    }
+    let options = plant_sim::replay::ReplayOptions {
+        names,
+        clock: match args.clock {
+            ClockArg::Lockstep => Clock::Lockstep,
+            ClockArg::Realtime => Clock::Realtime,
+        },
+        peer_timeout: std::time::Duration::from_secs_f64(args.peer_timeout),
+        out: args.out.clone(),
+        record: args
+            .record
+            .as_ref()
+            .map(|path| plant_sim::recording::RecordTo {
+                path: path.clone(),
+                task_name: recording.info.task_name.clone(),
+                tool: "plant-sim replay".into(),
+            }),
+    };
+    let r = plant_sim::replay::replay(&recording, &options).map_err(|e| usage(e.to_string()))?;
+    eprintln!(
+        "plant-sim replay: {} states; {} of {} commands compared bit-identical (max |dv| {:e} rad/s); \
+         intent agreement {}; {} deadline misses",
+        r.ticks,
+        r.commands_identical,
+        r.commands_compared,
+        r.max_joint_velocity_delta,
+        r.intent_agreement
+            .map_or("n/a".into(), |a| format!("{:.4}", a)),
+        r.deadline_misses
     );
     Ok(())
 }

@@ -67,6 +67,9 @@ pub enum RunError {
     /// The peers did not connect, or stopped answering in lockstep.
     #[error("{0}")]
     Peer(String),
+    /// Writing the MCAP recording failed.
+    #[error(transparent)]
+    Record(#[from] teleop_record::WriteError),
     /// Writing the run's records failed.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -147,6 +150,8 @@ pub struct PlantLoop {
     counters: PlantCounters,
     got_command: bool,
     got_intent: bool,
+    /// The recording's tap (`--record`): each tick's copies go to its writer thread.
+    recorder: Option<teleop_record::TickTap>,
 }
 
 impl PlantLoop {
@@ -179,7 +184,40 @@ impl PlantLoop {
             counters: PlantCounters::default(),
             got_command: false,
             got_intent: false,
+            recorder: None,
         })
+    }
+
+    /// Records every tick from now on into `tap` (see [`crate::recording`]).
+    pub fn set_recorder(&mut self, tap: teleop_record::TickTap) {
+        self.recorder = Some(tap);
+    }
+
+    /// Takes the recorder back (to finish the file).
+    pub fn take_recorder(&mut self) -> Option<teleop_record::TickTap> {
+        self.recorder.take()
+    }
+
+    /// Hands the current state, the newest command and intent and the truth to the
+    /// recorder (copies into its preallocated channel: no allocation).
+    fn record_tick(&mut self) {
+        if let Some(tap) = &mut self.recorder {
+            let r = &self.current;
+            let truth = teleop_record::Truth {
+                sequence: r.sequence,
+                time: r.time,
+                sub_task: r.sub_task,
+                phase: r.phase,
+                hand_force: r.hand_force,
+                following: r.phase == Phase::Following as u8 && r.sub_task >= 0,
+            };
+            tap.tick(
+                &self.message,
+                self.newest_command.as_ref(),
+                self.newest_intent.as_ref(),
+                Some(&truth),
+            );
+        }
     }
 
     /// The ports (for waiting on them).
@@ -342,6 +380,7 @@ impl PlantLoop {
         if self.records.len() < self.records.capacity() {
             self.records.push(self.current);
         }
+        self.record_tick();
         self.counters.ticks += 1;
         self.plant.step(&command);
     }
@@ -356,8 +395,9 @@ impl PlantLoop {
         self.counters
     }
 
-    /// Counts the commands that never arrived.
+    /// Counts the commands that never arrived (and records the last, unstepped state).
     pub fn finish(&mut self) -> PlantCounters {
+        self.record_tick();
         self.counters.commands_missing = self
             .records
             .iter()
@@ -416,12 +456,21 @@ pub struct RunOptions {
     pub out: Option<std::path::PathBuf>,
     /// Try mlockall and SCHED_FIFO.
     pub realtime_scheduling: bool,
+    /// Record the run in MCAP (`--record`).
+    pub record: Option<crate::recording::RecordTo>,
 }
 
 /// Runs the plant for `options.ticks` ticks and writes its records.
 pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, RunError> {
     let node = shm_types::services::node("plant")?;
+    let task_json = options.record.as_ref().map(|_| config.task.to_json());
+    let rate_hz = 1.0 / config.step_seconds;
     let mut pl = PlantLoop::new(config, &node, &options.names, options.ticks)?;
+    if let Some(to) = &options.record {
+        // Before SCHED_FIFO: the writer thread must not inherit it.
+        let tap = crate::recording::start(to, options.clock, rate_hz, task_json)?;
+        pl.set_recorder(tap);
+    }
     let t_wait = rt::monotonic_ns();
     while !pl.peers_connected() {
         if rt::monotonic_ns() - t_wait > options.peer_timeout.as_nanos() as u64 {
@@ -497,6 +546,9 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     std::thread::sleep(Duration::from_millis(20));
     pl.collect()?;
     let counters = pl.finish();
+    if let Some(tap) = pl.take_recorder() {
+        crate::recording::finish(tap, options.record.as_ref())?;
+    }
     if let Some(dir) = &options.out {
         write_records(dir, pl.records(), &counters, options, period)?;
     }

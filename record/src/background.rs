@@ -148,24 +148,21 @@ impl Drop for BackgroundRecorder {
 }
 
 /// The plant's tap: each tick it is handed the state, the newest command and intent and
-/// the truth; it records the state and truth, and each command and intent once (the first
-/// tick it is the newest).
+/// the truth (if known); it records the state and truth, and each command and intent once
+/// (the first tick it is the newest).
 pub struct TickTap {
     recorder: BackgroundRecorder,
     last_command: Option<u64>,
     last_intent: Option<u64>,
-    record_truth: bool,
 }
 
 impl TickTap {
-    /// A tap writing to `recorder`; `record_truth` false for a plant that has no truth
-    /// (a replay).
-    pub fn new(recorder: BackgroundRecorder, record_truth: bool) -> TickTap {
+    /// A tap writing to `recorder`.
+    pub fn new(recorder: BackgroundRecorder) -> TickTap {
         TickTap {
             recorder,
             last_command: None,
             last_intent: None,
-            record_truth,
         }
     }
 
@@ -175,7 +172,7 @@ impl TickTap {
         state: &PlantStateMsg,
         command: Option<&CommandMsg>,
         intent: Option<&IntentMsg>,
-        truth: &Truth,
+        truth: Option<&Truth>,
     ) {
         self.recorder.send(Entry::State(*state));
         if let Some(c) = command {
@@ -190,8 +187,8 @@ impl TickTap {
                 self.recorder.send(Entry::Intent(*i));
             }
         }
-        if self.record_truth {
-            self.recorder.send(Entry::Truth(*truth, state.publish_ns));
+        if let Some(t) = truth {
+            self.recorder.send(Entry::Truth(*t, state.publish_ns));
         }
     }
 

@@ -58,7 +58,8 @@ impl<W: Write + Seek> Recorder<W> {
             .profile(PROFILE)
             .compression(Some(mcap::Compression::Zstd))
             // One thread: the machine's other cores belong to the loop.
-            .compression_threads(0);
+            .compression_threads(0)
+            .compression_level(1);
         let mut writer = options.create(w)?;
         let empty = BTreeMap::new();
         let mut channels = [0u16; 4];

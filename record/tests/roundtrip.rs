@@ -257,12 +257,11 @@ fn the_background_recorder_is_lossless_when_blocking_and_counts_drops_otherwise(
         let path = dir.join(format!("{overflow:?}.mcap"));
         let mut tap = teleop_record::TickTap::new(
             BackgroundRecorder::spawn(&path, &info(), capacity, overflow).unwrap(),
-            true,
         );
         for k in 0..s.len() {
-            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), &t[k]);
+            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), Some(&t[k]));
             // The same newest command again next tick is not recorded twice.
-            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), &t[k]);
+            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), Some(&t[k]));
         }
         let stats = tap.finish().unwrap();
         let w = stats.written;

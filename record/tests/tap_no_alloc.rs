@@ -15,10 +15,8 @@ fn handing_a_tick_to_the_recorder_allocates_nothing() {
     for (overflow, capacity) in [(Overflow::Block, 8), (Overflow::Drop, 8)] {
         let path = dir.join(format!("{overflow:?}.mcap"));
         let info = RecordingInfo::new("no-alloc test", "lockstep", 1000.0, "planar");
-        let mut tap = TickTap::new(
-            BackgroundRecorder::spawn(&path, &info, capacity, overflow).unwrap(),
-            true,
-        );
+        let mut tap =
+            TickTap::new(BackgroundRecorder::spawn(&path, &info, capacity, overflow).unwrap());
         let mut state = PlantStateMsg::default();
         let mut command = CommandMsg::default();
         let mut intent = IntentMsg::default();
@@ -31,7 +29,7 @@ fn handing_a_tick_to_the_recorder_allocates_nothing() {
                     sequence: k,
                     ..Truth::default()
                 };
-                tap.tick(&state, Some(&command), Some(&intent), &truth);
+                tap.tick(&state, Some(&command), Some(&intent), Some(&truth));
             }
         });
         assert_eq!(allocations, 0, "{overflow:?}: allocations on the tick path");

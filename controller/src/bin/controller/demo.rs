@@ -10,7 +10,8 @@
 //!    on a fresh run prefix, under a watchdog; children are always killed and reaped, and
 //!    what dead nodes left in shared memory is removed.
 //! 4. Reads the plant's records and writes the run folder: `summary.json`, HdrHistogram
-//!    interval logs per stage, `path.png` and `state_probabilities.png`.
+//!    interval logs per stage, `path.png` and `state_probabilities.png`, and (unless
+//!    `--no-record`) the run's MCAP recording `run.mcap` (`--record` elsewhere).
 
 use crate::summary::{self, Summary};
 use crate::ClockArg;
@@ -65,6 +66,13 @@ pub struct DemoArgs {
     /// Do not try mlockall and SCHED_FIFO in the three processes.
     #[arg(long)]
     no_rt: bool,
+    /// Record the run in MCAP (state, command, intent, ground truth) at this file
+    /// [default: <out>/run.mcap].
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long, conflicts_with = "record")]
+    no_record: bool,
 }
 
 /// Kills and reaps the children however the launcher leaves.
@@ -241,6 +249,10 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         plant.arg("--deviation").arg(&a.deviation);
     }
     plant.arg("--out").arg(out).args(rt_flag);
+    if !a.no_record {
+        let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
+        plant.arg("--record").arg(file);
+    }
     plant.stdout(Stdio::null()).stderr(logs("plant")?);
     let started = Instant::now();
     children.0.push((
