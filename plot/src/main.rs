@@ -1,1 +1,70 @@
-fn main() {}
+//! `teleop-plot`: the paper-style plots of a run folder or an MCAP recording.
+
+use clap::Parser;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Draws the paper-style plots (Fig. 13/16/17) of a recorded run: lhmm.png (the log-
+/// likelihood and the normalised probability of each task state with the true sub-task
+/// shaded, and the gesteme layer's output), cusum.png (the CUSUM statistic, its alarms and
+/// the true change times) and tool_path.png (the tool path against the reference).
+#[derive(Debug, Parser)]
+#[command(
+    name = "teleop-plot",
+    version,
+    after_help = "Examples:\n  \
+        cargo run --release -p controller -- demo --out out/loop   # writes out/loop/run.mcap\n  \
+        cargo run --release -p teleop-plot -- out/loop\n  \
+        cargo run --release -p teleop-plot -- run.mcap --out plots/"
+)]
+struct Cli {
+    /// A run folder (holding run.mcap, as `controller demo` writes it) or an MCAP
+    /// recording (`plant-sim run --record`).
+    input: PathBuf,
+    /// Directory for the PNGs [default: the run folder, or the recording's folder].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The task file, when the recording neither embeds it nor names a builtin task.
+    #[arg(long)]
+    task: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    match run(&Cli::parse()) {
+        Ok(files) => {
+            for f in files {
+                println!("{}", f.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("teleop-plot: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: &Cli) -> Result<Vec<PathBuf>, String> {
+    let (file, default_out) = if cli.input.is_dir() {
+        (cli.input.join("run.mcap"), cli.input.clone())
+    } else {
+        let dir = cli
+            .input
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or_else(|| PathBuf::from("."), PathBuf::from);
+        (cli.input.clone(), dir)
+    };
+    let recording = teleop_record::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let task = match &cli.task {
+        Some(p) => shm_types::task::TaskDescription::load(p).map_err(|e| e.to_string())?,
+        None => recording.info.task().map_err(|e| {
+            format!(
+                "the recording's task {:?}: {e} (give it with --task FILE)",
+                recording.info.task_name
+            )
+        })?,
+    };
+    let out = cli.out.clone().unwrap_or(default_out);
+    teleop_plot::recording::plot_recording(&recording, &task, &out).map_err(|e| e.to_string())
+}

@@ -118,11 +118,7 @@ impl RecognizerLoop {
             // A new symbol: its c_t joins the running log-likelihood.
             m.log_likelihood += e.confidence.ln();
         }
-        m.cusum_statistic = self
-            .engine
-            .bank()
-            .cusum()
-            .map_or(0.0, |c| c.statistic());
+        m.cusum_statistic = self.engine.bank().cusum().map_or(0.0, |c| c.statistic());
         m.sequence = state.sequence;
         m.time = state.time;
         m.symbols = e.symbols;

@@ -10,7 +10,7 @@
 //! - [`synth`] — synthetic data as recognizer datasets (train and held-out test seeds);
 //! - [`parallel`] — a tiny scoped worker pool over independent trials;
 //! - [`stats`] — mean ± standard deviation over trials;
-//! - [`plot`] — CSV and PNG output (plotters, bitmap backend, the bundled DejaVu Sans);
+//! - [`plot`] — CSV and PNG output: `teleop_plot::figure`, the workspace's plotting module;
 //! - [`experiments`] — one function per figure and [`experiments::run_all`].
 //!
 //! ```
@@ -22,6 +22,6 @@
 
 pub mod experiments;
 pub mod parallel;
-pub mod plot;
+pub use teleop_plot::figure as plot;
 pub mod stats;
 pub mod synth;

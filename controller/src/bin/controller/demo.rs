@@ -305,7 +305,16 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     let mut s: Summary = summary::summarise(out, &task, &a.assist, wall)?;
     s.model = Some(model.display().to_string());
     summary::write_run_folder(out, &s)?;
-    crate::plots::plot_run(out, &task).map_err(|e| format!("plots: {e}"))?;
+    let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
+        .iter()
+        .map(|t| teleop_plot::run::RunTick {
+            time: t.time,
+            tool: t.tool,
+            sub_task: t.sub_task,
+            probs: t.probs,
+        })
+        .collect();
+    teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
     if a.json {
         println!(
             "{}",

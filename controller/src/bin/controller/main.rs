@@ -2,7 +2,6 @@
 //! whole loop (`demo`).
 
 mod demo;
-mod plots;
 mod summary;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};

@@ -1,26 +1,30 @@
-//! PNG plots of a run folder (plotters, bitmap backend, the committed DejaVu Sans font).
+//! The run folder's plots (`controller demo`): the tool path against the reference and the
+//! task-state probabilities over time, from the plant's per-tick records.
 
-use crate::summary::read_ticks;
 use plotters::prelude::*;
-use plotters::style::{register_font, FontStyle};
-use shm_types::task::TaskDescription;
+use shm_types::task::{TaskDescription, MAX_TASK_STATES};
 use std::path::Path;
 
-static FONT: &[u8] = include_bytes!("../../../../assets/DejaVuSans.ttf");
-
-fn font() {
-    // Registering twice is harmless; an invalid font only costs the labels.
-    let _ = register_font("sans-serif", FontStyle::Normal, FONT);
-}
-
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+/// One tick of the plant's records (`ticks.csv`), what the run plots need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunTick {
+    /// Simulated time, s.
+    pub time: f64,
+    /// Tool point, base frame, m.
+    pub tool: [f64; 3],
+    /// The true sub-task, −1 when none.
+    pub sub_task: i32,
+    /// The recorded intent's state probabilities.
+    pub probs: [f64; MAX_TASK_STATES],
+}
 
 /// Writes `path.png` (tool path against the reference, top view) and
 /// `state_probabilities.png` (the recogniser's per-state probability over time, with the
 /// true sub-task).
-pub fn plot_run(dir: &Path, task: &TaskDescription) -> PlotResult {
-    font();
-    let ticks = read_ticks(dir)?;
+pub fn plot_run(dir: &Path, task: &TaskDescription, ticks: &[RunTick]) -> PlotResult {
+    crate::figure::register_font();
     let path = task.trained_path();
     let reference: Vec<(f64, f64)> = (0..=1000)
         .map(|i| {

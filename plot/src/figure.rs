@@ -1,8 +1,8 @@
-//! Figure output: CSV tables and PNG plots.
+//! Figure output: CSV tables and PNG plots of panels (the experiment suite's figures).
 //!
-//! PNGs are drawn with plotters' bitmap backend; text uses DejaVu Sans, bundled in
-//! `tests/assets` (with its licence) and registered with plotters' `ab_glyph` renderer, so
-//! the suite builds and draws on a machine without system font libraries.
+//! PNGs are drawn with plotters' bitmap backend; text uses DejaVu Sans, bundled in the
+//! workspace's `assets/` (with its licence) and registered with plotters' `ab_glyph`
+//! renderer, so everything builds and draws on a machine without system font libraries.
 
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -11,7 +11,8 @@ use std::sync::Once;
 
 const FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
-fn register_font() {
+/// Registers the bundled DejaVu Sans as plotters' `sans-serif` (once per process).
+pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The bundled file is a valid TrueType font; a failure here is a build defect.
@@ -239,7 +240,7 @@ pub fn draw(
 /// Encodes RGB pixels as a PNG: indexed colour when the picture has at most 256 colours
 /// (after rounding each channel to 16 levels, invisible in line plots), best compression
 /// either way, so that the committed figures stay small.
-fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), PlotError> {
+pub fn write_png(path: &Path, rgb: &[u8], width: u32, height: u32) -> Result<(), PlotError> {
     let io = |source: std::io::Error| PlotError::Io {
         path: path.display().to_string(),
         source,
