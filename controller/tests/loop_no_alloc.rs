@@ -61,6 +61,17 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     assert!(config.start.is_some());
     let ticks = 6000;
     let mut plant = PlantLoop::new(config, &node, &names, ticks).unwrap();
+    // With `--record`: the tick also hands its copies to the recorder's writer thread.
+    let recording = dir.join("run.mcap");
+    let info = teleop_record::RecordingInfo::new("no-alloc test", "lockstep", 1000.0, "planar");
+    let recorder = teleop_record::BackgroundRecorder::spawn(
+        &recording,
+        &info,
+        4096,
+        teleop_record::Overflow::Block,
+    )
+    .unwrap();
+    plant.set_recorder(teleop_record::TickTap::new(recorder));
     let ctl = Controller::new(
         ControllerConfig::with_mode(AssistMode::Adaptive),
         ArmDescription::powercube(),
@@ -97,6 +108,16 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
         [5000, 5000, 5000, 0],
         "allocations in 5000 ticks: plant publish, controller, recogniser, plant collect+step \
          (one per send is iceoryx2's)"
+    );
+    let stats = plant.take_recorder().unwrap().finish().unwrap();
+    assert_eq!(
+        (stats.written.states, stats.dropped),
+        (ticks, 0),
+        "lossless in lockstep"
+    );
+    assert_eq!(
+        teleop_record::read(&recording).unwrap().commands.len() as u64,
+        ticks
     );
     let records = plant.records();
     assert_eq!(records.len() as u64, ticks);
