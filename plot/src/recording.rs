@@ -18,6 +18,16 @@ use shm_types::task::TaskDescription;
 use std::path::{Path, PathBuf};
 use teleop_record::Recording;
 
+/// One stacked panel: title, y label, y range, series, their names, the shaded truth.
+type PanelSpec<'a> = (
+    &'a str,
+    &'a str,
+    (f64, f64),
+    &'a Vec<Vec<(f64, f64)>>,
+    &'a [String],
+    &'a [(f64, f64, i64)],
+);
+
 /// Pixel size of the stacked figure.
 const LHMM_SIZE: (u32, u32) = (1000, 900);
 /// Pixel size of the CUSUM figure.
@@ -206,14 +216,7 @@ fn lhmm(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<()
                     .collect()
             })
             .collect();
-        let specs: [(
-            &str,
-            &str,
-            (f64, f64),
-            &Vec<Vec<(f64, f64)>>,
-            &[String],
-            &[(f64, f64, i64)],
-        ); 3] = [
+        let specs: [PanelSpec<'_>; 3] = [
             (
                 "log-likelihood of each task state, ln P(O1..Ot, qt = i)",
                 "nats",
