@@ -198,8 +198,8 @@ impl PlantLoop {
         self.recorder.take()
     }
 
-    /// Hands the current state, the newest command and intent and the truth to the
-    /// recorder (copies into its preallocated channel: no allocation).
+    /// Hands the current state and its truth to the recorder (copies into its
+    /// preallocated channel: no allocation; commands and intents go as they arrive).
     fn record_tick(&mut self) {
         if let Some(tap) = &mut self.recorder {
             let r = &self.current;
@@ -211,12 +211,7 @@ impl PlantLoop {
                 hand_force: r.hand_force,
                 following: r.phase == Phase::Following as u8 && r.sub_task >= 0,
             };
-            tap.tick(
-                &self.message,
-                self.newest_command.as_ref(),
-                self.newest_intent.as_ref(),
-                Some(&truth),
-            );
+            tap.state(&self.message, Some(&truth));
         }
     }
 
@@ -296,6 +291,9 @@ impl PlantLoop {
         let seq = self.message.sequence;
         while let Some(c) = self.ports.command.receive()? {
             let now = rt::monotonic_ns();
+            if let Some(tap) = &mut self.recorder {
+                tap.command(&c);
+            }
             if c.sequence == seq {
                 self.got_command = true;
                 self.current.latency_ns = now.saturating_sub(self.message.publish_ns);
@@ -322,6 +320,9 @@ impl PlantLoop {
             }
         }
         while let Some(i) = self.ports.intent.receive()? {
+            if let Some(tap) = &mut self.recorder {
+                tap.intent(&i);
+            }
             if i.sequence == seq {
                 self.got_intent = true;
             }

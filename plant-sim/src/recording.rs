@@ -1,7 +1,7 @@
 //! `--record FILE.mcap`: the plant's run recorded in MCAP, off the tick path.
 //!
-//! The tick hands copies of the state, the newest command and intent and the ground truth
-//! to a [`teleop_record::TickTap`]; a writer thread started before the loop (so that it
+//! The tick hands copies of each state it publishes with its ground truth, and of each
+//! command and intent it receives, to a [`teleop_record::TickTap`]; a writer thread started before the loop (so that it
 //! does not inherit SCHED_FIFO) serialises and writes them. In lockstep the recording is
 //! lossless (the tick waits when the channel is full); in real time a full channel drops
 //! the entry, and the drops are counted and reported at the end.

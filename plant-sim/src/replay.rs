@@ -214,8 +214,6 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
     let session = rt::monotonic_ns();
     let mut commands: Vec<CommandMsg> = Vec::with_capacity(n);
     let mut intents: Vec<IntentMsg> = Vec::with_capacity(n);
-    let mut newest_command: Option<CommandMsg> = None;
-    let mut newest_intent: Option<IntentMsg> = None;
     let mut misses = 0u64;
     let t0 = rt::monotonic_ns() + 5_000_000;
     if options.clock == Clock::Realtime {
@@ -240,13 +238,17 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
                         misses += 1;
                     }
                 }
+                if let Some(tap) = &mut tap {
+                    tap.command(&c);
+                }
                 commands.push(c);
-                newest_command = Some(c);
             }
             while let Some(i) = ports.intent.receive()? {
                 got_intent |= i.sequence == m.sequence;
+                if let Some(tap) = &mut tap {
+                    tap.intent(&i);
+                }
                 intents.push(i);
-                newest_intent = Some(i);
             }
             let now = rt::monotonic_ns();
             match options.clock {
@@ -283,12 +285,7 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
         let _ = ports.command.clear_wakeups();
         let _ = ports.intent.clear_wakeups();
         if let Some(tap) = &mut tap {
-            tap.tick(
-                &m,
-                newest_command.as_ref(),
-                newest_intent.as_ref(),
-                truth.get(&m.sequence),
-            );
+            tap.state(&m, truth.get(&m.sequence));
         }
         if options.clock == Clock::Realtime {
             rt::sleep_until_ns(t0 + (k as u64 + 1) * period_ns);
@@ -297,9 +294,15 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
     // Late answers to the last states.
     std::thread::sleep(Duration::from_millis(20));
     while let Some(c) = ports.command.receive()? {
+        if let Some(tap) = &mut tap {
+            tap.command(&c);
+        }
         commands.push(c);
     }
     while let Some(i) = ports.intent.receive()? {
+        if let Some(tap) = &mut tap {
+            tap.intent(&i);
+        }
         intents.push(i);
     }
     let mut report = compare(recording, &commands, &intents);

@@ -147,49 +147,34 @@ impl Drop for BackgroundRecorder {
     }
 }
 
-/// The plant's tap: each tick it is handed the state, the newest command and intent and
-/// the truth (if known); it records the state and truth, and each command and intent once
-/// (the first tick it is the newest).
+/// The plant's tap: the plant hands it each state it publishes (with the truth, if known)
+/// and each command and intent it receives, as they come.
 pub struct TickTap {
     recorder: BackgroundRecorder,
-    last_command: Option<u64>,
-    last_intent: Option<u64>,
 }
 
 impl TickTap {
     /// A tap writing to `recorder`.
     pub fn new(recorder: BackgroundRecorder) -> TickTap {
-        TickTap {
-            recorder,
-            last_command: None,
-            last_intent: None,
-        }
+        TickTap { recorder }
     }
 
-    /// Records one tick. Allocates nothing.
-    pub fn tick(
-        &mut self,
-        state: &PlantStateMsg,
-        command: Option<&CommandMsg>,
-        intent: Option<&IntentMsg>,
-        truth: Option<&Truth>,
-    ) {
+    /// Records a state (and its truth). Allocates nothing.
+    pub fn state(&mut self, state: &PlantStateMsg, truth: Option<&Truth>) {
         self.recorder.send(Entry::State(*state));
-        if let Some(c) = command {
-            if self.last_command != Some(c.sequence) {
-                self.last_command = Some(c.sequence);
-                self.recorder.send(Entry::Command(*c));
-            }
-        }
-        if let Some(i) = intent {
-            if self.last_intent != Some(i.sequence) {
-                self.last_intent = Some(i.sequence);
-                self.recorder.send(Entry::Intent(*i));
-            }
-        }
         if let Some(t) = truth {
             self.recorder.send(Entry::Truth(*t, state.publish_ns));
         }
+    }
+
+    /// Records a command received. Allocates nothing.
+    pub fn command(&mut self, command: &CommandMsg) {
+        self.recorder.send(Entry::Command(*command));
+    }
+
+    /// Records an intent received. Allocates nothing.
+    pub fn intent(&mut self, intent: &IntentMsg) {
+        self.recorder.send(Entry::Intent(*intent));
     }
 
     /// Entries dropped so far.

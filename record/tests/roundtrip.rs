@@ -259,13 +259,13 @@ fn the_background_recorder_is_lossless_when_blocking_and_counts_drops_otherwise(
             BackgroundRecorder::spawn(&path, &info(), capacity, overflow).unwrap(),
         );
         for k in 0..s.len() {
-            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), Some(&t[k]));
-            // The same newest command again next tick is not recorded twice.
-            tap.tick(&s[k], Some(&c[k]), Some(&i[k]), Some(&t[k]));
+            tap.state(&s[k], Some(&t[k]));
+            tap.intent(&i[k]);
+            tap.command(&c[k]);
         }
         let stats = tap.finish().unwrap();
         let w = stats.written;
-        let sent = 2 * 2 * s.len() as u64 + 2 * s.len() as u64;
+        let sent = 4 * s.len() as u64;
         assert_eq!(
             w.states + w.commands + w.intents + w.truths + stats.dropped,
             sent
@@ -276,7 +276,8 @@ fn the_background_recorder_is_lossless_when_blocking_and_counts_drops_otherwise(
             assert_eq!(stats.dropped, 0);
             assert_eq!(r.commands, c);
             assert_eq!(r.intents, i);
-            assert_eq!(r.truth.len(), 2 * s.len());
+            assert_eq!(r.truth, t);
+            assert_eq!(r.states, s);
         }
     }
     std::fs::remove_dir_all(&dir).unwrap();

@@ -29,7 +29,9 @@ fn handing_a_tick_to_the_recorder_allocates_nothing() {
                     sequence: k,
                     ..Truth::default()
                 };
-                tap.tick(&state, Some(&command), Some(&intent), Some(&truth));
+                tap.state(&state, Some(&truth));
+                tap.command(&command);
+                tap.intent(&intent);
             }
         });
         assert_eq!(allocations, 0, "{overflow:?}: allocations on the tick path");
