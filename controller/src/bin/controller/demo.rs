@@ -10,7 +10,8 @@
 //!    on a fresh run prefix, under a watchdog; children are always killed and reaped, and
 //!    what dead nodes left in shared memory is removed.
 //! 4. Reads the plant's records and writes the run folder: `summary.json`, HdrHistogram
-//!    interval logs per stage, `path.png` and `state_probabilities.png`.
+//!    interval logs per stage, `path.png` and `state_probabilities.png`, and (unless
+//!    `--no-record`) the run's MCAP recording `run.mcap` (`--record` elsewhere).
 
 use crate::summary::{self, Summary};
 use crate::ClockArg;
@@ -69,6 +70,13 @@ pub struct DemoArgs {
     /// Do not try mlockall and SCHED_FIFO in the three processes.
     #[arg(long)]
     no_rt: bool,
+    /// Record the run in MCAP (state, command, intent, ground truth) at this file
+    /// [default: <out>/run.mcap].
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// Do not record the run.
+    #[arg(long, conflicts_with = "record")]
+    no_record: bool,
 }
 
 /// Kills and reaps the children however the launcher leaves.
@@ -261,6 +269,10 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         plant.arg("--deviation").arg(&a.deviation);
     }
     plant.arg("--out").arg(out).args(rt_flag);
+    if !a.no_record {
+        let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
+        plant.arg("--record").arg(file);
+    }
     plant.stdout(Stdio::null()).stderr(logs("plant")?);
     let started = Instant::now();
     children.0.push((
@@ -313,7 +325,16 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     let mut s: Summary = summary::summarise(out, &task, &a.assist, wall)?;
     s.model = Some(model.display().to_string());
     summary::write_run_folder(out, &s)?;
-    crate::plots::plot_run(out, &task).map_err(|e| format!("plots: {e}"))?;
+    let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
+        .iter()
+        .map(|t| teleop_plot::run::RunTick {
+            time: t.time,
+            tool: t.tool,
+            sub_task: t.sub_task,
+            probs: t.probs,
+        })
+        .collect();
+    teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
     if a.json {
         println!(
             "{}",

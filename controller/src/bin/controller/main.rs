@@ -3,7 +3,6 @@
 
 mod demo;
 mod latency;
-mod plots;
 mod summary;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
