@@ -17,7 +17,11 @@ fn replay_refuses_a_file_that_is_not_a_recording() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("not an MCAP file"), "{err}");
-    let out = plant_sim().arg("replay").arg(dir.join("missing.mcap")).output().unwrap();
+    let out = plant_sim()
+        .arg("replay")
+        .arg(dir.join("missing.mcap"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
     let help = plant_sim().args(["replay", "--help"]).output().unwrap();

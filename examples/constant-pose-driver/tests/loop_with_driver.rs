@@ -291,7 +291,11 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
     let limit = Duration::from_secs(60);
     let mut newest: Option<PlantStateMsg> = None;
     while newest.is_none_or(|s| s.sequence < 300) {
-        assert!(started.elapsed() < limit, "no state 300; logs in {}", out.display());
+        assert!(
+            started.elapsed() < limit,
+            "no state 300; logs in {}",
+            out.display()
+        );
         monitor.wait(Duration::from_millis(20)).unwrap();
         while let Some(s) = monitor.receive().unwrap() {
             newest = Some(s);
@@ -316,7 +320,11 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
     while let Some(s) = monitor.receive().unwrap() {
         newest = Some(s);
     }
-    assert!(end.unwrap().success(), "exit status {end:?}; logs in {}", out.display());
+    assert!(
+        end.unwrap().success(),
+        "exit status {end:?}; logs in {}",
+        out.display()
+    );
     let last = newest.unwrap();
     assert_ne!(last.flags & shm_types::messages::state_flags::END_OF_RUN, 0);
     assert!(last.sequence < 60_000, "ended early, at {}", last.sequence);
