@@ -113,29 +113,7 @@ fn spawn(name: &str, program: &str, args: &[String], log: PathBuf) -> Proc {
 /// The recogniser's model, trained once per test binary from three scripted runs.
 fn model() -> &'static Path {
     static MODEL: OnceLock<PathBuf> = OnceLock::new();
-    MODEL.get_or_init(|| {
-        let dir = out_dir("faults-model");
-        let bins = bin_dir();
-        let train = dir.join("train.csv");
-        let model = dir.join("model.json");
-        assert!(Command::new(bins.join("plant-sim"))
-            .args(["synth", "--task", "planar", "--runs", "3", "--seed", "1", "--out"])
-            .arg(&train)
-            .status()
-            .unwrap()
-            .success());
-        assert!(Command::new(bins.join("recognizer"))
-            .arg("train")
-            .arg("--data")
-            .arg(&train)
-            .arg("--out")
-            .arg(&model)
-            .stderr(Stdio::null())
-            .status()
-            .unwrap()
-            .success());
-        model
-    })
+    MODEL.get_or_init(|| loop_common::train_planar_model(&out_dir("faults-model")))
 }
 
 /// One run: its prefix, folder and how to start each process.

@@ -18,7 +18,6 @@ use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg};
 use shm_types::services::{node, unique_run_prefix, Inbox, ServiceNames};
 use shm_types::task::TaskDescription;
-use std::process::Command;
 
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
@@ -32,26 +31,8 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     let _g = loop_common::SERIAL
         .lock()
         .unwrap_or_else(|e| e.into_inner());
-    let bins = loop_common::bin_dir();
     let dir = loop_common::out_dir("no-alloc");
-    let train = dir.join("train.csv");
-    let model_path = dir.join("model.json");
-    assert!(Command::new(bins.join("plant-sim"))
-        .args(["synth", "--task", "planar", "--runs", "3", "--seed", "1", "--out"])
-        .arg(&train)
-        .status()
-        .unwrap()
-        .success());
-    assert!(Command::new(bins.join("recognizer"))
-        .arg("train")
-        .arg("--data")
-        .arg(&train)
-        .arg("--out")
-        .arg(&model_path)
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap()
-        .success());
+    let model_path = loop_common::train_planar_model(&dir);
     let model = recognizer::model::load_lhmm(&model_path).unwrap();
 
     let task = TaskDescription::builtin("planar").unwrap();

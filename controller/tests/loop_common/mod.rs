@@ -105,3 +105,28 @@ pub fn latencies(out: &Path) -> Vec<Option<u64>> {
         .map(|l| l.split(',').nth(col).unwrap().parse().ok())
         .collect()
 }
+
+/// A recogniser model for the planar task, trained into `dir` from three scripted runs
+/// (`plant-sim synth` + `recognizer train` with its defaults); returns its path.
+pub fn train_planar_model(dir: &Path) -> PathBuf {
+    let bins = bin_dir();
+    let train = dir.join("train.csv");
+    let model = dir.join("model.json");
+    assert!(Command::new(bins.join("plant-sim"))
+        .args(["synth", "--task", "planar", "--runs", "3", "--seed", "1", "--out"])
+        .arg(&train)
+        .status()
+        .unwrap()
+        .success());
+    assert!(Command::new(bins.join("recognizer"))
+        .arg("train")
+        .arg("--data")
+        .arg(&train)
+        .arg("--out")
+        .arg(&model)
+        .stderr(Stdio::null())
+        .status()
+        .unwrap()
+        .success());
+    model
+}
