@@ -184,8 +184,9 @@ pub struct IntentMsg {
     /// before the first symbol). With [`IntentMsg::state_probs`] it gives each state's
     /// unnormalised log-likelihood ln P(O₁…O_t, q_t = i) (the paper's Fig. 13, top).
     pub log_likelihood: f64,
-    /// The CUSUM detector's statistic g_t (0 when the recogniser restarts gestemes by
-    /// another scheme); an alarm fires when it falls below −h.
+    /// The CUSUM detector's statistic g_t ≥ 0, the summed drops of ln c_t below its running
+    /// mean (0 when the recogniser restarts gestemes by another scheme); an alarm fires, and
+    /// g restarts at 0, when it exceeds the threshold h.
     pub cusum_statistic: f64,
 }
 
