@@ -20,6 +20,12 @@
 //! brings, so the workspace builds it once): f32 resolves ≈ 0.1 µm at a metre, far below
 //! the millimetres that matter here, and the f64 refinement removes even that.
 //!
+//! **Letting go (adaptive).** Besides the recogniser's probability, the intent's age and the
+//! distance from the path, two fades soften the adaptive fixture: past either end of its
+//! primitive (`end_release`), and while the operator's low-passed force points across it
+//! (`deviation_start` → `deviation_full`): a stiff fixture would otherwise hold back exactly
+//! the motion from which the recogniser could learn that the operator has moved on.
+//!
 //! **Switching sub-tasks** blends the fixture of the old primitive into the new one with a
 //! smoothstep weight over `switch_time`, each with its own c_τ. The stiffness that the
 //! recogniser's probability asks for changes at most `c_tau_rate` per second; the fades
