@@ -44,7 +44,7 @@ use crate::{reason, CommandMode, Controller, ControllerInput, Intent};
 use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, ControllerPorts, LoopNode, ServiceNames};
-use shm_types::session::{Admit, SessionGate};
+use shm_types::session::SessionGate;
 use shm_types::task::MAX_TASK_STATES;
 use std::time::Duration;
 
@@ -141,7 +141,14 @@ impl ControllerLoop {
 
     /// The loop's counters.
     pub fn counters(&self) -> LoopCounters {
-        self.counters
+        let g = self.gate.counts();
+        LoopCounters {
+            duplicates: g.duplicates,
+            out_of_order: g.out_of_order,
+            stale_sessions: g.stale_sessions,
+            sessions: g.sessions,
+            ..self.counters
+        }
     }
 
     /// The last state answered, if any.
@@ -165,35 +172,12 @@ impl ControllerLoop {
 
     /// Answers the newest waiting state, if any. Non-blocking, allocation-free.
     pub fn poll(&mut self) -> Result<Poll, ChannelError> {
-        let mut newest: Option<PlantStateMsg> = None;
-        let mut new_session = false;
-        while let Some(s) = self.ports.state.receive()? {
-            match self.gate.admit(s.session, s.sequence) {
-                Admit::NewSession => new_session = true,
-                Admit::Next => {}
-                Admit::Duplicate => {
-                    self.counters.duplicates += 1;
-                    continue;
-                }
-                Admit::OutOfOrder => {
-                    self.counters.out_of_order += 1;
-                    continue;
-                }
-                Admit::StaleSession => {
-                    self.counters.stale_sessions += 1;
-                    continue;
-                }
-            }
-            if newest.is_some() {
-                self.counters.skipped_states += 1;
-            }
-            newest = Some(s);
-        }
-        let Some(state) = newest else {
+        let newest = self.gate.newest(&self.ports.state)?;
+        self.counters.skipped_states += newest.superseded;
+        let Some(state) = newest.state else {
             return Ok(Poll::Idle);
         };
-        if new_session {
-            self.counters.sessions += 1;
+        if newest.new_session {
             self.reset_session();
         }
         let receive_ns = rt::monotonic_ns();

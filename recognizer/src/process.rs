@@ -27,7 +27,7 @@ use crate::lhmm::{Lhmm, OnlineLhmm};
 use shm_types::messages::{state_flags, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, RecognizerPorts, ServiceNames};
-use shm_types::session::{Admit, SessionGate};
+use shm_types::session::SessionGate;
 use shm_types::task::{MAX_GESTEMES, MAX_TASK_STATES};
 use std::time::Duration;
 
@@ -139,7 +139,14 @@ impl RecognizerLoop {
 
     /// Everything counted so far.
     pub fn stats(&self) -> RecognizerCounts {
-        self.counts
+        let g = self.gate.counts();
+        RecognizerCounts {
+            duplicates: g.duplicates,
+            out_of_order: g.out_of_order,
+            stale_sessions: g.stale_sessions,
+            sessions: g.sessions,
+            ..self.counts
+        }
     }
 
     /// The last state processed, if any.
@@ -168,35 +175,12 @@ impl RecognizerLoop {
 
     /// Processes the newest waiting state, if any. Non-blocking, allocation-free.
     pub fn poll(&mut self) -> Result<Poll, ChannelError> {
-        let mut newest: Option<PlantStateMsg> = None;
-        let mut new_session = false;
-        while let Some(s) = self.ports.state.receive()? {
-            match self.gate.admit(s.session, s.sequence) {
-                Admit::NewSession => new_session = true,
-                Admit::Next => {}
-                Admit::Duplicate => {
-                    self.counts.duplicates += 1;
-                    continue;
-                }
-                Admit::OutOfOrder => {
-                    self.counts.out_of_order += 1;
-                    continue;
-                }
-                Admit::StaleSession => {
-                    self.counts.stale_sessions += 1;
-                    continue;
-                }
-            }
-            if newest.is_some() {
-                self.counts.overruns += 1;
-            }
-            newest = Some(s);
-        }
-        let Some(state) = newest else {
+        let newest = self.gate.newest(&self.ports.state)?;
+        self.counts.overruns += newest.superseded;
+        let Some(state) = newest.state else {
             return Ok(Poll::Idle);
         };
-        if new_session {
-            self.counts.sessions += 1;
+        if newest.new_session {
             self.reset_stream();
         }
         let started = rt::monotonic_ns();

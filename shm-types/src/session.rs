@@ -30,6 +30,9 @@
 //! assert_eq!((c.accepted, c.duplicates, c.out_of_order, c.stale_sessions, c.sessions), (3, 1, 1, 1, 2));
 //! ```
 
+use crate::messages::PlantStateMsg;
+use crate::services::{ChannelError, Inbox};
+
 /// The verdict on one state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Admit {
@@ -110,6 +113,37 @@ impl SessionGate {
     pub fn counts(&self) -> GateCounts {
         self.counts
     }
+
+    /// Drains `inbox` (non-blocking), passing every state through the gate: the newest
+    /// accepted state, whether a session started among them, and how many accepted states
+    /// a newer one superseded (the reader fell behind). The drops are in [`Self::counts`].
+    /// Allocation-free (the reader's tick path).
+    pub fn newest(&mut self, inbox: &Inbox<PlantStateMsg>) -> Result<Newest, ChannelError> {
+        let mut newest = Newest::default();
+        while let Some(s) = inbox.receive()? {
+            match self.admit(s.session, s.sequence) {
+                Admit::NewSession => newest.new_session = true,
+                Admit::Next => {}
+                Admit::Duplicate | Admit::OutOfOrder | Admit::StaleSession => continue,
+            }
+            if newest.state.is_some() {
+                newest.superseded += 1;
+            }
+            newest.state = Some(s);
+        }
+        Ok(newest)
+    }
+}
+
+/// What [`SessionGate::newest`] found in an inbox.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Newest {
+    /// The newest accepted state, if any.
+    pub state: Option<PlantStateMsg>,
+    /// A new session started among the accepted states (reset per-session state first).
+    pub new_session: bool,
+    /// Accepted states superseded by a newer one in the same drain.
+    pub superseded: u64,
 }
 
 #[cfg(test)]
