@@ -374,16 +374,9 @@ impl ScriptedOperator {
             force *= self.hand.max_force / f;
         }
         if self.rejoining && self.phase == Phase::Following {
-            // Back on the path when within the tolerance of any part of it (searched at
-            // 1 mm steps; only while rejoining, which ends at the latest after
-            // `MAX_REJOIN_TIME`).
-            let len = self.path.length();
-            let mut s = 0.0;
-            let mut nearest = f64::INFINITY;
-            while s <= len && nearest > REJOIN_TOLERANCE {
-                nearest = nearest.min(norm(sub(self.path.point_at(s), q)));
-                s += 0.001;
-            }
+            // Back on the path when within the tolerance of any part of it (the rejoining
+            // ends at the latest after `MAX_REJOIN_TIME`).
+            let nearest = self.path.distance_to(q);
             if nearest <= REJOIN_TOLERANCE || time - self.rejoin_started >= MAX_REJOIN_TIME {
                 self.rejoining = false;
             }

@@ -119,6 +119,42 @@ impl Primitive {
         }
     }
 
+    /// The distance from `q` to the primitive, m (exact: the line's clamped projection; on
+    /// an arc the point at q's angle about the axis, or the nearer end when that angle lies
+    /// outside the sweep — along a circle the distance to q has one minimum). Allocation-free.
+    pub fn distance_to(&self, q: Vec3) -> f64 {
+        match *self {
+            Primitive::Line { start, end } => {
+                let d = sub(end, start);
+                let len2 = dot(d, d);
+                let t = if len2 > 0.0 {
+                    (dot(sub(q, start), d) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                norm(sub(q, add(start, scale(d, t))))
+            }
+            Primitive::Arc {
+                center,
+                start,
+                normal,
+                sweep,
+            } => {
+                let (r, u, w) = arc_frame(center, start, normal);
+                let rel = sub(q, center);
+                let mut theta = dot(rel, w).atan2(dot(rel, u));
+                if theta < 0.0 {
+                    theta += 2.0 * std::f64::consts::PI;
+                }
+                if theta <= sweep {
+                    norm(sub(q, self.point_at(theta * r)))
+                } else {
+                    norm(sub(q, self.start())).min(norm(sub(q, self.end())))
+                }
+            }
+        }
+    }
+
     /// The unit tangent (direction of travel) at arc length `s`, clamped to `[0, length]`.
     pub fn tangent_at(&self, s: f64) -> Vec3 {
         let s = s.clamp(0.0, self.length());
@@ -556,6 +592,14 @@ impl TaskPath {
         let seg = &self.segments[self.segment_index_at(s)];
         seg.primitive.tangent_at(s - seg.s_start)
     }
+
+    /// The distance from `q` to the nearest point of the path, m (allocation-free).
+    pub fn distance_to(&self, q: Vec3) -> f64 {
+        self.segments
+            .iter()
+            .map(|seg| seg.primitive.distance_to(q))
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 // Small vector helpers: the contract stays free of a linear-algebra dependency.
@@ -603,6 +647,45 @@ fn finite(a: Vec3) -> bool {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn distance_to_a_primitive_equals_the_densest_sampling() {
+        let mut worst = 0.0f64;
+        let mut arcs = 0;
+        for name in ["planar", "five_state", "object3d"] {
+            let path = TaskDescription::builtin(name).unwrap().trained_path();
+            arcs += path
+                .segments()
+                .iter()
+                .filter(|s| matches!(s.primitive, Primitive::Arc { .. }))
+                .count();
+            for (k, q) in [
+                [-0.45, 0.0, 0.15],
+                [-0.52, 0.07, 0.18],
+                [-0.40, -0.1, 0.10],
+                [-0.6, 0.2, 0.3],
+                [-0.47, -0.05, 0.151],
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                for seg in path.segments() {
+                    let p = seg.primitive;
+                    let n = 20_000;
+                    let sampled = (0..=n)
+                        .map(|i| norm(sub(q, p.point_at(p.length() * i as f64 / n as f64))))
+                        .fold(f64::INFINITY, f64::min);
+                    let exact = p.distance_to(q);
+                    assert!(exact <= sampled + 1e-12, "point {k}: {exact} > {sampled}");
+                    worst = worst.max(sampled - exact);
+                }
+            }
+        }
+        assert!(arcs > 0);
+        // Sampling at length/20000 overestimates by at most a few µm.
+        assert!(worst < 1e-5, "{worst}");
+    }
+
     use super::*;
     use std::f64::consts::PI;
 
