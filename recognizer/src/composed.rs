@@ -25,6 +25,13 @@
 //! Which gesteme a task state performs is the most frequent winner of its counted B row.
 //!
 //! Per symbol the cost is O(Σ_s N_g² + S²) and nothing is allocated.
+//!
+//! [`FixedLag`] runs the same filter and answers, at each symbol k, P(task state at k − L |
+//! o_1…o_k): the estimate of L symbols ago, revised with what came after (a fixed-lag
+//! smoother; the backward pass over the last L symbols costs L times a forward step). It
+//! trades a delay of L symbols for the few symbols after each change that no causal
+//! recogniser can get right (a tangent line → arc change looks like the line until the tool
+//! has turned). The loop's recogniser stays causal; the evaluation reports both.
 
 use crate::bank::argmax;
 use crate::hmm::Hmm;
@@ -122,6 +129,66 @@ impl ComposedFilter {
         &self.gesteme_of
     }
 
+    /// Number of (task state, gesteme state) pairs.
+    pub fn flat_len(&self) -> usize {
+        self.alpha.len()
+    }
+
+    /// The filtered distribution over the pairs after the last observation (sums to 1).
+    pub fn flat_alpha(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// The last observation's emission probability of every pair, into `out`.
+    pub fn flat_emission(&self, out: &mut [f64]) {
+        let st = self.stride;
+        for q in 0..self.task_start.len() {
+            let g = self.gesteme_of[q];
+            for j in 0..self.models[g].n_states() {
+                out[self.offset[q] + j] = self.emission[g * st + j];
+            }
+        }
+    }
+
+    /// One step of the backward recursion: `out`(x) = Σ_y T(x, y)·`v`(y), T the flattened
+    /// transition (the same one [`Self::push`] applies forwards).
+    pub fn backward_step(&self, v: &[f64], out: &mut [f64]) {
+        let s = self.task_start.len();
+        for q in 0..s {
+            let m = &self.models[self.gesteme_of[q]];
+            let n = m.n_states();
+            let base = self.offset[q];
+            let trans = m.trans();
+            for i in 0..n {
+                let row = &trans[i * n..(i + 1) * n];
+                let stay: f64 = row.iter().zip(&v[base..base + n]).map(|(a, b)| a * b).sum();
+                out[base + i] = if i == n - 1 {
+                    let mut enter = 0.0;
+                    for to in 0..s {
+                        let w = self.switch[q * s + to];
+                        if w > 0.0 {
+                            let mt = &self.models[self.gesteme_of[to]];
+                            let o = self.offset[to];
+                            let start: f64 =
+                                mt.start().iter().zip(&v[o..]).map(|(a, b)| a * b).sum();
+                            enter += w * start;
+                        }
+                    }
+                    (1.0 - self.exit[q]) * stay + self.exit[q] * enter
+                } else {
+                    stay
+                };
+            }
+        }
+    }
+
+    /// Sums a distribution over the pairs into one over the task states.
+    pub fn task_marginal(&self, flat: &[f64], out: &mut [f64]) {
+        for (q, o) in out.iter_mut().enumerate() {
+            *o = flat[self.offset[q]..self.offset[q + 1]].iter().sum();
+        }
+    }
+
     /// Feeds one observation (the front-end's symbols; they must be in range).
     pub fn push(&mut self, obs: &[usize]) -> TaskStep {
         let s = self.task_start.len();
@@ -207,6 +274,103 @@ impl ComposedFilter {
     }
 }
 
+/// The composed filter with a fixed-lag smoother on top (module docs).
+#[derive(Debug, Clone)]
+pub struct FixedLag {
+    filter: ComposedFilter,
+    lag: usize,
+    /// Ring of the last `lag + 1` filtered pair distributions and emissions.
+    alphas: Vec<f64>,
+    emissions: Vec<f64>,
+    /// Symbols seen since the reset.
+    seen: usize,
+    beta: Vec<f64>,
+    scratch: Vec<f64>,
+    smoothed: Vec<f64>,
+}
+
+impl FixedLag {
+    /// A smoother over `filter` that looks `lag` symbols ahead.
+    pub fn new(filter: ComposedFilter, lag: usize) -> FixedLag {
+        let n = filter.flat_len();
+        let s = filter.probabilities().len();
+        FixedLag {
+            lag,
+            alphas: vec![0.0; (lag + 1) * n],
+            emissions: vec![0.0; (lag + 1) * n],
+            seen: 0,
+            beta: vec![0.0; n],
+            scratch: vec![0.0; n],
+            smoothed: vec![0.0; s],
+            filter,
+        }
+    }
+
+    /// Back to the start of a task.
+    pub fn reset(&mut self) {
+        self.filter.reset();
+        self.seen = 0;
+    }
+
+    /// The causal filter underneath.
+    pub fn filter(&self) -> &ComposedFilter {
+        &self.filter
+    }
+
+    /// Feeds one observation; returns the filter's causal step.
+    pub fn push(&mut self, obs: &[usize]) -> TaskStep {
+        let step = self.filter.push(obs);
+        let n = self.filter.flat_len();
+        let slot = self.seen % (self.lag + 1);
+        self.alphas[slot * n..(slot + 1) * n].copy_from_slice(self.filter.flat_alpha());
+        self.filter
+            .flat_emission(&mut self.emissions[slot * n..(slot + 1) * n]);
+        self.seen += 1;
+        step
+    }
+
+    /// P(task state at symbol k − d | o_1…o_k) for the newest symbol k and a look-ahead
+    /// `d` ≤ the lag (clamped to the symbols seen); `None` before the first symbol. With
+    /// d = the lag this is the smoother's output; smaller d flush the last symbols of a run.
+    pub fn lagged(&mut self, d: usize) -> Option<&[f64]> {
+        if self.seen == 0 {
+            return None;
+        }
+        let d = d.min(self.lag).min(self.seen - 1);
+        let n = self.filter.flat_len();
+        let ring = self.lag + 1;
+        let newest = self.seen - 1;
+        self.beta.iter_mut().for_each(|b| *b = 1.0);
+        for k in (newest - d + 1..=newest).rev() {
+            let slot = k % ring;
+            let e = &self.emissions[slot * n..(slot + 1) * n];
+            for ((s, b), e) in self.scratch.iter_mut().zip(&self.beta).zip(e) {
+                *s = b * e;
+            }
+            self.filter.backward_step(&self.scratch, &mut self.beta);
+            let total: f64 = self.beta.iter().sum();
+            if total > 1e-300 && total.is_finite() {
+                self.beta.iter_mut().for_each(|b| *b /= total);
+            } else {
+                self.beta.iter_mut().for_each(|b| *b = 1.0);
+            }
+        }
+        let slot = (newest - d) % ring;
+        let a = &self.alphas[slot * n..(slot + 1) * n];
+        for ((s, a), b) in self.scratch.iter_mut().zip(a).zip(&self.beta) {
+            *s = a * b;
+        }
+        self.filter.task_marginal(&self.scratch, &mut self.smoothed);
+        let total: f64 = self.smoothed.iter().sum();
+        if total > 1e-300 && total.is_finite() {
+            self.smoothed.iter_mut().for_each(|p| *p /= total);
+        } else {
+            self.filter.task_marginal(a, &mut self.smoothed);
+        }
+        Some(&self.smoothed)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -251,5 +415,160 @@ mod tests {
         assert!((p - 1.0).abs() < 1e-9);
         f.reset();
         assert_eq!(f.probabilities(), task.hmm.start());
+    }
+
+    /// Two-state gesteme models over three symbols; task A → B → A2 (A and A2 the same
+    /// gesteme), trained composed.
+    fn two_state_task() -> (Vec<Hmm>, TaskHmm, Vec<usize>) {
+        let g = |e0: [f64; 3], e1: [f64; 3]| {
+            Hmm::new(
+                vec![1.0, 0.0],
+                vec![vec![0.7, 0.3], vec![0.0, 1.0]],
+                vec![vec![e0.to_vec(), e1.to_vec()]],
+            )
+            .unwrap()
+        };
+        let models = vec![
+            g([0.8, 0.1, 0.1], [0.5, 0.4, 0.1]),
+            g([0.1, 0.2, 0.7], [0.1, 0.6, 0.3]),
+        ];
+        let mut winners = Vec::new();
+        let mut states = Vec::new();
+        for (q, w) in [(0, 0), (1, 1), (2, 0)] {
+            for _ in 0..6 {
+                winners.push(w);
+                states.push(q);
+            }
+        }
+        let names = vec!["A".to_string(), "B".into(), "A2".into()];
+        let run = LabelledRun { winners, states };
+        let task = TaskHmm::train(
+            names,
+            2,
+            &[run.clone(), run],
+            TaskInput::Composed,
+            &TaskConfig::default(),
+        )
+        .unwrap();
+        let obs = vec![0, 0, 1, 0, 2, 2, 1, 2, 1, 0, 0, 1, 0, 0];
+        (models, task, obs)
+    }
+
+    /// The smoother against forward-backward on the dense flattened transition matrix
+    /// (read off `backward_step` with unit vectors): the dense forward pass must equal the
+    /// filter, every row must be a distribution, and `lagged(d)` must equal
+    /// P(state at k − d | o_1…o_k) computed densely.
+    #[test]
+    fn fixed_lag_matches_dense_forward_backward() {
+        let (models, task, obs) = two_state_task();
+        let filter = ComposedFilter::new(&models, &task);
+        let n = filter.flat_len();
+        let mut t = vec![vec![0.0; n]; n];
+        let mut unit = vec![0.0; n];
+        let mut col = vec![0.0; n];
+        for y in 0..n {
+            unit.iter_mut().for_each(|u| *u = 0.0);
+            unit[y] = 1.0;
+            filter.backward_step(&unit, &mut col);
+            for x in 0..n {
+                t[x][y] = col[x];
+            }
+        }
+        for row in &t {
+            assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{row:?}");
+        }
+        let mut start = vec![0.0; n];
+        for q in 0..3 {
+            let m = &models[filter.gesteme_of[q]];
+            for (j, p) in m.start().iter().enumerate() {
+                start[filter.offset[q] + j] = task.hmm.start()[q] * p;
+            }
+        }
+        let mut f = filter.clone();
+        let mut e = vec![0.0; n];
+        let mut alphas: Vec<Vec<f64>> = Vec::new();
+        let mut emissions: Vec<Vec<f64>> = Vec::new();
+        for (k, &o) in obs.iter().enumerate() {
+            f.push(&[o]);
+            f.flat_emission(&mut e);
+            let prior: Vec<f64> = if k == 0 {
+                start.clone()
+            } else {
+                (0..n)
+                    .map(|y| (0..n).map(|x| alphas[k - 1][x] * t[x][y]).sum())
+                    .collect()
+            };
+            let mut a: Vec<f64> = prior.iter().zip(&e).map(|(p, e)| p * e).collect();
+            let c: f64 = a.iter().sum();
+            a.iter_mut().for_each(|v| *v /= c);
+            for (x, y) in a.iter().zip(f.flat_alpha()) {
+                assert!((x - y).abs() < 1e-12);
+            }
+            alphas.push(a);
+            emissions.push(e.clone());
+        }
+        let dense_lagged = |k: usize, d: usize| -> Vec<f64> {
+            let mut beta = vec![1.0; n];
+            for j in (k - d + 1..=k).rev() {
+                beta = (0..n)
+                    .map(|x| (0..n).map(|y| t[x][y] * emissions[j][y] * beta[y]).sum())
+                    .collect();
+            }
+            let g: Vec<f64> = (0..n).map(|x| alphas[k - d][x] * beta[x]).collect();
+            let mut p = vec![0.0; 3];
+            filter.task_marginal(&g, &mut p);
+            let z: f64 = p.iter().sum();
+            p.iter().map(|v| v / z).collect()
+        };
+        for lag in [0, 1, 3] {
+            let mut sm = FixedLag::new(filter.clone(), lag);
+            assert!(sm.lagged(lag).is_none());
+            for (k, &o) in obs.iter().enumerate() {
+                let causal = sm.push(&[o]);
+                assert_eq!(causal.state, argmax(sm.filter().probabilities()));
+                for d in 0..=lag.min(k) {
+                    let got = sm.lagged(d).unwrap().to_vec();
+                    let want = dense_lagged(k, d);
+                    for (a, b) in got.iter().zip(&want) {
+                        assert!(
+                            (a - b).abs() < 1e-9,
+                            "lag {lag} k {k} d {d}: {got:?} vs {want:?}"
+                        );
+                    }
+                }
+                if lag == 0 {
+                    let filtered = sm.filter().probabilities().to_vec();
+                    for (a, b) in sm.lagged(0).unwrap().iter().zip(&filtered) {
+                        assert!((a - b).abs() < 1e-12);
+                    }
+                }
+            }
+            sm.reset();
+            assert!(sm.lagged(0).is_none());
+        }
+    }
+
+    #[test]
+    fn smoothing_moves_a_change_back_to_where_it_happened() {
+        // Hindsight places the A → B change no later than the causal filter does.
+        let (models, task, obs) = two_state_task();
+        let mut causal = ComposedFilter::new(&models, &task);
+        let first_b_causal = obs
+            .iter()
+            .position(|&o| causal.push(&[o]).state == 1)
+            .unwrap();
+        let mut sm = FixedLag::new(ComposedFilter::new(&models, &task), 3);
+        let mut smoothed = vec![None; obs.len()];
+        for (k, &o) in obs.iter().enumerate() {
+            sm.push(&[o]);
+            if k >= 3 {
+                smoothed[k - 3] = Some(argmax(sm.lagged(3).unwrap()));
+            }
+        }
+        let first_b_smoothed = smoothed.iter().position(|&s| s == Some(1)).unwrap();
+        assert!(
+            first_b_smoothed <= first_b_causal,
+            "{first_b_smoothed} vs {first_b_causal}"
+        );
     }
 }

@@ -13,6 +13,7 @@ use crate::parallel;
 use crate::plot::{draw, write_csv, Panel, Series, Style};
 use crate::stats::{mean_std, median};
 use crate::synth::{task_dataset, TrialSeeds};
+use recognizer::composed::{ComposedFilter, FixedLag};
 use recognizer::data::Dataset;
 use recognizer::features::Encoder;
 use recognizer::lhmm::OnlineLhmm;
@@ -79,6 +80,65 @@ pub struct TaskTrial {
     pub confusion: Vec<Vec<usize>>,
     /// The first test run, sample by sample.
     pub trace: Trace,
+    /// Composed inference with a fixed-lag smoother: per lag of [`SMOOTHING_LAGS`]
+    /// (symbols), the share of samples whose smoothed task state equals the true state
+    /// (empty when the task layer is not composed).
+    pub smoothed_state_accuracy: Vec<f64>,
+}
+
+/// The look-aheads (symbols) of the fixed-lag smoother evaluated beside the causal filter;
+/// the last one exceeds any run, so it is the offline (whole-run) posterior: the best any
+/// per-sample decision can do with these trained models.
+pub const SMOOTHING_LAGS: [usize; 4] = [1, 3, 10, OFFLINE_LAG];
+
+/// A look-ahead longer than any task run (a run of the 5-state task has ≈ 125 symbols).
+pub const OFFLINE_LAG: usize = 1000;
+
+/// How a look-ahead is named in the CSV and the log.
+pub fn lag_name(lag: usize) -> String {
+    if lag >= OFFLINE_LAG {
+        "offline".into()
+    } else {
+        format!("lag{lag}")
+    }
+}
+
+/// Per sample of one run, the task state the fixed-lag smoother gives the newest symbol
+/// at or before it (None before the first symbol), for look-ahead `lag`.
+fn smoothed_states(
+    smoother: &mut FixedLag,
+    model_front: &recognizer::features::FrontEnd,
+    samples: &[f64],
+    lag: usize,
+) -> Result<Vec<Option<usize>>, ExperimentError> {
+    let enc = model_front.encode(samples).map_err(PipelineError::from)?;
+    let dims = model_front.dims();
+    let k = enc.source.len();
+    let mut by_symbol = vec![0usize; k];
+    smoother.reset();
+    let argmax = recognizer::bank::argmax;
+    for (i, obs) in enc.symbols.chunks_exact(dims).enumerate() {
+        smoother.push(obs);
+        if i >= lag {
+            by_symbol[i - lag] = argmax(smoother.lagged(lag).expect("a symbol was pushed"));
+        }
+    }
+    // The run's last symbols: as much look-ahead as there is.
+    for d in (0..lag.min(k)).rev() {
+        by_symbol[k - 1 - d] = argmax(smoother.lagged(d).expect("a symbol was pushed"));
+    }
+    let n = samples.len() / model_front.channels;
+    let mut out = vec![None; n];
+    let mut next = 0;
+    for (t, o) in out.iter_mut().enumerate() {
+        while next < k && enc.source[next] <= t {
+            next += 1;
+        }
+        if next > 0 {
+            *o = Some(by_symbol[next - 1]);
+        }
+    }
+    Ok(out)
 }
 
 fn best_two(p: &[f64]) -> f64 {
@@ -156,7 +216,24 @@ pub fn task_trial(
     let mut errors_by_distance = [0usize; 4];
     let ns = test_set.states.len();
     let mut confusion = vec![vec![0usize; ns]; ns];
+    let mut smoothers: Vec<FixedLag> = model
+        .task
+        .as_ref()
+        .filter(|t| t.input == TaskInput::Composed)
+        .map(|t| {
+            SMOOTHING_LAGS
+                .iter()
+                .map(|&lag| FixedLag::new(ComposedFilter::new(&model.bank.models, t), lag))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mut smoothed_right = vec![0usize; smoothers.len()];
     for (r, seq) in test_set.sequences.iter().enumerate() {
+        let smoothed: Vec<Vec<Option<usize>>> = smoothers
+            .iter_mut()
+            .zip(SMOOTHING_LAGS)
+            .map(|(sm, lag)| smoothed_states(sm, &model.bank.front, &seq.samples, lag))
+            .collect::<Result<_, _>>()?;
         online.reset();
         flat_online.reset();
         flat_encoder.reset();
@@ -190,6 +267,9 @@ pub fn task_trial(
                 continue;
             }
             judged += 1;
+            for (right, states_l) in smoothed_right.iter_mut().zip(&smoothed) {
+                *right += usize::from(states_l[t] == Some(states[t]));
+            }
             g_right += usize::from(est.gesteme == seq.labels[t]);
             s_right += usize::from(est.state == Some(states[t]));
             if let Some(q) = est.state.filter(|&q| q != states[t]) {
@@ -238,6 +318,7 @@ pub fn task_trial(
         errors_by_distance,
         confusion,
         trace,
+        smoothed_state_accuracy: smoothed_right.iter().map(|&r| r as f64 / n).collect(),
     })
 }
 
@@ -323,6 +404,34 @@ fn summary_rows(
                 vals.len().to_string(),
             ]);
             opts.say(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
+        }
+        for (li, lag) in SMOOTHING_LAGS.iter().enumerate() {
+            let vals: Vec<f64> = trials
+                .iter()
+                .filter_map(|t| t.smoothed_state_accuracy.get(li))
+                .map(|a| 100.0 * a)
+                .collect();
+            if vals.is_empty() {
+                continue;
+            }
+            let (m, s) = mean_std(&vals);
+            let metric = format!("smoothed_{}_state_accuracy_pct", lag_name(*lag));
+            rows.push(vec![
+                v.label().into(),
+                metric.clone(),
+                f(m),
+                f(s),
+                vals.len().to_string(),
+            ]);
+            opts.say(&format!(
+                "  {name} {}: {metric} {m:.3} ± {s:.3} (fixed-lag smoother, {} symbols late)",
+                v.label(),
+                if *lag >= OFFLINE_LAG {
+                    "whole run".to_string()
+                } else {
+                    lag.to_string()
+                }
+            ));
         }
         let near: usize = trials.iter().map(|t| t.errors_by_distance[0]).sum();
         let all: usize = trials
