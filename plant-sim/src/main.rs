@@ -4,7 +4,7 @@
 //! plant process of the closed loop, `plant_sim::process`).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use plant_sim::operator::{Deviation, Script};
+use plant_sim::operator::{admittance_runs, AdmittanceRunConfig, Deviation, HandParams, Script};
 use plant_sim::plant::PlantConfig;
 use plant_sim::process::{self, Clock, RunOptions};
 use plant_sim::synthetic::{
@@ -217,6 +217,21 @@ struct SynthArgs {
     /// [default: the trained order].
     #[arg(long, value_name = "S1,S2,...")]
     order: Option<String>,
+    /// Task mode: who makes the runs — `paper`, the paper's synthetic walk, or `hand`, the
+    /// loop's scripted hand pulling an admittance-controlled tool (assist off, no arm
+    /// dynamics; δ is then the hand's lead, default 0.01 m): what the loop's recogniser
+    /// sees.
+    #[arg(long, value_enum, default_value = "paper")]
+    operator: OperatorArg,
+    /// With `--operator hand`: the tool's compliance, (m/s)/N.
+    #[arg(long, default_value_t = 0.01)]
+    compliance: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OperatorArg {
+    Paper,
+    Hand,
 }
 
 /// What went wrong in `plant-sim synth`.
@@ -263,7 +278,17 @@ fn load_task(name: &str) -> Result<TaskDescription, TaskError> {
 }
 
 fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
-    let default_step = if args.task.is_some() { 0.005 } else { 0.05 };
+    let hand = args.operator == OperatorArg::Hand;
+    if hand && args.task.is_none() {
+        return Err(SynthCommandError::Usage(
+            "--operator hand performs a task: give --task".into(),
+        ));
+    }
+    let default_step = match (hand, args.task.is_some()) {
+        (true, _) => 0.01,
+        (false, true) => 0.005,
+        (false, false) => 0.05,
+    };
     let mut params = OperatorParams::with_step(args.step.unwrap_or(default_step), args.noise);
     if let Some(xi) = args.lookahead {
         params.lookahead = xi;
@@ -279,7 +304,24 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
             Some(text) => task.parse_order(text)?,
             None => (0..task.states.len()).collect(),
         };
-        let seqs = task_runs(&task, &order, args.runs, params, args.seed)?;
+        let seqs = if hand {
+            let config = AdmittanceRunConfig {
+                compliance: args.compliance,
+                ..AdmittanceRunConfig::default()
+            };
+            admittance_runs(
+                &task,
+                &order,
+                args.runs,
+                params,
+                HandParams::default(),
+                config,
+                args.seed,
+            )
+            .map_err(|e| SynthCommandError::Usage(e.to_string()))?
+        } else {
+            task_runs(&task, &order, args.runs, params, args.seed)?
+        };
         let g: Vec<String> = task.gestemes.iter().map(|g| g.name.clone()).collect();
         let s: Vec<String> = task.states.iter().map(|s| s.name.clone()).collect();
         (seqs, g, Some(s), 3)

@@ -19,13 +19,26 @@
 //! when the tool is not at the path's start (the plant starts at the arm's home pose): the
 //! approach is `Returning`, with no sub-task, so it is never mistaken for the first one.
 //!
+//! **The operator keeps its pace through a deviation.** While following, the hand leads the
+//! tool by δ and the force is whatever that spring gives. During a deviation the operator
+//! means to go round at the pace it had while following (the low-passed tool speed, see
+//! [`PACE_TIME_CONSTANT`]): when the tool moves slower than that along the chosen
+//! direction, the hand leads it farther (`extra lead`, growing with the speed deficit, up
+//! to `max_lead`), so it pushes harder. A tool that follows freely keeps the pace with the
+//! force it had; a tool held back by a stiff fixture gets pushed until it moves — a person
+//! pushes harder against a fixture that does not let go, and that force is what the assist
+//! comparison measures. The detour is taken corner by corner (out by the offset, along,
+//! back onto the path): the operator heads for the next corner only once the tool is within
+//! [`CORNER_TOLERANCE`] of this one, so a held-back tool is pushed all the way round
+//! instead of the plan moving on without it.
+//!
 //! Ground truth per tick ([`HandTruth`]): the sub-task (state) and gesteme being performed,
 //! the script entry, the phase (following, deviating, returning, done), the intent point and
 //! the hand force.
 
 use crate::synthetic::{OperatorParams, ReferencePath, SynthError, SyntheticOperator};
 use nalgebra::Vector3;
-use shm_types::task::{add, norm, scale, sub, TaskDescription, TaskError, TaskPath, Vec3};
+use shm_types::task::{add, dot, norm, scale, sub, TaskDescription, TaskError, TaskPath, Vec3};
 
 /// The hand's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,20 +51,43 @@ pub struct HandParams {
     pub max_force: f64,
     /// Time between the operator's decisions, s.
     pub decision_period: f64,
+    /// During a deviation: the farthest the hand leads the tool beyond δ when the tool is
+    /// slower than the operator's pace, m (module docs).
+    pub max_lead: f64,
 }
 
 impl Default for HandParams {
     /// 300 N/m, 10 N·s/m, at most 40 N, a decision every 50 ms (20 Hz, about the rate of
-    /// human visuo-motor corrections).
+    /// human visuo-motor corrections), a held-back hand leading by up to 8 cm more (≈ 27 N
+    /// with the lead δ = 1 cm).
     fn default() -> Self {
         HandParams {
             stiffness: 300.0,
             damping: 10.0,
             max_force: 40.0,
             decision_period: 0.05,
+            max_lead: 0.08,
         }
     }
 }
+
+/// Time constant of the operator's pace: the low-passed tool speed while following, s.
+pub const PACE_TIME_CONSTANT: f64 = 1.0;
+
+/// The slowest pace the operator keeps through a deviation, m/s (the tool may have been
+/// nearly still when it began).
+pub const MIN_PACE: f64 = 0.005;
+
+/// How fast the extra lead grows with the speed deficit during a deviation: metres of lead
+/// per metre the tool falls behind the pace (dimensionless).
+pub const DEFICIT_GAIN: f64 = 5.0;
+
+/// How near a detour's corner the tool must come before the operator heads for the next, m.
+pub const CORNER_TOLERANCE: f64 = 0.005;
+
+/// The longest the operator spends on one leg of a detour before heading for the next
+/// corner anyway, s (a fixture that never lets go must not stop the script).
+pub const MAX_LEG_TIME: f64 = 10.0;
 
 /// A planned excursion off the path within one sub-task.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -240,6 +276,21 @@ pub struct ScriptedOperator {
     rejoining: bool,
     /// When the way back began, s.
     rejoin_started: f64,
+    /// Low-passed tool speed while following, m/s, and when it was last updated, s.
+    pace: f64,
+    pace_time: f64,
+    /// The tool's velocity at the latest tick, m/s.
+    velocity: Vec3,
+    /// During a deviation: the pace the operator keeps (m/s) and the extra lead (m).
+    deviation_pace: f64,
+    extra_lead: f64,
+    /// The detour's corners: where it left, out by the offset, along, back on the path.
+    detour: [Vec3; 4],
+    /// The corner aimed at, and when that leg began (decision time, s).
+    leg: usize,
+    leg_started: f64,
+    /// Time of the decision being taken, s.
+    decision_clock: f64,
     /// Per entry: its deviation has been done in this round.
     deviated: Vec<bool>,
     current_entry: usize,
@@ -265,6 +316,7 @@ impl ScriptedOperator {
             ("stiffness", hand.stiffness),
             ("max_force", hand.max_force),
             ("decision_period", hand.decision_period),
+            ("max_lead", hand.max_lead),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ScriptError::Hand(name));
@@ -312,6 +364,15 @@ impl ScriptedOperator {
             rejoin_s: 0.0,
             rejoining: false,
             rejoin_started: 0.0,
+            pace: 0.0,
+            pace_time: 0.0,
+            velocity: [0.0; 3],
+            deviation_pace: MIN_PACE,
+            extra_lead: 0.0,
+            detour: [start; 4],
+            leg: 1,
+            leg_started: 0.0,
+            decision_clock: 0.0,
             current_entry: 0,
             next_decision: 0.0,
             decision_time: 0.0,
@@ -337,6 +398,17 @@ impl ScriptedOperator {
     /// the ground truth. Allocation-free.
     pub fn update(&mut self, time: f64, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> HandTruth {
         let q = [tool.x, tool.y, tool.z];
+        let speed = velocity.norm();
+        if speed.is_finite() {
+            self.velocity = [velocity.x, velocity.y, velocity.z];
+            if self.phase == Phase::Following && !self.rejoining {
+                let dt = (time - self.pace_time).max(0.0);
+                self.pace += (1.0 - (-dt / PACE_TIME_CONSTANT).exp()) * (speed - self.pace);
+            }
+        } else {
+            self.velocity = [0.0; 3];
+        }
+        self.pace_time = time;
         if !self.started {
             self.started = true;
             self.intent = q;
@@ -351,6 +423,7 @@ impl ScriptedOperator {
         }
         if time >= self.next_decision {
             let was_rejoining = self.rejoining;
+            self.decision_clock = time;
             self.decide(q);
             if self.rejoining && !was_rejoining {
                 self.rejoin_started = time;
@@ -423,14 +496,14 @@ impl ScriptedOperator {
                         let rejoin_s = seg.s_start + d.return_at * len;
                         let leave = self.path.point_at(step.position_s);
                         let rejoin = self.path.point_at(rejoin_s);
-                        self.side_path = Polyline::new(&[
-                            q,
-                            add(leave, d.offset),
-                            add(rejoin, d.offset),
-                            rejoin,
-                        ]);
+                        self.detour = [q, add(leave, d.offset), add(rejoin, d.offset), rejoin];
+                        self.leg = 1;
+                        self.leg_started = self.decision_clock;
+                        self.side_path = Polyline::new(&[q, self.detour[1]]);
                         self.rejoin_s = rejoin_s;
                         self.phase = Phase::Deviating;
+                        self.deviation_pace = self.pace.max(MIN_PACE);
+                        self.extra_lead = 0.0;
                         self.operator.restart_at(0.0, false);
                         let step = self.operator.next(&self.side_path, q);
                         self.intent_to = step.apply(q);
@@ -451,16 +524,39 @@ impl ScriptedOperator {
                 self.intent_to = step.apply(q);
             }
             Phase::Deviating => {
-                let step = self.operator.next(&self.side_path, q);
-                if step.finished {
+                // Corner by corner (module docs): a leg is done when the tool is there.
+                let corner = self.detour[self.leg];
+                let there = norm(sub(q, corner)) <= CORNER_TOLERANCE
+                    || self.decision_clock - self.leg_started >= MAX_LEG_TIME;
+                if there && self.leg == self.detour.len() - 1 {
                     self.phase = Phase::Following;
                     self.rejoining = true;
                     self.operator.restart_at(self.rejoin_s, false);
                     let step = self.operator.next(&self.path, q);
                     self.intent_to = step.apply(q);
-                } else {
-                    self.intent_to = step.apply(q);
+                    return;
                 }
+                if there {
+                    self.leg += 1;
+                    self.leg_started = self.decision_clock;
+                    self.side_path = Polyline::new(&[q, self.detour[self.leg]]);
+                    self.operator.restart_at(0.0, false);
+                }
+                let corner = self.detour[self.leg];
+                let step = self.operator.next(&self.side_path, q);
+                // Near the corner the rule's target is the corner itself: aim at it.
+                let to_corner = sub(corner, q);
+                let direction = if step.finished && norm(to_corner) > 0.0 {
+                    scale(to_corner, 1.0 / norm(to_corner))
+                } else {
+                    step.direction
+                };
+                // Keep the pace: lead farther while the tool is slower.
+                let along = dot(self.velocity, direction);
+                self.extra_lead = (self.extra_lead
+                    + DEFICIT_GAIN * (self.deviation_pace - along) * self.hand.decision_period)
+                    .clamp(0.0, self.hand.max_lead);
+                self.intent_to = add(q, scale(direction, step.length + self.extra_lead));
             }
             Phase::Returning => {
                 let step = self.operator.next(&self.side_path, q);
@@ -480,12 +576,111 @@ impl ScriptedOperator {
     }
 }
 
+/// Settings of [`admittance_runs`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AdmittanceRunConfig {
+    /// The tool's compliance c: velocity per hand force, (m/s)/N (the controller's default
+    /// translational compliance is 0.01).
+    pub compliance: f64,
+    /// Simulation step, s (the loop's tick).
+    pub step_seconds: f64,
+    /// Keep one tool position per this many seconds.
+    pub sample_period: f64,
+    /// Give up on a run after this long, s.
+    pub max_seconds: f64,
+}
+
+impl Default for AdmittanceRunConfig {
+    /// c = 0.01 (m/s)/N, 1 ms steps, a position every 10 ms, at most 600 s a run.
+    fn default() -> Self {
+        AdmittanceRunConfig {
+            compliance: 0.01,
+            step_seconds: 0.001,
+            sample_period: 0.01,
+            max_seconds: 600.0,
+        }
+    }
+}
+
+/// Demonstrations as the closed loop makes them: `runs` performances of `task` in `order`
+/// by the scripted operator's hand pulling a tool that moves as an admittance-controlled
+/// arm with the assist off would, v = c·F, without the arm's dynamics. These — not the
+/// paper's synthetic walk — are what a recogniser for the loop should learn from: the
+/// hand's lead, its decision period and its spring shape the directions the recogniser
+/// sees. Each run starts at the path's start; a position is kept every `sample_period`
+/// while the operator follows the path, labelled with its sub-task and gesteme. Run `k`
+/// seeds its operator from `seed` and `k`.
+pub fn admittance_runs(
+    task: &TaskDescription,
+    order: &[usize],
+    runs: usize,
+    params: OperatorParams,
+    hand: HandParams,
+    config: AdmittanceRunConfig,
+    seed: u64,
+) -> Result<Vec<crate::synthetic::LabelledSequence>, ScriptError> {
+    for (name, v) in [
+        ("compliance", config.compliance),
+        ("step_seconds", config.step_seconds),
+        ("sample_period", config.sample_period),
+        ("max_seconds", config.max_seconds),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(ScriptError::Hand(name));
+        }
+    }
+    let script = Script {
+        repeat: false,
+        ..Script::in_order(order)
+    };
+    let every = ((config.sample_period / config.step_seconds).round() as usize).max(1);
+    let steps = (config.max_seconds / config.step_seconds).ceil() as usize;
+    let mut out = Vec::with_capacity(runs);
+    for k in 0..runs {
+        let run_seed = seed
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(k as u64);
+        let mut op = ScriptedOperator::new(task, &script, params, hand, run_seed)?;
+        let mut p = Vector3::from(op.path().point_at(0.0));
+        let mut v = Vector3::zeros();
+        let mut run = crate::synthetic::LabelledSequence {
+            points: Vec::new(),
+            gestemes: Vec::new(),
+            states: Vec::new(),
+        };
+        for i in 0..steps {
+            let truth = op.update(i as f64 * config.step_seconds, &p, &v);
+            if truth.phase == Phase::Done {
+                break;
+            }
+            if i % every == 0 && truth.phase == Phase::Following && truth.sub_task >= 0 {
+                run.points.push([p.x, p.y, p.z]);
+                run.gestemes.push(truth.gesteme as usize);
+                run.states.push(truth.sub_task as usize);
+            }
+            v = truth.force * config.compliance;
+            p += v * config.step_seconds;
+        }
+        out.push(run);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     /// A tool that follows the hand force like an admittance-controlled arm: v = c·F.
     fn run(op: &mut ScriptedOperator, seconds: f64) -> Vec<(Vector3<f64>, HandTruth)> {
+        run_with(op, seconds, Vector3::new(1.0, 1.0, 1.0))
+    }
+
+    /// The same with the compliance scaled per base axis (a crude fixed fixture).
+    fn run_with(
+        op: &mut ScriptedOperator,
+        seconds: f64,
+        axes: Vector3<f64>,
+    ) -> Vec<(Vector3<f64>, HandTruth)> {
         let dt = 0.001;
         let c = 0.01; // m/s per N
         let mut p = Vector3::from(op.path().point_at(0.0));
@@ -493,11 +688,120 @@ mod tests {
         let mut out = Vec::new();
         for k in 0..(seconds / dt) as usize {
             let truth = op.update(k as f64 * dt, &p, &v);
-            v = truth.force * c;
+            v = truth.force.component_mul(&axes) * c;
             p += v * dt;
             out.push((p, truth));
         }
         out
+    }
+
+    #[test]
+    fn a_held_back_tool_is_pushed_harder_round_the_same_detour() {
+        // S1 runs along +y; the detour goes 3 cm towards −x. One tool moves freely, the
+        // other gives 10× less across the line (a hard fixture along S1).
+        let task = TaskDescription::builtin("planar").unwrap();
+        let deviation = Deviation {
+            leave_at: 0.2,
+            return_at: 0.8,
+            offset: [-0.03, 0.0, 0.0],
+        };
+        let script = Script {
+            repeat: false,
+            ..Script::trained(&task).with_deviation(0, deviation)
+        };
+        let start_x = task.path(&[0]).unwrap().point_at(0.0)[0];
+        let episode = |axes: Vector3<f64>| {
+            let mut op = ScriptedOperator::new(
+                &task,
+                &script,
+                OperatorParams::with_step(0.01, 0.05),
+                HandParams::default(),
+                3,
+            )
+            .unwrap();
+            let trace = run_with(&mut op, 40.0, axes);
+            let dev: Vec<_> = trace
+                .iter()
+                .filter(|(_, t)| t.phase == Phase::Deviating)
+                .collect();
+            assert!(!dev.is_empty());
+            let force = dev.iter().map(|(_, t)| t.force.norm()).sum::<f64>() / dev.len() as f64;
+            let out = dev.iter().map(|(p, _)| start_x - p.x).fold(0.0, f64::max);
+            // The episode ends and the operator goes on to S2.
+            let last = trace
+                .iter()
+                .rposition(|(_, t)| t.phase == Phase::Deviating)
+                .unwrap();
+            assert!(trace[last..].iter().any(|(_, t)| t.sub_task == 1));
+            (force, out)
+        };
+        let (free_force, free_out) = episode(Vector3::new(1.0, 1.0, 1.0));
+        let (held_force, held_out) = episode(Vector3::new(0.1, 1.0, 0.1));
+        // Both go round the whole detour (to within the corner tolerance) …
+        for out in [free_out, held_out] {
+            assert!(out > 0.03 - CORNER_TOLERANCE - 0.002, "{out}");
+        }
+        // … and the held-back tool needs far more force.
+        assert!(
+            held_force > 2.0 * free_force,
+            "{held_force} vs {free_force}"
+        );
+        assert!(free_force < 5.0, "{free_force}");
+    }
+
+    #[test]
+    fn admittance_runs_perform_the_task_in_order_and_repeat_by_seed() {
+        let task = TaskDescription::builtin("five_state").unwrap();
+        let order: Vec<usize> = (0..task.states.len()).collect();
+        let make = |seed| {
+            admittance_runs(
+                &task,
+                &order,
+                2,
+                OperatorParams::with_step(0.01, 0.15),
+                HandParams::default(),
+                AdmittanceRunConfig::default(),
+                seed,
+            )
+            .unwrap()
+        };
+        let runs = make(7);
+        assert_eq!(runs.len(), 2);
+        assert_ne!(runs[0].points, runs[1].points);
+        for run in &runs {
+            assert_eq!(run.points.len(), run.states.len());
+            assert_eq!(run.points.len(), run.gestemes.len());
+            // Every state, in order, each with its own gesteme.
+            let mut seen: Vec<usize> = run.states.clone();
+            seen.dedup();
+            assert_eq!(seen, order);
+            for (&q, &g) in run.states.iter().zip(&run.gestemes) {
+                assert_eq!(task.gesteme_index(&task.states[q].gesteme), Some(g));
+            }
+            // It starts at the path's start and stays near the path.
+            let path = task.path(&order).unwrap();
+            let p0 = Vector3::from(path.point_at(0.0));
+            assert!((Vector3::from(run.points[0]) - p0).norm() < 1e-9);
+            for p in &run.points {
+                assert!(path.distance_to(*p) < 0.02);
+            }
+        }
+        assert_eq!(make(7), runs);
+        assert_ne!(make(8)[0].points, runs[0].points);
+        let bad = AdmittanceRunConfig {
+            compliance: f64::NAN,
+            ..AdmittanceRunConfig::default()
+        };
+        let refused = admittance_runs(
+            &task,
+            &order,
+            1,
+            OperatorParams::with_step(0.01, 0.15),
+            HandParams::default(),
+            bad,
+            0,
+        );
+        assert!(matches!(refused, Err(ScriptError::Hand("compliance"))));
     }
 
     fn distance_to_path(path: &TaskPath, p: &Vector3<f64>) -> f64 {

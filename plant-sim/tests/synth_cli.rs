@@ -180,6 +180,62 @@ fn task_files_label_gesteme_and_state_in_the_given_order() {
 }
 
 #[test]
+fn hand_demonstrations_are_labelled_in_order_and_repeat_by_seed() {
+    let out = tmp("hand.csv");
+    let text = synth(
+        &[
+            "--task",
+            "planar",
+            "--runs",
+            "2",
+            "--operator",
+            "hand",
+            "--seed",
+            "3",
+        ],
+        &out,
+    );
+    assert_eq!(text.lines().next().unwrap(), "sequence,label,state,x,y,z");
+    let (_, body) = rows(&text);
+    for run in 0..2 {
+        let mut states: Vec<String> = vec![];
+        for (_, _, state, _) in body.iter().filter(|r| r.0 == run) {
+            if states.last() != Some(state) {
+                states.push(state.clone());
+            }
+        }
+        assert_eq!(states, ["S1", "S2", "S3", "S4", "S5", "S6"], "run {run}");
+    }
+    // The same seed, the same file.
+    assert_eq!(
+        synth(
+            &[
+                "--task",
+                "planar",
+                "--runs",
+                "2",
+                "--operator",
+                "hand",
+                "--seed",
+                "3"
+            ],
+            &tmp("hand2.csv")
+        ),
+        text
+    );
+    // Positions every 10 ms of a tool moving at a few cm/s: dense, and never a jump.
+    for w in body.windows(2).filter(|w| w[0].0 == w[1].0) {
+        let d: f64 = w[0]
+            .3
+            .iter()
+            .zip(&w[1].3)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
+        assert!(d.sqrt() < 0.002, "{:?} → {:?}", w[0].3, w[1].3);
+    }
+}
+
+#[test]
 fn bad_options_fail_with_one_line_and_no_panic() {
     for args in [
         vec!["--dim", "4"],
@@ -188,6 +244,15 @@ fn bad_options_fail_with_one_line_and_no_panic() {
         vec!["--task", "no_such_task.json"],
         vec!["--task", "planar", "--order", "S1,S9"],
         vec!["--order", "S1"],
+        vec!["--operator", "hand"],
+        vec![
+            "--task",
+            "planar",
+            "--operator",
+            "hand",
+            "--compliance",
+            "-1",
+        ],
     ] {
         let out = bin()
             .arg("synth")
