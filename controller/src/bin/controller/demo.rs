@@ -194,7 +194,18 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 );
             }
             let mut synth = Command::new(&plant_exe);
-            synth.args(["synth", "--task", &task_arg, "--runs", "3", "--seed"]);
+            // Demonstrations as the loop makes them: the scripted hand pulling an
+            // admittance-controlled tool (assist off), not the paper's synthetic walk.
+            synth.args([
+                "synth",
+                "--task",
+                &task_arg,
+                "--runs",
+                "3",
+                "--operator",
+                "hand",
+                "--seed",
+            ]);
             synth
                 .arg((a.seed + 1000).to_string())
                 .arg("--out")
@@ -209,8 +220,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             // Composed inference with 10-state strictly left-right gestemes (each gesteme
             // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
             // small transition floor: the loop's operator keeps the trained order; other
-            // orders stay reachable, only slower. Chosen on loop runs of three seeds
-            // (docs: README, "What the assist does").
+            // orders stay reachable, only slower. Directions of 5 mm chords: the
+            // demonstrations are sampled every 10 ms, far denser than the motion's scale.
+            // Chosen on loop runs of seeds 1–6 (docs: README, "What the assist does").
             tr.args([
                 "--states",
                 "10",
@@ -218,6 +230,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 "1",
                 "--task-transition-floor",
                 "1e-7",
+                "--resample",
+                "0.005",
             ]);
             tr.args(["--seed", &a.seed.to_string()]);
             run_to_end(tr, "recognizer train")?;
