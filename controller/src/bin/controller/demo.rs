@@ -4,8 +4,9 @@
 //!    run under cargo (`CARGO` is set) it first runs `$CARGO build [--release] -p plant-sim
 //!    -p recognizer` so that they exist and are up to date.
 //! 2. Without `--model`: trains a recogniser on the spot from three scripted
-//!    demonstrations — three runs of the paper's synthetic operator along the task
-//!    (`plant-sim synth --task T --runs 3 --seed S`), then `recognizer train`.
+//!    demonstrations — three runs of the loop's scripted hand pulling an admittance-
+//!    controlled tool along the task (`plant-sim synth --task T --runs 3 --operator hand
+//!    --seed S`), then `recognizer train`.
 //! 3. Starts `recognizer run`, `controller run` and `plant-sim run` as three OS processes
 //!    on a fresh run prefix, under a watchdog; children are always killed and reaped, and
 //!    what dead nodes left in shared memory is removed.
