@@ -22,7 +22,7 @@
 //!   inference; the default is [`composed`] inference over the same trained models).
 //! - [`composed`] — composed inference: the task states expanded into their gesteme
 //!   models and filtered as one flat HMM (our improvement beyond the paper; the default
-//!   task input).
+//!   task input), and a fixed-lag smoother over it.
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
 //! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
 //!   state over iceoryx2, overruns counted and skipped.

@@ -75,6 +75,20 @@ fn quick_suite_writes_every_figure_with_sane_numbers() {
             .unwrap();
         assert!(acc > 40.0 && acc <= 100.0, "{variant}: {acc}");
     }
+    // The fixed-lag smoother of composed inference: reported for ours, and hindsight over
+    // the whole run is not worse than the causal filter.
+    let metric = |name: &str| -> f64 {
+        five.iter()
+            .find(|r| r[0] == "ours" && r[1] == name)
+            .unwrap_or_else(|| panic!("five_state.csv lacks {name}"))[2]
+            .parse()
+            .unwrap()
+    };
+    let causal = metric("state_accuracy_pct");
+    let offline = metric("smoothed_offline_state_accuracy_pct");
+    assert!(offline >= causal - 1.0, "offline {offline} vs causal {causal}");
+    assert!(metric("smoothed_lag3_state_accuracy_pct") <= 100.0);
+    assert!(!five.iter().any(|r| r[0] == "paper" && r[1].starts_with("smoothed")));
     std::fs::remove_dir_all(&out).unwrap();
 }
 
