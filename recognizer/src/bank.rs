@@ -71,6 +71,13 @@ pub struct BankConfig {
     pub restarts: usize,
     /// Seed of every random choice.
     pub seed: u64,
+    /// OD direction symbols only: after training, spread each state's emission
+    /// probabilities over neighbouring directions with a von Mises kernel of this angular
+    /// width σ (radians), `None` = off. A model trained on a handful of runs has seen each
+    /// state emit only some of the directions it plausibly emits; the emission floor spreads
+    /// the rest evenly over all directions, the kernel over the *nearby* ones (see
+    /// [`smooth_direction_emissions`]).
+    pub emission_kernel: Option<f64>,
 }
 
 impl Default for BankConfig {
@@ -87,8 +94,51 @@ impl Default for BankConfig {
             },
             restarts: 0,
             seed: 0,
+            emission_kernel: None,
         }
     }
+}
+
+/// Spreads the emission rows of `model` (one OD dimension over the unit-direction
+/// `centres`) with a von Mises kernel of angular width `sigma`: the mass of symbol a goes
+/// to every symbol b in proportion to exp((cos∠(a, b) − 1)/σ²), each row of the kernel
+/// normalised. Rows stay distributions. `None` when the model or the centres do not fit.
+pub fn smooth_direction_emissions(model: &Hmm, centres: &[Vec<f64>], sigma: f64) -> Option<Hmm> {
+    let m = centres.len();
+    if model.dims() != 1 || model.symbols()[0] != m || !(sigma.is_finite() && sigma > 0.0) {
+        return None;
+    }
+    let unit: Vec<Vec<f64>> = centres
+        .iter()
+        .map(|c| {
+            let n = c.iter().map(|v| v * v).sum::<f64>().sqrt().max(1e-12);
+            c.iter().map(|v| v / n).collect()
+        })
+        .collect();
+    let mut kernel = vec![0.0; m * m];
+    for a in 0..m {
+        for b in 0..m {
+            let cos: f64 = unit[a].iter().zip(&unit[b]).map(|(x, y)| x * y).sum();
+            kernel[a * m + b] = ((cos.clamp(-1.0, 1.0) - 1.0) / (sigma * sigma)).exp();
+        }
+        let z: f64 = kernel[a * m..(a + 1) * m].iter().sum();
+        kernel[a * m..(a + 1) * m].iter_mut().for_each(|k| *k /= z);
+    }
+    let rows: Vec<Vec<f64>> = model
+        .emit_rows(0)
+        .iter()
+        .map(|row| {
+            let mut out = vec![0.0; m];
+            for (a, &p) in row.iter().enumerate() {
+                for b in 0..m {
+                    out[b] += p * kernel[a * m + b];
+                }
+            }
+            let z: f64 = out.iter().sum();
+            out.iter().map(|v| v / z).collect()
+        })
+        .collect();
+    Hmm::new(model.start().to_vec(), model.trans_rows(), vec![rows]).ok()
 }
 
 /// Why a bank could not be trained.
@@ -187,6 +237,14 @@ impl GestemeBank {
                 &mut rng,
             )
             .map_err(wrap)?;
+            let model = match (&front.quantiser, front.features, config.emission_kernel) {
+                (
+                    crate::features::Quantiser::Centres { centres },
+                    crate::features::Features::Direction,
+                    Some(sigma),
+                ) => smooth_direction_emissions(&model, centres, sigma).unwrap_or(model),
+                _ => model,
+            };
             models.push(model);
         }
         progress(labels.len(), labels.len());
@@ -564,5 +622,37 @@ impl OnlineBank {
             sum += *p;
         }
         self.probs.iter_mut().for_each(|p| *p /= sum);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_direction_kernel_spreads_emissions_to_neighbouring_directions_only() {
+        // Eight directions round the circle; a state that emitted only direction 0.
+        let centres: Vec<Vec<f64>> = (0..8)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::FRAC_PI_4;
+                vec![a.cos(), a.sin(), 0.0]
+            })
+            .collect();
+        let mut row = vec![0.0; 8];
+        row[0] = 1.0;
+        let model = Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![row]]).unwrap();
+        let smoothed = smooth_direction_emissions(&model, &centres, 0.4).unwrap();
+        let out = &smoothed.emit_rows(0)[0];
+        assert!((out.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        // Most stays, the 45° neighbours get the same share, the opposite almost nothing.
+        assert!(out[0] > 0.5, "{out:?}");
+        assert!((out[1] - out[7]).abs() < 1e-12 && out[1] > 0.05, "{out:?}");
+        assert!(out[4] < 1e-3 && out[4] < out[2], "{out:?}");
+        // A very narrow kernel changes nothing; mismatched inputs are refused.
+        let same = smooth_direction_emissions(&model, &centres, 1e-3).unwrap();
+        assert!((same.emit_rows(0)[0][0] - 1.0).abs() < 1e-9);
+        assert!(smooth_direction_emissions(&model, &centres[..4], 0.4).is_none());
+        assert!(smooth_direction_emissions(&model, &centres, f64::NAN).is_none());
+        assert_eq!(smoothed.trans_rows(), model.trans_rows());
     }
 }

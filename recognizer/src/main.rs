@@ -229,6 +229,11 @@ struct ModelOptions {
     /// Baum-Welch iterations for the task HMM's π and A with B held (0 = counted only).
     #[arg(long, default_value_t = TaskConfig::default().iterations)]
     task_iterations: usize,
+    /// OD direction features: spread each gesteme state's emissions over neighbouring
+    /// directions with a von Mises kernel of this angular width, radians (e.g. 0.2; off
+    /// when not given). Helps when a few training runs left directions unseen.
+    #[arg(long, value_name = "SIGMA")]
+    emission_kernel: Option<f64>,
 }
 
 impl ModelOptions {
@@ -256,10 +261,16 @@ impl ModelOptions {
                 return Err(format!("{name} must be in [0, 0.5), not {v}"));
             }
         }
+        if let Some(sigma) = self.emission_kernel {
+            if !(sigma.is_finite() && sigma > 0.0) {
+                return Err(format!("--emission-kernel must be positive, not {sigma}"));
+            }
+        }
         let mut bank = BankConfig {
             states: self.states,
             init: self.init,
             seed: self.seed,
+            emission_kernel: self.emission_kernel,
             ..BankConfig::default()
         };
         bank.fit.iterations = self.iterations;

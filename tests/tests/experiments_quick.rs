@@ -86,9 +86,14 @@ fn quick_suite_writes_every_figure_with_sane_numbers() {
     };
     let causal = metric("state_accuracy_pct");
     let offline = metric("smoothed_offline_state_accuracy_pct");
-    assert!(offline >= causal - 1.0, "offline {offline} vs causal {causal}");
+    assert!(
+        offline >= causal - 1.0,
+        "offline {offline} vs causal {causal}"
+    );
     assert!(metric("smoothed_lag3_state_accuracy_pct") <= 100.0);
-    assert!(!five.iter().any(|r| r[0] == "paper" && r[1].starts_with("smoothed")));
+    assert!(!five
+        .iter()
+        .any(|r| r[0] == "paper" && r[1].starts_with("smoothed")));
     std::fs::remove_dir_all(&out).unwrap();
 }
 

@@ -150,8 +150,17 @@ pub fn kind_label(kind: Kind) -> &'static str {
 }
 
 /// Gesteme-model states of our variant for tasks (left-right, single steps: every state
-/// is visited, which gives each gesteme a minimum duration inside the composed model).
-pub const OURS_STATES: usize = 10;
+/// is visited, which gives each gesteme a minimum duration inside the composed model; the
+/// task runs' gestemes last 20–31 chords of 5 mm).
+pub const OURS_STATES: usize = 20;
+
+/// OD direction symbols of our variant for tasks: finer than the paper's 25, which the
+/// emission kernel makes affordable with three training runs.
+pub const OURS_TASK_SYMBOLS: usize = 40;
+
+/// Angular width (rad, ≈ 11°) of the von Mises kernel that spreads our task models'
+/// emissions over neighbouring directions (`recognizer::bank::smooth_direction_emissions`).
+pub const OURS_EMISSION_KERNEL: f64 = 0.2;
 
 /// The training settings of a variant with quantiser `kind` for isolated gestemes. Ours:
 /// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres in 2D.
@@ -190,14 +199,17 @@ pub fn train_config(variant: Variant, kind: Kind, dim: usize, seed: u64) -> Trai
 pub const OURS_GESTEME_FLOOR: f64 = 0.03;
 
 /// The training settings of a variant for the task experiments (OD front-end). Ours =
-/// the library's default task input (composed inference) with 10-state single-step
-/// left-right gesteme models.
+/// the library's default task input (composed inference) with 20-state single-step
+/// left-right gesteme models over 40 direction symbols, their emissions spread by the
+/// direction kernel (chosen on `--seed 100`; the suite reports `--seed 0`).
 pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
     let mut c = train_config(Variant::Paper, Kind::Od, 3, seed);
     if variant == Variant::Ours {
         c.task_input = TaskInput::Composed;
         c.bank.states = OURS_STATES;
         c.bank.topology = Topology::LeftRight { max_jump: 1 };
+        c.front.symbols = OURS_TASK_SYMBOLS;
+        c.bank.emission_kernel = Some(OURS_EMISSION_KERNEL);
     }
     c
 }
