@@ -21,7 +21,7 @@ fn main() {
             TaskInput::Winner,
         ),
         (
-            "ours (composed, 10 states)",
+            "ours (composed, 20 states, 40 symbols)",
             Variant::Ours,
             TaskInput::Composed,
         ),
