@@ -138,10 +138,10 @@ impl Default for FixtureConfig {
             mode: AssistMode::Adaptive,
             hard_c_tau: 0.1,
             // At the loop's ≈ 1.6 cm/s the tool returns to the path with a time constant
-            // 1/(k_e·v) ≈ 1.2 s; 20 /m took 3 s and left half of the adaptive fixture's
-            // error, and from ≈ 80 /m on a fixture still on the previous sub-task bends
-            // the operator's motion enough to slow the recogniser (loop runs, seeds 1–6).
-            error_gain: 50.0,
+            // 1/(k_e·v) ≈ 1 s; 20 /m took 3 s and left half of the adaptive fixture's
+            // error; much stiffer, a fixture still on the previous sub-task bends the
+            // operator's motion enough to slow the recogniser (loop runs, seeds 1–6).
+            error_gain: 60.0,
             c_tau_sure: 0.1,
             c_tau_unsure: 1.0,
             p_unsure: 0.5,

@@ -221,9 +221,11 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             // Composed inference with 10-state strictly left-right gestemes (each gesteme
             // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
             // small transition floor: the loop's operator keeps the trained order; other
-            // orders stay reachable, only slower. Directions of 5 mm chords: the
-            // demonstrations are sampled every 10 ms, far denser than the motion's scale.
-            // Chosen on loop runs of seeds 1–6 (docs: README, "What the assist does").
+            // orders stay reachable, only slower. Directions of 5 mm chords (the
+            // demonstrations are sampled every 10 ms, far denser than the motion's scale),
+            // 40 of them, each state's emissions spread over neighbouring directions (three
+            // demonstrations cannot show every direction a state plausibly emits). Chosen
+            // on loop runs of seeds 1–6 (README, "Figures").
             tr.args([
                 "--states",
                 "10",
@@ -233,6 +235,10 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 "1e-7",
                 "--resample",
                 "0.005",
+                "--symbols",
+                "40",
+                "--emission-kernel",
+                "0.2",
             ]);
             tr.args(["--seed", &a.seed.to_string()]);
             run_to_end(tr, "recognizer train")?;
