@@ -695,20 +695,25 @@ mod tests {
         out
     }
 
+    /// The planar task once, with a detour `dx` along base x from 20 % to 80 % of S1.
+    fn detour_in_s1(task: &TaskDescription, dx: f64) -> Script {
+        let deviation = Deviation {
+            leave_at: 0.2,
+            return_at: 0.8,
+            offset: [dx, 0.0, 0.0],
+        };
+        Script {
+            repeat: false,
+            ..Script::trained(task).with_deviation(0, deviation)
+        }
+    }
+
     #[test]
     fn a_held_back_tool_is_pushed_harder_round_the_same_detour() {
         // S1 runs along +y; the detour goes 3 cm towards −x. One tool moves freely, the
         // other gives 10× less across the line (a hard fixture along S1).
         let task = TaskDescription::builtin("planar").unwrap();
-        let deviation = Deviation {
-            leave_at: 0.2,
-            return_at: 0.8,
-            offset: [-0.03, 0.0, 0.0],
-        };
-        let script = Script {
-            repeat: false,
-            ..Script::trained(&task).with_deviation(0, deviation)
-        };
+        let script = detour_in_s1(&task, -0.03);
         let start_x = task.path(&[0]).unwrap().point_at(0.0)[0];
         let episode = |axes: Vector3<f64>| {
             let mut op = ScriptedOperator::new(
@@ -843,15 +848,7 @@ mod tests {
     #[test]
     fn a_deviation_leaves_the_path_by_its_offset_and_returns() {
         let task = TaskDescription::builtin("planar").unwrap();
-        let deviation = Deviation {
-            leave_at: 0.2,
-            return_at: 0.8,
-            offset: [-0.05, 0.0, 0.0],
-        };
-        let script = Script {
-            repeat: false,
-            ..Script::trained(&task).with_deviation(0, deviation)
-        };
+        let script = detour_in_s1(&task, -0.05);
         let mut op = ScriptedOperator::new(
             &task,
             &script,
