@@ -312,16 +312,12 @@ impl ScriptedOperator {
         hand: HandParams,
         seed: u64,
     ) -> Result<ScriptedOperator, ScriptError> {
-        for (name, v) in [
+        all_positive(&[
             ("stiffness", hand.stiffness),
             ("max_force", hand.max_force),
             ("decision_period", hand.decision_period),
             ("max_lead", hand.max_lead),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ScriptError::Hand(name));
-            }
-        }
+        ])?;
         if !(hand.damping.is_finite() && hand.damping >= 0.0) {
             return Err(ScriptError::Hand("damping"));
         }
@@ -576,6 +572,14 @@ impl ScriptedOperator {
     }
 }
 
+/// Every named parameter finite and positive, or the first that is not.
+fn all_positive(params: &[(&'static str, f64)]) -> Result<(), ScriptError> {
+    match params.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
+        Some((name, _)) => Err(ScriptError::Hand(name)),
+        None => Ok(()),
+    }
+}
+
 /// Settings of [`admittance_runs`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AdmittanceRunConfig {
@@ -619,16 +623,12 @@ pub fn admittance_runs(
     config: AdmittanceRunConfig,
     seed: u64,
 ) -> Result<Vec<crate::synthetic::LabelledSequence>, ScriptError> {
-    for (name, v) in [
+    all_positive(&[
         ("compliance", config.compliance),
         ("step_seconds", config.step_seconds),
         ("sample_period", config.sample_period),
         ("max_seconds", config.max_seconds),
-    ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(ScriptError::Hand(name));
-        }
-    }
+    ])?;
     let script = Script {
         repeat: false,
         ..Script::in_order(order)
