@@ -47,7 +47,8 @@ enum Command {
             plant-sim synth --kind mixed --dim 2 --gestemes 25 --samples 5 --noise 0.2 \\\n    \
             --set-seed 1 --seed 11 --out test.csv\n  \
             plant-sim synth --task five_state --runs 5 --seed 3 --out task.csv\n  \
-            plant-sim synth --task planar --runs 2 --order S1,S2,S3,S1,S3,S2 --out unseen.csv"
+            plant-sim synth --task planar --runs 2 --order S1,S2,S3,S1,S3,S2 --out unseen.csv\n  \
+            plant-sim synth --task planar --runs 3 --operator hand --seed 1001 --out demo.csv"
     )]
     Synth(SynthArgs),
     /// Run the plant process of the closed loop: the clock of the loop. Publishes the
