@@ -245,14 +245,7 @@ fn bad_options_fail_with_one_line_and_no_panic() {
         vec!["--task", "planar", "--order", "S1,S9"],
         vec!["--order", "S1"],
         vec!["--operator", "hand"],
-        vec![
-            "--task",
-            "planar",
-            "--operator",
-            "hand",
-            "--compliance",
-            "-1",
-        ],
+        vec!["--task", "planar", "--operator", "hand", "--compliance=0"],
     ] {
         let out = bin()
             .arg("synth")
