@@ -191,7 +191,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             let model = out.join("model.json");
             if !a.json {
                 eprintln!(
-                    "controller demo: training the recogniser on three synthetic-operator runs of the task"
+                    "controller demo: training the recogniser on three demonstrations of the task (the scripted hand, assist off)"
                 );
             }
             let mut synth = Command::new(&plant_exe);
