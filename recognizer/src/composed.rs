@@ -312,6 +312,11 @@ impl FixedLag {
         self.seen = 0;
     }
 
+    /// How many symbols it looks ahead.
+    pub fn lag(&self) -> usize {
+        self.lag
+    }
+
     /// The causal filter underneath.
     pub fn filter(&self) -> &ComposedFilter {
         &self.filter

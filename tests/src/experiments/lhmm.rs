@@ -15,7 +15,7 @@ use crate::stats::{mean_std, median};
 use crate::synth::{task_dataset, TrialSeeds};
 use recognizer::composed::{ComposedFilter, FixedLag};
 use recognizer::data::Dataset;
-use recognizer::features::Encoder;
+use recognizer::features::{Encoded, Encoder};
 use recognizer::lhmm::OnlineLhmm;
 use recognizer::pipeline::{train, PipelineError, TrainConfig};
 use recognizer::task::{LabelledRun, OnlineTask, TaskConfig, TaskHmm, TaskInput};
@@ -103,16 +103,16 @@ pub fn lag_name(lag: usize) -> String {
     }
 }
 
-/// Per sample of one run, the task state the fixed-lag smoother gives the newest symbol
-/// at or before it (None before the first symbol), for look-ahead `lag`.
+/// Per sample of one run (`samples` of them, encoded as `enc`), the task state the
+/// fixed-lag smoother gives the newest symbol at or before it (None before the first
+/// symbol), with the smoother's own look-ahead.
 fn smoothed_states(
     smoother: &mut FixedLag,
-    model_front: &recognizer::features::FrontEnd,
-    samples: &[f64],
-    lag: usize,
-) -> Result<Vec<Option<usize>>, ExperimentError> {
-    let enc = model_front.encode(samples).map_err(PipelineError::from)?;
-    let dims = model_front.dims();
+    enc: &Encoded,
+    dims: usize,
+    samples: usize,
+) -> Vec<Option<usize>> {
+    let lag = smoother.lag();
     let k = enc.source.len();
     let mut by_symbol = vec![0usize; k];
     smoother.reset();
@@ -127,8 +127,7 @@ fn smoothed_states(
     for d in (0..lag.min(k)).rev() {
         by_symbol[k - 1 - d] = argmax(smoother.lagged(d).expect("a symbol was pushed"));
     }
-    let n = samples.len() / model_front.channels;
-    let mut out = vec![None; n];
+    let mut out = vec![None; samples];
     let mut next = 0;
     for (t, o) in out.iter_mut().enumerate() {
         while next < k && enc.source[next] <= t {
@@ -138,7 +137,7 @@ fn smoothed_states(
             *o = Some(by_symbol[next - 1]);
         }
     }
-    Ok(out)
+    out
 }
 
 fn best_two(p: &[f64]) -> f64 {
@@ -229,11 +228,17 @@ pub fn task_trial(
         .unwrap_or_default();
     let mut smoothed_right = vec![0usize; smoothers.len()];
     for (r, seq) in test_set.sequences.iter().enumerate() {
-        let smoothed: Vec<Vec<Option<usize>>> = smoothers
-            .iter_mut()
-            .zip(SMOOTHING_LAGS)
-            .map(|(sm, lag)| smoothed_states(sm, &model.bank.front, &seq.samples, lag))
-            .collect::<Result<_, _>>()?;
+        let smoothed: Vec<Vec<Option<usize>>> = if smoothers.is_empty() {
+            Vec::new()
+        } else {
+            // One encoding of the run for every look-ahead.
+            let front = &model.bank.front;
+            let enc = front.encode(&seq.samples).map_err(PipelineError::from)?;
+            smoothers
+                .iter_mut()
+                .map(|sm| smoothed_states(sm, &enc, front.dims(), seq.len()))
+                .collect()
+        };
         online.reset();
         flat_online.reset();
         flat_encoder.reset();
