@@ -279,8 +279,6 @@ pub struct ScriptedOperator {
     /// Low-passed tool speed while following, m/s, and when it was last updated, s.
     pace: f64,
     pace_time: f64,
-    /// The tool's velocity at the latest tick, m/s.
-    velocity: Vec3,
     /// During a deviation: the pace the operator keeps (m/s) and the extra lead (m).
     deviation_pace: f64,
     extra_lead: f64,
@@ -289,8 +287,6 @@ pub struct ScriptedOperator {
     /// The corner aimed at, and when that leg began (decision time, s).
     leg: usize,
     leg_started: f64,
-    /// Time of the decision being taken, s.
-    decision_clock: f64,
     /// Per entry: its deviation has been done in this round.
     deviated: Vec<bool>,
     current_entry: usize,
@@ -362,13 +358,11 @@ impl ScriptedOperator {
             rejoin_started: 0.0,
             pace: 0.0,
             pace_time: 0.0,
-            velocity: [0.0; 3],
             deviation_pace: MIN_PACE,
             extra_lead: 0.0,
             detour: [start; 4],
             leg: 1,
             leg_started: 0.0,
-            decision_clock: 0.0,
             current_entry: 0,
             next_decision: 0.0,
             decision_time: 0.0,
@@ -395,15 +389,15 @@ impl ScriptedOperator {
     pub fn update(&mut self, time: f64, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> HandTruth {
         let q = [tool.x, tool.y, tool.z];
         let speed = velocity.norm();
-        if speed.is_finite() {
-            self.velocity = [velocity.x, velocity.y, velocity.z];
+        let v = if speed.is_finite() {
             if self.phase == Phase::Following && !self.rejoining {
                 let dt = (time - self.pace_time).max(0.0);
                 self.pace += (1.0 - (-dt / PACE_TIME_CONSTANT).exp()) * (speed - self.pace);
             }
+            [velocity.x, velocity.y, velocity.z]
         } else {
-            self.velocity = [0.0; 3];
-        }
+            [0.0; 3]
+        };
         self.pace_time = time;
         if !self.started {
             self.started = true;
@@ -419,12 +413,11 @@ impl ScriptedOperator {
         }
         if time >= self.next_decision {
             let was_rejoining = self.rejoining;
-            self.decision_clock = time;
-            self.decide(q);
+            self.decision_time = time;
+            self.decide(q, v);
             if self.rejoining && !was_rejoining {
                 self.rejoin_started = time;
             }
-            self.decision_time = time;
             self.intent_from = self.intent;
             self.next_decision = time + self.hand.decision_period;
         }
@@ -478,7 +471,8 @@ impl ScriptedOperator {
         }
     }
 
-    fn decide(&mut self, q: Vec3) {
+    /// One decision at `decision_time`, the tool at `q` moving at `v`.
+    fn decide(&mut self, q: Vec3, v: Vec3) {
         match self.phase {
             Phase::Following => {
                 let step = self.operator.next(&self.path, q);
@@ -494,7 +488,7 @@ impl ScriptedOperator {
                         let rejoin = self.path.point_at(rejoin_s);
                         self.detour = [q, add(leave, d.offset), add(rejoin, d.offset), rejoin];
                         self.leg = 1;
-                        self.leg_started = self.decision_clock;
+                        self.leg_started = self.decision_time;
                         self.side_path = Polyline::new(&[q, self.detour[1]]);
                         self.rejoin_s = rejoin_s;
                         self.phase = Phase::Deviating;
@@ -523,7 +517,7 @@ impl ScriptedOperator {
                 // Corner by corner (module docs): a leg is done when the tool is there.
                 let corner = self.detour[self.leg];
                 let there = norm(sub(q, corner)) <= CORNER_TOLERANCE
-                    || self.decision_clock - self.leg_started >= MAX_LEG_TIME;
+                    || self.decision_time - self.leg_started >= MAX_LEG_TIME;
                 if there && self.leg == self.detour.len() - 1 {
                     self.phase = Phase::Following;
                     self.rejoining = true;
@@ -534,7 +528,7 @@ impl ScriptedOperator {
                 }
                 if there {
                     self.leg += 1;
-                    self.leg_started = self.decision_clock;
+                    self.leg_started = self.decision_time;
                     self.side_path = Polyline::new(&[q, self.detour[self.leg]]);
                     self.operator.restart_at(0.0, false);
                 }
@@ -548,7 +542,7 @@ impl ScriptedOperator {
                     step.direction
                 };
                 // Keep the pace: lead farther while the tool is slower.
-                let along = dot(self.velocity, direction);
+                let along = dot(v, direction);
                 self.extra_lead = (self.extra_lead
                     + DEFICIT_GAIN * (self.deviation_pace - along) * self.hand.decision_period)
                     .clamp(0.0, self.hand.max_lead);
