@@ -156,6 +156,17 @@ fn line_samples_stay_near_their_line_for_low_noise() {
     }
 }
 
+/// The (state, label) of each run of equal states in sequence `run`, in order.
+fn segments(body: &[Row], run: usize) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = vec![];
+    for (_, label, state, _) in body.iter().filter(|r| r.0 == run) {
+        if out.last().map(|(s, _)| s != state).unwrap_or(true) {
+            out.push((state.clone(), label.clone()));
+        }
+    }
+    out
+}
+
 #[test]
 fn task_files_label_gesteme_and_state_in_the_given_order() {
     let text = synth(
@@ -167,15 +178,9 @@ fn task_files_label_gesteme_and_state_in_the_given_order() {
     assert_eq!(text.lines().next().unwrap(), "sequence,label,state,x,y,z");
     let (_, body) = rows(&text);
     for run in 0..2 {
-        let mut states: Vec<(String, String)> = vec![];
-        for (_, label, state, _) in body.iter().filter(|r| r.0 == run) {
-            if states.last().map(|(s, _)| s != state).unwrap_or(true) {
-                states.push((state.clone(), label.clone()));
-            }
-        }
         let expect =
             [("S1", "l1"), ("S3", "c1"), ("S2", "l2")].map(|(s, l)| (s.to_string(), l.to_string()));
-        assert_eq!(states, expect, "run {run}");
+        assert_eq!(segments(&body, run), expect, "run {run}");
     }
 }
 
@@ -198,12 +203,7 @@ fn hand_demonstrations_are_labelled_in_order_and_repeat_by_seed() {
     assert_eq!(text.lines().next().unwrap(), "sequence,label,state,x,y,z");
     let (_, body) = rows(&text);
     for run in 0..2 {
-        let mut states: Vec<String> = vec![];
-        for (_, _, state, _) in body.iter().filter(|r| r.0 == run) {
-            if states.last() != Some(state) {
-                states.push(state.clone());
-            }
-        }
+        let states: Vec<String> = segments(&body, run).into_iter().map(|(s, _)| s).collect();
         assert_eq!(states, ["S1", "S2", "S3", "S4", "S5", "S6"], "run {run}");
     }
     // The same seed, the same file.
