@@ -5,6 +5,10 @@
 //! A writer thread serialises and writes them. When the writer falls behind and the channel
 //! is full, [`Overflow::Drop`] (real time: the tick never waits) drops the entry and counts
 //! it, [`Overflow::Block`] (lockstep: the recording is lossless) retries until there is room.
+//! With [`Overflow::Drop`] the writer thread also runs at the lowest priority
+//! (`SCHED_IDLE`, [`shm_types::rt::lower_to_idle`]): on a 2-core machine, serialising
+//! thousands of messages a second at normal priority delayed the controller's wake-ups
+//! (the loop's median sensor-to-command 40 → 21 µs at 1 kHz without the recording).
 
 use crate::write::{RecordCounts, Recorder, WriteError};
 use crate::{RecordingInfo, Truth};
@@ -67,6 +71,12 @@ impl BackgroundRecorder {
         let handle = std::thread::Builder::new()
             .name("recorder".into())
             .spawn(move || {
+                if overflow == Overflow::Drop {
+                    // Real time: the writer takes only the CPU time the loop leaves
+                    // (`SCHED_IDLE`); behind, it drops (counted) rather than delay a tick.
+                    // Refused (not seen on Linux): it runs as before, at normal priority.
+                    let _ = shm_types::rt::lower_to_idle();
+                }
                 for entry in rx {
                     match entry {
                         Entry::State(m) => recorder.state(&m)?,

@@ -165,6 +165,114 @@ pub fn try_realtime(priority: i32) -> RealtimeReport {
     }
 }
 
+/// Makes the calling thread's timed sleeps wake on time: its timer slack to 1 ns
+/// (`prctl(PR_SET_TIMERSLACK)`). Linux lets the sleeps of a normal (not `SCHED_FIFO`)
+/// thread end up to 50 µs late by default so that wake-ups can be grouped — 40 % of an
+/// 8 kHz period. A thread that keeps a clock (the plant) or reads at a time of its own
+/// choosing (the realtime recogniser) asks for this whether or not it may run
+/// `SCHED_FIFO` (whose threads have no slack anyway). No privilege needed; an error is
+/// the errno.
+pub fn precise_timers() -> Result<(), i32> {
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument; no pointers.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) } == 0 {
+        Ok(())
+    } else {
+        Err(errno())
+    }
+}
+
+/// The CPUs this process may run on (`sched_getaffinity`), in increasing order; empty if
+/// the call fails.
+pub fn allowed_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; the size passed is its size.
+    unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        if libc::sched_getaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return Vec::new();
+        }
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+/// Pins the calling thread — and so every thread it starts afterwards — to `cpus`
+/// (`sched_setaffinity`). Called first thing in a process, it pins the process. An error
+/// is the errno (`EINVAL`: none of the CPUs exists or is allowed).
+pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), i32> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET is bounded by the check.
+    unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        for &c in cpus {
+            if c >= libc::CPU_SETSIZE as usize {
+                return Err(libc::EINVAL);
+            }
+            libc::CPU_SET(c, &mut set);
+        }
+        if libc::sched_setaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            Ok(())
+        } else {
+            Err(errno())
+        }
+    }
+}
+
+/// Parses a CPU list as `taskset -c` and Linux's `cpuset` files write it: `3`, `0,2`,
+/// `0-3,6`. Each CPU once, in increasing order.
+pub fn parse_cpu_list(text: &str) -> Result<Vec<usize>, String> {
+    let bad = |why: &str| format!("CPU list {text:?}: {why} (e.g. 1, 0,2 or 0-3)");
+    let mut cpus = Vec::new();
+    for part in text.split(',') {
+        let part = part.trim();
+        let (a, b) = match part.split_once('-') {
+            Some((a, b)) => (a.trim(), b.trim()),
+            None => (part, part),
+        };
+        let a: usize = a.parse().map_err(|_| bad("not a CPU number"))?;
+        let b: usize = b.parse().map_err(|_| bad("not a CPU number"))?;
+        if a > b {
+            return Err(bad("a range runs backwards"));
+        }
+        if b >= 1024 {
+            return Err(bad("CPU numbers stop at 1023"));
+        }
+        cpus.extend(a..=b);
+    }
+    cpus.sort_unstable();
+    cpus.dedup();
+    Ok(cpus)
+}
+
+/// `--cpu LIST` of the loop's processes: parses the list and pins the calling thread (so,
+/// called before any thread is started, the process) to it; the error names the process
+/// and says what was wrong.
+pub fn pin_process(process: &str, list: &str) -> Result<(), String> {
+    let cpus = parse_cpu_list(list).map_err(|e| format!("--cpu: {e}"))?;
+    pin_to_cpus(&cpus).map_err(|errno| {
+        format!(
+            "--cpu {list}: {process} cannot be pinned to CPU(s) {cpus:?} ({}); this process \
+             may run on {:?}",
+            std::io::Error::from_raw_os_error(errno),
+            allowed_cpus()
+        )
+    })
+}
+
+/// Switches the calling thread to `SCHED_IDLE`: it then runs only on CPU time no other
+/// thread wants, and yields at once to any that wakes. For work beside the loop that may
+/// fall behind (a real-time run's recording writer drops what it cannot keep up with),
+/// so that it never delays the loop on a machine with few cores. Any thread may lower
+/// itself (no privilege needed); an error is the errno.
+pub fn lower_to_idle() -> Result<(), i32> {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a valid sched_param; pid 0 = the calling thread.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } == 0 {
+        Ok(())
+    } else {
+        Err(errno())
+    }
+}
+
 fn errno() -> i32 {
     std::io::Error::last_os_error().raw_os_error().unwrap_or(0)
 }
@@ -172,6 +280,54 @@ fn errno() -> i32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn precise_timers_take_the_slack_to_a_nanosecond_and_idle_is_the_lowest_policy() {
+        // Threads of their own: both settings are per thread.
+        let slack = std::thread::spawn(|| {
+            precise_timers().unwrap();
+            // SAFETY: PR_GET_TIMERSLACK takes no argument and returns the slack.
+            unsafe { libc::prctl(libc::PR_GET_TIMERSLACK, 0, 0, 0, 0) }
+        })
+        .join()
+        .unwrap();
+        assert_eq!(slack, 1);
+        let policy = std::thread::spawn(|| {
+            lower_to_idle().unwrap();
+            // SAFETY: pid 0 = the calling thread.
+            unsafe { libc::sched_getscheduler(0) }
+        })
+        .join()
+        .unwrap();
+        assert_eq!(policy, libc::SCHED_IDLE);
+    }
+
+    #[test]
+    fn cpu_lists_parse_as_taskset_writes_them() {
+        assert_eq!(parse_cpu_list("3").unwrap(), vec![3]);
+        assert_eq!(parse_cpu_list("2,0").unwrap(), vec![0, 2]);
+        assert_eq!(parse_cpu_list("0-3,6, 2").unwrap(), vec![0, 1, 2, 3, 6]);
+        for bad in ["", "x", "3-1", "1,,2", "-1", "5000"] {
+            let e = parse_cpu_list(bad).unwrap_err();
+            assert!(e.contains("CPU list"), "{bad:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn pinning_to_an_allowed_cpu_sticks_and_an_absent_one_is_refused() {
+        let allowed = allowed_cpus();
+        assert!(!allowed.is_empty());
+        // In a thread of its own, so the test harness's threads keep their affinity.
+        let last = *allowed.last().unwrap();
+        let seen = std::thread::spawn(move || {
+            pin_to_cpus(&[last]).unwrap();
+            allowed_cpus()
+        })
+        .join()
+        .unwrap();
+        assert_eq!(seen, vec![last]);
+        assert_eq!(pin_to_cpus(&[1023]).unwrap_err(), libc::EINVAL);
+    }
 
     #[test]
     fn the_clock_advances_and_absolute_sleeps_reach_their_deadline() {
