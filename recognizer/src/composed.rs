@@ -58,6 +58,26 @@ pub struct ComposedFilter {
 }
 
 impl ComposedFilter {
+    /// Reads every cache line of what a symbol step reads (the models, the task
+    /// transitions, the state vectors); the sum is for `std::hint::black_box` (see
+    /// [`Hmm::touch`]).
+    pub fn touch(&self) -> f64 {
+        let mut sum: f64 = self.models.iter().map(Hmm::touch).sum();
+        for v in [
+            &self.task_start,
+            &self.switch,
+            &self.exit,
+            &self.emission,
+            &self.alpha,
+            &self.next,
+            &self.outflow,
+            &self.probs,
+        ] {
+            sum += crate::hmm::touch_lines(v);
+        }
+        sum
+    }
+
     /// Builds the flattened filter from the gesteme models and the task HMM.
     pub fn new(models: &[Hmm], task: &TaskHmm) -> ComposedFilter {
         let s = task.hmm.n_states();

@@ -446,6 +446,20 @@ impl Hmm {
         Ok(Hmm::assemble(n, start, trans, emit))
     }
 
+    /// Reads one value of every cache line of the parameters (π, A, Aᵀ, every B and Bᵀ)
+    /// and returns their sum, to be passed to `std::hint::black_box`: see
+    /// [`crate::lhmm::OnlineLhmm::push_sample`] for why.
+    pub fn touch(&self) -> f64 {
+        let mut sum = 0.0;
+        for v in [&self.start, &self.trans, &self.trans_t, &self.emit0_t] {
+            sum += touch_lines(v);
+        }
+        for e in &self.emit {
+            sum += touch_lines(&e.probs);
+        }
+        sum
+    }
+
     /// Number of states N.
     pub fn n_states(&self) -> usize {
         self.n
@@ -1060,6 +1074,13 @@ pub fn fit_with_restarts<R: Rng>(
         }
     }
     Ok(best.expect("at least one candidate"))
+}
+
+/// The sum of every eighth value of `v` (one per 64-byte cache line): a read of each line,
+/// independent loads the hardware overlaps instead of the dependent misses of a cold
+/// forward step.
+pub fn touch_lines(v: &[f64]) -> f64 {
+    v.iter().step_by(8).sum()
 }
 
 #[cfg(test)]

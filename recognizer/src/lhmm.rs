@@ -110,6 +110,15 @@ impl OnlineLhmm {
         self.estimate.alarm = false;
     }
 
+    /// Reads every cache line of the model and filter state a symbol step reads (the
+    /// bank, the task filter or the composed filter); the sum is for
+    /// `std::hint::black_box` ([`WarmUp`]).
+    pub fn touch(&self) -> f64 {
+        self.bank.touch()
+            + self.task.as_ref().map_or(0.0, OnlineTask::touch)
+            + self.composed.as_ref().map_or(0.0, ComposedFilter::touch)
+    }
+
     /// The latest estimate.
     pub fn estimate(&self) -> &Estimate {
         &self.estimate
@@ -159,5 +168,67 @@ impl OnlineLhmm {
         });
         self.estimate.restarts = self.bank.restarts();
         completed
+    }
+}
+
+/// Keeps an engine's next symbol step fast when symbols are rare.
+///
+/// Online, a symbol completes only every few hundred samples (a 5 mm chord at 1.6 cm/s
+/// and 1 kHz: every 300), and by then the step's code and the model have left the
+/// caches: on the development VM (2 vCPUs) a symbol step after 0.9 ms asleep took
+/// 23–30 µs instead of 1–2 µs hot. Run after each sample, off the measured path, a warm-up
+/// feeds one point of a small circle to an engine of its own over the same model (a
+/// symbol step or two: the code), and reads every cache line of the real engine's model
+/// and state ([`OnlineLhmm::touch`]: the data). With it, the step after 0.9 ms asleep
+/// took 6.0 µs (median; at most 9.5 µs) against 23 µs without
+/// (`cargo run --release -p recognizer --example cold_step`); the warm-up itself costs
+/// about one hot symbol step. Allocation-free.
+pub struct WarmUp {
+    engine: OnlineLhmm,
+    step: u64,
+    /// The circle's radius: a chord of 1.5 resampling steps, so each point completes one
+    /// symbol (rarely two).
+    radius: f64,
+}
+
+impl WarmUp {
+    /// Points of the circle.
+    const POINTS: u64 = 16;
+    /// The warm-up engine starts over this often, so that its running sums stay small.
+    const RESTART_EVERY: u64 = 4096;
+
+    /// A warm-up for engines of `model`.
+    pub fn new(model: &Lhmm) -> WarmUp {
+        let chord = 2.0 * (std::f64::consts::PI / WarmUp::POINTS as f64).sin();
+        WarmUp {
+            engine: OnlineLhmm::new(model),
+            step: 0,
+            radius: model
+                .bank
+                .front
+                .resample_step
+                .map_or(0.02, |step| 1.5 * step / chord),
+        }
+    }
+
+    /// Symbols the warm-up engine has completed since it last started over.
+    pub fn symbols(&self) -> u64 {
+        self.engine.estimate().symbols
+    }
+
+    /// One warm-up after a sample of `real`.
+    pub fn run(&mut self, real: &OnlineLhmm) {
+        let angle =
+            (self.step % WarmUp::POINTS) as f64 * std::f64::consts::TAU / WarmUp::POINTS as f64;
+        self.step += 1;
+        if self.step.is_multiple_of(WarmUp::RESTART_EVERY) {
+            self.engine.reset();
+        }
+        let mut point = [0.0; 3];
+        point[0] = self.radius * angle.cos();
+        point[1] = self.radius * angle.sin();
+        let channels = self.engine.channels;
+        self.engine.push_sample(&point[..channels.min(3)]);
+        std::hint::black_box(real.touch());
     }
 }

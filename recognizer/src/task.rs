@@ -188,6 +188,14 @@ pub struct OnlineTask {
 }
 
 impl OnlineTask {
+    /// Reads every cache line of the task HMM and the filter state; the sum is for
+    /// `std::hint::black_box` (see [`Hmm::touch`]).
+    pub fn touch(&self) -> f64 {
+        self.hmm.touch()
+            + crate::hmm::touch_lines(&self.alpha)
+            + crate::hmm::touch_lines(&self.scratch)
+    }
+
     /// A filter at the start of a task.
     pub fn new(task: &TaskHmm) -> OnlineTask {
         let s = task.hmm.n_states();

@@ -1,11 +1,12 @@
 //! The per-sample path allocates nothing: a counting global allocator watches
-//! `OnlineLhmm::push_sample` (encoder, bank with CUSUM restarts and replays, task filter).
+//! `OnlineLhmm::push_sample` (encoder, bank with CUSUM restarts and replays, task filter)
+//! and the realtime recogniser's `WarmUp::run` after each sample.
 
 mod common;
 
 use recognizer::bank::RestartMode;
 use recognizer::features::{Features, FrontEndConfig, Kind};
-use recognizer::lhmm::OnlineLhmm;
+use recognizer::lhmm::{OnlineLhmm, WarmUp};
 use recognizer::pipeline::{self, TrainConfig};
 use recognizer::task::TaskInput;
 use shm_types::alloc_counter::{allocations_during, CountingAllocator};
@@ -40,15 +41,35 @@ fn push_sample_allocates_nothing_in_every_mode() {
             };
             let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
             let mut online = OnlineLhmm::new(&model);
+            let mut warm_up = WarmUp::new(&model);
             let samples: Vec<&[f64]> = test.sequences[0].samples.chunks_exact(3).collect();
             let mut symbols = 0;
             let n = allocations_during(|| {
                 for s in &samples {
                     symbols += online.push_sample(s);
+                    warm_up.run(&online);
                 }
                 online.push_sample(&[f64::NAN, 0.0, 0.0]);
                 online.reset();
             });
+            // The warm-up (the realtime recogniser's, after every tick) changes no estimate
+            // and completes a symbol step each time.
+            let (mut plain, mut warmed) = (OnlineLhmm::new(&model), OnlineLhmm::new(&model));
+            for s in &samples {
+                plain.push_sample(s);
+                warmed.push_sample(s);
+                warm_up.run(&warmed);
+                assert_eq!(warmed.estimate(), plain.estimate());
+            }
+            // One symbol per run with the loop's front end (OD directions); others (MD-FT
+            // waits for a window) fewer, but some.
+            let runs = (2 * samples.len() as u64) % 4096;
+            let wanted = if kind == Kind::Od { runs } else { runs / 4 };
+            assert!(
+                warm_up.symbols() >= wanted,
+                "{kind:?}: the warm-up completed {} symbols in {runs} runs",
+                warm_up.symbols(),
+            );
             assert_eq!(
                 n,
                 0,
