@@ -191,6 +191,8 @@ impl Run {
             "run",
             "--prefix",
             &self.prefix,
+            "--clock",
+            self.clock,
             "--model",
             model().to_str().unwrap(),
             "--idle-timeout",

@@ -12,7 +12,7 @@ use controller::process::{ControllerLoop, Poll};
 use controller::{AssistMode, Controller, ControllerConfig};
 use plant_sim::plant::PlantConfig;
 use plant_sim::process::{start_at, PlantLoop};
-use recognizer::process::RecognizerLoop;
+use recognizer::process::{RecognizerLoop, Schedule};
 use shm_types::alloc_counter::{count_allocations, CountingAllocator};
 use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg};
@@ -61,7 +61,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     )
     .unwrap();
     let mut ctl = ControllerLoop::new(ctl, &node, &names, true).unwrap();
-    let mut rec = RecognizerLoop::new(&model, &node, &names).unwrap();
+    let mut rec = RecognizerLoop::new(&model, &node, &names, Schedule::OnState).unwrap();
 
     let mut counted = [0u64; 4];
     for n in 0..ticks {

@@ -141,6 +141,20 @@ fn realtime_counts_misses_as_the_histogram_does() {
         .as_f64()
         .unwrap();
     assert!(p99 < 5000.0, "p99 sensor-to-command {p99} µs");
+    // The realtime recogniser is not woken by the plant: it times its own reads, half a
+    // period after each state. It must still read (nearly) every state — not two at a
+    // time, as a timer 50 µs late (Linux's default slack) made it at 8 kHz.
+    let log = std::fs::read_to_string(out.join("recognizer.log")).unwrap();
+    let last = log.lines().last().unwrap_or_default();
+    let processed: u64 = last
+        .strip_prefix("recognizer: ")
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count in the recogniser's last line: {last:?}"));
+    assert!(
+        processed >= 1800,
+        "the recogniser read {processed} of 2000 states: {last}"
+    );
 }
 
 #[test]
@@ -207,6 +221,21 @@ fn every_process_has_help_and_refuses_bad_options_with_a_message() {
             "recognizer",
             &["run", "--prefix", "x", "--model", "/nonexistent.json"][..],
             "nonexistent",
+        ),
+        (
+            "plant-sim",
+            &["run", "--prefix", "x", "--cpu", "3-1"][..],
+            "CPU list",
+        ),
+        (
+            "controller",
+            &["run", "--prefix", "x", "--cpu", "one"][..],
+            "CPU list",
+        ),
+        (
+            "recognizer",
+            &["run", "--prefix", "x", "--model", "m.json", "--cpu", "1000"][..],
+            "cannot be pinned",
         ),
     ] {
         let out = run(exe, args);

@@ -151,6 +151,10 @@ struct RunArgs {
     /// tool to the path).
     #[arg(long, value_enum, default_value = "path")]
     start: StartArg,
+    /// Pin the process to these CPUs (`taskset -c` syntax: 1, 0,2, 0-3) before it opens
+    /// its channels; `controller demo` chooses them in realtime (`--cpus`).
+    #[arg(long, value_name = "LIST")]
+    cpu: Option<String>,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
@@ -415,6 +419,10 @@ fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
 
 fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     let usage = SynthCommandError::Usage;
+    if let Some(list) = &args.cpu {
+        // First, so that the recorder thread started later shares the pinning.
+        shm_types::rt::pin_process("plant-sim", list).map_err(usage)?;
+    }
     let task = load_task(&args.task)?;
     let names = ServiceNames::new(&args.prefix).map_err(|e| usage(e.to_string()))?;
     if !(args.rate.is_finite() && (1.0..=8000.0).contains(&args.rate)) {

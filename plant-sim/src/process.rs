@@ -653,6 +653,14 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
             eprintln!("{w}");
         }
     }
+    if options.clock == Clock::Realtime {
+        if let Err(errno) = rt::precise_timers() {
+            eprintln!(
+                "plant-sim: timer slack not reduced (errno {errno}): ticks may start up to \
+                 50 µs late"
+            );
+        }
+    }
     eprintln!("plant-sim: session {} started", pl.session());
     let period = pl.period_ns();
     let t0 = rt::monotonic_ns() + 5_000_000;

@@ -41,8 +41,8 @@ enum Command {
     /// Run the online engine over a CSV file and print, per sample, what it recognised
     /// (CSV on stdout: the data for plots of state probabilities and the CUSUM test).
     Trace(TraceArgs),
-    /// Run the recogniser process of the closed loop: wake on each plant state on the
-    /// run's iceoryx2 channels, update the LHMM with the tool position, publish the intent.
+    /// Run the recogniser process of the closed loop: read each plant state on the run's
+    /// iceoryx2 channels, update the LHMM with the tool position, publish the intent.
     #[command(after_help = "Example (normally started by `controller demo`):\n  \
         recognizer run --prefix myrun --model model.json")]
     Run(RunArgs),
@@ -64,13 +64,34 @@ struct RunArgs {
     /// a state.
     #[arg(long, default_value_t = 0.05)]
     stale_after: f64,
+    /// The plant's pacing: lockstep (woken by each state: the plant waits for the intent)
+    /// or realtime (reads each state half a period after it was due, off the controller's
+    /// state → command path).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Pin the process to these CPUs (`taskset -c` syntax: 1, 0,2, 0-3) before it opens
+    /// its channels; `controller demo` chooses them in realtime (`--cpus`).
+    #[arg(long, value_name = "LIST")]
+    cpu: Option<String>,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
 }
 
+/// The loop's pacing (`plant-sim run --clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ClockArg {
+    /// The plant steps when the tick's command and intent arrived.
+    Lockstep,
+    /// Wall clock, absolute deadlines.
+    Realtime,
+}
+
 fn run_process(a: &RunArgs) -> Result<(), String> {
     use recognizer::process::{self, RecognizerLoop};
+    if let Some(list) = &a.cpu {
+        shm_types::rt::pin_process("recognizer", list)?;
+    }
     let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
     let names = shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
     if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
@@ -82,7 +103,11 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let node = shm_types::services::node("recognizer").map_err(|e| e.to_string())?;
-    let rl = RecognizerLoop::new(&model, &node, &names).map_err(|e| e.to_string())?;
+    let schedule = match a.clock {
+        ClockArg::Lockstep => process::Schedule::OnState,
+        ClockArg::Realtime => process::Schedule::MidTick,
+    };
+    let rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
     let c = process::run_with(
         rl,
         std::time::Duration::from_secs_f64(a.idle_timeout),

@@ -1,7 +1,12 @@
 //! The recogniser process of the closed loop (`recognizer run`).
 //!
-//! It wakes on each plant state, feeds the tool position to the [`OnlineLhmm`] and
-//! publishes the estimate as an [`IntentMsg`] for that state. It never blocks anyone: when
+//! It reads each plant state, feeds the tool position to the [`OnlineLhmm`] and
+//! publishes the estimate as an [`IntentMsg`] for that state. When it reads is its
+//! [`Schedule`]: in lockstep it wakes on each state (the plant waits for the intent); in
+//! realtime it reads each state half a period after it was due, when the controller has
+//! long answered it, so that on a machine with few cores the two never compete between a
+//! state and its command (the intent is for the next tick's command anyway: the
+//! controller never waits for it in realtime). It never blocks anyone: when
 //! it falls behind (several states waiting when it wakes), it processes only the newest and
 //! counts the others as *overruns*; the controller meanwhile keeps using the newest intent
 //! it has, which ages.
@@ -23,7 +28,7 @@
 //! - The plant gone: [`run`] reports the stale state once (last sequence, age) and waits
 //!   for a plant until the idle timeout; SIGINT / SIGTERM end it cleanly (status 0).
 
-use crate::lhmm::{Lhmm, OnlineLhmm};
+use crate::lhmm::{Lhmm, OnlineLhmm, WarmUp};
 use shm_types::messages::{state_flags, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, RecognizerPorts, ServiceNames};
@@ -51,6 +56,18 @@ pub enum Poll {
     Published,
     /// Processed the plant's last state.
     EndOfRun,
+}
+
+/// When the recogniser reads the plant's states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Schedule {
+    /// Woken by the plant after each state (lockstep: the plant steps only once it has the
+    /// intent, so every microsecond of waiting is the run's).
+    OnState,
+    /// Not woken: reads each state half a period after it was due (the last state's
+    /// `publish_ns` plus 1.5 periods), then every eighth of a period while the plant is
+    /// late. Off the state → command path (realtime).
+    MidTick,
 }
 
 /// A tool position farther than this from the base (any coordinate, m) is refused as
@@ -82,6 +99,8 @@ pub struct RecognizerCounts {
 /// The recogniser's side of the loop.
 pub struct RecognizerLoop {
     engine: OnlineLhmm,
+    /// Run after every intent: keeps the next symbol step's code and data in cache.
+    warm_up: WarmUp,
     ports: RecognizerPorts,
     message: IntentMsg,
     initial: IntentMsg,
@@ -96,6 +115,7 @@ impl RecognizerLoop {
         model: &Lhmm,
         node: &LoopNode,
         names: &ServiceNames,
+        schedule: Schedule,
     ) -> Result<RecognizerLoop, ProcessError> {
         let k = model.bank.len();
         let s = model.task.as_ref().map_or(0, |t| t.hmm.start().len());
@@ -127,8 +147,12 @@ impl RecognizerLoop {
         message.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
         message.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
         Ok(RecognizerLoop {
+            warm_up: WarmUp::new(model),
             engine,
-            ports: RecognizerPorts::open(node, names)?,
+            ports: match schedule {
+                Schedule::OnState => RecognizerPorts::open(node, names)?,
+                Schedule::MidTick => RecognizerPorts::open_unwoken(node, names)?,
+            },
             message,
             initial: message,
             gate: SessionGate::default(),
@@ -166,6 +190,37 @@ impl RecognizerLoop {
     /// The ports (for waiting on them).
     pub fn ports(&self) -> &RecognizerPorts {
         &self.ports
+    }
+
+    /// Waits for the next state: on the plant's wake-up (at most 10 ms), or, without
+    /// wake-ups ([`Schedule::MidTick`]), until half a period after the next state is due
+    /// (an eighth of a period once that has passed: the plant is late; 1 ms before the
+    /// first state). The sleep is bounded by two periods from now whatever `publish_ns`
+    /// says (a driver that leaves it 0, or a clock of its own).
+    pub fn wait_for_state(&self) -> Result<(), ChannelError> {
+        if let Some(w) = &self.ports.state_wake_ups {
+            w.wait(Duration::from_millis(10))?;
+            return Ok(());
+        }
+        let now = rt::monotonic_ns();
+        let period_ns = match &self.last_state {
+            Some(s) if s.period.is_finite() && s.period > 0.0 => {
+                (s.period.clamp(1e-4, 1e-2) * 1e9) as u64
+            }
+            _ => {
+                rt::sleep_until_ns(now + 1_000_000);
+                return Ok(());
+            }
+        };
+        let published = self.last_state.as_ref().map_or(0, |s| s.publish_ns);
+        let due = published.saturating_add(period_ns + period_ns / 2);
+        let wake = if due > now {
+            due.min(now + 2 * period_ns)
+        } else {
+            now + period_ns / 8
+        };
+        rt::sleep_until_ns(wake);
+        Ok(())
     }
 
     /// States processed, and states skipped as overruns.
@@ -226,6 +281,8 @@ impl RecognizerLoop {
         m.compute_ns = now - started;
         m.send_ns = now;
         self.ports.intent.send(m)?;
+        // The intent is out (and its compute time taken): now the warm-up.
+        self.warm_up.run(&self.engine);
         self.counts.processed += 1;
         self.last_state = Some(state);
         Ok(if state.flags & state_flags::END_OF_RUN != 0 {
@@ -265,6 +322,14 @@ pub fn run_with(
     if realtime_scheduling {
         if let Some(w) = rt::try_realtime(78).warning("recognizer") {
             eprintln!("{w}");
+        }
+    }
+    if rl.ports().state_wake_ups.is_none() {
+        if let Err(errno) = rt::precise_timers() {
+            eprintln!(
+                "recognizer: timer slack not reduced (errno {errno}): reads may come up to \
+                 50 µs late"
+            );
         }
     }
     let mut last = rt::monotonic_ns();
@@ -319,10 +384,7 @@ pub fn run_with(
                 if idle > idle_timeout.as_nanos() as u64 {
                     return Err(format!("no plant state for {idle_timeout:?}"));
                 }
-                rl.ports()
-                    .state
-                    .wait(Duration::from_millis(10))
-                    .map_err(|e| e.to_string())?;
+                rl.wait_for_state().map_err(|e| e.to_string())?;
             }
         }
     }

@@ -15,7 +15,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::pipeline::{self, TrainConfig};
-use recognizer::process::{Poll, RecognizerLoop, MAX_TOOL_POSITION_M};
+use recognizer::process::{Poll, RecognizerLoop, Schedule, MAX_TOOL_POSITION_M};
 use shm_types::messages::{IntentMsg, PlantStateMsg};
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use shm_types::task::TaskDescription;
@@ -92,7 +92,7 @@ fn bad_states_are_dropped_or_refused_and_counted_never_a_nan_probability() {
 
     let names = ServiceNames::new(&unique_run_prefix("recbad")).unwrap();
     let node = node("recognizer-bad-input").unwrap();
-    let rl = RefCell::new(RecognizerLoop::new(&model, &node, &names).unwrap());
+    let rl = RefCell::new(RecognizerLoop::new(&model, &node, &names, Schedule::OnState).unwrap());
     let state_out: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
     let intents: Inbox<IntentMsg> = Inbox::open(&node, &names.intent).unwrap();
     let session = RefCell::new(1_000u64);

@@ -3,20 +3,23 @@
 //! All services of one run live under a per-run prefix, `teleop/<run>/…`, so that runs (and
 //! tests) never see each other's channels:
 //!
-//! | service | pattern | publisher / notifier |
-//! |---|---|---|
-//! | `teleop/<run>/state` | publish-subscribe of [`PlantStateMsg`] | the plant |
-//! | `teleop/<run>/state/wake` | event | the plant, after each state |
-//! | `teleop/<run>/command` | publish-subscribe of [`CommandMsg`] | the controller |
-//! | `teleop/<run>/command/wake` | event | the controller, after each command |
-//! | `teleop/<run>/intent` | publish-subscribe of [`IntentMsg`] | the recogniser |
-//! | `teleop/<run>/intent/wake` | event | the recogniser, after each intent |
+//! | service | pattern | publisher / notifier | subscribers / listeners |
+//! |---|---|---|---|
+//! | `teleop/<run>/state` | publish-subscribe of [`PlantStateMsg`] | the plant | controller, recogniser |
+//! | `teleop/<run>/state/wake` | event | the plant, after each state | controller (recogniser in lockstep) |
+//! | `teleop/<run>/command` | publish-subscribe of [`CommandMsg`] | the controller | plant |
+//! | `teleop/<run>/command/wake` | event | the controller, after each command | plant |
+//! | `teleop/<run>/intent` | publish-subscribe of [`IntentMsg`] | the recogniser | plant, controller |
+//! | `teleop/<run>/intent/wake` | event | the recogniser, after each intent | plant, controller |
 //!
 //! Every publish-subscribe service allows exactly one publisher (a second process that
 //! tries to publish on a channel is refused by iceoryx2), up to [`MAX_SUBSCRIBERS`]
 //! subscribers, no history, and a subscriber buffer of [`SUBSCRIBER_BUFFER`] samples with
 //! safe overflow (a slow reader loses the oldest samples, it never blocks the writer).
-//! A subscriber wakes on the event service's listener, then drains its samples.
+//! A subscriber ([`Inbox`]) wakes on the event service's listener, then drains its samples;
+//! a realtime recogniser reads states ([`Reader`]) without listening, at a time of its own
+//! choosing ([`RecognizerPorts`]), so that nothing competes with the controller between a
+//! state and its command.
 //!
 //! Nodes are created without iceoryx2's signal handling: the processes install their own
 //! ([`crate::rt::install_shutdown_handler`]) and shut down cleanly on SIGINT / SIGTERM;
@@ -166,11 +169,25 @@ pub struct Outbox<T: Debug + ZeroCopySend + 'static> {
     notifier: Notifier<ipc::Service>,
 }
 
-/// The receiving end of a channel: a subscriber and a listener of its event service.
-pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+/// The reading end of a channel without its wake-ups: a subscriber only. A reader that
+/// times its own reads (a realtime recogniser, see [`RecognizerPorts`]) is not woken by
+/// this channel's publisher, which then notifies one listener fewer on its critical path.
+pub struct Reader<T: Debug + ZeroCopySend + 'static> {
     service: PubSub<T>,
     subscriber: Subscriber<ipc::Service, T, ()>,
+}
+
+/// A listener of a channel's event service: the wake-ups its publisher sends after each
+/// message.
+pub struct WakeUps {
     listener: Listener<ipc::Service>,
+}
+
+/// The receiving end of a channel: a [`Reader`] and the [`WakeUps`] of the same channel.
+/// It dereferences to its reader (`receive`, `publishers`).
+pub struct Inbox<T: Debug + ZeroCopySend + 'static> {
+    reader: Reader<T>,
+    wake_ups: WakeUps,
 }
 
 type PubSub<T> =
@@ -280,22 +297,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Outbox<T> {
     }
 }
 
-impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
-    /// Opens channel `name` as a subscriber.
-    pub fn open(node: &LoopNode, name: &str) -> Result<Inbox<T>, ChannelError> {
+impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
+    /// Opens channel `name` as a subscriber, without a listener of its wake-ups.
+    pub fn open(node: &LoopNode, name: &str) -> Result<Reader<T>, ChannelError> {
         let service = open_pubsub::<T>(node, name)?;
         let subscriber = service
             .subscriber_builder()
             .create()
             .map_err(ice(format!("subscriber of {name}")))?;
-        let listener = open_event(node, name)?
-            .listener_builder()
-            .create()
-            .map_err(ice(format!("listener of {name}")))?;
-        Ok(Inbox {
+        Ok(Reader {
             service,
             subscriber,
-            listener,
         })
     }
 
@@ -311,6 +323,17 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
             Some(sample) => Ok(Some(*sample)),
             None => Ok(None),
         }
+    }
+}
+
+impl WakeUps {
+    /// Opens a listener of the event service beside channel `channel`.
+    pub fn open(node: &LoopNode, channel: &str) -> Result<WakeUps, ChannelError> {
+        let listener = open_event(node, channel)?
+            .listener_builder()
+            .create()
+            .map_err(ice(format!("listener of {channel}")))?;
+        Ok(WakeUps { listener })
     }
 
     /// Waits until the publisher signals (or `timeout` passes); consumes the pending
@@ -329,9 +352,37 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     }
 
     /// Consumes pending wake-ups without blocking.
-    pub fn clear_wakeups(&self) -> Result<(), ChannelError> {
+    pub fn clear(&self) -> Result<(), ChannelError> {
         self.listener.try_wait(|_| {}).map_err(ice("try_wait"))?;
         Ok(())
+    }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
+    /// Opens channel `name` as a subscriber and a listener of its wake-ups.
+    pub fn open(node: &LoopNode, name: &str) -> Result<Inbox<T>, ChannelError> {
+        Ok(Inbox {
+            reader: Reader::open(node, name)?,
+            wake_ups: WakeUps::open(node, name)?,
+        })
+    }
+
+    /// Waits until the publisher signals (or `timeout` passes); see [`WakeUps::wait`].
+    pub fn wait(&self, timeout: Duration) -> Result<bool, ChannelError> {
+        self.wake_ups.wait(timeout)
+    }
+
+    /// Consumes pending wake-ups without blocking.
+    pub fn clear_wakeups(&self) -> Result<(), ChannelError> {
+        self.wake_ups.clear()
+    }
+}
+
+impl<T: Debug + ZeroCopySend + 'static> core::ops::Deref for Inbox<T> {
+    type Target = Reader<T>;
+
+    fn deref(&self) -> &Reader<T> {
+        &self.reader
     }
 }
 
@@ -377,19 +428,40 @@ impl ControllerPorts {
     }
 }
 
-/// The recogniser's ports: receives states, publishes intents.
+/// The recogniser's ports: reads states, publishes intents.
+///
+/// Opened with [`RecognizerPorts::open`] it also listens to the state channel's wake-ups
+/// (lockstep: the plant waits for each intent, so the recogniser must start at once).
+/// Opened with [`RecognizerPorts::open_unwoken`] it does not: a realtime recogniser reads
+/// each state half a period after it was due (`recognizer::process::Schedule::MidTick`),
+/// so that on a machine with few cores it never competes with the controller between a
+/// state and its command, and the plant's notify after a state wakes one listener fewer.
 pub struct RecognizerPorts {
     /// State channel (subscriber).
-    pub state: Inbox<PlantStateMsg>,
+    pub state: Reader<PlantStateMsg>,
+    /// The state channel's wake-ups, unless opened with [`RecognizerPorts::open_unwoken`].
+    pub state_wake_ups: Option<WakeUps>,
     /// Intent channel (publisher).
     pub intent: Outbox<IntentMsg>,
 }
 
 impl RecognizerPorts {
-    /// Opens the recogniser's side of the run's channels.
+    /// Opens the recogniser's side of the run's channels, woken by each state.
     pub fn open(node: &LoopNode, names: &ServiceNames) -> Result<RecognizerPorts, ChannelError> {
+        let mut ports = RecognizerPorts::open_unwoken(node, names)?;
+        ports.state_wake_ups = Some(WakeUps::open(node, &names.state)?);
+        Ok(ports)
+    }
+
+    /// Opens the recogniser's side of the run's channels without the state's wake-ups
+    /// (the recogniser times its own reads).
+    pub fn open_unwoken(
+        node: &LoopNode,
+        names: &ServiceNames,
+    ) -> Result<RecognizerPorts, ChannelError> {
         Ok(RecognizerPorts {
-            state: Inbox::open(node, &names.state)?,
+            state: Reader::open(node, &names.state)?,
+            state_wake_ups: None,
             intent: Outbox::open(node, &names.intent)?,
         })
     }

@@ -31,7 +31,7 @@
 //! ```
 
 use crate::messages::PlantStateMsg;
-use crate::services::{ChannelError, Inbox};
+use crate::services::{ChannelError, Reader};
 
 /// The verdict on one state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,7 +118,7 @@ impl SessionGate {
     /// accepted state, whether a session started among them, and how many accepted states
     /// a newer one superseded (the reader fell behind). The drops are in [`Self::counts`].
     /// Allocation-free (the reader's tick path).
-    pub fn newest(&mut self, inbox: &Inbox<PlantStateMsg>) -> Result<Newest, ChannelError> {
+    pub fn newest(&mut self, inbox: &Reader<PlantStateMsg>) -> Result<Newest, ChannelError> {
         let mut newest = Newest::default();
         while let Some(s) = inbox.receive()? {
             match self.admit(s.session, s.sequence) {

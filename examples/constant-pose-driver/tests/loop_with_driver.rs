@@ -100,7 +100,9 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
     let mut children = Children(Vec::new());
     children.0.push(
         Command::new(dir.join("recognizer"))
-            .args(["run", "--prefix", &prefix, "--no-rt", "--model"])
+            .args([
+                "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model",
+            ])
             .arg(&model)
             .stdout(Stdio::null())
             .stderr(log("recognizer.log"))

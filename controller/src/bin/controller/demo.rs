@@ -68,6 +68,11 @@ pub struct DemoArgs {
     /// from --duration and --clock).
     #[arg(long)]
     timeout: Option<f64>,
+    /// Where the three processes run: `auto` pins, in realtime, the plant and the
+    /// controller together to the last CPU this process may use and the recogniser to the
+    /// others (no pinning in lockstep, or with one CPU); `none` leaves it to the OS.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub cpus: CpusArg,
     /// Do not try mlockall and SCHED_FIFO in the three processes.
     #[arg(long)]
     no_rt: bool,
@@ -78,6 +83,46 @@ pub struct DemoArgs {
     /// Do not record the run.
     #[arg(long, conflicts_with = "record")]
     no_record: bool,
+}
+
+/// `controller demo --cpus`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CpusArg {
+    /// Realtime: the plant and the controller share the last CPU, the recogniser gets the
+    /// others.
+    Auto,
+    /// No pinning.
+    None,
+}
+
+/// The CPU lists (`--cpu`) for the plant and controller, and for the recogniser, or None
+/// for no pinning.
+///
+/// Why together: the tick's critical path is plant → controller → plant, two wake-ups.
+/// On the same CPU a wake-up is a context switch; across CPUs it is an inter-processor
+/// interrupt, which on the 2-vCPU development VM cost 40–50 µs each way: with the two on
+/// different CPUs the loop's median sensor-to-command was 104 µs at 1 kHz, on the same
+/// CPU 26–28 µs, and at 8 kHz deadline misses fell from 15–18 % to 0.3–0.4 % of the ticks
+/// (README, "Latency"). The recogniser, which must not delay that path, goes elsewhere.
+/// On a machine with isolated cores for each process one would rather pin each to its own
+/// (`--cpu` of each process).
+pub fn cpu_layout(cpus: CpusArg, realtime: bool) -> Option<(String, String)> {
+    layout_on(&shm_types::rt::allowed_cpus(), cpus, realtime)
+}
+
+/// [`cpu_layout`] on the CPUs `allowed`.
+fn layout_on(allowed: &[usize], cpus: CpusArg, realtime: bool) -> Option<(String, String)> {
+    if cpus == CpusArg::None || !realtime || allowed.len() < 2 {
+        return None;
+    }
+    let (last, others) = allowed.split_last()?;
+    let list = |c: &[usize]| {
+        c.iter()
+            .map(|c| c.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    Some((last.to_string(), list(others)))
 }
 
 /// Kills and reaps the children however the launcher leaves.
@@ -249,6 +294,11 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     let prefix = shm_types::services::unique_run_prefix("demo");
     let clock = a.clock.name();
     let rt_flag: &[&str] = if a.no_rt { &["--no-rt"] } else { &[] };
+    let layout = cpu_layout(a.cpus, a.clock == ClockArg::Realtime);
+    let (loop_cpu, recognizer_cpu): (Vec<&str>, Vec<&str>) = match &layout {
+        Some((l, r)) => (vec!["--cpu", l], vec!["--cpu", r]),
+        None => (vec![], vec![]),
+    };
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
@@ -256,9 +306,10 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         Ok(Stdio::from(f))
     };
     let mut rec = Command::new(&recognizer_exe);
-    rec.args(["run", "--prefix", &prefix, "--model"])
+    rec.args(["run", "--prefix", &prefix, "--clock", clock, "--model"])
         .arg(&model)
-        .args(rt_flag);
+        .args(rt_flag)
+        .args(&recognizer_cpu);
     rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
     children.0.push((
         "recognizer".into(),
@@ -269,7 +320,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     ctl.args([
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
-    ctl.args(rt_flag);
+    ctl.args(rt_flag).args(&loop_cpu);
     if let Some(c) = &a.config {
         ctl.arg("--config").arg(c);
     }
@@ -289,7 +340,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if a.deviation != "none" {
         plant.arg("--deviation").arg(&a.deviation);
     }
-    plant.arg("--out").arg(out).args(rt_flag);
+    plant.arg("--out").arg(out).args(rt_flag).args(&loop_cpu);
     if !a.no_record {
         let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
         plant.arg("--record").arg(file);
@@ -365,4 +416,25 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         summary::print_human(&s, out);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_plant_and_controller_share_the_last_cpu_in_realtime_only() {
+        let l = |a: &[usize], c, r| layout_on(a, c, r);
+        assert_eq!(
+            l(&[0, 1], CpusArg::Auto, true),
+            Some(("1".into(), "0".into()))
+        );
+        assert_eq!(
+            l(&[0, 2, 3, 5], CpusArg::Auto, true),
+            Some(("5".into(), "0,2,3".into()))
+        );
+        assert_eq!(l(&[0, 1], CpusArg::Auto, false), None, "lockstep");
+        assert_eq!(l(&[0, 1], CpusArg::None, true), None);
+        assert_eq!(l(&[3], CpusArg::Auto, true), None, "one CPU");
+    }
 }

@@ -18,6 +18,7 @@
 //! of this run is compared with the baseline's ratio, and the check fails when it grew by
 //! more than `--factor`.
 
+use crate::demo::{cpu_layout, CpusArg};
 use clap::Args;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
@@ -71,6 +72,12 @@ pub struct LatencyArgs {
     /// Try mlockall and SCHED_FIFO in every process (default: not, as in the baseline).
     #[arg(long)]
     rt: bool,
+    /// Where the processes run (passed to `controller demo --cpus`): `auto` pins the plant
+    /// and the controller to one CPU, the recogniser to the others, and the raw round
+    /// trip's two ends to the plant's CPU, so that both sides of the ratio cross the same
+    /// (no) CPU boundary; `none` pins nothing.
+    #[arg(long, value_enum, default_value = "auto")]
+    cpus: CpusArg,
     /// Directory holding plant-sim and recognizer (passed to `controller demo`).
     #[arg(long)]
     bin_dir: Option<PathBuf>,
@@ -152,6 +159,10 @@ pub struct LatencyReport {
     pub command: String,
     pub seconds: f64,
     pub realtime_scheduling: bool,
+    /// The CPUs of the plant and controller, and of the recogniser (`--cpus auto`), or
+    /// empty: not pinned.
+    #[serde(default)]
+    pub cpus: String,
     /// Free text (the baseline says what the machine was doing).
     #[serde(default)]
     pub note: String,
@@ -412,6 +423,29 @@ fn raw_round_trip(
     rate_hz: f64,
     samples: u64,
     realtime: bool,
+    cpu: Option<&str>,
+) -> Result<RoundTrip, String> {
+    // In a thread of its own, pinned (the echo, started from it, inherits the pinning),
+    // so that this process and the loop it starts next keep every CPU.
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            if let Some(list) = cpu {
+                rt::pin_process("controller latency", list)?;
+            }
+            // The plant's pacing, exactly (see `plant-sim run`).
+            let _ = rt::precise_timers();
+            raw_round_trip_here(me, rate_hz, samples, realtime)
+        })
+        .join()
+        .unwrap_or_else(|_| Err("the round-trip thread panicked".into()))
+    })
+}
+
+fn raw_round_trip_here(
+    me: &Path,
+    rate_hz: f64,
+    samples: u64,
+    realtime: bool,
 ) -> Result<RoundTrip, String> {
     let prefix = unique_run_prefix("latencyraw");
     let names = ServiceNames::new(&prefix).map_err(|e| e.to_string())?;
@@ -541,6 +575,10 @@ fn loop_run(
     if !a.rt {
         cmd.arg("--no-rt");
     }
+    cmd.arg("--cpus").arg(match a.cpus {
+        CpusArg::Auto => "auto",
+        CpusArg::None => "none",
+    });
     if !build {
         cmd.arg("--no-build");
     }
@@ -645,6 +683,8 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
     let me = std::env::current_exe().map_err(|e| format!("cannot find own executable: {e}"))?;
     let mut rates = Vec::new();
     let mut model: Option<PathBuf> = None;
+    let layout = cpu_layout(a.cpus, true);
+    let raw_cpu = layout.as_ref().map(|(l, _)| l.as_str());
     for (k, &rate) in a.rates.iter().enumerate() {
         // The reference is measured in two halves, before and after the loop, and pooled:
         // on a shared machine the load changes within a minute, and the ratio should
@@ -654,7 +694,7 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
             "controller latency: {rate} Hz: raw round trip, {} s",
             half as f64 / rate
         );
-        let (mut raw, mut intervals, mut lost) = raw_round_trip(&me, rate, half, a.rt)?;
+        let (mut raw, mut intervals, mut lost) = raw_round_trip(&me, rate, half, a.rt, raw_cpu)?;
         eprintln!(
             "controller latency: {rate} Hz: the loop (controller demo --clock realtime), {} s",
             a.seconds
@@ -677,7 +717,7 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
             "controller latency: {rate} Hz: raw round trip again, {} s",
             half as f64 / rate
         );
-        let (after, after_intervals, after_lost) = raw_round_trip(&me, rate, half, a.rt)?;
+        let (after, after_intervals, after_lost) = raw_round_trip(&me, rate, half, a.rt, raw_cpu)?;
         raw.add(&after)
             .map_err(|e| format!("pooling the round trips: {e:?}"))?;
         let offset = intervals.last().map_or(0.0, |(s, _)| s + 1.0);
@@ -716,6 +756,9 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
         command: format!("controller {}", command.join(" ")),
         seconds: a.seconds,
         realtime_scheduling: a.rt,
+        cpus: layout.map_or(String::new(), |(l, r)| {
+            format!("plant, controller and raw round trip on {l}; recogniser on {r}")
+        }),
         note: String::new(),
         rates,
     };
@@ -810,6 +853,7 @@ mod tests {
             command: "test".into(),
             seconds: 10.0,
             realtime_scheduling: false,
+            cpus: String::new(),
             note: String::new(),
             rates: vec![RateFigures {
                 rate_hz: 1000.0,

@@ -94,6 +94,10 @@ struct RunArgs {
     /// a state.
     #[arg(long, default_value_t = 0.05)]
     stale_after: f64,
+    /// Pin the process to these CPUs (`taskset -c` syntax: 1, 0,2, 0-3) before it opens
+    /// its channels; `controller demo` chooses them in realtime (`--cpus`).
+    #[arg(long, value_name = "LIST")]
+    cpu: Option<String>,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
@@ -110,6 +114,9 @@ pub fn load_task(name: &str) -> Result<TaskDescription, String> {
 }
 
 fn run(a: &RunArgs) -> Result<(), String> {
+    if let Some(list) = &a.cpu {
+        shm_types::rt::pin_process("controller", list)?;
+    }
     let task = load_task(&a.task)?;
     let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
     let mut config = match &a.config {
