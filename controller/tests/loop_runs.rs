@@ -43,6 +43,7 @@ fn lockstep_records_every_tick_and_loses_none() {
     assert_eq!(s["commands_missing"], 0, "none lost in lockstep");
     assert_eq!(s["clock"], "lockstep");
     assert_eq!(s["rate_hz"], 1000.0);
+    assert!(s["cpus"].is_null(), "lockstep pins nothing: {}", s["cpus"]);
     check_histogram_against_records(&s, &out);
     for stage in [
         "sensor_to_command",
@@ -136,6 +137,12 @@ fn realtime_counts_misses_as_the_histogram_does() {
     );
     assert_eq!(s["ticks"], 2000);
     assert_eq!(s["clock"], "realtime");
+    // --cpus auto: the plant and the controller share a CPU, the recogniser runs elsewhere.
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
+        let c = &s["cpus"];
+        assert_eq!(c["plant"], c["controller"], "{c}");
+        assert_ne!(c["plant"], c["recognizer"], "{c}");
+    }
     check_histogram_against_records(&s, &out);
     let p99 = s["latency_us"]["sensor_to_command"]["p99"]
         .as_f64()

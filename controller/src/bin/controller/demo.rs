@@ -396,6 +396,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
 
     let mut s: Summary = summary::summarise(out, &task, &a.assist, wall)?;
     s.model = Some(model.display().to_string());
+    s.cpus = layout;
     summary::write_run_folder(out, &s)?;
     let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
         .iter()

@@ -127,6 +127,9 @@ pub struct Summary {
     pub wall_seconds: f64,
     pub simulated_seconds: f64,
     pub model: Option<String>,
+    /// Where the processes ran (`controller demo --cpus`): (plant and controller, recogniser)
+    /// CPU lists, or None (not pinned).
+    pub cpus: Option<(String, String)>,
     /// Per-second interval histograms per stage: (start s, histogram).
     pub intervals: [Vec<(f64, Histogram<u64>)>; 3],
 }
@@ -179,6 +182,9 @@ impl Summary {
             "simulated_seconds": self.simulated_seconds,
             "wall_seconds": self.wall_seconds,
             "model": self.model,
+            "cpus": self.cpus.as_ref().map(|(l, r)| json!({
+                "plant": l, "controller": l, "recognizer": r
+            })),
         })
     }
 }
@@ -310,6 +316,7 @@ pub fn summarise(
         wall_seconds: wall,
         simulated_seconds: ticks.last().map_or(0.0, |t| t.time),
         model: None,
+        cpus: None,
         intervals,
     })
 }
