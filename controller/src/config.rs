@@ -93,6 +93,13 @@ pub struct FixtureConfig {
     pub hard_c_tau: f64,
     /// Gain k_e of the correction towards the path, 1/m: D = t + k_e·e.
     pub error_gain: f64,
+    /// k_e of a sub-task's fixture just after the switch to it, 1/m, falling linearly to
+    /// `error_gain` over `switch_capture_time`: a switch usually finds the tool off the new
+    /// primitive (the operator cut the corner while the recogniser caught up), and at the
+    /// path's k_e the return takes about 1/(k_e·v) ≈ 1 s.
+    pub switch_error_gain: f64,
+    /// Time over which `switch_error_gain` falls back to `error_gain`, s.
+    pub switch_capture_time: f64,
     /// c_τ of the adaptive fixture when the recogniser is sure (p ≥ `p_sure`), in [0, 1].
     pub c_tau_sure: f64,
     /// c_τ of the adaptive fixture when it is unsure (p ≤ `p_unsure`), in [0, 1].
@@ -142,6 +149,8 @@ impl Default for FixtureConfig {
             // error; much stiffer, a fixture still on the previous sub-task bends the
             // operator's motion enough to slow the recogniser (loop runs, seeds 1–6).
             error_gain: 60.0,
+            switch_error_gain: 180.0,
+            switch_capture_time: 1.0,
             c_tau_sure: 0.1,
             c_tau_unsure: 1.0,
             p_unsure: 0.5,
@@ -410,6 +419,8 @@ impl ControllerConfig {
             "must be above fixture.capture_distance",
         )?;
         non_negative("fixture.switch_time", f.switch_time)?;
+        non_negative("fixture.switch_error_gain", f.switch_error_gain)?;
+        non_negative("fixture.switch_capture_time", f.switch_capture_time)?;
         positive("fixture.c_tau_rate", f.c_tau_rate)?;
         positive("fixture.search_window", f.search_window)?;
         positive("fixture.polyline_step", f.polyline_step)?;

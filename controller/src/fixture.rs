@@ -27,7 +27,14 @@
 //! the motion from which the recogniser could learn that the operator has moved on.
 //!
 //! **Switching sub-tasks** blends the fixture of the old primitive into the new one with a
-//! smoothstep weight over `switch_time`, each with its own c_τ. The stiffness that the
+//! smoothstep weight over `switch_time`, each with its own c_τ. In adaptive mode the new
+//! primitive's k_e starts at `switch_error_gain` (180 /m) and falls to `error_gain` (60 /m)
+//! over `switch_capture_time` (1 s): the recogniser switches 0.3–0.7 s after the operator
+//! has turned into the next sub-task, by when the operator has usually cut the corner and
+//! the tool is several millimetres off the new primitive; at the path's k_e the way back
+//! takes about 1/(k_e·v) ≈ 1 s, with the capture a third of it. A longer capture (2 s)
+//! made one seed worse: a wrong switch then bends the motion towards the wrong primitive
+//! long enough to confirm it. The stiffness that the
 //! recogniser's probability asks for changes at most `c_tau_rate` per second; the fades
 //! with distance and intent age are continuous functions. The command is therefore
 //! continuous in time.
@@ -296,6 +303,8 @@ pub struct FixtureSlot {
     pub stiffness: f64,
     /// The slot's effective c_τ: the stiffness faded by distance and intent age.
     pub c_tau: f64,
+    /// Seconds since the fixture switched to this sub-task (∞ for the first).
+    pub since_switch: f64,
 }
 
 /// What the fixture computed on one tick.
@@ -414,6 +423,7 @@ impl Fixture {
                 slot.closest =
                     self.geometry
                         .closest(slot.state, tool, Some(slot.closest.s), window);
+                slot.since_switch += dt.max(0.0);
                 slot
             }
             None => {
@@ -423,6 +433,7 @@ impl Fixture {
                     closest,
                     stiffness: 1.0,
                     c_tau: 1.0,
+                    since_switch: f64::INFINITY,
                 };
                 slot.stiffness = self.stiffness_target(&slot, intent);
                 slot
@@ -432,6 +443,7 @@ impl Fixture {
             prev.closest = self
                 .geometry
                 .closest(prev.state, tool, Some(prev.closest.s), window);
+            prev.since_switch += dt.max(0.0);
         }
         self.current = Some(current);
 
@@ -540,6 +552,7 @@ impl Fixture {
                     // The new fixture starts as stiff as the old one was.
                     stiffness: current.stiffness,
                     c_tau: current.c_tau,
+                    since_switch: 0.0,
                 });
                 self.progress = 0.0;
                 self.pending = None;
@@ -636,7 +649,7 @@ impl Fixture {
         if f <= 1e-9 {
             return 0.0;
         }
-        let d = slot.closest.tangent + (slot.closest.point - tool) * self.config.error_gain;
+        let d = slot.closest.tangent + (slot.closest.point - tool) * self.error_gain(slot);
         ((self.push - projector(&d) * self.push).norm() / f).clamp(0.0, 1.0)
     }
 
@@ -670,7 +683,23 @@ impl Fixture {
         let t = slot.closest.tangent;
         let t = if t.dot(force) >= 0.0 { t } else { -t };
         let e = slot.closest.point - tool;
-        fixture_matrix(&(t + e * self.config.error_gain), slot.c_tau)
+        fixture_matrix(&(t + e * self.error_gain(slot)), slot.c_tau)
+    }
+
+    /// k_e of a slot: `switch_error_gain` just after the switch to it, falling linearly to
+    /// `error_gain` over `switch_capture_time`.
+    fn error_gain(&self, slot: &FixtureSlot) -> f64 {
+        let c = &self.config;
+        if c.mode != AssistMode::Adaptive {
+            // `hard` switches at the junction itself: nothing to catch up with.
+            return c.error_gain;
+        }
+        let left = if c.switch_capture_time > 0.0 {
+            (1.0 - slot.since_switch / c.switch_capture_time).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        c.error_gain + (c.switch_error_gain - c.error_gain) * left
     }
 }
 
@@ -770,6 +799,40 @@ mod tests {
             (gone.velocity - f * 0.01).norm() < 1e-15,
             "released: plain admittance"
         );
+    }
+
+    #[test]
+    fn a_new_sub_tasks_fixture_pulls_harder_at_first_in_adaptive_only() {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let path = task.trained_path();
+        let gain_at = |mode: AssistMode, since_switch: f64| {
+            let config = FixtureConfig {
+                mode,
+                ..FixtureConfig::default()
+            };
+            let fixture = Fixture::new(config, FixtureGeometry::new(&path, 0.005));
+            let tool = Vector3::zeros();
+            let slot = FixtureSlot {
+                state: 1,
+                closest: fixture.geometry.closest(1, &tool, None, 0.0),
+                stiffness: 0.0,
+                c_tau: 0.0,
+                since_switch,
+            };
+            fixture.error_gain(&slot)
+        };
+        let c = FixtureConfig::default();
+        assert!(c.switch_error_gain > c.error_gain);
+        assert_eq!(gain_at(AssistMode::Adaptive, 0.0), c.switch_error_gain);
+        let half = gain_at(AssistMode::Adaptive, c.switch_capture_time / 2.0);
+        assert!((half - (c.error_gain + c.switch_error_gain) / 2.0).abs() < 1e-9);
+        assert_eq!(
+            gain_at(AssistMode::Adaptive, c.switch_capture_time),
+            c.error_gain
+        );
+        assert_eq!(gain_at(AssistMode::Adaptive, f64::INFINITY), c.error_gain);
+        // `hard` switches at the junction itself: always the path's gain.
+        assert_eq!(gain_at(AssistMode::Hard, 0.0), c.error_gain);
     }
 
     /// The fixture's velocity on each of 400 ticks in which the most probable state goes
