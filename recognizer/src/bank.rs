@@ -347,17 +347,16 @@ impl OnlineBank {
     /// Reads every cache line of what a symbol step reads (the models, α̂, the
     /// likelihoods); the sum is for `std::hint::black_box` (see [`Hmm::touch`]).
     pub fn touch(&self) -> f64 {
-        let mut sum: f64 = self.models.iter().map(Hmm::touch).sum();
-        for v in [
-            &self.alpha,
-            &self.scratch,
-            &self.log_likelihood,
-            &self.step_log_c,
-            &self.probs,
-        ] {
-            sum += crate::hmm::touch_lines(v);
-        }
-        sum
+        crate::hmm::touch_all(
+            &self.models,
+            &[
+                &self.alpha,
+                &self.scratch,
+                &self.log_likelihood,
+                &self.step_log_c,
+                &self.probs,
+            ],
+        )
     }
 
     /// An online bank over the models of `bank`.

@@ -62,20 +62,19 @@ impl ComposedFilter {
     /// transitions, the state vectors); the sum is for `std::hint::black_box` (see
     /// [`Hmm::touch`]).
     pub fn touch(&self) -> f64 {
-        let mut sum: f64 = self.models.iter().map(Hmm::touch).sum();
-        for v in [
-            &self.task_start,
-            &self.switch,
-            &self.exit,
-            &self.emission,
-            &self.alpha,
-            &self.next,
-            &self.outflow,
-            &self.probs,
-        ] {
-            sum += crate::hmm::touch_lines(v);
-        }
-        sum
+        crate::hmm::touch_all(
+            &self.models,
+            &[
+                &self.task_start,
+                &self.switch,
+                &self.exit,
+                &self.emission,
+                &self.alpha,
+                &self.next,
+                &self.outflow,
+                &self.probs,
+            ],
+        )
     }
 
     /// Builds the flattened filter from the gesteme models and the task HMM.

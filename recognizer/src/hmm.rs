@@ -1083,6 +1083,12 @@ pub fn touch_lines(v: &[f64]) -> f64 {
     v.iter().step_by(8).sum()
 }
 
+/// [`Hmm::touch`] of every model and [`touch_lines`] of every vector, summed: what the
+/// online filters' `touch` read.
+pub fn touch_all(models: &[Hmm], vectors: &[&[f64]]) -> f64 {
+    models.iter().map(Hmm::touch).sum::<f64>() + vectors.iter().map(|v| touch_lines(v)).sum::<f64>()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

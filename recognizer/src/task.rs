@@ -191,9 +191,10 @@ impl OnlineTask {
     /// Reads every cache line of the task HMM and the filter state; the sum is for
     /// `std::hint::black_box` (see [`Hmm::touch`]).
     pub fn touch(&self) -> f64 {
-        self.hmm.touch()
-            + crate::hmm::touch_lines(&self.alpha)
-            + crate::hmm::touch_lines(&self.scratch)
+        crate::hmm::touch_all(
+            std::slice::from_ref(&self.hmm),
+            &[&self.alpha, &self.scratch],
+        )
     }
 
     /// A filter at the start of a task.
