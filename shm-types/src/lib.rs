@@ -16,9 +16,11 @@
 //!   channels (plant state, command, intent), versioned by their type names, and the joint
 //!   status bits.
 //! - [`services`]: the service names under a per-run prefix and the channel ends
-//!   ([`services::Outbox`], [`services::Inbox`]) every process opens.
+//!   ([`services::Outbox`], [`services::Inbox`] — a [`services::Reader`] and the channel's
+//!   [`services::WakeUps`]) every process opens.
 //! - [`rt`]: one monotonic clock for all processes, absolute sleeps, `mlockall` and
-//!   `SCHED_FIFO`, the SIGINT / SIGTERM shutdown flag.
+//!   `SCHED_FIFO`, precise timers, `SCHED_IDLE` for background work, CPU pinning, the
+//!   SIGINT / SIGTERM shutdown flag.
 //! - [`session`]: the rule by which a reader of the state channel accepts, drops or
 //!   restarts on a state (plant sessions, duplicate and out-of-order sequence numbers).
 //!
