@@ -1,6 +1,6 @@
 //! Which plant states a reader accepts: sessions and sequence numbers.
 //!
-//! Every [`PlantStateMsg`](crate::messages::PlantStateMsg) carries the plant's *session*
+//! Every [`PlantStateMsg`] carries the plant's *session*
 //! (`CLOCK_MONOTONIC` ns when the plant started) and a *sequence* number that counts from
 //! 0 within the session. A reader (controller, recogniser, a monitor) passes each state
 //! through a [`SessionGate`], which applies one rule:
