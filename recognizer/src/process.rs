@@ -205,7 +205,7 @@ impl RecognizerLoop {
         let now = rt::monotonic_ns();
         let period_ns = match &self.last_state {
             Some(s) if s.period.is_finite() && s.period > 0.0 => {
-                (s.period.clamp(1e-4, 1e-2) * 1e9) as u64
+                (s.period.clamp(1e-4, 1.0) * 1e9) as u64
             }
             _ => {
                 rt::sleep_until_ns(now + 1_000_000);
