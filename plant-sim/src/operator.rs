@@ -702,35 +702,56 @@ mod tests {
         }
     }
 
+    type Trace = Vec<(Vector3<f64>, HandTruth)>;
+
+    /// The scripted hand on the planar task with a detour `dx` in S1 ([`detour_in_s1`]),
+    /// pulling a tool whose compliance is scaled per axis by `axes` for `seconds`: the
+    /// operator and its trace.
+    fn s1_detour_run(
+        dx: f64,
+        seed: u64,
+        seconds: f64,
+        axes: Vector3<f64>,
+    ) -> (ScriptedOperator, Trace) {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let mut op = ScriptedOperator::new(
+            &task,
+            &detour_in_s1(&task, dx),
+            OperatorParams::with_step(0.01, 0.05),
+            HandParams::default(),
+            seed,
+        )
+        .unwrap();
+        let trace = run_with(&mut op, seconds, axes);
+        (op, trace)
+    }
+
+    /// The deviating samples of a trace and the index of the last one.
+    fn deviating(trace: &Trace) -> (Vec<&(Vector3<f64>, HandTruth)>, usize) {
+        let dev: Vec<_> = trace
+            .iter()
+            .filter(|(_, t)| t.phase == Phase::Deviating)
+            .collect();
+        let last = trace
+            .iter()
+            .rposition(|(_, t)| t.phase == Phase::Deviating)
+            .unwrap_or(0);
+        (dev, last)
+    }
+
     #[test]
     fn a_held_back_tool_is_pushed_harder_round_the_same_detour() {
         // S1 runs along +y; the detour goes 3 cm towards −x. One tool moves freely, the
         // other gives 10× less across the line (a hard fixture along S1).
         let task = TaskDescription::builtin("planar").unwrap();
-        let script = detour_in_s1(&task, -0.03);
         let start_x = task.path(&[0]).unwrap().point_at(0.0)[0];
         let episode = |axes: Vector3<f64>| {
-            let mut op = ScriptedOperator::new(
-                &task,
-                &script,
-                OperatorParams::with_step(0.01, 0.05),
-                HandParams::default(),
-                3,
-            )
-            .unwrap();
-            let trace = run_with(&mut op, 40.0, axes);
-            let dev: Vec<_> = trace
-                .iter()
-                .filter(|(_, t)| t.phase == Phase::Deviating)
-                .collect();
+            let (_, trace) = s1_detour_run(-0.03, 3, 40.0, axes);
+            let (dev, last) = deviating(&trace);
             assert!(!dev.is_empty());
             let force = dev.iter().map(|(_, t)| t.force.norm()).sum::<f64>() / dev.len() as f64;
             let out = dev.iter().map(|(p, _)| start_x - p.x).fold(0.0, f64::max);
             // The episode ends and the operator goes on to S2.
-            let last = trace
-                .iter()
-                .rposition(|(_, t)| t.phase == Phase::Deviating)
-                .unwrap();
             assert!(trace[last..].iter().any(|(_, t)| t.sub_task == 1));
             (force, out)
         };
@@ -841,21 +862,8 @@ mod tests {
 
     #[test]
     fn a_deviation_leaves_the_path_by_its_offset_and_returns() {
-        let task = TaskDescription::builtin("planar").unwrap();
-        let script = detour_in_s1(&task, -0.05);
-        let mut op = ScriptedOperator::new(
-            &task,
-            &script,
-            OperatorParams::with_step(0.01, 0.05),
-            HandParams::default(),
-            1,
-        )
-        .unwrap();
-        let trace = run(&mut op, 45.0);
-        let dev: Vec<_> = trace
-            .iter()
-            .filter(|(_, t)| t.phase == Phase::Deviating)
-            .collect();
+        let (op, trace) = s1_detour_run(-0.05, 1, 45.0, Vector3::new(1.0, 1.0, 1.0));
+        let (dev, last_dev) = deviating(&trace);
         assert!(!dev.is_empty());
         assert!(dev.iter().all(|(_, t)| t.sub_task == 0));
         let farthest = dev
@@ -865,10 +873,6 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(farthest > 0.035 && farthest < 0.07, "{farthest}");
         // After the episode the operator follows again, through the rest of the task.
-        let last_dev = trace
-            .iter()
-            .rposition(|(_, t)| t.phase == Phase::Deviating)
-            .unwrap();
         let after: Vec<_> = trace[last_dev..]
             .iter()
             .filter(|(_, t)| t.phase == Phase::Following)
