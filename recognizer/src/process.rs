@@ -203,17 +203,16 @@ impl RecognizerLoop {
             return Ok(());
         }
         let now = rt::monotonic_ns();
-        let period_ns = match &self.last_state {
-            Some(s) if s.period.is_finite() && s.period > 0.0 => {
-                (s.period.clamp(1e-4, 1.0) * 1e9) as u64
-            }
-            _ => {
-                rt::sleep_until_ns(now + 1_000_000);
-                return Ok(());
-            }
+        let Some(last) = self
+            .last_state
+            .as_ref()
+            .filter(|s| s.period.is_finite() && s.period > 0.0)
+        else {
+            rt::sleep_until_ns(now + 1_000_000);
+            return Ok(());
         };
-        let published = self.last_state.as_ref().map_or(0, |s| s.publish_ns);
-        let due = published.saturating_add(period_ns + period_ns / 2);
+        let period_ns = (last.period.clamp(1e-4, 1.0) * 1e9) as u64;
+        let due = last.publish_ns.saturating_add(period_ns + period_ns / 2);
         let wake = if due > now {
             due.min(now + 2 * period_ns)
         } else {
