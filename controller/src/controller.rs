@@ -48,8 +48,9 @@ impl Intent {
         }
     }
 
-    /// Whether the fields are consistent with a task of `states` states.
-    fn is_valid_for(&self, states: usize) -> bool {
+    /// Whether the fields are consistent with a task of `states` states (finite
+    /// probabilities in 0…1, the model's state count, a most probable state in range).
+    pub fn is_valid_for(&self, states: usize) -> bool {
         self.state_count == states
             && self.most_probable < states
             && self.time.is_finite()
@@ -125,6 +126,9 @@ pub struct JointCommand {
     pub joint_velocities: [f64; JOINTS],
     /// Why the command is a halt ([`crate::reason`] bits); 0 for a velocity command.
     pub reasons: u32,
+    /// The fixture's weight in this command as applied, 0…1 ([`FixtureOutput::weight`];
+    /// 0 on a halt).
+    pub fixture_weight: f64,
 }
 
 /// What happened inside the last accepted tick (for logs and plots; not needed to control).
@@ -226,6 +230,7 @@ impl Controller {
                 mode: CommandMode::Halt,
                 joint_velocities: [0.0; JOINTS],
                 reasons: 0,
+                fixture_weight: 0.0,
             },
             report: TickReport::default(),
             counters: RejectionCounters::default(),
@@ -235,6 +240,16 @@ impl Controller {
     /// The parameters.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
+    }
+
+    /// The intent the controller holds (the newest valid one it was given), if any.
+    pub fn intent(&self) -> Option<&Intent> {
+        self.intent.as_ref()
+    }
+
+    /// The task's number of states (what a valid intent must have).
+    pub fn state_count(&self) -> usize {
+        self.state_count
     }
 
     /// The last command.
@@ -312,6 +327,11 @@ impl Controller {
             },
             joint_velocities,
             reasons,
+            fixture_weight: if reasons == 0 {
+                self.report.fixture.weight
+            } else {
+                0.0
+            },
         };
         &self.command
     }

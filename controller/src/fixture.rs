@@ -305,6 +305,9 @@ pub struct FixtureSlot {
     pub c_tau: f64,
     /// Seconds since the fixture switched to this sub-task (∞ for the first).
     pub since_switch: f64,
+    /// The slot's fade weight this tick, 0…1: how much of its fixture is applied (the
+    /// product of the distance, intent-age, end and deviation fades; 0 = plain admittance).
+    pub gain: f64,
 }
 
 /// What the fixture computed on one tick.
@@ -322,6 +325,10 @@ pub struct FixtureOutput {
     pub distance: f64,
     /// Arc length of the closest point on that primitive, m (NaN in `off`).
     pub s: f64,
+    /// The fixture's weight as applied, 0…1: the fade weight of the followed sub-task
+    /// (blended with the previous one's over a switch). 0 is plain admittance (mode `off`,
+    /// no intent, an intent aged past the fade, the tool out of capture).
+    pub weight: f64,
 }
 
 /// The intent the fixture needs: which sub-task is most probable, its probabilities, and
@@ -414,6 +421,7 @@ impl Fixture {
                 blend: 1.0,
                 distance: f64::NAN,
                 s: f64::NAN,
+                weight: 0.0,
             };
         }
         let window = self.config.search_window;
@@ -434,6 +442,7 @@ impl Fixture {
                     stiffness: 1.0,
                     c_tau: 1.0,
                     since_switch: f64::INFINITY,
+                    gain: 0.0,
                 };
                 slot.stiffness = self.stiffness_target(&slot, intent);
                 slot
@@ -500,7 +509,8 @@ impl Fixture {
                 let target = self.stiffness_target(&slot, intent);
                 slot.stiffness += (target - slot.stiffness).clamp(-max_step, max_step);
                 let across = self.across_share(&slot, tool);
-                slot.c_tau = 1.0 - self.gain(&slot, intent, across) * (1.0 - slot.stiffness);
+                slot.gain = self.gain(&slot, intent, across);
+                slot.c_tau = 1.0 - slot.gain * (1.0 - slot.stiffness);
                 slot
             })
         };
@@ -523,6 +533,7 @@ impl Fixture {
             blend: w,
             distance: current.closest.distance,
             s: current.closest.s,
+            weight: w * current.gain + self.previous.map_or(0.0, |p| (1.0 - w) * p.gain),
         }
     }
 
@@ -553,6 +564,7 @@ impl Fixture {
                     stiffness: current.stiffness,
                     c_tau: current.c_tau,
                     since_switch: 0.0,
+                    gain: current.gain,
                 });
                 self.progress = 0.0;
                 self.pending = None;
@@ -818,6 +830,7 @@ mod tests {
                 stiffness: 0.0,
                 c_tau: 0.0,
                 since_switch,
+                gain: 1.0,
             };
             fixture.error_gain(&slot)
         };

@@ -85,15 +85,24 @@ pub struct LoopCounters {
     /// Intents refused because their sequence is ahead of the newest state by more than one
     /// (left over from another plant session).
     pub foreign_intents: u64,
+    /// Intents refused because their fields do not fit the task (non-finite or
+    /// out-of-range probabilities, another state count, a most probable state out of
+    /// range). Never used, never reported as used.
+    pub invalid_intents: u64,
     /// Commands the last check found not finite and replaced by a halt (a defect if ever
     /// non-zero: [`Controller::tick`] already guarantees finite commands).
     pub nonfinite_commands_blocked: u64,
     /// States answered with a halt (any reason bit set).
     pub halts_sent: u64,
+    /// Ticks whose work (state received → command sent) went past the per-tick budget.
+    pub budget_overruns: u64,
 }
 
-/// Lockstep: how long the controller waits for the intent of the previous state, ns.
-pub const LOCKSTEP_INTENT_WAIT_NS: u64 = 50_000_000;
+/// Lockstep: how long the controller waits for the intent of the previous state, ns. The
+/// plant has that intent already (it published this state only after receiving it), and
+/// iceoryx2 delivers it to this inbox microseconds later: the bound only matters when the
+/// recogniser died between the two deliveries. Waited on a high-resolution timer.
+pub const LOCKSTEP_INTENT_WAIT_NS: u64 = 2_000_000;
 
 /// The controller's side of the loop.
 pub struct ControllerLoop {
@@ -106,6 +115,7 @@ pub struct ControllerLoop {
     gate: SessionGate,
     last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
+    timer: rt::DeadlineTimer,
 }
 
 impl ControllerLoop {
@@ -116,7 +126,12 @@ impl ControllerLoop {
         names: &ServiceNames,
         lockstep: bool,
     ) -> Result<ControllerLoop, ChannelError> {
+        let timer = rt::DeadlineTimer::new().map_err(|e| ChannelError::Iceoryx {
+            what: "the controller's timer (timerfd)".into(),
+            detail: e.to_string(),
+        })?;
         Ok(ControllerLoop {
+            timer,
             controller,
             ports: ControllerPorts::open(node, names)?,
             lockstep,
@@ -156,7 +171,7 @@ impl ControllerLoop {
         self.last_state.as_ref()
     }
 
-    /// The intent the controller uses now, if any.
+    /// The intent the controller uses now, if any (always one it accepted).
     pub fn usable_intent(&self) -> Option<&IntentMsg> {
         self.usable_intent.as_ref()
     }
@@ -191,6 +206,11 @@ impl ControllerLoop {
                     continue;
                 }
                 self.last_intent_sequence = Some(i.sequence);
+                if !intent_of(&i).is_valid_for(self.controller.state_count()) {
+                    // Refused here, once: never used, never reported as used.
+                    self.counters.invalid_intents += 1;
+                    continue;
+                }
                 if i.symbols == 0 {
                     // Before the first symbol the recogniser knows nothing yet.
                     continue;
@@ -223,7 +243,9 @@ impl ControllerLoop {
                 self.counters.intent_waits_timed_out += 1;
                 break;
             }
-            self.ports.intent.wait(Duration::from_micros(200))?;
+            self.ports
+                .intent
+                .wait_until(&self.timer, receive_ns + LOCKSTEP_INTENT_WAIT_NS)?;
         }
         if let Some(p) = self.pending_intent {
             if p.sequence < state.sequence {
@@ -231,18 +253,7 @@ impl ControllerLoop {
                 self.pending_intent = None;
             }
         }
-        let intent = self.usable_intent.map(|i| {
-            let mut probabilities = [0.0; MAX_TASK_STATES];
-            probabilities.copy_from_slice(&i.state_probs);
-            Intent {
-                sequence: i.sequence,
-                time: i.time,
-                probabilities,
-                state_count: i.state_count as usize,
-                most_probable: i.most_probable as usize,
-                confidence: i.confidence,
-            }
-        });
+        let intent = self.usable_intent.as_ref().map(intent_of);
         let input = ControllerInput {
             sequence: state.sequence,
             time: state.time,
@@ -255,7 +266,7 @@ impl ControllerLoop {
             emergency_stop: state.flags & state_flags::EMERGENCY_STOP != 0,
             intent,
         };
-        let command = self.controller.tick(&input);
+        let command = *self.controller.tick(&input);
         let mut msg = CommandMsg {
             sequence: command.sequence,
             time: command.time,
@@ -267,7 +278,13 @@ impl ControllerLoop {
                 CommandMode::Halt => command_mode::HALT,
             },
             reasons: command.reasons,
-            intent_sequence: self.usable_intent.map_or(u64::MAX, |i| i.sequence),
+            // The intent the controller holds, i.e. accepted (a refused one never is).
+            intent_sequence: self.controller.intent().map_or(u64::MAX, |i| i.sequence),
+            fixture_weight: command.fixture_weight,
+            refused_intents: self.counters.foreign_intents
+                + self.counters.invalid_intents
+                + self.controller.counters().rejected_intents,
+            budget_overruns: self.counters.budget_overruns,
         };
         if !msg.joint_velocities.iter().all(|v| v.is_finite()) {
             // Never a NaN to a motor, whatever happened above.
@@ -275,6 +292,7 @@ impl ControllerLoop {
             msg.joint_velocities = [0.0; shm_types::arm::JOINTS];
             msg.mode = command_mode::HALT;
             msg.reasons |= reason::NONFINITE_COMMAND;
+            msg.fixture_weight = 0.0;
         }
         if msg.mode == command_mode::HALT {
             self.counters.halts_sent += 1;
@@ -288,6 +306,20 @@ impl ControllerLoop {
         } else {
             Poll::Answered
         })
+    }
+}
+
+/// The controller's view of an intent message.
+fn intent_of(i: &IntentMsg) -> Intent {
+    let mut probabilities = [0.0; MAX_TASK_STATES];
+    probabilities.copy_from_slice(&i.state_probs);
+    Intent {
+        sequence: i.sequence,
+        time: i.time,
+        probabilities,
+        state_count: i.state_count as usize,
+        most_probable: i.most_probable as usize,
+        confidence: i.confidence,
     }
 }
 

@@ -214,6 +214,7 @@ impl Run {
 #[derive(Debug, Clone, Copy)]
 struct SeenState {
     at: u64,
+    publish_ns: u64,
     sequence: u64,
     session: u64,
     flags: u32,
@@ -223,6 +224,7 @@ struct SeenState {
 #[derive(Debug, Clone, Copy)]
 struct SeenCommand {
     at: u64,
+    fixture_weight: f64,
     sequence: u64,
     mode: u32,
     intent_sequence: u64,
@@ -270,6 +272,7 @@ impl Monitor {
                 while let Some(m) = state.receive().unwrap() {
                     seen.states.push(SeenState {
                         at: monotonic_ns(),
+                        publish_ns: m.publish_ns,
                         sequence: m.sequence,
                         session: m.session,
                         flags: m.flags,
@@ -279,6 +282,7 @@ impl Monitor {
                 while let Some(m) = command.receive().unwrap() {
                     seen.commands.push(SeenCommand {
                         at: monotonic_ns(),
+                        fixture_weight: m.fixture_weight,
                         sequence: m.sequence,
                         mode: m.mode,
                         intent_sequence: m.intent_sequence,
@@ -478,7 +482,50 @@ fn controller_killed_the_realtime_plant_halts_within_two_ticks_and_says_why() {
         "the channel's last unhalted state {} comes before the recorded halt {first_halt}",
         seen.states[last_free].sequence
     );
+    // The clock goes on without commands: the plant paces on absolute deadlines (a
+    // high-resolution timer), not on listener timeouts, which round to the kernel tick —
+    // before, it fell to 62–154 states/s here. States per second over the second after the
+    // kill, from the plant's own publication times, and each state's lag behind its
+    // deadline t0 + n·T (t0 from the first state). Generous bounds: a shared, noisy 2-core VM.
+    let first = seen
+        .states
+        .iter()
+        .find(|s| s.sequence == 0)
+        .expect("state 0 seen");
+    let period_ns = 1_000_000u64;
+    let after: Vec<&SeenState> = seen
+        .states
+        .iter()
+        .filter(|s| s.at > killed + 20_000_000 && s.flags & state_flags::END_OF_RUN == 0)
+        .collect();
+    let (a, b) = (after.first().unwrap(), after.last().unwrap());
+    let rate = (b.sequence - a.sequence) as f64 / ((b.publish_ns - a.publish_ns) as f64 * 1e-9);
+    let mut lags: Vec<u64> = after
+        .iter()
+        .map(|s| {
+            s.publish_ns
+                .saturating_sub(first.publish_ns + s.sequence * period_ns)
+        })
+        .collect();
+    lags.sort_unstable();
+    let median_lag = lags[lags.len() / 2];
     let j = plant_json(&out);
+    let halt_ns = j["worst_halt_delay_ns"].as_u64().unwrap();
+    println!(
+        "controller killed (realtime): {rate:.1} states/s over {} states after the kill, lag \
+         median {:.3} ms max {:.3} ms; halt {:.3} ms after the last command's deadline",
+        b.sequence - a.sequence,
+        median_lag as f64 / 1e6,
+        lags.last().unwrap().to_owned() as f64 / 1e6,
+        halt_ns as f64 / 1e6
+    );
+    assert!((950.0..=1050.0).contains(&rate), "{rate} states/s");
+    assert!(median_lag < 2_000_000, "median lag {median_lag} ns");
+    // Two periods plus the wake-up; 13–19 ms before (7–8 ms per listener timeout).
+    assert!(
+        halt_ns < 6_000_000,
+        "halted {halt_ns} ns after the deadline"
+    );
     assert!(j["watchdog_trips"].as_u64().unwrap() >= 1);
     assert!(j["worst_halt_delay_ticks"].as_u64().unwrap() <= 2);
     assert!(j["watchdog_halts"].as_u64().unwrap() >= (rows.len() - first_halt) as u64);
@@ -568,38 +615,59 @@ fn recogniser_killed_the_fixture_fades_out_within_10_ms_and_admittance_goes_on()
 
     let out = run.plant_out(1);
     let (h, rows) = ticks(&out);
-    let (seq, lat, used, reasons) = (
+    let (seq, lat, reasons) = (
         col(&h, "sequence"),
         col(&h, "latency_ns"),
-        col(&h, "command_intent_sequence"),
         col(&h, "reasons"),
     );
     let period_ms = 1.0;
-    let fixture = controller::ControllerConfig::default().fixture;
-    // The intent's age in the commands the controller sent after the recogniser's last
-    // intent, and the fixture's weight at that age (the controller's own fade law).
+    // The fixture weight the controller applied, as each command carried it
+    // (`CommandMsg::fixture_weight`): engaged before the kill, 0 within 10 ms of plant time
+    // after the recogniser's last intent, and 0 from then on.
+    let engaged = seen
+        .commands
+        .iter()
+        .filter(|c| c.sequence <= last_intent && c.fixture_weight > 0.0)
+        .count();
+    assert!(
+        engaged > 100,
+        "the fixture was engaged before the kill ({engaged} commands)"
+    );
     let after: Vec<&Vec<String>> = rows
         .iter()
         .filter(|r| r[seq].parse::<u64>().unwrap() > last_intent)
         .collect();
     assert!(after.len() > 500, "the run went on after the kill");
-    let mut faded_at_ms = None;
-    for r in &after {
-        let s: u64 = r[seq].parse().unwrap();
-        if let Ok(u) = r[used].parse::<u64>() {
-            let age_ms = s.saturating_sub(u) as f64 * period_ms;
-            let weight = controller::fixture::age_gain(&fixture, age_ms / 1e3);
-            if weight == 0.0 && faded_at_ms.is_none() {
-                faded_at_ms = Some((s - last_intent) as f64 * period_ms);
-            }
-            if faded_at_ms.is_some() {
-                assert_eq!(weight, 0.0, "faded for good");
-            }
-        }
+    let mut commands_after: Vec<&SeenCommand> = seen
+        .commands
+        .iter()
+        .filter(|c| c.sequence > last_intent)
+        .collect();
+    commands_after.sort_by_key(|c| c.sequence);
+    assert!(
+        commands_after.len() > 500,
+        "{} commands",
+        commands_after.len()
+    );
+    let first_zero = commands_after
+        .iter()
+        .position(|c| c.fixture_weight == 0.0)
+        .expect("the fixture faded out");
+    for c in &commands_after[first_zero..] {
+        assert_eq!(
+            c.fixture_weight, 0.0,
+            "faded for good (command {})",
+            c.sequence
+        );
+        assert!(
+            c.intent_sequence == u64::MAX || c.intent_sequence <= last_intent,
+            "no intent after the recogniser's last"
+        );
     }
-    let faded_at_ms = faded_at_ms.expect("the fixture faded out");
+    let faded_at_ms = (commands_after[first_zero].sequence - last_intent) as f64 * period_ms;
     println!(
-        "recogniser killed: fixture weight 0 {faded_at_ms} ms (plant time) after the last intent"
+        "recogniser killed: applied fixture weight 0 {faded_at_ms} ms (plant time) after the \
+         last intent"
     );
     assert!(faded_at_ms <= 10.0, "{faded_at_ms} ms");
     // Plain admittance goes on: (almost) every tick answered with a velocity command.

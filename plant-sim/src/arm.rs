@@ -57,6 +57,9 @@ pub enum ModuleCommand {
     Velocity(f64),
     /// Stop now.
     Halt,
+    /// The tick's command was refused upstream (unknown mode, not finite): stop now and
+    /// report [`JointStatus::ERROR`].
+    Refused,
 }
 
 /// One PowerCube rotary module, simulated.
@@ -93,7 +96,7 @@ impl PowerCubeModule {
             ModuleCommand::Velocity(v) if v.is_finite() => {
                 Some(v.clamp(-l.max_velocity, l.max_velocity))
             }
-            ModuleCommand::Velocity(_) => {
+            ModuleCommand::Velocity(_) | ModuleCommand::Refused => {
                 bits |= JointStatus::ERROR | JointStatus::HALTED;
                 None
             }

@@ -105,6 +105,10 @@ pub enum CommandMode {
     Velocity = 0,
     /// Stop every joint now.
     Halt = 1,
+    /// The command was refused before it reached the plant (an unknown mode, a velocity
+    /// that is not finite): every joint stops and reports `ERROR` (docs/DRIVER.md §7). The
+    /// refusal is counted by whoever refused it.
+    Refused = 2,
 }
 
 /// One tick's command.
@@ -128,6 +132,13 @@ impl JointCommand {
     pub fn halt() -> JointCommand {
         JointCommand {
             mode: CommandMode::Halt,
+            velocities: [0.0; JOINTS],
+        }
+    }
+    /// A refused command: a halt whose joints report `ERROR`.
+    pub fn refused() -> JointCommand {
+        JointCommand {
+            mode: CommandMode::Refused,
             velocities: [0.0; JOINTS],
         }
     }
@@ -355,6 +366,7 @@ impl Plant {
                 }
             }
             CommandMode::Halt => {}
+            CommandMode::Refused => modules = [ModuleCommand::Refused; JOINTS],
         }
         self.arm.step(&modules, self.dt);
         self.state.sequence += 1;

@@ -95,6 +95,9 @@ pub enum RunError {
     /// The peers did not connect, or stopped answering in lockstep.
     #[error("{0}")]
     Peer(String),
+    /// The tick timer (a `timerfd`) could not be created.
+    #[error("cannot create the tick timer (timerfd): {0}")]
+    Timer(std::io::Error),
     /// Writing the MCAP recording failed.
     #[error(transparent)]
     Record(#[from] teleop_record::WriteError),
@@ -173,6 +176,10 @@ pub struct PlantCounters {
     pub watchdog_trips: u64,
     /// The largest delay, in ticks, from the last command's state to the watchdog's halt.
     pub worst_halt_delay_ticks: u64,
+    /// The largest wall-clock delay from the last command's deadline (its state's
+    /// publication plus one period) to the watchdog's halting step, ns (realtime; 0 when
+    /// the watchdog never tripped).
+    pub worst_halt_delay_ns: u64,
     /// Commands with the sequence of the newest command already received (ignored).
     pub duplicate_commands: u64,
     /// Commands older than the newest already received (ignored).
@@ -197,8 +204,14 @@ pub struct PlantLoop {
     got_command: bool,
     got_intent: bool,
     watchdog_active: bool,
-    trip_pending: Option<(u64, u64)>,
+    trip_pending: Option<(u64, u64, u64)>,
     force_halt: Option<bool>,
+    /// Pacing: lockstep has no deadlines (no misses are counted).
+    clock: Clock,
+    /// `CLOCK_MONOTONIC` when the newest command's state was published, ns.
+    newest_command_published_ns: u64,
+    /// Sequence of the last intent whose compute time was recorded (each intent's once).
+    recorded_intent: Option<u64>,
     /// The recording's tap (`--record`): each tick's copies go to its writer thread.
     recorder: Option<teleop_record::TickTap>,
 }
@@ -236,8 +249,17 @@ impl PlantLoop {
             watchdog_active: false,
             trip_pending: None,
             force_halt: None,
+            clock: Clock::Realtime,
+            newest_command_published_ns: 0,
+            recorded_intent: None,
             recorder: None,
         })
+    }
+
+    /// Sets the pacing (default [`Clock::Realtime`]): in [`Clock::Lockstep`] there are no
+    /// deadlines, so no deadline misses are counted (the records keep the round trip).
+    pub fn set_clock(&mut self, clock: Clock) {
+        self.clock = clock;
     }
 
     /// Records every tick from now on into `tap` (see [`crate::recording`]).
@@ -288,8 +310,9 @@ impl PlantLoop {
     }
 
     /// A watchdog episode that began since the last call: (the last command's state, the
-    /// halted state). For the process's log line, outside the tick body.
-    pub fn take_watchdog_trip(&mut self) -> Option<(u64, u64)> {
+    /// halted state, ns from the last command's deadline to the halt — 0 in lockstep).
+    /// For the process's log line, outside the tick body.
+    pub fn take_watchdog_trip(&mut self) -> Option<(u64, u64, u64)> {
         self.trip_pending.take()
     }
 
@@ -419,6 +442,11 @@ impl PlantLoop {
                     }
                 }
             }
+            // When its state went out (the states are one period apart).
+            self.newest_command_published_ns = self
+                .message
+                .publish_ns
+                .saturating_sub((seq - c.sequence) * self.period_ns);
             self.newest_command = Some(c);
         }
         while let Some(i) = self.ports.intent.receive()? {
@@ -442,13 +470,19 @@ impl PlantLoop {
         let _ = self.ports.command.clear_wakeups();
         let _ = self.ports.intent.clear_wakeups();
         // A miss: the command came more than one period after the state, or not at all.
-        if !self.got_command || self.current.latency_ns > self.period_ns {
+        // Lockstep has no deadline: its ticks wait for their answers.
+        let realtime = self.clock == Clock::Realtime;
+        if realtime && (!self.got_command || self.current.latency_ns > self.period_ns) {
             self.current.missed = true;
             self.counters.deadline_misses += 1;
         }
         if let Some(i) = &self.newest_intent {
             self.current.intent_sequence = i.sequence;
-            self.current.recognizer_ns = i.compute_ns;
+            // Each intent's compute time once: a stale intent is not sampled again.
+            if self.recorded_intent != Some(i.sequence) {
+                self.recorded_intent = Some(i.sequence);
+                self.current.recognizer_ns = i.compute_ns;
+            }
             if i.symbols > 0 && (i.most_probable as usize) < self.state_count {
                 self.current.intent_state = i.most_probable as i32;
             }
@@ -473,8 +507,9 @@ impl PlantLoop {
                         velocities: c.joint_velocities,
                     }
                 } else {
+                    // Refused (docs/DRIVER.md §7): halted, every joint reports ERROR.
                     self.counters.commands_rejected += 1;
-                    JointCommand::halt()
+                    JointCommand::refused()
                 }
             }
             newest => {
@@ -489,13 +524,20 @@ impl PlantLoop {
                         let delay = seq.saturating_sub(c.sequence);
                         self.counters.worst_halt_delay_ticks =
                             self.counters.worst_halt_delay_ticks.max(delay);
-                        self.trip_pending = Some((c.sequence, seq));
+                        let mut late = 0;
+                        if realtime {
+                            let due = self.newest_command_published_ns + self.period_ns;
+                            late = rt::monotonic_ns().saturating_sub(due);
+                            self.counters.worst_halt_delay_ns =
+                                self.counters.worst_halt_delay_ns.max(late);
+                        }
+                        self.trip_pending = Some((c.sequence, seq, late));
                     }
                 }
                 JointCommand::halt()
             }
         };
-        self.current.halted = command.mode == CommandMode::Halt;
+        self.current.halted = command.mode != CommandMode::Velocity;
         if self.records.len() < self.records.capacity() {
             self.records.push(self.current);
         }
@@ -626,6 +668,7 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     let task_json = options.record.as_ref().map(|_| config.task.to_json());
     let rate_hz = 1.0 / config.step_seconds;
     let mut pl = PlantLoop::new(config, &node, &options.names, options.ticks)?;
+    pl.set_clock(options.clock);
     if let Some(to) = &options.record {
         // Before SCHED_FIFO: the writer thread must not inherit it.
         let tap = crate::recording::start(to, options.clock, rate_hz, task_json)?;
@@ -661,6 +704,7 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
             );
         }
     }
+    let timer = rt::DeadlineTimer::new().map_err(RunError::Timer)?;
     eprintln!("plant-sim: session {} started", pl.session());
     let period = pl.period_ns();
     let t0 = rt::monotonic_ns() + 5_000_000;
@@ -701,17 +745,16 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                 }
             }
             Clock::Realtime => {
-                // The tick's deadline: one period after the state went out.
-                let deadline = pl.published_ns() + period;
+                // The tick's absolute deadline (t₀ + (n + 1)·T): woken by the command, or
+                // by a high-resolution timer at the deadline — never by a listener timeout,
+                // which rounds to the kernel tick (docs/DRIVER.md, "Pacing").
+                let deadline = t0 + (n + 1) * period;
                 loop {
                     let (c, _) = pl.collect()?;
-                    let now = rt::monotonic_ns();
-                    if c || now >= deadline {
+                    if c || rt::monotonic_ns() >= deadline || rt::shutdown_requested() {
                         break;
                     }
-                    pl.ports()
-                        .command
-                        .wait(Duration::from_nanos(deadline - now))?;
+                    pl.ports().command.wait_until(&timer, deadline)?;
                 }
             }
         }
@@ -739,11 +782,13 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
             break;
         }
         pl.step();
-        if let Some((last, halted)) = pl.take_watchdog_trip() {
+        if let Some((last, halted, late_ns)) = pl.take_watchdog_trip() {
             eprintln!(
                 "plant-sim: watchdog: no command since state {last}; arm halted at state \
-                 {halted} ({} ticks later; the controller is gone or late)",
-                halted - last
+                 {halted} ({} ticks later, {:.2} ms after its deadline; the controller is \
+                 gone or late)",
+                halted - last,
+                late_ns as f64 / 1e6
             );
         }
         if options.clock == Clock::Realtime {
@@ -851,6 +896,7 @@ fn write_records(
         "late_commands": counters.late_commands,
         "watchdog_trips": counters.watchdog_trips,
         "worst_halt_delay_ticks": counters.worst_halt_delay_ticks,
+        "worst_halt_delay_ns": counters.worst_halt_delay_ns,
         "duplicate_commands": counters.duplicate_commands,
         "out_of_order_commands": counters.out_of_order_commands,
         "foreign_commands": counters.foreign_commands,

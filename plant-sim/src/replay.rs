@@ -215,6 +215,7 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
     let mut commands: Vec<CommandMsg> = Vec::with_capacity(n);
     let mut intents: Vec<IntentMsg> = Vec::with_capacity(n);
     let mut misses = 0u64;
+    let timer = rt::DeadlineTimer::new().map_err(RunError::Timer)?;
     let t0 = rt::monotonic_ns() + 5_000_000;
     if options.clock == Clock::Realtime {
         rt::sleep_until_ns(t0);
@@ -228,13 +229,14 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
         }
         m.publish_ns = rt::monotonic_ns();
         ports.state.send(&m)?;
-        let deadline = m.publish_ns + period_ns;
+        let deadline = t0 + (k as u64 + 1) * period_ns;
         let (mut got_command, mut got_intent) = (false, false);
         loop {
             while let Some(c) = ports.command.receive()? {
                 if c.sequence == m.sequence {
                     got_command = true;
-                    if rt::monotonic_ns() > deadline {
+                    // Lockstep has no deadline: a slow answer is not a miss.
+                    if options.clock == Clock::Realtime && rt::monotonic_ns() > deadline {
                         misses += 1;
                     }
                 }
@@ -278,7 +280,9 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
                         }
                         break;
                     }
-                    ports.command.wait(Duration::from_nanos(deadline - now))?;
+                    // An absolute deadline on a high-resolution timer, not a listener
+                    // timeout (which rounds to the kernel tick).
+                    ports.command.wait_until(&timer, deadline)?;
                 }
             }
         }

@@ -182,9 +182,7 @@ impl RecognizerLoop {
     /// the estimate (the overrun count is kept).
     fn reset_stream(&mut self) {
         self.engine.reset();
-        let overruns = self.message.overruns;
         self.message = self.initial;
-        self.message.overruns = overruns;
     }
 
     /// The ports (for waiting on them).
@@ -275,7 +273,9 @@ impl RecognizerLoop {
         let m = &mut self.message;
         m.sequence = state.sequence;
         m.time = state.time;
-        m.overruns = self.counts.overruns;
+        m.superseded_states = self.counts.overruns;
+        m.deadline_met = 1;
+        m.evidence_sequence = state.sequence;
         let now = rt::monotonic_ns();
         m.compute_ns = now - started;
         m.send_ns = now;

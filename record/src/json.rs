@@ -153,6 +153,10 @@ pub(crate) struct CommandJson {
     mode: u32,
     reasons: u32,
     intent_sequence: u64,
+    #[serde(with = "nullable")]
+    fixture_weight: f64,
+    refused_intents: u64,
+    budget_overruns: u64,
 }
 
 impl From<&CommandMsg> for CommandJson {
@@ -166,6 +170,9 @@ impl From<&CommandMsg> for CommandJson {
             mode: m.mode,
             reasons: m.reasons,
             intent_sequence: m.intent_sequence,
+            fixture_weight: m.fixture_weight,
+            refused_intents: m.refused_intents,
+            budget_overruns: m.budget_overruns,
         }
     }
 }
@@ -181,6 +188,9 @@ impl From<CommandJson> for CommandMsg {
             mode: j.mode,
             reasons: j.reasons,
             intent_sequence: j.intent_sequence,
+            fixture_weight: j.fixture_weight,
+            refused_intents: j.refused_intents,
+            budget_overruns: j.budget_overruns,
         }
     }
 }
@@ -201,16 +211,24 @@ pub(crate) struct IntentJson {
     #[serde(with = "nullable")]
     confidence: f64,
     symbols: u64,
-    overruns: u64,
+    superseded_states: u64,
     state_count: u32,
     gesteme_count: u32,
     most_probable: u32,
     gesteme: u32,
     cusum_alarm: u32,
+    deadline_met: u32,
     #[serde(with = "nullable")]
     log_likelihood: f64,
     #[serde(with = "nullable")]
     cusum_statistic: f64,
+    evidence_sequence: u64,
+    #[serde(with = "nullable")]
+    evidence_age: f64,
+    budget_overruns: u64,
+    lost_states: u64,
+    deferred_symbols: u64,
+    previous_work_ns: u64,
 }
 
 impl From<&IntentMsg> for IntentJson {
@@ -224,14 +242,21 @@ impl From<&IntentMsg> for IntentJson {
             gesteme_probs: m.gesteme_probs,
             confidence: m.confidence,
             symbols: m.symbols,
-            overruns: m.overruns,
+            superseded_states: m.superseded_states,
             state_count: m.state_count,
             gesteme_count: m.gesteme_count,
             most_probable: m.most_probable,
             gesteme: m.gesteme,
             cusum_alarm: m.cusum_alarm,
+            deadline_met: m.deadline_met,
             log_likelihood: m.log_likelihood,
             cusum_statistic: m.cusum_statistic,
+            evidence_sequence: m.evidence_sequence,
+            evidence_age: m.evidence_age,
+            budget_overruns: m.budget_overruns,
+            lost_states: m.lost_states,
+            deferred_symbols: m.deferred_symbols,
+            previous_work_ns: m.previous_work_ns,
         }
     }
 }
@@ -247,15 +272,21 @@ impl From<IntentJson> for IntentMsg {
             gesteme_probs: j.gesteme_probs,
             confidence: j.confidence,
             symbols: j.symbols,
-            overruns: j.overruns,
+            superseded_states: j.superseded_states,
             state_count: j.state_count,
             gesteme_count: j.gesteme_count,
             most_probable: j.most_probable,
             gesteme: j.gesteme,
             cusum_alarm: j.cusum_alarm,
-            _pad: 0,
+            deadline_met: j.deadline_met,
             log_likelihood: j.log_likelihood,
             cusum_statistic: j.cusum_statistic,
+            evidence_sequence: j.evidence_sequence,
+            evidence_age: j.evidence_age,
+            budget_overruns: j.budget_overruns,
+            lost_states: j.lost_states,
+            deferred_symbols: j.deferred_symbols,
+            previous_work_ns: j.previous_work_ns,
         }
     }
 }
@@ -325,7 +356,7 @@ fn object(title: &str, fields: Vec<(&str, Value)>) -> String {
 /// JSON Schema of the `state` channel.
 pub(crate) fn state_schema() -> String {
     object(
-        "teleop.PlantState.v2",
+        "teleop.PlantState.v3",
         vec![
             ("sequence", int("tick number, from 0")),
             ("publish_ns", int("CLOCK_MONOTONIC at publication, ns")),
@@ -377,7 +408,7 @@ pub(crate) fn state_schema() -> String {
 /// JSON Schema of the `command` channel.
 pub(crate) fn command_schema() -> String {
     object(
-        "teleop.Command.v2",
+        "teleop.Command.v3",
         vec![
             ("sequence", int("sequence of the state answered")),
             ("time", num("simulated time of that state, s")),
@@ -396,6 +427,15 @@ pub(crate) fn command_schema() -> String {
                 "intent_sequence",
                 int("sequence of the intent used (2^64−1: none)"),
             ),
+            (
+                "fixture_weight",
+                num("weight of the fixture applied, 0 (admittance) to 1"),
+            ),
+            ("refused_intents", int("intents refused since start-up")),
+            (
+                "budget_overruns",
+                int("controller ticks over their budget since start-up"),
+            ),
         ],
     )
 }
@@ -403,7 +443,7 @@ pub(crate) fn command_schema() -> String {
 /// JSON Schema of the `intent` channel.
 pub(crate) fn intent_schema() -> String {
     object(
-        "teleop.Intent.v2",
+        "teleop.Intent.v3",
         vec![
             (
                 "sequence",
@@ -411,7 +451,10 @@ pub(crate) fn intent_schema() -> String {
             ),
             ("time", num("simulated time of that state, s")),
             ("send_ns", int("CLOCK_MONOTONIC when sent, ns")),
-            ("compute_ns", int("LHMM update time, ns")),
+            (
+                "compute_ns",
+                int("work for this sample before its send, ns"),
+            ),
             (
                 "state_probs",
                 array("number", 16, "probability of each task state"),
@@ -425,14 +468,39 @@ pub(crate) fn intent_schema() -> String {
                 num("c_t, the unnormalised likelihood of the newest symbol"),
             ),
             ("symbols", int("symbols processed")),
-            ("overruns", int("states skipped")),
+            (
+                "superseded_states",
+                int("states skipped: a newer one was waiting"),
+            ),
             ("state_count", int("task states of the model")),
             ("gesteme_count", int("gestemes of the model")),
             ("most_probable", int("most probable task state")),
             ("gesteme", int("winning gesteme")),
             ("cusum_alarm", int("1 when a CUSUM alarm fired")),
+            (
+                "deadline_met",
+                int("1 when the sample's work met the budget"),
+            ),
             ("log_likelihood", num("ln P(O1…Ot)")),
             ("cusum_statistic", num("the CUSUM statistic g_t")),
+            (
+                "evidence_sequence",
+                int("newest state fully taken in (2^64−1: none)"),
+            ),
+            ("evidence_age", num("age of that evidence, simulated s")),
+            (
+                "budget_overruns",
+                int("ticks over the budget since start-up"),
+            ),
+            (
+                "lost_states",
+                int("states lost to the buffer's overflow since start-up"),
+            ),
+            ("deferred_symbols", int("buffered symbols still to replay")),
+            (
+                "previous_work_ns",
+                int("all work of the previous tick incl. the warm-up, ns"),
+            ),
         ],
     )
 }

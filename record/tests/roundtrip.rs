@@ -70,6 +70,9 @@ fn messages(
             mode: (k % 2) as u32,
             reasons: rng.random(),
             intent_sequence: if k == 0 { u64::MAX } else { k - 1 },
+            fixture_weight: f(&mut rng),
+            refused_intents: rng.random(),
+            budget_overruns: rng.random(),
         });
         let mut im = IntentMsg {
             sequence: k,
@@ -78,7 +81,7 @@ fn messages(
             compute_ns: rng.random(),
             confidence: f(&mut rng),
             symbols: k,
-            overruns: rng.random(),
+            superseded_states: rng.random(),
             state_count: 6,
             gesteme_count: 2,
             most_probable: rng.random_range(0..6),
@@ -86,6 +89,13 @@ fn messages(
             cusum_alarm: (k % 7 == 0) as u32,
             log_likelihood: -(k as f64) * 1.2345678901234567,
             cusum_statistic: f(&mut rng),
+            deadline_met: (k % 3 != 0) as u32,
+            evidence_sequence: k.saturating_sub(k % 4),
+            evidence_age: f(&mut rng),
+            budget_overruns: rng.random(),
+            lost_states: rng.random(),
+            deferred_symbols: rng.random(),
+            previous_work_ns: rng.random(),
             ..Default::default()
         };
         im.state_probs = std::array::from_fn(|_| f(&mut rng));
@@ -206,7 +216,7 @@ fn another_contract_version_is_refused() {
             err,
             ReadError::ContractVersion {
                 found: 1,
-                expected: 2
+                expected: 3
             }
         ),
         "{err}"

@@ -35,7 +35,7 @@ use crate::task::{MAX_GESTEMES, MAX_TASK_STATES};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message contract; part of every type name.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
 
 /// Joint status bits of [`PlantStateMsg::joint_status`] (PowerCube-style), the single
 /// definition used by the plant and the controller.
@@ -70,7 +70,7 @@ pub mod command_mode {
 
 /// The plant's state after one tick: what the plant publishes on `state`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::PlantState::v2")]
+#[type_name("teleop::PlantState::v3")]
 #[repr(C)]
 pub struct PlantStateMsg {
     /// Tick number, counting from 0 (the start-up state); +1 per tick.
@@ -123,7 +123,7 @@ pub struct PlantStateMsg {
 
 /// The controller's answer to one state: what it publishes on `command`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Command::v2")]
+#[type_name("teleop::Command::v3")]
 #[repr(C)]
 pub struct CommandMsg {
     /// Sequence number of the state this command answers.
@@ -140,13 +140,23 @@ pub struct CommandMsg {
     pub mode: u32,
     /// Why the command is a halt (the controller's reason bits); 0 for a velocity command.
     pub reasons: u32,
-    /// Sequence number of the intent the controller used (`u64::MAX` = none).
+    /// Sequence number of the intent the controller used (`u64::MAX` = none). A refused
+    /// intent is never used (see [`CommandMsg::refused_intents`]).
     pub intent_sequence: u64,
+    /// The weight of the virtual fixture in this command as the controller applied it,
+    /// 0…1: 0 is plain admittance (no fixture, or its intent faded out), 1 the full
+    /// fixture. What a test observes instead of recomputing the fade.
+    pub fixture_weight: f64,
+    /// Intents the controller refused (non-finite or out-of-range probabilities, another
+    /// session's, contract-violating counts) since start-up.
+    pub refused_intents: u64,
+    /// The controller's ticks whose work went past its per-tick budget, since start-up.
+    pub budget_overruns: u64,
 }
 
 /// The recogniser's estimate after one state: what it publishes on `intent`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Intent::v2")]
+#[type_name("teleop::Intent::v3")]
 #[repr(C)]
 pub struct IntentMsg {
     /// Sequence number of the state this estimate was computed from.
@@ -155,7 +165,9 @@ pub struct IntentMsg {
     pub time: f64,
     /// `CLOCK_MONOTONIC` when the intent was sent, ns.
     pub send_ns: u64,
-    /// Time the LHMM update took, ns.
+    /// Work done for this sample before it was sent, ns: the LHMM update and any deferred
+    /// work (a CUSUM replay's share) done in this tick. The work after the send (the
+    /// warm-up) is in the next intent's [`IntentMsg::previous_work_ns`].
     pub compute_ns: u64,
     /// Probability of each task state; entries at and beyond `state_count` are zero.
     pub state_probs: [f64; MAX_TASK_STATES],
@@ -166,8 +178,9 @@ pub struct IntentMsg {
     pub confidence: f64,
     /// Symbols processed since the stream started.
     pub symbols: u64,
-    /// States skipped because the recogniser fell behind (overruns), since start-up.
-    pub overruns: u64,
+    /// States superseded, since start-up: skipped because a newer one was already waiting
+    /// when the recogniser read (it fell behind).
+    pub superseded_states: u64,
     /// Number of task states of the model.
     pub state_count: u32,
     /// Number of gestemes of the model.
@@ -178,8 +191,9 @@ pub struct IntentMsg {
     pub gesteme: u32,
     /// 1 when a CUSUM alarm (a gesteme restart) fired on this state, else 0.
     pub cusum_alarm: u32,
-    /// Explicit padding (zero).
-    pub _pad: u32,
+    /// 1 when this sample's work finished within the recogniser's per-tick budget, 0 when
+    /// it overran (see [`IntentMsg::budget_overruns`]).
+    pub deadline_met: u32,
     /// ln P(O₁…O_t), the task layer's log-likelihood of every symbol so far (Σ ln c_t; 0
     /// before the first symbol). With [`IntentMsg::state_probs`] it gives each state's
     /// unnormalised log-likelihood ln P(O₁…O_t, q_t = i) (the paper's Fig. 13, top).
@@ -188,6 +202,24 @@ pub struct IntentMsg {
     /// mean (0 when the recogniser restarts gestemes by another scheme); an alarm fires, and
     /// g restarts at 0, when it exceeds the threshold h.
     pub cusum_statistic: f64,
+    /// The newest state whose sample the estimate has fully taken in: `sequence` unless
+    /// work was deferred (a CUSUM replay spread over ticks), or a rejected state repeats an
+    /// older estimate. `u64::MAX` before any.
+    pub evidence_sequence: u64,
+    /// How old the estimate's evidence is: the simulated time of `sequence` minus that of
+    /// `evidence_sequence`, s (0 when up to date).
+    pub evidence_age: f64,
+    /// Ticks whose work went past the per-tick budget, since start-up (each one's intent
+    /// has `deadline_met` 0).
+    pub budget_overruns: u64,
+    /// States the recogniser never saw, since start-up: lost to the subscriber buffer's
+    /// overflow (gaps in the sequence numbers that no superseded state explains).
+    pub lost_states: u64,
+    /// Buffered symbols still waiting to be replayed (deferred work) when this intent left.
+    pub deferred_symbols: u64,
+    /// All work of the previous processed tick, ns: its update, deferred work and the
+    /// warm-up after its send — what the per-tick budget accounts.
+    pub previous_work_ns: u64,
 }
 
 macro_rules! zeroed_default {
@@ -255,7 +287,7 @@ mod tests {
     #[test]
     fn command_layout_is_pinned() {
         type M = CommandMsg;
-        assert_eq!(size_of::<M>(), 96);
+        assert_eq!(size_of::<M>(), 120);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -266,14 +298,17 @@ mod tests {
             offset_of!(M, mode),
             offset_of!(M, reasons),
             offset_of!(M, intent_sequence),
+            offset_of!(M, fixture_weight),
+            offset_of!(M, refused_intents),
+            offset_of!(M, budget_overruns),
         ];
-        assert_eq!(offsets, [0, 8, 16, 24, 32, 80, 84, 88]);
+        assert_eq!(offsets, [0, 8, 16, 24, 32, 80, 84, 88, 96, 104, 112]);
     }
 
     #[test]
     fn intent_layout_is_pinned() {
         type M = IntentMsg;
-        assert_eq!(size_of::<M>(), 480);
+        assert_eq!(size_of::<M>(), 528);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -284,19 +319,28 @@ mod tests {
             offset_of!(M, gesteme_probs),
             offset_of!(M, confidence),
             offset_of!(M, symbols),
-            offset_of!(M, overruns),
+            offset_of!(M, superseded_states),
             offset_of!(M, state_count),
             offset_of!(M, gesteme_count),
             offset_of!(M, most_probable),
             offset_of!(M, gesteme),
             offset_of!(M, cusum_alarm),
-            offset_of!(M, _pad),
+            offset_of!(M, deadline_met),
             offset_of!(M, log_likelihood),
             offset_of!(M, cusum_statistic),
+            offset_of!(M, evidence_sequence),
+            offset_of!(M, evidence_age),
+            offset_of!(M, budget_overruns),
+            offset_of!(M, lost_states),
+            offset_of!(M, deferred_symbols),
+            offset_of!(M, previous_work_ns),
         ];
         assert_eq!(
             offsets,
-            [0, 8, 16, 24, 32, 160, 416, 424, 432, 440, 444, 448, 452, 456, 460, 464, 472]
+            [
+                0, 8, 16, 24, 32, 160, 416, 424, 432, 440, 444, 448, 452, 456, 460, 464, 472, 480,
+                488, 496, 504, 512, 520
+            ]
         );
     }
 

@@ -1,5 +1,6 @@
 //! Real-time helpers shared by the loop's processes: one monotonic clock for all of them,
-//! absolute sleeps (no drift), the attempt to lock memory and run under `SCHED_FIFO`, and
+//! absolute sleeps (no drift), waits for a wake-up bounded by an absolute deadline
+//! ([`DeadlineTimer`]), the attempt to lock memory and run under `SCHED_FIFO`, and
 //! the shutdown request of SIGINT / SIGTERM.
 //!
 //! **Shutdown.** [`install_shutdown_handler`] installs a handler for SIGINT and SIGTERM that
@@ -107,6 +108,123 @@ pub fn sleep_until_ns(deadline_ns: u64) {
         if rc != libc::EINTR || shutdown_requested() {
             return;
         }
+    }
+}
+
+/// What ended a [`DeadlineTimer::wait_readable_until`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The file descriptor became readable (a wake-up came) before the deadline.
+    Ready,
+    /// The deadline passed first.
+    Deadline,
+    /// A signal interrupted the wait (a shutdown request: the loop checks the flag).
+    Interrupted,
+}
+
+/// Waits for a file descriptor *or an absolute deadline*, whichever comes first: a
+/// `timerfd` armed with `TFD_TIMER_ABSTIME` on `CLOCK_MONOTONIC`, polled together with the
+/// descriptor without a timeout of its own.
+///
+/// Why not the listener's timed wait: iceoryx2 0.10 implements it as a socket receive
+/// timeout (`SO_RCVTIMEO`), which the kernel rounds to its tick — on a 250 Hz kernel a
+/// 1 ms wait returns after 7–8 ms, and a loop that paces itself with it loses its clock as
+/// soon as the event it waits for stops coming. A `timerfd` is a high-resolution timer: it
+/// fires at the deadline (within the wake-up latency), and an absolute deadline does not
+/// drift however late the previous wake-up was.
+///
+/// Created once at start-up; [`DeadlineTimer::wait_readable_until`] is allocation-free.
+#[derive(Debug)]
+pub struct DeadlineTimer {
+    fd: std::os::fd::OwnedFd,
+}
+
+impl DeadlineTimer {
+    /// A new timer (`timerfd_create(CLOCK_MONOTONIC)`); the error is the kernel's.
+    pub fn new() -> Result<DeadlineTimer, std::io::Error> {
+        use std::os::fd::FromRawFd;
+        // SAFETY: plain system call; a non-negative result is a new descriptor we own.
+        let fd = unsafe {
+            libc::timerfd_create(
+                libc::CLOCK_MONOTONIC,
+                libc::TFD_CLOEXEC | libc::TFD_NONBLOCK,
+            )
+        };
+        if fd < 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: `fd` was just created and is owned by nobody else.
+        Ok(DeadlineTimer {
+            fd: unsafe { std::os::fd::OwnedFd::from_raw_fd(fd) },
+        })
+    }
+
+    /// Waits until `fd` is readable or `CLOCK_MONOTONIC` reaches `deadline_ns`
+    /// (returns [`Wake::Deadline`] at once if it has passed). Readiness wins a tie. The
+    /// caller consumes what made `fd` readable. An error is the errno of `timerfd_settime`
+    /// or `poll`.
+    pub fn wait_readable_until(&self, fd: i32, deadline_ns: u64) -> Result<Wake, i32> {
+        use std::os::fd::AsRawFd;
+        let timer = self.fd.as_raw_fd();
+        if monotonic_ns() >= deadline_ns {
+            return Ok(Wake::Deadline);
+        }
+        let spec = libc::itimerspec {
+            it_interval: libc::timespec {
+                tv_sec: 0,
+                tv_nsec: 0,
+            },
+            it_value: libc::timespec {
+                tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+                tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+            },
+        };
+        // SAFETY: `timer` is our timerfd; `spec` is a valid itimerspec; the old value may
+        // be null. Setting a new value also clears an expiration not yet read.
+        if unsafe {
+            libc::timerfd_settime(timer, libc::TFD_TIMER_ABSTIME, &spec, std::ptr::null_mut())
+        } != 0
+        {
+            return Err(errno());
+        }
+        let mut fds = [
+            libc::pollfd {
+                fd,
+                events: libc::POLLIN,
+                revents: 0,
+            },
+            libc::pollfd {
+                fd: timer,
+                events: libc::POLLIN,
+                revents: 0,
+            },
+        ];
+        // SAFETY: `fds` is a valid array of two pollfd; no timeout (the timer is the clock).
+        let rc = unsafe { libc::poll(fds.as_mut_ptr(), 2, -1) };
+        if rc < 0 {
+            let e = errno();
+            return if e == libc::EINTR {
+                Ok(Wake::Interrupted)
+            } else {
+                Err(e)
+            };
+        }
+        if fds[1].revents & libc::POLLIN != 0 {
+            let mut expirations = 0u64;
+            // SAFETY: reading the 8-byte expiration count into a u64 (non-blocking fd).
+            unsafe {
+                libc::read(
+                    timer,
+                    (&mut expirations as *mut u64).cast(),
+                    core::mem::size_of::<u64>(),
+                )
+            };
+        }
+        Ok(if fds[0].revents != 0 {
+            Wake::Ready
+        } else {
+            Wake::Deadline
+        })
     }
 }
 
@@ -338,6 +456,47 @@ mod tests {
         // A past deadline returns at once.
         sleep_until_ns(t0);
         assert!(monotonic_ns() >= t1);
+    }
+
+    #[test]
+    fn a_deadline_wait_ends_at_the_deadline_or_when_the_descriptor_is_readable() {
+        precise_timers().unwrap();
+        let timer = DeadlineTimer::new().unwrap();
+        let mut pipe = [0i32; 2];
+        // SAFETY: `pipe` is a valid array of two descriptors.
+        assert_eq!(unsafe { libc::pipe(pipe.as_mut_ptr()) }, 0);
+        // Nothing to read: the deadline ends it, on time (not rounded to a kernel tick;
+        // a 3 ms median is generous for a loaded 2-core VM and far below the 7-8 ms a socket
+        // timeout of 1 ms takes there).
+        let mut late = Vec::new();
+        for _ in 0..20 {
+            let deadline = monotonic_ns() + 1_000_000;
+            assert_eq!(
+                timer.wait_readable_until(pipe[0], deadline),
+                Ok(Wake::Deadline)
+            );
+            let now = monotonic_ns();
+            assert!(now >= deadline);
+            late.push(now - deadline);
+        }
+        late.sort_unstable();
+        assert!(late[10] < 3_000_000, "median {} ns late", late[10]);
+        // A past deadline returns at once.
+        assert_eq!(timer.wait_readable_until(pipe[0], 0), Ok(Wake::Deadline));
+        // Readable: returns at once although the deadline is 10 s away.
+        // SAFETY: writing one byte from a valid buffer to the pipe's write end.
+        assert_eq!(unsafe { libc::write(pipe[1], [1u8].as_ptr().cast(), 1) }, 1);
+        let t = monotonic_ns();
+        assert_eq!(
+            timer.wait_readable_until(pipe[0], t + 10_000_000_000),
+            Ok(Wake::Ready)
+        );
+        assert!(monotonic_ns() - t < 1_000_000_000);
+        // SAFETY: closing the two descriptors created above.
+        unsafe {
+            libc::close(pipe[0]);
+            libc::close(pipe[1]);
+        }
     }
 
     #[test]

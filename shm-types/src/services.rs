@@ -181,6 +181,9 @@ pub struct Reader<T: Debug + ZeroCopySend + 'static> {
 /// message.
 pub struct WakeUps {
     listener: Listener<ipc::Service>,
+    /// The listener's descriptor (readable when a wake-up is pending), for
+    /// [`WakeUps::wait_until`].
+    fd: i32,
 }
 
 /// The receiving end of a channel: a [`Reader`] and the [`WakeUps`] of the same channel.
@@ -333,7 +336,36 @@ impl WakeUps {
             .listener_builder()
             .create()
             .map_err(ice(format!("listener of {channel}")))?;
-        Ok(WakeUps { listener })
+        // SAFETY: only the number is read; the descriptor stays owned by the listener,
+        // which lives as long as `self`.
+        let fd = unsafe { listener.file_descriptor().native_handle() };
+        Ok(WakeUps { listener, fd })
+    }
+
+    /// Waits until the publisher signals or `CLOCK_MONOTONIC` reaches `deadline_ns`, an
+    /// **absolute** deadline kept by `timer` (a high-resolution timer, see
+    /// [`crate::rt::DeadlineTimer`]) — unlike [`WakeUps::wait`], whose timeout iceoryx2
+    /// rounds to the kernel tick. Consumes the pending wake-ups; returns whether any came.
+    /// A signal ends the wait early (no wake-up). Allocation-free.
+    pub fn wait_until(
+        &self,
+        timer: &crate::rt::DeadlineTimer,
+        deadline_ns: u64,
+    ) -> Result<bool, ChannelError> {
+        match timer.wait_readable_until(self.fd, deadline_ns) {
+            Ok(crate::rt::Wake::Ready) => {
+                let mut woke = false;
+                self.listener
+                    .try_wait(|_| woke = true)
+                    .map_err(ice("try_wait"))?;
+                Ok(woke)
+            }
+            Ok(_) => Ok(false),
+            Err(_) => Err(ChannelError::Iceoryx {
+                what: "wait for a wake-up".into(),
+                detail: "poll or timerfd_settime failed".into(),
+            }),
+        }
     }
 
     /// Waits until the publisher signals (or `timeout` passes); consumes the pending
@@ -370,6 +402,16 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Inbox<T> {
     /// Waits until the publisher signals (or `timeout` passes); see [`WakeUps::wait`].
     pub fn wait(&self, timeout: Duration) -> Result<bool, ChannelError> {
         self.wake_ups.wait(timeout)
+    }
+
+    /// Waits until the publisher signals or the absolute deadline; see
+    /// [`WakeUps::wait_until`].
+    pub fn wait_until(
+        &self,
+        timer: &crate::rt::DeadlineTimer,
+        deadline_ns: u64,
+    ) -> Result<bool, ChannelError> {
+        self.wake_ups.wait_until(timer, deadline_ns)
     }
 
     /// Consumes pending wake-ups without blocking.
@@ -532,11 +574,11 @@ mod tests {
         // This build's plant created the service; an old recogniser tries to subscribe.
         let _plant: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
         let err = match Inbox::<PlantStateV1>::open(&node, &names.state) {
-            Ok(_) => panic!("a v1 subscriber was let onto the v2 state channel"),
+            Ok(_) => panic!("a v1 subscriber was let onto the v3 state channel"),
             Err(e) => e,
         };
         assert!(
-            matches!(&err, ChannelError::ContractMismatch { service, ours, contract: 2 }
+            matches!(&err, ChannelError::ContractMismatch { service, ours, contract: 3 }
                 if service == &names.state && *ours == "teleop::PlantState::v1"),
             "{err:?}"
         );
@@ -549,12 +591,12 @@ mod tests {
         let _old: Outbox<PlantStateV1> = Outbox::open(&node, &names.state).unwrap();
         let started = std::time::Instant::now();
         let err = match Inbox::<PlantStateMsg>::open(&node, &names.state) {
-            Ok(_) => panic!("a v2 subscriber was let onto a v1 state channel"),
+            Ok(_) => panic!("a v3 subscriber was let onto a v1 state channel"),
             Err(e) => e,
         };
         assert!(
             matches!(&err, ChannelError::ContractMismatch { ours, .. }
-                if *ours == "teleop::PlantState::v2"),
+                if *ours == "teleop::PlantState::v3"),
             "{err:?}"
         );
         assert!(err.to_string().contains("contract versions differ"));

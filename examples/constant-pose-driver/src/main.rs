@@ -136,6 +136,10 @@ fn run(cli: &Cli) -> Result<(), String> {
     let session = rt::monotonic_ns();
     let mut robot = ConstantPoseRobot::new(arm, wrench, period_ns as f64 * 1e-9, session);
     let mut report = Report::default();
+    let timer = rt::DeadlineTimer::new().map_err(|e| format!("the tick timer (timerfd): {e}"))?;
+    if let Err(errno) = rt::precise_timers() {
+        eprintln!("example-driver: timer slack not reduced (errno {errno}): ticks may start up to 50 µs late");
+    }
     let t0 = rt::monotonic_ns() + 5_000_000;
     let channel = |e: services::ChannelError| e.to_string();
     let mut last = ticks;
@@ -169,9 +173,12 @@ fn run(cli: &Cli) -> Result<(), String> {
             if answered || now >= deadline {
                 break;
             }
+            // Woken by the command, or by a high-resolution timer at the absolute deadline
+            // — never by a listener timeout, which rounds to the kernel tick (a 1 ms wait
+            // takes 7-8 ms on a 250 Hz kernel; docs/DRIVER.md, "Pacing").
             ports
                 .command
-                .wait(Duration::from_nanos(deadline - now))
+                .wait_until(&timer, deadline)
                 .map_err(channel)?;
         }
         if answered {
