@@ -116,6 +116,8 @@ pub struct ControllerLoop {
     last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
     timer: rt::DeadlineTimer,
+    /// The per-tick budget (counted in realtime only: lockstep has no deadline).
+    budget: shm_types::budget::Budget,
 }
 
 impl ControllerLoop {
@@ -132,6 +134,7 @@ impl ControllerLoop {
         })?;
         Ok(ControllerLoop {
             timer,
+            budget: shm_types::budget::Budget::default(),
             controller,
             ports: ControllerPorts::open(node, names)?,
             lockstep,
@@ -142,6 +145,13 @@ impl ControllerLoop {
             last_state: None,
             counters: LoopCounters::default(),
         })
+    }
+
+    /// Sets the per-tick budget (default [`shm_types::budget::Budget::DEFAULT_FRACTION`]
+    /// of the period): a realtime tick whose work (state received → command sent) takes
+    /// longer is counted in [`LoopCounters::budget_overruns`].
+    pub fn set_budget(&mut self, budget: shm_types::budget::Budget) {
+        self.budget = budget;
     }
 
     /// The ports (for waiting on them).
@@ -298,6 +308,10 @@ impl ControllerLoop {
             self.counters.halts_sent += 1;
         }
         msg.send_ns = rt::monotonic_ns();
+        if !self.lockstep && msg.send_ns - receive_ns > self.budget.ns(state.period) {
+            self.counters.budget_overruns += 1;
+            msg.budget_overruns = self.counters.budget_overruns;
+        }
         self.ports.command.send(&msg)?;
         self.counters.answered += 1;
         self.last_state = Some(state);

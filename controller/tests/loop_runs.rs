@@ -11,18 +11,23 @@ fn check_histogram_against_records(summary: &Value, out: &std::path::Path) {
     let lat = latencies(out);
     let ticks = summary["ticks"].as_u64().unwrap();
     assert_eq!(lat.len() as u64, ticks, "every tick recorded");
-    let period_ns = (summary["deadline_us"].as_f64().unwrap() * 1000.0).round() as u64;
-    let above = lat
-        .iter()
-        .filter(|l| l.is_some_and(|v| v > period_ns))
-        .count() as u64;
     let missing = lat.iter().filter(|l| l.is_none()).count() as u64;
     assert_eq!(summary["commands_missing"].as_u64().unwrap(), missing);
-    assert_eq!(
-        summary["deadline_misses"].as_u64().unwrap(),
-        above + missing,
-        "the miss counter equals the histogram's count above the deadline (+ missing)"
-    );
+    if summary["clock"] == "lockstep" {
+        // No deadlines in lockstep: no misses reported, only round trips.
+        assert!(summary["deadline_misses"].is_null() && summary["deadline_us"].is_null());
+    } else {
+        let period_ns = (summary["deadline_us"].as_f64().unwrap() * 1000.0).round() as u64;
+        let above = lat
+            .iter()
+            .filter(|l| l.is_some_and(|v| v > period_ns))
+            .count() as u64;
+        assert_eq!(
+            summary["deadline_misses"].as_u64().unwrap(),
+            above + missing,
+            "the miss counter equals the histogram's count above the deadline (+ missing)"
+        );
+    }
     let recorded = summary["latency_us"]["sensor_to_command"]["count"]
         .as_u64()
         .unwrap();
@@ -93,15 +98,19 @@ fn same_seed_gives_the_same_lockstep_numbers() {
     let b_out = out_dir("det-b");
     let a = demo(&a_out, &args, Duration::from_secs(240));
     let b = demo(&b_out, &args, Duration::from_secs(240));
-    for k in [
-        "ticks",
-        "tracking_rms_mm",
-        "max_deviation_mm",
-        "state_accuracy",
-        "following_force_n",
-    ] {
-        assert_eq!(a[k], b[k], "{k}");
-    }
+    // Every field of the summaries but the wall-clock ones (latencies, compute times and
+    // the wall time) is identical — and lockstep reports no deadline misses at all.
+    let without_wall_clock = |s: &serde_json::Value| {
+        let mut s = s.clone();
+        let m = s.as_object_mut().unwrap();
+        for k in ["latency_us", "wall_seconds"] {
+            assert!(m.remove(k).is_some(), "{k}");
+        }
+        s
+    };
+    assert_eq!(without_wall_clock(&a), without_wall_clock(&b));
+    assert!(a["deadline_misses"].is_null(), "{}", a["deadline_misses"]);
+    assert!(a["tracking_rms_mm"].as_f64().unwrap() > 0.0);
     // The trajectories and the recognised states are identical tick by tick (columns
     // sequence … sub_task, intent_state and the probabilities; not the timings).
     let cols = |dir: &std::path::Path| -> Vec<String> {
@@ -209,6 +218,34 @@ fn every_process_has_help_and_refuses_bad_options_with_a_message() {
             "125",
         ),
         ("plant-sim", &["run", "--prefix", "a/b"][..], "prefix"),
+        // Rates and budgets that cannot work: one line naming the option and the range.
+        (
+            "plant-sim",
+            &["run", "--prefix", "x", "--rate", "10"][..],
+            "--rate 10: must be within 100 … 8000 Hz",
+        ),
+        (
+            "controller",
+            &["demo", "--rate", "NaN", "--no-build"][..],
+            "--rate NaN: must be within 100 … 8000 Hz",
+        ),
+        (
+            "controller",
+            &["run", "--prefix", "x", "--budget", "1.5"][..],
+            "--budget 1.5: must be a fraction of the period in (0, 1]",
+        ),
+        (
+            "recognizer",
+            &["run", "--prefix", "x", "--model", "m.json", "--budget=-0.2"][..],
+            "--budget -0.2: must be a fraction of the period in (0, 1]",
+        ),
+        (
+            "recognizer",
+            &[
+                "run", "--prefix", "x", "--model", "m.json", "--budget", "inf",
+            ][..],
+            "--budget inf: must be a fraction",
+        ),
         (
             "plant-sim",
             &["run", "--prefix", "x", "--deviation", "9:0.1:0.2:0,0,0"][..],

@@ -123,7 +123,7 @@ struct RunArgs {
     /// Pacing: lockstep (deterministic) or realtime (wall clock).
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
-    /// Tick rate, Hz (1000 … 8000; the period must be a whole number of 125 µs).
+    /// Tick rate, Hz (100 … 8000; the period must be a whole number of 125 µs).
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Simulated seconds to run (the operator's script repeats).
@@ -425,12 +425,7 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     }
     let task = load_task(&args.task)?;
     let names = ServiceNames::new(&args.prefix).map_err(|e| usage(e.to_string()))?;
-    if !(args.rate.is_finite() && (1.0..=8000.0).contains(&args.rate)) {
-        return Err(usage(format!(
-            "--rate {} must be within 1 … 8000 Hz",
-            args.rate
-        )));
-    }
+    shm_types::budget::check_rate("--rate", args.rate).map_err(|e| usage(e.to_string()))?;
     if !(args.duration.is_finite() && args.duration > 0.0) {
         return Err(usage(format!(
             "--duration {} must be positive",

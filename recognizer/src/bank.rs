@@ -305,8 +305,13 @@ pub struct BankStep {
     pub winner: usize,
     /// ln c_t of the winner at this symbol (the CUSUM input before filtering).
     pub winner_log_c: f64,
-    /// A CUSUM alarm raised at this symbol (the bank has already restarted and replayed).
+    /// A CUSUM alarm raised at this symbol (the bank has already restarted and replayed,
+    /// unless `deferred`).
     pub alarm: Option<Alarm>,
+    /// The alarm's replay is deferred ([`OnlineBank::set_deferred_replay`]): the models
+    /// restarted but the buffered symbols wait for [`OnlineBank::replay`]; `winner` and the
+    /// probabilities are meaningful only once it is done.
+    pub deferred: bool,
 }
 
 /// The online bank: all K models updated per symbol, with restarts. Allocation-free after
@@ -341,6 +346,14 @@ pub struct OnlineBank {
     restarts: u64,
     rejected: u64,
     last_alarm: Option<Alarm>,
+    /// Spread a restart's replay over later calls of [`OnlineBank::replay`].
+    defer_replay: bool,
+    /// Buffered symbols of the running restart still to replay.
+    replay_left: usize,
+    /// The symbol index of the alarm whose replay is running.
+    replay_now: u64,
+    /// Replays finished at once because a new symbol came before they were done.
+    forced_replays: u64,
 }
 
 impl OnlineBank {
@@ -393,6 +406,10 @@ impl OnlineBank {
             restarts: 0,
             rejected: 0,
             last_alarm: None,
+            defer_replay: false,
+            replay_left: 0,
+            replay_now: 0,
+            forced_replays: 0,
         };
         online.reset();
         online
@@ -405,6 +422,7 @@ impl OnlineBank {
         self.ring_len = 0;
         self.ring_head = 0;
         self.last_alarm = None;
+        self.replay_left = 0;
         self.log_likelihood.iter_mut().for_each(|v| *v = 0.0);
         self.probs
             .iter_mut()
@@ -455,6 +473,52 @@ impl OnlineBank {
         self.last_alarm
     }
 
+    /// Whether a CUSUM restart replays its buffered symbols at once (the default, and what
+    /// lockstep runs use: deterministic) or step by step in later calls of
+    /// [`OnlineBank::replay`], so that a process with a per-tick budget spreads the burst
+    /// over ticks. The results are the same either way; only when they are ready differs.
+    pub fn set_deferred_replay(&mut self, deferred: bool) {
+        self.defer_replay = deferred;
+    }
+
+    /// Buffered symbols of a deferred replay still to process.
+    pub fn replay_pending(&self) -> usize {
+        self.replay_left
+    }
+
+    /// Replays finished at once because a new symbol came first.
+    pub fn forced_replays(&self) -> u64 {
+        self.forced_replays
+    }
+
+    /// Finishes a deferred replay at once (a new symbol came first); counted in
+    /// [`OnlineBank::forced_replays`].
+    pub fn finish_replay(&mut self) {
+        if self.replay_left > 0 {
+            self.forced_replays += 1;
+            self.replay(usize::MAX);
+        }
+    }
+
+    /// The model with the largest log-likelihood now.
+    pub fn winner(&self) -> usize {
+        argmax(&self.log_likelihood)
+    }
+
+    /// Replays up to `max_symbols` buffered symbols of a deferred restart (K forward steps
+    /// each); returns how many it did. When the last is done the probabilities are updated.
+    /// Allocation-free.
+    pub fn replay(&mut self, max_symbols: usize) -> usize {
+        let n = self.replay_left.min(max_symbols);
+        for _ in 0..n {
+            self.replay_one();
+        }
+        if n > 0 && self.replay_left == 0 {
+            self.update_probabilities();
+        }
+        n
+    }
+
     /// Feeds one observation (`dims` symbols). Returns `None`, and counts a rejection, if
     /// a symbol is out of range or the width is wrong.
     pub fn push(&mut self, obs: &[usize]) -> Option<BankStep> {
@@ -462,6 +526,8 @@ impl OnlineBank {
             self.rejected += 1;
             return None;
         }
+        // The replay must be done before a newer symbol is taken in.
+        self.finish_replay();
         let t = self.t;
         self.t += 1;
         let mut alarm = None;
@@ -474,19 +540,26 @@ impl OnlineBank {
                 let w = argmax(&self.log_likelihood);
                 let det = self.cusum.as_mut().expect("cusum mode has a detector");
                 if let Some(a) = det.update(t, self.step_log_c[w]) {
-                    self.restart_at(a.change_time, t);
+                    self.begin_restart(a.change_time, t);
+                    if !self.defer_replay {
+                        self.replay(usize::MAX);
+                    }
                     self.last_alarm = Some(a);
                     alarm = Some(a);
                 }
             }
         }
+        let deferred = self.replay_left > 0;
         let winner = argmax(&self.log_likelihood);
-        self.update_probabilities();
+        if !deferred {
+            self.update_probabilities();
+        }
         Some(BankStep {
             t,
             winner,
             winner_log_c: self.step_log_c[winner],
             alarm,
+            deferred,
         })
     }
 
@@ -590,34 +663,40 @@ impl OnlineBank {
         self.ring_len = (self.ring_len + 1).min(self.ring_capacity);
     }
 
-    /// Restarts every model after symbol `change` and replays the buffered symbols
-    /// change+1 ..= now (as many as the ring holds).
-    fn restart_at(&mut self, change: u64, now: u64) {
+    /// Restarts every model after symbol `change`; the buffered symbols change+1 ..= now
+    /// (as many as the ring holds) are then replayed by [`OnlineBank::replay`].
+    fn begin_restart(&mut self, change: u64, now: u64) {
         self.restarts += 1;
         self.first = true;
         self.log_likelihood.iter_mut().for_each(|v| *v = 0.0);
         let wanted = (now - change) as usize;
-        let replay = wanted.min(self.ring_len);
-        let d = self.dims;
+        self.replay_left = wanted.min(self.ring_len);
+        self.replay_now = now;
         let det = self.cusum.as_mut().expect("cusum mode");
         det.restart(change + 1);
-        for back in (0..replay).rev() {
-            // The entry `back` symbols before the newest one.
-            let idx = (self.ring_head + self.ring_capacity - 1 - back) % self.ring_capacity;
-            let s = self.stride;
-            for (k, model) in self.models.iter().enumerate() {
-                let alpha = &mut self.alpha[k * s..k * s + model.n_states()];
-                let obs = &self.ring[idx * d..(idx + 1) * d];
-                let lc = model.forward_step(self.first, alpha, obs, &mut self.scratch);
-                self.step_log_c[k] = lc;
-                self.log_likelihood[k] += lc;
-            }
-            self.first = false;
-            let w = argmax(&self.log_likelihood);
-            // The detector relearns its mean on the replayed symbols; an alarm during the
-            // replay is impossible within min_segment and otherwise ignored.
-            let _ = det.update(now - back as u64, self.step_log_c[w]);
+    }
+
+    /// Replays the oldest buffered symbol still to replay.
+    fn replay_one(&mut self) {
+        let d = self.dims;
+        let s = self.stride;
+        // The entry `back` symbols before the newest one.
+        let back = self.replay_left - 1;
+        let idx = (self.ring_head + self.ring_capacity - 1 - back) % self.ring_capacity;
+        for (k, model) in self.models.iter().enumerate() {
+            let alpha = &mut self.alpha[k * s..k * s + model.n_states()];
+            let obs = &self.ring[idx * d..(idx + 1) * d];
+            let lc = model.forward_step(self.first, alpha, obs, &mut self.scratch);
+            self.step_log_c[k] = lc;
+            self.log_likelihood[k] += lc;
         }
+        self.first = false;
+        let w = argmax(&self.log_likelihood);
+        let det = self.cusum.as_mut().expect("cusum mode");
+        // The detector relearns its mean on the replayed symbols; an alarm during the
+        // replay is impossible within min_segment and otherwise ignored.
+        let _ = det.update(self.replay_now - back as u64, self.step_log_c[w]);
+        self.replay_left -= 1;
     }
 
     fn update_probabilities(&mut self) {

@@ -56,6 +56,8 @@ pub struct OnlineLhmm {
     obs: Vec<usize>,
     estimate: Estimate,
     channels: usize,
+    /// A symbol whose bank replay is deferred: its task-layer step waits for the replay.
+    deferred: bool,
 }
 
 impl OnlineLhmm {
@@ -92,6 +94,7 @@ impl OnlineLhmm {
                 rejected_samples: 0,
             },
             channels: model.bank.front.channels,
+            deferred: false,
         }
     }
 
@@ -108,6 +111,55 @@ impl OnlineLhmm {
         self.estimate.symbols = 0;
         self.estimate.state = None;
         self.estimate.alarm = false;
+        self.deferred = false;
+    }
+
+    /// Spread CUSUM restart replays over later calls of [`OnlineLhmm::continue_deferred`]
+    /// (see [`OnlineBank::set_deferred_replay`]); the estimates are the same, later. Off by
+    /// default (lockstep: everything within the sample).
+    pub fn set_deferred_replay(&mut self, deferred: bool) {
+        self.bank.set_deferred_replay(deferred);
+    }
+
+    /// Buffered symbols still to replay (deferred work); the estimate does not include the
+    /// symbol that raised the alarm until they are done.
+    pub fn deferred_symbols(&self) -> usize {
+        self.bank.replay_pending()
+    }
+
+    /// Does up to `max_symbols` of the deferred replay; when it is done, the task layer
+    /// takes in the symbol that waited for it. Returns whether nothing is left deferred.
+    /// Allocation-free.
+    pub fn continue_deferred(&mut self, max_symbols: usize) -> bool {
+        if !self.deferred {
+            return true;
+        }
+        self.bank.replay(max_symbols);
+        if self.bank.replay_pending() > 0 {
+            return false;
+        }
+        self.deferred = false;
+        let winner = self.bank.winner();
+        Self::take_in(&self.bank, &mut self.task, &mut self.estimate, winner);
+        true
+    }
+
+    /// The bank's step `winner` reaches the estimate and the task layer.
+    fn take_in(
+        bank: &OnlineBank,
+        task: &mut Option<OnlineTask>,
+        est: &mut Estimate,
+        winner: usize,
+    ) {
+        est.gesteme = winner;
+        est.gesteme_probs.copy_from_slice(bank.probabilities());
+        if let Some(task) = task.as_mut() {
+            let ts = task.push(winner, bank.probabilities());
+            est.state = Some(ts.state);
+            est.state_probs.copy_from_slice(task.probabilities());
+            est.confidence = ts.confidence;
+            est.task_log_likelihood = task.log_likelihood();
+        }
     }
 
     /// Reads every cache line of the model and filter state a symbol step reads (the
@@ -142,21 +194,26 @@ impl OnlineLhmm {
         let task = &mut self.task;
         let composed = &mut self.composed;
         let est = &mut self.estimate;
+        let deferred = &mut self.deferred;
         self.encoder.push(sample, &mut self.obs, |obs| {
+            if *deferred {
+                // A new symbol before the deferred replay finished: finish it first (the
+                // bank does), then the waiting symbol, in order.
+                bank.finish_replay();
+                *deferred = false;
+                let winner = bank.winner();
+                Self::take_in(bank, task, est, winner);
+            }
             let Some(step) = bank.push(obs) else {
                 return;
             };
             completed += 1;
             est.symbols += 1;
-            est.gesteme = step.winner;
             est.alarm |= step.alarm.is_some();
-            est.gesteme_probs.copy_from_slice(bank.probabilities());
-            if let Some(task) = task.as_mut() {
-                let ts = task.push(step.winner, bank.probabilities());
-                est.state = Some(ts.state);
-                est.state_probs.copy_from_slice(task.probabilities());
-                est.confidence = ts.confidence;
-                est.task_log_likelihood = task.log_likelihood();
+            if step.deferred {
+                *deferred = true;
+            } else {
+                Self::take_in(bank, task, est, step.winner);
             }
             if let Some(c) = composed.as_mut() {
                 let ts = c.push(obs);

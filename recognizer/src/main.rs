@@ -76,6 +76,11 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+    /// Per-tick work budget as a fraction of the plant's period, in (0, 1] (realtime:
+    /// a CUSUM replay that does not fit is spread over the next ticks, and every tick
+    /// over the budget is counted; lockstep has no deadline).
+    #[arg(long, default_value_t = shm_types::budget::Budget::DEFAULT_FRACTION)]
+    budget: f64,
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -92,6 +97,8 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("recognizer", list)?;
     }
+    let budget = shm_types::budget::Budget::from_fraction("--budget", a.budget)
+        .map_err(|e| e.to_string())?;
     let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
     let names = shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
     if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
@@ -107,7 +114,8 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
         ClockArg::Lockstep => process::Schedule::OnState,
         ClockArg::Realtime => process::Schedule::MidTick,
     };
-    let rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
+    let mut rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
+    rl.set_budget(budget);
     let c = process::run_with(
         rl,
         std::time::Duration::from_secs_f64(a.idle_timeout),
@@ -115,12 +123,21 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
         !a.no_rt,
     )?;
     eprintln!(
-        "recognizer: {} states processed, {} overruns skipped, {} rejected (tool position); \
-         dropped: {} duplicate, {} out-of-order, {} stale-session states; {} sessions, {} \
-         non-finite estimates",
+        "recognizer: {} states processed, {} superseded, {} lost to the buffer's overflow, {} \
+         rejected (tool position); budget {}: {} ticks over, {} intents late, {} ticks \
+         deferring replay work ({} replays forced), {} warm-ups skipped; dropped: {} \
+         duplicate, {} out-of-order, {} stale-session states; {} sessions, {} non-finite \
+         estimates",
         c.processed,
         c.overruns,
+        c.lost_states,
         c.rejected_states,
+        a.budget,
+        c.budget_overruns,
+        c.deadline_misses,
+        c.deferred_ticks,
+        c.forced_replays,
+        c.warmups_skipped,
         c.duplicates,
         c.out_of_order,
         c.stale_sessions,

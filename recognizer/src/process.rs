@@ -29,6 +29,7 @@
 //!   for a plant until the idle timeout; SIGINT / SIGTERM end it cleanly (status 0).
 
 use crate::lhmm::{Lhmm, OnlineLhmm, WarmUp};
+use shm_types::budget::Budget;
 use shm_types::messages::{state_flags, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, RecognizerPorts, ServiceNames};
@@ -94,6 +95,20 @@ pub struct RecognizerCounts {
     pub sessions: u64,
     /// Estimates that were not finite (the LHMM was reset, the prior published instead).
     pub nonfinite_estimates: u64,
+    /// States never seen: lost to the subscriber buffer's overflow (a gap in the sequence
+    /// numbers of one session that no superseded state explains).
+    pub lost_states: u64,
+    /// Ticks whose work — the update, any deferred replay and the warm-up after the send —
+    /// went past the per-tick budget (realtime).
+    pub budget_overruns: u64,
+    /// Ticks whose intent went out after the budget's end (`deadline_met` 0).
+    pub deadline_misses: u64,
+    /// Ticks that left CUSUM replay work for later ticks (`deferred_symbols` > 0).
+    pub deferred_ticks: u64,
+    /// Deferred replays that had to be finished at once because a new symbol came first.
+    pub forced_replays: u64,
+    /// Warm-ups skipped because the tick's budget had no room for one.
+    pub warmups_skipped: u64,
 }
 
 /// The recogniser's side of the loop.
@@ -107,6 +122,15 @@ pub struct RecognizerLoop {
     gate: SessionGate,
     last_state: Option<PlantStateMsg>,
     counts: RecognizerCounts,
+    /// The per-tick budget (enforced in realtime only: lockstep has no deadline).
+    budget: Budget,
+    realtime: bool,
+    /// All work of the last tick, ns (its intent is out; the next one carries it).
+    previous_work_ns: u64,
+    /// What the last warm-up cost, ns (it runs only if that much budget is left).
+    warm_up_ns: u64,
+    /// The newest state fully taken in, and its time.
+    evidence: Option<(u64, f64)>,
 }
 
 impl RecognizerLoop {
@@ -142,7 +166,10 @@ impl RecognizerLoop {
             confidence: 1.0,
             ..IntentMsg::default()
         };
-        let engine = OnlineLhmm::new(model);
+        let mut engine = OnlineLhmm::new(model);
+        let realtime = schedule == Schedule::MidTick;
+        // Realtime: a CUSUM restart's replay is spread over the ticks' budgets.
+        engine.set_deferred_replay(realtime);
         let e = engine.estimate();
         message.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
         message.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
@@ -158,7 +185,17 @@ impl RecognizerLoop {
             gate: SessionGate::default(),
             last_state: None,
             counts: RecognizerCounts::default(),
+            budget: Budget::default(),
+            realtime,
+            previous_work_ns: 0,
+            warm_up_ns: 0,
+            evidence: None,
         })
+    }
+
+    /// Sets the per-tick budget (default [`Budget::DEFAULT_FRACTION`] of the period).
+    pub fn set_budget(&mut self, budget: Budget) {
+        self.budget = budget;
     }
 
     /// Everything counted so far.
@@ -183,6 +220,7 @@ impl RecognizerLoop {
     fn reset_stream(&mut self) {
         self.engine.reset();
         self.message = self.initial;
+        self.evidence = None;
     }
 
     /// The ports (for waiting on them).
@@ -220,6 +258,13 @@ impl RecognizerLoop {
         Ok(())
     }
 
+    /// Does deferred replay work one symbol at a time until it is done or the budget ends.
+    fn continue_deferred(&mut self, budget_end: u64) {
+        while self.engine.deferred_symbols() > 0 && rt::monotonic_ns() < budget_end {
+            self.engine.continue_deferred(1);
+        }
+    }
+
     /// States processed, and states skipped as overruns.
     pub fn counts(&self) -> (u64, u64) {
         (self.counts.processed, self.counts.overruns)
@@ -232,19 +277,35 @@ impl RecognizerLoop {
         let Some(state) = newest.state else {
             return Ok(Poll::Idle);
         };
+        let started = rt::monotonic_ns();
         if newest.new_session {
             self.reset_stream();
+        } else if let Some(last) = &self.last_state {
+            // Every state between the last processed and this one was either read and
+            // superseded, or never read: lost to the buffer's overflow.
+            let gap = state.sequence.saturating_sub(last.sequence + 1);
+            self.counts.lost_states += gap.saturating_sub(newest.superseded);
         }
-        let started = rt::monotonic_ns();
+        let budget_end = if self.realtime {
+            started + self.budget.ns(state.period)
+        } else {
+            u64::MAX
+        };
+        // Deferred work of earlier ticks first, within the budget, one symbol at a time.
+        self.continue_deferred(budget_end);
         let plausible = state
             .tool_position
             .iter()
             .all(|v| v.is_finite() && v.abs() <= MAX_TOOL_POSITION_M);
+        let forced_before = self.engine.bank().forced_replays();
         if plausible {
             self.engine.push_sample(&state.tool_position);
         } else {
             self.counts.rejected_states += 1;
         }
+        self.counts.forced_replays += self.engine.bank().forced_replays() - forced_before;
+        // A replay this sample started: as much of it as fits.
+        self.continue_deferred(budget_end);
         let e = self.engine.estimate();
         let finite = e.confidence.is_finite()
             && e.state_probs.iter().all(|p| p.is_finite())
@@ -274,14 +335,46 @@ impl RecognizerLoop {
         m.sequence = state.sequence;
         m.time = state.time;
         m.superseded_states = self.counts.overruns;
-        m.deadline_met = 1;
-        m.evidence_sequence = state.sequence;
+        let deferred = self.engine.deferred_symbols();
+        if deferred == 0 && plausible && finite {
+            self.evidence = Some((state.sequence, state.time));
+        } else if deferred > 0 {
+            self.counts.deferred_ticks += 1;
+        }
+        m.deferred_symbols = deferred as u64;
+        let (evidence_sequence, evidence_time) = self.evidence.unwrap_or((u64::MAX, f64::NAN));
+        m.evidence_sequence = evidence_sequence;
+        m.evidence_age = if evidence_time.is_finite() {
+            (state.time - evidence_time).max(0.0)
+        } else {
+            0.0
+        };
+        m.previous_work_ns = self.previous_work_ns;
         let now = rt::monotonic_ns();
+        m.deadline_met = (now <= budget_end) as u32;
+        if m.deadline_met == 0 {
+            self.counts.deadline_misses += 1;
+        }
         m.compute_ns = now - started;
         m.send_ns = now;
+        m.budget_overruns = self.counts.budget_overruns;
+        m.lost_states = self.counts.lost_states;
         self.ports.intent.send(m)?;
-        // The intent is out (and its compute time taken): now the warm-up.
-        self.warm_up.run(&self.engine);
+        // The intent is out: now the warm-up, inside the tick's accounting, when the budget
+        // has room for it (it only keeps the next symbol step fast).
+        let now = rt::monotonic_ns();
+        if now.saturating_add(self.warm_up_ns) <= budget_end {
+            self.warm_up.run(&self.engine);
+            let after = rt::monotonic_ns();
+            self.warm_up_ns = after - now;
+        } else {
+            self.counts.warmups_skipped += 1;
+        }
+        let end = rt::monotonic_ns();
+        self.previous_work_ns = end - started;
+        if end > budget_end {
+            self.counts.budget_overruns += 1;
+        }
         self.counts.processed += 1;
         self.last_state = Some(state);
         Ok(if state.flags & state_flags::END_OF_RUN != 0 {

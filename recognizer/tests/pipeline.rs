@@ -195,3 +195,36 @@ fn composed_inference_tracks_the_task_better_than_winner_takes_all() {
     );
     assert_eq!(TaskInput::default(), TaskInput::Composed);
 }
+
+#[test]
+fn a_deferred_cusum_replay_spread_over_samples_gives_the_same_estimates() {
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.004, 0.08, 3));
+    let model = pipeline::train(&train, &config(Kind::Od), |_| {}).unwrap();
+    assert!(matches!(model.restart, RestartMode::Cusum { .. }));
+    let test = common::dataset(&common::task_csv(&task, &order, 1, 0.004, 0.08, 4));
+    let (mut now, mut spread) = (OnlineLhmm::new(&model), OnlineLhmm::new(&model));
+    spread.set_deferred_replay(true);
+    let (mut deferred_ticks, mut max_backlog) = (0, 0);
+    for s in test.sequences[0].samples.chunks_exact(3) {
+        now.push_sample(s);
+        // The budgeted process: one buffered symbol per sample, before and after it.
+        spread.continue_deferred(1);
+        spread.push_sample(s);
+        if !spread.continue_deferred(1) {
+            deferred_ticks += 1;
+            max_backlog = max_backlog.max(spread.deferred_symbols());
+        } else {
+            // Caught up: the same numbers as the engine that replays at once.
+            assert_eq!(spread.estimate(), now.estimate());
+        }
+    }
+    assert!(now.estimate().restarts > 0, "the test stream raises alarms");
+    assert!(
+        deferred_ticks > 0 && max_backlog > 1,
+        "{deferred_ticks} {max_backlog}"
+    );
+    while !spread.continue_deferred(1) {}
+    assert_eq!(spread.estimate(), now.estimate());
+}

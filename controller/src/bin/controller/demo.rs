@@ -30,7 +30,7 @@ pub struct DemoArgs {
     /// Pacing: lockstep (deterministic, as fast as possible) or realtime.
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
-    /// Tick rate, Hz (up to 8000).
+    /// Tick rate, Hz (100 … 8000).
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Assist: off, hard or adaptive.
@@ -209,6 +209,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Err(format!("--duration {} must be positive", a.duration));
     }
+    shm_types::budget::check_rate("--rate", a.rate).map_err(|e| e.to_string())?;
     let _: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
     let task_arg = a
         .task

@@ -674,9 +674,7 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
         return Err("--rates: at least one rate".into());
     }
     for &r in &a.rates {
-        if !(r.is_finite() && (1.0..=8000.0).contains(&r)) {
-            return Err(format!("--rates: {r} Hz must be within 1 … 8000"));
-        }
+        shm_types::budget::check_rate("--rates", r).map_err(|e| e.to_string())?;
     }
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;

@@ -101,6 +101,10 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+    /// Per-tick work budget as a fraction of the plant's period, in (0, 1]: a realtime
+    /// tick over it is counted (`budget_overruns`, also in each command).
+    #[arg(long, default_value_t = shm_types::budget::Budget::DEFAULT_FRACTION)]
+    budget: f64,
 }
 
 /// A builtin task name or a task file.
@@ -117,6 +121,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("controller", list)?;
     }
+    let budget = shm_types::budget::Budget::from_fraction("--budget", a.budget)
+        .map_err(|e| e.to_string())?;
     let task = load_task(&a.task)?;
     let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
     let mut config = match &a.config {
@@ -147,8 +153,9 @@ fn run(a: &RunArgs) -> Result<(), String> {
     let ctl =
         Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
-    let cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
+    let mut cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
         .map_err(|e| e.to_string())?;
+    cl.set_budget(budget);
     let settings = process::RunSettings {
         idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout),
         stale_after: std::time::Duration::from_secs_f64(a.stale_after),
@@ -157,7 +164,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
     let c = process::run_with(cl, &settings)?;
     eprintln!(
         "controller: {} states answered, {} skipped, {} intents, {} halts sent; dropped: {} \
-         duplicate, {} out-of-order, {} stale-session states, {} foreign intents; {} sessions",
+         duplicate, {} out-of-order, {} stale-session states, {} foreign and {} invalid \
+         intents refused; {} ticks over the budget; {} sessions",
         c.answered,
         c.skipped_states,
         c.intents,
@@ -166,6 +174,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
         c.out_of_order,
         c.stale_sessions,
         c.foreign_intents,
+        c.invalid_intents,
+        c.budget_overruns,
         c.sessions
     );
     Ok(())

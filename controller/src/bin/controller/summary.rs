@@ -159,9 +159,12 @@ impl Summary {
         for (name, h) in &self.latency {
             latency.insert(name.clone(), quantiles_us(h));
         }
+        let lockstep = self.clock == "lockstep";
         json!({
             "ticks": self.ticks,
-            "deadline_misses": self.deadline_misses,
+            // Lockstep has no deadlines: its ticks wait for their answers (the latency
+            // figures are round trips then).
+            "deadline_misses": (!lockstep).then_some(self.deadline_misses),
             "commands_missing": self.commands_missing,
             "watchdog_halts": self.watchdog_halts,
             "latency_us": latency,
@@ -178,7 +181,7 @@ impl Summary {
             "assist": self.assist,
             "clock": self.clock,
             "rate_hz": self.rate_hz,
-            "deadline_us": self.period_ns as f64 / 1000.0,
+            "deadline_us": (!lockstep).then_some(self.period_ns as f64 / 1000.0),
             "simulated_seconds": self.simulated_seconds,
             "wall_seconds": self.wall_seconds,
             "model": self.model,
@@ -368,10 +371,17 @@ pub fn print_human(s: &Summary, dir: &Path) {
         "loop: {} ticks at {} Hz ({}), assist {}, {:.1} simulated s in {:.1} s wall",
         s.ticks, s.rate_hz, s.clock, s.assist, s.simulated_seconds, s.wall_seconds
     );
-    println!(
-        "deadline misses: {} (commands missing {}, watchdog halts {})",
-        s.deadline_misses, s.commands_missing, s.watchdog_halts
-    );
+    if s.clock == "lockstep" {
+        println!(
+            "lockstep: no deadlines, round trips (commands missing {}, watchdog halts {})",
+            s.commands_missing, s.watchdog_halts
+        );
+    } else {
+        println!(
+            "deadline misses: {} (commands missing {}, watchdog halts {})",
+            s.deadline_misses, s.commands_missing, s.watchdog_halts
+        );
+    }
     for (name, h) in &s.latency {
         if h.is_empty() {
             println!("{name:>20}: no samples");
