@@ -299,8 +299,10 @@ fn bad_states_and_intents_are_dropped_or_halted_and_counted_never_a_nan_command(
         .unwrap();
     let cl = cl.into_inner();
     let c = cl.controller().counters();
-    // Malformed intents were refused by the controller, not used.
-    assert!(c.rejected_intents > 0, "{c:?}");
+    // Malformed intents were refused on receipt by the loop, once each (never used, never
+    // reported as used), so none reached the controller.
+    assert!(cl.counters().invalid_intents > 0, "{:?}", cl.counters());
+    assert_eq!(c.rejected_intents, 0, "{c:?}");
     assert!(c.of(reason::NONFINITE_WRENCH) > 0 && c.of(reason::NONFINITE_JOINT_STATE) > 0);
     println!(
         "controller counters after the streams: {:?}; loop: {:?}",
