@@ -103,7 +103,8 @@ fn same_seed_gives_the_same_lockstep_numbers() {
     let without_wall_clock = |s: &serde_json::Value| {
         let mut s = s.clone();
         let m = s.as_object_mut().unwrap();
-        for k in ["latency_us", "wall_seconds"] {
+        // (and the run folder's model path, which names the folder)
+        for k in ["latency_us", "wall_seconds", "model"] {
             assert!(m.remove(k).is_some(), "{k}");
         }
         s

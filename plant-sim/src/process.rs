@@ -748,7 +748,9 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                 // The tick's absolute deadline (t₀ + (n + 1)·T): woken by the command, or
                 // by a high-resolution timer at the deadline — never by a listener timeout,
                 // which rounds to the kernel tick (docs/DRIVER.md, "Pacing").
-                let deadline = t0 + (n + 1) * period;
+                // One period after the state went out (what the miss counter and the
+                // latency histogram both measure), on the timer.
+                let deadline = pl.published_ns() + period;
                 loop {
                     let (c, _) = pl.collect()?;
                     if c || rt::monotonic_ns() >= deadline || rt::shutdown_requested() {
