@@ -7,9 +7,11 @@
 //! - **`lockstep`**: the plant steps only when the tick's command *and* intent have arrived
 //!   (deterministic: the same seed gives the same numbers; as fast as the three can go);
 //! - **`realtime`**: absolute deadlines every period (`t₀ + n·T`, no drift); the command is
-//!   waited for until the tick's deadline, one period after the state was published; one
-//!   that has not arrived by then is a *deadline miss* (so is, in lockstep, a command that
-//!   took longer than a period) and the plant applies the newest command it has; when the
+//!   waited for until the tick's deadline, one period after the state was published — woken
+//!   by its wake-up or by a high-resolution timer at that absolute time
+//!   ([`rt::DeadlineTimer`]), never by a listener timeout, which rounds to the kernel tick;
+//!   one that has not arrived by then is a *deadline miss* (lockstep has no deadlines and
+//!   counts none) and the plant applies the newest command it has; when the
 //!   newest command is [`WATCHDOG_TICKS`] or more ticks old the plant halts the arm (flag
 //!   `WATCHDOG_HALT`; see *Faults* below).
 //!
