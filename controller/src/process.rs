@@ -279,6 +279,7 @@ impl ControllerLoop {
         if msg.mode == command_mode::HALT {
             self.counters.halts_sent += 1;
         }
+        shm_types::inject::busy_wait();
         msg.send_ns = rt::monotonic_ns();
         self.ports.command.send(&msg)?;
         self.counters.answered += 1;

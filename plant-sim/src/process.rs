@@ -369,6 +369,7 @@ impl PlantLoop {
         self.got_intent = false;
         m.publish_ns = rt::monotonic_ns();
         self.current.publish_ns = m.publish_ns;
+        shm_types::inject::busy_wait();
         self.ports.state.send(m)?;
         Ok(())
     }

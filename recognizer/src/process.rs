@@ -276,6 +276,7 @@ impl RecognizerLoop {
         m.sequence = state.sequence;
         m.time = state.time;
         m.overruns = self.counts.overruns;
+        shm_types::inject::busy_wait();
         let now = rt::monotonic_ns();
         m.compute_ns = now - started;
         m.send_ns = now;

@@ -30,6 +30,7 @@
 
 pub mod alloc_counter;
 pub mod arm;
+pub mod inject;
 pub mod kinematics;
 pub mod messages;
 pub mod rt;
