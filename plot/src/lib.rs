@@ -11,7 +11,9 @@
 //!   log-likelihoods and normalised probabilities with the true sub-task, the gesteme
 //!   layer's output, the CUSUM statistic with alarms and true change times, the tool path
 //!   against the reference. The `teleop-plot` binary draws them from a run folder or a
-//!   recording.
+//!   recording;
+//! - [`percentiles`]: HdrHistogram-style percentile distributions (log-scaled tail axis,
+//!   50 % … 99.99 %), baseline against this run: `controller latency`'s pictures.
 //!
 //! ```
 //! use teleop_plot::figure::{draw, Panel, Series, Style};
@@ -34,5 +36,6 @@
 #![warn(missing_docs)]
 
 pub mod figure;
+pub mod percentiles;
 pub mod recording;
 pub mod run;
