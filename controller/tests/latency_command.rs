@@ -1,6 +1,9 @@
-//! `controller latency`: one short real run (1 s at 1 kHz, writing a fresh baseline), then
-//! the comparison of its figures with that baseline, with a doctored one, a malformed one
-//! and a missing one (`--compare`: no measuring). No timing is asserted.
+//! `controller latency`: one short real run (3 blocks of 0.5 s at 1 kHz, writing a fresh
+//! baseline and its history), then the comparison of its figures (`--compare`: no
+//! measuring) with that baseline, a doctored one, and baselines that are bad input (another
+//! version, a missing stage, a missing rate, malformed, absent, another machine); and a
+//! run with an injected slowdown far beyond any noise, which must fail naming its stage.
+//! No timing is asserted beyond that slowdown (200 µs on a compute of a few µs).
 
 mod loop_common;
 
@@ -28,128 +31,282 @@ fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-#[test]
-fn a_short_run_writes_histograms_and_a_baseline_and_the_comparison_judges_it() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let out = out_dir("latency");
-    let baseline = out.join("baseline.json");
+fn measure(out: &Path, extra: &[&str]) -> Output {
     let dir = bin_dir();
-    let run = controller(&[
+    let mut args = vec![
         "latency",
-        "--seconds",
-        "1",
+        "--blocks",
+        "3",
+        "--block-seconds",
+        "0.5",
         "--rates",
         "1000",
-        "--update-baseline",
-        "--baseline",
-        path(&baseline),
         "--out",
-        path(&out),
+        path(out),
         "--no-build",
         "--bin-dir",
         path(&dir),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    controller(&args)
+}
+
+#[test]
+fn a_short_run_writes_blocks_a_baseline_and_its_history_and_the_comparison_judges_it() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("latency");
+    let baseline = out.join("baseline.json");
+    let history = out.join("history.jsonl");
+    let run = measure(
+        &out,
+        &[
+            "--update-baseline",
+            "--baseline",
+            path(&baseline),
+            "--history",
+            path(&history),
+        ],
+    );
     assert!(run.status.success(), "{}", text(&run));
     for f in [
         "latency.json",
         "raw_round_trip_1000hz.hlog",
-        "loop_1000hz/latency_sensor_to_command.hlog",
-        "loop_1000hz/latency_recognizer_compute.hlog",
-        "loop_1000hz/latency_controller_compute.hlog",
+        "calibration_loop_cpu_1000hz.hlog",
+        "calibration_recognizer_cpu_1000hz.hlog",
+        "sensor_to_command_1000hz.hlog",
+        "recognizer_compute_1000hz.hlog",
+        "controller_compute_1000hz.hlog",
+        "loop_1000hz/block_0/latency_sensor_to_command.hlog",
+        "loop_1000hz/block_2/latency_controller_compute.hlog",
     ] {
         assert!(out.join(f).exists(), "{f}");
     }
     let hlog = std::fs::read_to_string(out.join("raw_round_trip_1000hz.hlog")).unwrap();
-    assert!(hlog
+    let intervals = hlog
         .lines()
-        .any(|l| !l.starts_with('#') && l.contains("raw_round_trip")));
+        .filter(|l| !l.starts_with('#') && l.contains("raw_round_trip"))
+        .count();
+    assert_eq!(intervals, 3, "one interval per block: {hlog}");
     let report: Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("latency.json")).unwrap()).unwrap();
+    assert_eq!(report["version"], 2);
+    assert_eq!(report["mode"], "short");
+    assert_eq!(report["blocks_per_rate"], 3);
+    for field in [
+        "cpu_model",
+        "cores",
+        "kernel",
+        "realtime_scheduling",
+        "cpu_pinning",
+    ] {
+        assert!(!report["fingerprint"][field].is_null(), "{field}");
+    }
+    assert!(!report["commit"].as_str().unwrap().is_empty());
     let rate = &report["rates"][0];
     assert_eq!(rate["rate_hz"], 1000.0);
-    assert_eq!(rate["ticks"], 1000);
-    for stage in [
-        "raw_round_trip",
-        "sensor_to_command",
-        "recognizer_compute",
-        "controller_compute",
-    ] {
-        let s = &rate["stages"][stage];
-        assert!(s["p99"].as_f64().unwrap() > 0.0, "{stage}: {s}");
-        assert!(s["p999"].as_f64().unwrap() >= s["p99"].as_f64().unwrap());
-        assert!(s["count"].as_u64().unwrap() > 0);
+    // Three blocks of 0.5 s plus a quarter second of warm-up each.
+    assert_eq!(rate["ticks"], 3 * 750);
+    let blocks = rate["blocks"].as_array().unwrap();
+    assert_eq!(blocks.len(), 3);
+    for block in blocks {
+        for series in [
+            "raw_round_trip",
+            "calibration_loop_cpu",
+            "calibration_recognizer_cpu",
+            "sensor_to_command",
+            "recognizer_compute",
+            "controller_compute",
+        ] {
+            let s = &block[series];
+            assert!(s["p50"].as_f64().unwrap() > 0.0, "{series}: {s}");
+            assert!(s["p99"].as_f64().unwrap() >= s["p50"].as_f64().unwrap());
+            assert!(s["p999"].as_f64().unwrap() >= s["p99"].as_f64().unwrap());
+            assert!(s["count"].as_u64().unwrap() > 0);
+        }
+        // The warm-up is not counted: 0.5 s of a 0.75 s loop.
+        assert!(block["controller_compute"]["count"].as_u64().unwrap() <= 501);
+        assert_eq!(block["calibration_loop_cpu"]["count"], 500);
     }
     assert_eq!(
         rate["stages"]["raw_round_trip"]["count"].as_u64().unwrap()
             + rate["raw_lost"].as_u64().unwrap(),
-        1000
+        1500
     );
-    // The baseline is the run's figures with a note on the machine.
+    assert_eq!(
+        rate["curves"]["controller_compute"]
+            .as_array()
+            .unwrap()
+            .len(),
+        38
+    );
+    // The baseline is the run's figures with a note; the history has its one line.
     let b: Value = serde_json::from_str(&std::fs::read_to_string(&baseline).unwrap()).unwrap();
     assert_eq!(b["rates"], report["rates"]);
     assert!(b["note"].as_str().unwrap().contains("cores"));
+    let lines: Vec<Value> = std::fs::read_to_string(&history)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 1);
+    assert!(
+        lines[0]["rates"][0]["normalised"]["controller_compute"]["p99"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
 
     let latency_json = out.join("latency.json");
-    let compare = |baseline: &Path| {
-        controller(&[
+    let compare = |baseline: &Path, extra: &[&str]| {
+        let mut args = vec![
             "latency",
             "--compare",
             path(&latency_json),
             "--baseline",
             path(baseline),
-        ])
+        ];
+        args.extend_from_slice(extra);
+        controller(&args)
     };
-    // Against itself: every ratio equals the baseline's.
-    let same = compare(&baseline);
+    let write = |name: &str, v: &Value| {
+        let p = out.join(name);
+        std::fs::write(&p, v.to_string()).unwrap();
+        p
+    };
+    // Against itself: nothing changed; the plots are drawn next to latency.json.
+    let same = compare(&baseline, &[]);
     assert!(same.status.success(), "{}", text(&same));
-    assert!(text(&same).contains("no latency regression"));
+    assert!(
+        text(&same).contains("no latency regression"),
+        "{}",
+        text(&same)
+    );
+    assert!(
+        text(&same).contains(
+            "controller_compute at 1000 Hz, p99 (relative to calibration_loop_cpu): ×1.000"
+        ),
+        "{}",
+        text(&same)
+    );
+    for stage in [
+        "sensor_to_command",
+        "controller_compute",
+        "recognizer_compute",
+    ] {
+        let png = std::fs::read(out.join(format!("percentiles_{stage}_1000hz.png"))).unwrap();
+        assert!(png.starts_with(b"\x89PNG"), "{stage}");
+    }
 
-    // A doctored baseline whose loop was 20 times faster relative to its raw round trip.
+    // A doctored baseline whose controller computed three times faster, relative to the
+    // kernel: this run's controller_compute regressed (exit 1), and the message says where.
     let mut doctored = b.clone();
-    let s = &mut doctored["rates"][0]["stages"]["sensor_to_command"];
-    s["p99"] = Value::from(s["p99"].as_f64().unwrap() / 20.0);
-    let doctored_path = out.join("doctored.json");
-    std::fs::write(&doctored_path, doctored.to_string()).unwrap();
-    let failed = compare(&doctored_path);
+    for block in doctored["rates"][0]["blocks"].as_array_mut().unwrap() {
+        let s = &mut block["controller_compute"];
+        for p in ["p50", "p99"] {
+            s[p] = Value::from(s[p].as_f64().unwrap() / 3.0);
+        }
+    }
+    let failed = compare(&write("doctored.json", &doctored), &[]);
     assert_eq!(failed.status.code(), Some(1), "{}", text(&failed));
     let msg = String::from_utf8_lossy(&failed.stderr);
     for needle in [
-        "latency regression in 1 of 6",
-        "sensor_to_command at 1000 Hz, p99:",
-        "the raw round trip (baseline",
-        "factor 2",
+        "latency regression in 2 of 9 comparisons",
+        "controller_compute at 1000 Hz, p99 (relative to calibration_loop_cpu): ×3.000 [",
+        "threshold ×1.250: REGRESSED",
     ] {
         assert!(msg.contains(needle), "{needle}: {msg}");
     }
 
-    // Malformed and missing baselines: a clear error, no panic.
+    // Bad input: one line saying which, exit 2, no panic.
+    let mut v1 = b.clone();
+    v1["version"] = Value::from(1);
+    let mut no_stage = b.clone();
+    no_stage["rates"][0]["blocks"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("recognizer_compute");
+    let mut other_rate = b.clone();
+    other_rate["rates"][0]["rate_hz"] = Value::from(8000.0);
     let malformed = out.join("malformed.json");
     std::fs::write(
         &malformed,
-        "{\"format\": \"teleop-latency\", \"version\": 1",
+        "{\"format\": \"teleop-latency\", \"version\": 2",
     )
     .unwrap();
     for (file, needle) in [
-        (malformed.as_path(), "not a latency report"),
-        (out.join("absent.json").as_path(), "cannot read"),
+        (
+            write("v1.json", &v1),
+            "version 1; expected \"teleop-latency\" version 2",
+        ),
+        (
+            write("no_stage.json", &no_stage),
+            "no stage recognizer_compute at 1000 Hz (block 0)",
+        ),
+        (
+            write("other_rate.json", &other_rate),
+            "no figures at 1000 Hz (it has 8000 Hz",
+        ),
+        (malformed.clone(), "not a latency report"),
+        (out.join("absent.json"), "cannot read"),
     ] {
-        let e = compare(file);
-        assert_eq!(e.status.code(), Some(1), "{}", text(&e));
+        let e = compare(&file, &[]);
+        assert_eq!(e.status.code(), Some(2), "{}", text(&e));
         let err = String::from_utf8_lossy(&e.stderr);
-        assert!(err.contains(needle) && err.contains(path(file)), "{err}");
+        assert!(
+            err.contains(needle) && err.contains(path(&file)),
+            "{needle}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
         assert!(!err.contains("panicked"), "{err}");
     }
+
+    // Another machine: said, and the thresholds widened; or refused.
+    let mut elsewhere = b.clone();
+    elsewhere["fingerprint"]["kernel"] = Value::from("0.0-other");
+    let elsewhere = write("elsewhere.json", &elsewhere);
+    let widened = compare(&elsewhere, &[]);
+    assert!(widened.status.success(), "{}", text(&widened));
+    assert!(
+        text(&widened).contains("measured on another machine (kernel: ")
+            && text(&widened).contains("every threshold widened ×2"),
+        "{}",
+        text(&widened)
+    );
+    let refused = compare(&elsewhere, &["--other-machine", "refuse"]);
+    assert_eq!(refused.status.code(), Some(2), "{}", text(&refused));
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("refused"));
+
     // A measurement refuses to start on a missing baseline (before measuring).
-    let e = controller(&[
-        "latency",
-        "--seconds",
-        "1",
-        "--baseline",
-        path(&out.join("absent.json")),
-        "--out",
-        path(&out.join("unused")),
-    ]);
-    assert_eq!(e.status.code(), Some(1));
+    let e = measure(
+        &out.join("unused"),
+        &["--baseline", path(&out.join("absent.json"))],
+    );
+    assert_eq!(e.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&e.stderr).contains("cannot read"));
     assert!(!out.join("unused").exists());
+
+    // A real slowdown: 200 µs of busy wait in the controller's compute (a few µs) fails
+    // the run against the baseline just written, naming controller_compute.
+    let slow_out = out.join("slow");
+    let slow = measure(
+        &slow_out,
+        &[
+            "--baseline",
+            path(&baseline),
+            "--inject",
+            "controller_compute:200",
+        ],
+    );
+    assert_eq!(slow.status.code(), Some(1), "{}", text(&slow));
+    let msg = String::from_utf8_lossy(&slow.stderr);
+    assert!(
+        msg.contains("controller_compute at 1000 Hz, p99 (relative to calibration_loop_cpu)"),
+        "{msg}"
+    );
+    assert!(!msg.contains("recognizer_compute at"), "{msg}");
+    let slow_report: Value =
+        serde_json::from_str(&std::fs::read_to_string(slow_out.join("latency.json")).unwrap())
+            .unwrap();
+    assert_eq!(slow_report["inject"], "controller_compute:200");
+    assert!(slow_report["comparisons"].as_array().unwrap().len() == 9);
 }

@@ -83,6 +83,13 @@ pub struct DemoArgs {
     /// Do not record the run.
     #[arg(long, conflicts_with = "record")]
     no_record: bool,
+    /// Do not draw the run folder's plots (the latency benchmark's blocks).
+    #[arg(long)]
+    no_plots: bool,
+    /// Test only (`controller latency --inject`): a busy wait of MICROS µs in every tick of
+    /// controller_compute, recognizer_compute or plant_publish.
+    #[arg(long, hide = true, value_name = "STAGE:MICROS")]
+    inject: Option<latency_gate::Injection>,
 }
 
 /// `controller demo --cpus`.
@@ -299,6 +306,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         Some((l, r)) => (vec!["--cpu", l], vec!["--cpu", r]),
         None => (vec![], vec![]),
     };
+    let inject = |stage: latency_gate::InjectStage| -> Vec<String> {
+        match a.inject {
+            Some(i) if i.stage == stage => vec!["--inject-busy-us".into(), i.micros.to_string()],
+            _ => vec![],
+        }
+    };
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
@@ -309,7 +322,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     rec.args(["run", "--prefix", &prefix, "--clock", clock, "--model"])
         .arg(&model)
         .args(rt_flag)
-        .args(&recognizer_cpu);
+        .args(&recognizer_cpu)
+        .args(inject(latency_gate::InjectStage::RecognizerCompute));
     rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
     children.0.push((
         "recognizer".into(),
@@ -320,7 +334,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     ctl.args([
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
-    ctl.args(rt_flag).args(&loop_cpu);
+    ctl.args(rt_flag)
+        .args(&loop_cpu)
+        .args(inject(latency_gate::InjectStage::ControllerCompute));
     if let Some(c) = &a.config {
         ctl.arg("--config").arg(c);
     }
@@ -340,7 +356,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if a.deviation != "none" {
         plant.arg("--deviation").arg(&a.deviation);
     }
-    plant.arg("--out").arg(out).args(rt_flag).args(&loop_cpu);
+    plant
+        .arg("--out")
+        .arg(out)
+        .args(rt_flag)
+        .args(&loop_cpu)
+        .args(inject(latency_gate::InjectStage::PlantPublish));
     if !a.no_record {
         let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
         plant.arg("--record").arg(file);
@@ -398,16 +419,18 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     s.model = Some(model.display().to_string());
     s.cpus = layout;
     summary::write_run_folder(out, &s)?;
-    let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
-        .iter()
-        .map(|t| teleop_plot::run::RunTick {
-            time: t.time,
-            tool: t.tool,
-            sub_task: t.sub_task,
-            probs: t.probs,
-        })
-        .collect();
-    teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
+    if !a.no_plots {
+        let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
+            .iter()
+            .map(|t| teleop_plot::run::RunTick {
+                time: t.time,
+                tool: t.tool,
+                sub_task: t.sub_task,
+                probs: t.probs,
+            })
+            .collect();
+        teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
+    }
     if a.json {
         println!(
             "{}",

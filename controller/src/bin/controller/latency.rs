@@ -1,81 +1,158 @@
-//! `controller latency`: the latency benchmark of the loop and its regression check.
+//! `controller latency`: the latency benchmark of the loop and its regression gate.
 //!
-//! In one run, for every rate:
+//! The measuring lives here (it needs processes and channels); every decision is in the
+//! `latency-gate` crate. One run is a series of **blocks**, interleaved over the rates
+//! (block 1 at 1 kHz, block 1 at 8 kHz, block 2 at 1 kHz, …); each block at rate R is
 //!
-//! 1. **the raw iceoryx2 round trip** (`raw_round_trip`): this process sends a
-//!    `PlantStateMsg` to a child (`controller latency-echo`, hidden) that answers at once
-//!    with a `CommandMsg` — the loop's channels, event wake-ups and message sizes, nothing
-//!    computed — paced at the rate with absolute deadlines; half of it before the loop,
-//!    half after, pooled (so that it sees the same machine load as the loop);
-//! 2. **the loop**: `controller demo --clock realtime --rate R` (three processes), its
-//!    sensor-to-command latency (state published → command received by the plant) and the
-//!    recogniser's and the controller's compute times.
+//! 1. **the references**, paced at R: the raw iceoryx2 round trip (`raw_round_trip`: a
+//!    `PlantStateMsg` to a child, `controller latency-echo`, answered at once with a
+//!    `CommandMsg`), and after every answer a fixed CPU kernel timed on the plant's and
+//!    controller's CPU (`calibration_loop_cpu`), while a thread on the recogniser's CPU
+//!    times the same kernel (`calibration_recognizer_cpu`);
+//! 2. **the loop**: `controller demo --clock realtime --rate R` for the block's seconds
+//!    (three processes; the first quarter second is warm-up and not counted).
 //!
-//! It writes the HdrHistogram interval logs (`raw_round_trip_<R>hz.hlog`, and the demo's
-//! `loop_<R>hz/latency_<stage>.hlog`) and `latency.json` (percentiles, µs), then compares
-//! with the baseline file. The machine is shared and noisy, so absolute microseconds are
-//! not compared: for each stage and for p99 and p99.9 the **ratio** stage / raw round trip
-//! of this run is compared with the baseline's ratio, and the check fails when it grew by
-//! more than `--factor`.
+//! Each block gives p50 / p99 / p99.9 per series. The gate divides, block by block, each
+//! stage by its reference (sensor-to-command by the raw round trip, a compute time by the
+//! kernel on its CPU) and compares the median over blocks with the baseline's, with a
+//! bootstrap interval and a noise threshold (`latency_gate::Gate`). It writes interval
+//! logs per series and rate, the block runs' folders, `latency.json` (format version 2)
+//! and percentile plots of this run against the baseline.
+//!
+//! Exit status: 0 no regression, 1 a regression, 2 bad input (a baseline or report of
+//! another version, a missing rate or stage, another machine with `--other-machine
+//! refuse`, bad arguments), 3 the measurement itself failed.
 
 use crate::demo::{cpu_layout, CpusArg};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
-use serde::{Deserialize, Serialize};
+use latency_gate::{
+    BlockStats, Comparison, Fingerprint, Gate, Injection, LatencyReport, Percentile, Percentiles,
+    RateFigures, Thresholds, Verdict, FORMAT, STAGES, VERSION,
+};
 use shm_types::messages::{CommandMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
-/// The stage every other is measured against.
-pub const REFERENCE: &str = "raw_round_trip";
-/// The loop's stages, compared with the baseline relative to [`REFERENCE`].
-pub const STAGES: [&str; 3] = [
-    "sensor_to_command",
-    "recognizer_compute",
-    "controller_compute",
-];
-/// The format name of `latency.json` and of the baseline file.
-pub const FORMAT: &str = "teleop-latency";
-/// Their version.
-pub const VERSION: u32 = 1;
+/// Seconds at the start of every loop block not counted (processes starting, caches and
+/// page tables filling).
+pub const WARM_UP_S: f64 = 0.25;
+
+/// How much every threshold is widened when the baseline's machine differs.
+pub const OTHER_MACHINE_WIDEN: f64 = 2.0;
+
+/// The gate's defaults: the interval's level and the noise thresholds. Chosen on pilot
+/// runs of the short mode on the 2-vCPU development VM (docs/LATENCY.md, "How the
+/// thresholds were chosen"); the error rates reported there were measured on other runs.
+pub const LEVEL: f64 = 0.99;
+/// See [`LEVEL`].
+pub const THRESHOLDS: Thresholds = Thresholds {
+    p50: 0.25,
+    p99: 0.25,
+    p999: 0.6,
+};
+/// The percentiles that fail the run (p99.9 of a block of one or two thousand ticks is
+/// its second-largest value: reported, not gated).
+pub const GATED: [Percentile; 2] = [Percentile::P50, Percentile::P99];
+
+/// `--mode`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Mode {
+    /// CI, every submission: 6 blocks of 1.5 s per rate (under a minute in all).
+    Short,
+    /// Releases and baselines: 24 blocks of 1.5 s per rate (the same blocks as the short
+    /// mode, so that their percentiles compare; about 3½ minutes).
+    Long,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Short => "short",
+            Mode::Long => "long",
+        }
+    }
+    fn blocks(self) -> usize {
+        match self {
+            Mode::Short => 6,
+            Mode::Long => 24,
+        }
+    }
+    fn block_seconds(self) -> f64 {
+        1.5
+    }
+}
+
+/// `--other-machine`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OtherMachine {
+    /// Compare anyway, every threshold widened (×2), and say so.
+    Widen,
+    /// Refuse (exit 2).
+    Refuse,
+}
 
 #[derive(Args, Debug, Clone)]
 pub struct LatencyArgs {
-    /// Seconds of each measurement (per rate: the raw round trip, then the loop).
-    #[arg(long, default_value_t = 10.0)]
-    seconds: f64,
+    /// short: the CI gate (6 blocks of 1.5 s per rate, under a minute); long: releases
+    /// and baselines (24 blocks of 1.5 s per rate).
+    #[arg(long, value_enum, default_value = "short")]
+    mode: Mode,
+    /// Blocks per rate (default: the mode's).
+    #[arg(long)]
+    blocks: Option<usize>,
+    /// Seconds of the loop in each block, warm-up excluded; the references take as long
+    /// (default: the mode's).
+    #[arg(long)]
+    block_seconds: Option<f64>,
     /// Tick rates, Hz, comma-separated (each up to 8000, a whole number of 125 µs).
     #[arg(long, value_delimiter = ',', default_value = "1000,8000")]
     rates: Vec<f64>,
     /// The baseline to compare with (or to write with --update-baseline).
     #[arg(long, default_value = "docs/latency-baseline.json")]
     baseline: PathBuf,
-    /// Largest allowed growth of a stage's p99 or p99.9 ratio to the raw round trip (2 =
-    /// the ratio may double).
-    #[arg(long, default_value_t = 2.0)]
-    factor: f64,
-    /// Write this run's figures as the new baseline instead of comparing.
+    /// The baselines' history, one JSON line per baseline written (--update-baseline).
+    #[arg(long, default_value = "docs/latency-history.jsonl")]
+    history: PathBuf,
+    /// Write this run's figures as the new baseline (and append them to --history)
+    /// instead of comparing.
     #[arg(long)]
     update_baseline: bool,
     /// Measure nothing: compare the latency.json of an earlier run with the baseline.
     #[arg(long, value_name = "LATENCY_JSON", conflicts_with = "update_baseline")]
     compare: Option<PathBuf>,
-    /// Output folder (histogram logs, latency.json, the loop's run folders).
+    /// Output folder (interval logs, latency.json, plots, the blocks' run folders).
     #[arg(long, default_value = "out/latency")]
     out: PathBuf,
+    /// Test only: a busy wait of MICROS µs in every tick of one stage —
+    /// controller_compute, recognizer_compute or plant_publish (then sensor_to_command) —
+    /// to show that the gate catches a slowdown.
+    #[arg(long, value_name = "STAGE:MICROS", conflicts_with = "update_baseline")]
+    inject: Option<Injection>,
+    /// Confidence level of the intervals.
+    #[arg(long, default_value_t = LEVEL)]
+    level: f64,
+    /// Seed of the bootstrap.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// A baseline measured on another machine (fingerprint): widen the thresholds or
+    /// refuse.
+    #[arg(long, value_enum, default_value = "widen")]
+    other_machine: OtherMachine,
     /// Try mlockall and SCHED_FIFO in every process (default: not, as in the baseline).
     #[arg(long)]
     rt: bool,
     /// Where the processes run (passed to `controller demo --cpus`): `auto` pins the plant
-    /// and the controller to one CPU, the recogniser to the others, and the raw round
-    /// trip's two ends to the plant's CPU, so that both sides of the ratio cross the same
-    /// (no) CPU boundary; `none` pins nothing.
+    /// and the controller to one CPU, the recogniser to the others; the raw round trip
+    /// and the loop CPU's kernel run on the plant's CPU, the other kernel on the
+    /// recogniser's; `none` pins nothing.
     #[arg(long, value_enum, default_value = "auto")]
     cpus: CpusArg,
     /// Directory holding plant-sim and recognizer (passed to `controller demo`).
@@ -96,269 +173,44 @@ pub struct EchoArgs {
     rt: bool,
 }
 
-/// Percentiles of one stage, µs.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Percentiles {
-    pub p50: f64,
-    pub p99: f64,
-    pub p999: f64,
-    pub max: f64,
-    pub count: u64,
+/// Why `controller latency` did not pass; each has its exit status.
+#[derive(Debug)]
+pub enum Failure {
+    /// A gated comparison regressed (1).
+    Regression(String),
+    /// Bad input: the baseline, an earlier report or an argument (2).
+    BadInput(String),
+    /// The measurement could not be made (3).
+    Measurement(String),
 }
 
-impl Percentiles {
-    /// The percentiles of a histogram of nanoseconds.
-    pub fn of(h: &Histogram<u64>) -> Percentiles {
-        let us = |v: u64| v as f64 / 1000.0;
-        Percentiles {
-            p50: us(h.value_at_quantile(0.5)),
-            p99: us(h.value_at_quantile(0.99)),
-            p999: us(h.value_at_quantile(0.999)),
-            max: us(h.max()),
-            count: h.len(),
-        }
-    }
-
-    fn get(&self, percentile: &str) -> f64 {
-        match percentile {
-            "p99" => self.p99,
-            _ => self.p999,
+impl Failure {
+    /// The exit status.
+    pub fn code(&self) -> u8 {
+        match self {
+            Failure::Regression(_) => 1,
+            Failure::BadInput(_) => 2,
+            Failure::Measurement(_) => 3,
         }
     }
 }
 
-/// One rate's figures.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RateFigures {
-    pub rate_hz: f64,
-    /// Per stage ([`REFERENCE`] and [`STAGES`]).
-    pub stages: BTreeMap<String, Percentiles>,
-    /// The loop's deadline misses and ticks.
-    pub deadline_misses: u64,
-    pub ticks: u64,
-    /// Raw round-trip answers lost (the echo fell a whole buffer behind).
-    pub raw_lost: u64,
-}
-
-/// Where the figures were measured.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Machine {
-    pub cpu: String,
-    pub cores: usize,
-}
-
-/// `latency.json`, and the baseline file (the same format).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct LatencyReport {
-    pub format: String,
-    pub version: u32,
-    pub machine: Machine,
-    /// UTC date of the run, YYYY-MM-DD.
-    pub date: String,
-    /// The command line that measured it.
-    pub command: String,
-    pub seconds: f64,
-    pub realtime_scheduling: bool,
-    /// The CPUs of the plant and controller, and of the recogniser (`--cpus auto`), or
-    /// empty: not pinned.
-    #[serde(default)]
-    pub cpus: String,
-    /// Free text (the baseline says what the machine was doing).
-    #[serde(default)]
-    pub note: String,
-    pub rates: Vec<RateFigures>,
-}
-
-/// Why a latency report or baseline could not be used.
-#[derive(Debug, thiserror::Error)]
-pub enum ReportError {
-    /// The file could not be read.
-    #[error("cannot read {path}: {source} (write a baseline with `controller latency --update-baseline`)")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
-    /// It is not valid JSON of the format.
-    #[error("{path}: not a latency report: {detail}")]
-    Parse { path: String, detail: String },
-    /// Another format or version.
-    #[error("{path}: format {format:?} version {version}; expected {FORMAT:?} version {VERSION}")]
-    Format {
-        path: String,
-        format: String,
-        version: u32,
-    },
-    /// A rate or stage is missing, or a figure is not a positive finite number.
-    #[error("{path}: {detail}")]
-    Content { path: String, detail: String },
-}
-
-/// Reads and checks a latency report (the baseline or an earlier `latency.json`).
-pub fn read_report(path: &Path) -> Result<LatencyReport, ReportError> {
-    let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ReportError::Read {
-        path: p.clone(),
-        source,
-    })?;
-    let report: LatencyReport = serde_json::from_str(&text).map_err(|e| ReportError::Parse {
-        path: p.clone(),
-        detail: e.to_string(),
-    })?;
-    if report.format != FORMAT || report.version != VERSION {
-        return Err(ReportError::Format {
-            path: p,
-            format: report.format,
-            version: report.version,
-        });
-    }
-    for r in &report.rates {
-        for (stage, q) in &r.stages {
-            for (name, v) in [("p99", q.p99), ("p999", q.p999)] {
-                // Compute times can round to 0 µs only if the clock is broken; the reference
-                // must be positive to divide by.
-                if !(v.is_finite() && v > 0.0) {
-                    return Err(ReportError::Content {
-                        path: p,
-                        detail: format!(
-                            "{stage} at {} Hz: {name} = {v} is not a positive number",
-                            r.rate_hz
-                        ),
-                    });
-                }
-            }
-        }
-    }
-    Ok(report)
-}
-
-/// One comparison of a stage's ratio to the raw round trip.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Comparison {
-    pub stage: String,
-    pub rate_hz: f64,
-    /// `p99` or `p99.9`.
-    pub percentile: &'static str,
-    /// stage / raw round trip, this run.
-    pub measured_ratio: f64,
-    /// stage / raw round trip, the baseline.
-    pub baseline_ratio: f64,
-    pub factor: f64,
-}
-
-impl Comparison {
-    /// Whether the ratio grew by more than the factor.
-    pub fn regressed(&self) -> bool {
-        self.measured_ratio > self.factor * self.baseline_ratio
-    }
-}
-
-impl std::fmt::Display for Comparison {
+impl std::fmt::Display for Failure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        // Compute times are thousandths of the round trip: keep their digits.
-        let ratio = |x: f64| {
-            if x >= 0.1 {
-                format!("{x:.3}")
-            } else {
-                format!("{x:.3e}")
-            }
-        };
-        write!(
-            f,
-            "{} at {} Hz, {}: {}× the raw round trip (baseline {}×, factor {}: limit {}×)",
-            self.stage,
-            self.rate_hz,
-            self.percentile,
-            ratio(self.measured_ratio),
-            ratio(self.baseline_ratio),
-            self.factor,
-            ratio(self.factor * self.baseline_ratio)
-        )
-    }
-}
-
-/// Compares every stage of `measured` with `baseline` (`baseline_path` names the file in
-/// errors): for each rate of `measured`, each of [`STAGES`] and p99, p99.9, the ratio
-/// stage / [`REFERENCE`]. A rate or stage missing from either is an error, not a pass.
-pub fn compare(
-    measured: &LatencyReport,
-    baseline: &LatencyReport,
-    baseline_path: &str,
-    factor: f64,
-) -> Result<Vec<Comparison>, ReportError> {
-    let missing = |what: &str, detail: String| ReportError::Content {
-        path: what.to_string(),
-        detail,
-    };
-    let mut out = Vec::new();
-    for m in &measured.rates {
-        let b = baseline
-            .rates
-            .iter()
-            .find(|b| b.rate_hz == m.rate_hz)
-            .ok_or_else(|| {
-                missing(
-                    baseline_path,
-                    format!(
-                        "no figures at {} Hz (refresh it with --update-baseline)",
-                        m.rate_hz
-                    ),
-                )
-            })?;
-        let stage = |r: &RateFigures, name: &str, what: &str| {
-            r.stages
-                .get(name)
-                .copied()
-                .ok_or_else(|| missing(what, format!("no stage {name} at {} Hz", r.rate_hz)))
-        };
-        let (m_raw, b_raw) = (
-            stage(m, REFERENCE, "the measurement")?,
-            stage(b, REFERENCE, baseline_path)?,
-        );
-        for name in STAGES {
-            let (ms, bs) = (
-                stage(m, name, "the measurement")?,
-                stage(b, name, baseline_path)?,
-            );
-            for (percentile, key) in [("p99", "p99"), ("p99.9", "p999")] {
-                out.push(Comparison {
-                    stage: name.to_string(),
-                    rate_hz: m.rate_hz,
-                    percentile,
-                    measured_ratio: ms.get(key) / m_raw.get(key),
-                    baseline_ratio: bs.get(key) / b_raw.get(key),
-                    factor,
-                });
+        match self {
+            Failure::Regression(m) | Failure::BadInput(m) | Failure::Measurement(m) => {
+                f.write_str(m)
             }
         }
     }
-    Ok(out)
 }
 
-/// Prints the comparisons; returns the failure message if any regressed.
-fn judge(comparisons: &[Comparison], baseline: &Path) -> Result<(), String> {
-    println!(
-        "stage ratios to the raw round trip, against {}:",
-        baseline.display()
-    );
-    for c in comparisons {
-        println!("  {} {c}", if c.regressed() { "FAIL" } else { "ok  " });
-    }
-    let failed: Vec<String> = comparisons
-        .iter()
-        .filter(|c| c.regressed())
-        .map(|c| c.to_string())
-        .collect();
-    if failed.is_empty() {
-        println!("no latency regression");
-        Ok(())
-    } else {
-        Err(format!(
-            "latency regression in {} of {} comparisons: {}",
-            failed.len(),
-            comparisons.len(),
-            failed.join("; ")
-        ))
-    }
+fn bad(e: impl std::fmt::Display) -> Failure {
+    Failure::BadInput(e.to_string())
+}
+
+fn failed(e: impl std::fmt::Display) -> Failure {
+    Failure::Measurement(e.to_string())
 }
 
 /// `controller latency-echo`: answers every state with a command at once.
@@ -408,45 +260,120 @@ impl Drop for Reaped {
     }
 }
 
-/// A round trip's figures: the whole histogram, one per second (start s, histogram), and
-/// the answers lost.
-type RoundTrip = (Histogram<u64>, Vec<(f64, Histogram<u64>)>, u64);
-
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
 }
 
-/// The raw round trip at `rate_hz` for `samples` states: the whole histogram, one per
-/// second, and the answers lost.
-fn raw_round_trip(
+/// The calibration kernel: a fixed amount of dense floating-point work on the stack, like
+/// the controller's tick (6×6 matrices), 24 products of a 6×6 matrix with itself,
+/// renormalised. Fixed forever: changing it changes every compute ratio (a new baseline).
+#[inline(never)]
+fn calibration_kernel(seed: f64) -> f64 {
+    let mut m = [[0.0f64; 6]; 6];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = seed + 0.01 * (i * 6 + j) as f64 - 0.1 * (i == j) as u8 as f64;
+        }
+    }
+    for _ in 0..24 {
+        let mut p = [[0.0f64; 6]; 6];
+        for (i, row) in p.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x = (0..6).map(|k| m[i][k] * m[k][j]).sum();
+            }
+        }
+        let norm = p
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, x| a.max(x.abs()))
+            .max(1e-300);
+        for (r, pr) in m.iter_mut().zip(p.iter()) {
+            for (x, y) in r.iter_mut().zip(pr.iter()) {
+                *x = y / norm;
+            }
+        }
+    }
+    m[0][0] + m[5][5]
+}
+
+/// Times one run of the kernel, ns.
+fn time_kernel() -> u64 {
+    let t = rt::monotonic_ns();
+    std::hint::black_box(calibration_kernel(std::hint::black_box(0.5)));
+    (rt::monotonic_ns() - t).max(1)
+}
+
+/// The references of one block: raw round trip, the kernel on the loop's CPU and on the
+/// recogniser's, ns; answers lost.
+struct References {
+    raw: Vec<u64>,
+    kernel_loop_cpu: Vec<u64>,
+    kernel_recognizer_cpu: Vec<u64>,
+    lost: u64,
+}
+
+/// The references at `rate_hz` for `samples` ticks (see the module's docs).
+fn references(
     me: &Path,
     rate_hz: f64,
     samples: u64,
     realtime: bool,
-    cpu: Option<&str>,
-) -> Result<RoundTrip, String> {
-    // In a thread of its own, pinned (the echo, started from it, inherits the pinning),
-    // so that this process and the loop it starts next keep every CPU.
+    layout: Option<&(String, String)>,
+) -> Result<References, String> {
+    let stop = AtomicBool::new(false);
     std::thread::scope(|s| {
-        s.spawn(|| {
-            if let Some(list) = cpu {
+        // The recogniser CPU's kernel, paced at the rate until the round trip is done.
+        let other = s.spawn(|| -> Result<Vec<u64>, String> {
+            if let Some((_, list)) = layout {
                 rt::pin_process("controller latency", list)?;
             }
-            // The plant's pacing, exactly (see `plant-sim run`).
             let _ = rt::precise_timers();
-            raw_round_trip_here(me, rate_hz, samples, realtime)
+            let period = (1e9 / rate_hz).round() as u64;
+            let t0 = rt::monotonic_ns();
+            let mut times = Vec::with_capacity(samples as usize + 16);
+            let mut n = 0;
+            while !stop.load(Ordering::Relaxed) {
+                n += 1;
+                rt::sleep_until_ns(t0 + n * period);
+                times.push(time_kernel());
+            }
+            Ok(times)
+        });
+        // In a thread of its own, pinned (the echo, started from it, inherits the pinning),
+        // so that this process and the loop it starts next keep every CPU.
+        let round_trip = s
+            .spawn(|| {
+                if let Some((list, _)) = layout {
+                    rt::pin_process("controller latency", list)?;
+                }
+                // The plant's pacing, exactly (see `plant-sim run`).
+                let _ = rt::precise_timers();
+                raw_round_trip_here(me, rate_hz, samples, realtime)
+            })
+            .join()
+            .unwrap_or_else(|_| Err("the round-trip thread panicked".into()));
+        stop.store(true, Ordering::Relaxed);
+        let kernel_recognizer_cpu = other
+            .join()
+            .unwrap_or_else(|_| Err("the kernel thread panicked".into()))?;
+        let (raw, kernel_loop_cpu, lost) = round_trip?;
+        Ok(References {
+            raw,
+            kernel_loop_cpu,
+            kernel_recognizer_cpu,
+            lost,
         })
-        .join()
-        .unwrap_or_else(|_| Err("the round-trip thread panicked".into()))
     })
 }
 
+/// The raw round trip, and the kernel after each answer: (round trips, kernel times,
+/// answers lost), ns.
 fn raw_round_trip_here(
     me: &Path,
     rate_hz: f64,
     samples: u64,
     realtime: bool,
-) -> Result<RoundTrip, String> {
+) -> Result<(Vec<u64>, Vec<u64>, u64), String> {
     let prefix = unique_run_prefix("latencyraw");
     let names = ServiceNames::new(&prefix).map_err(|e| e.to_string())?;
     let node = node("latency-ping").map_err(|e| e.to_string())?;
@@ -479,8 +406,8 @@ fn raw_round_trip_here(
         }
     }
     let ice = |e: shm_types::services::ChannelError| e.to_string();
-    let mut whole = histogram();
-    let mut intervals: Vec<(f64, Histogram<u64>)> = Vec::new();
+    let mut round_trips = Vec::with_capacity(samples as usize);
+    let mut kernel = Vec::with_capacity(samples as usize);
     let period = (1e9 / rate_hz).round() as u64;
     let t0 = rt::monotonic_ns() + 5_000_000;
     let mut msg = PlantStateMsg::default();
@@ -491,18 +418,10 @@ fn raw_round_trip_here(
         msg.flags = (n + 1 == samples) as u32;
         let sent = rt::monotonic_ns();
         out.send(&msg).map_err(ice)?;
-        let second = (n as f64 / rate_hz).floor();
         'wait: loop {
             while let Some(c) = inbox.receive().map_err(ice)? {
                 if c.sequence == n {
-                    let v = (rt::monotonic_ns() - sent).max(1);
-                    let _ = whole.record(v);
-                    if intervals.last().is_none_or(|(s, _)| *s != second) {
-                        intervals.push((second, histogram()));
-                    }
-                    if let Some((_, h)) = intervals.last_mut() {
-                        let _ = h.record(v);
-                    }
+                    round_trips.push((rt::monotonic_ns() - sent).max(1));
                     break 'wait;
                 }
             }
@@ -520,33 +439,36 @@ fn raw_round_trip_here(
             }
             inbox.wait(Duration::from_millis(10)).map_err(ice)?;
         }
+        // The tick's compute, as the controller does it after a state: on this CPU, at
+        // this rate.
+        kernel.push(time_kernel());
     }
     drop(child);
-    Ok((whole, intervals, lost))
+    Ok((round_trips, kernel, lost))
 }
 
-/// Writes one HdrHistogram interval log (V2 deflate, ns, one interval per second).
+/// Writes one HdrHistogram interval log (V2 deflate, ns, one interval per block).
 fn write_interval_log(
     path: &Path,
     tag: &str,
-    intervals: &[(f64, Histogram<u64>)],
+    intervals: &[(f64, f64, Histogram<u64>)],
 ) -> Result<(), String> {
     let mut buf = Vec::new();
     {
         let mut ser = V2DeflateSerializer::new();
         let mut w = IntervalLogWriterBuilder::new()
             .add_comment(&format!(
-                "teleop latency benchmark, stage {tag}, values in ns, intervals = seconds"
+                "teleop latency benchmark, {tag}, values in ns, one interval per block"
             ))
             .with_base_time(std::time::SystemTime::UNIX_EPOCH)
             .with_max_value_divisor(1000.0)
             .begin_log_with(&mut buf, &mut ser)
             .map_err(|e| e.to_string())?;
-        for (start, h) in intervals {
+        for (start, length, h) in intervals {
             w.write_histogram(
                 h,
                 Duration::from_secs_f64(*start),
-                Duration::from_secs(1),
+                Duration::from_secs_f64(*length),
                 Tag::new(tag),
             )
             .map_err(|e| format!("{e:?}"))?;
@@ -555,23 +477,31 @@ fn write_interval_log(
     std::fs::write(path, buf).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-/// The loop at `rate_hz` for `seconds`: `controller demo --clock realtime`'s summary.
+/// One loop block: `controller demo --clock realtime` at `rate_hz`; its summary JSON.
 fn loop_run(
     me: &Path,
     a: &LatencyArgs,
     rate_hz: f64,
+    seconds: f64,
     out: &Path,
     model: Option<&Path>,
     build: bool,
 ) -> Result<serde_json::Value, String> {
     let mut cmd = Command::new(me);
-    cmd.args(["demo", "--clock", "realtime", "--json"])
-        .arg("--rate")
-        .arg(rate_hz.to_string())
-        .arg("--duration")
-        .arg(a.seconds.to_string())
-        .arg("--out")
-        .arg(out);
+    cmd.args([
+        "demo",
+        "--clock",
+        "realtime",
+        "--json",
+        "--no-record",
+        "--no-plots",
+    ])
+    .arg("--rate")
+    .arg(rate_hz.to_string())
+    .arg("--duration")
+    .arg(seconds.to_string())
+    .arg("--out")
+    .arg(out);
     if !a.rt {
         cmd.arg("--no-rt");
     }
@@ -588,6 +518,9 @@ fn loop_run(
     if let Some(d) = &a.bin_dir {
         cmd.arg("--bin-dir").arg(d);
     }
+    if let Some(i) = a.inject {
+        cmd.arg("--inject").arg(i.to_string());
+    }
     let output = cmd
         .stderr(Stdio::piped())
         .output()
@@ -602,32 +535,70 @@ fn loop_run(
         .map_err(|e| format!("controller demo at {rate_hz} Hz: no summary JSON: {e}"))
 }
 
-fn stage_of(summary: &serde_json::Value, stage: &str, rate: f64) -> Result<Percentiles, String> {
-    let s = &summary["latency_us"][stage];
-    let get = |k: &str| {
-        s[k].as_f64()
-            .ok_or_else(|| format!("the loop at {rate} Hz has no {stage}.{k}"))
-    };
-    Ok(Percentiles {
-        p50: get("p50")?,
-        p99: get("p99")?,
-        p999: get("p999")?,
-        max: get("max")?,
-        count: get("count")? as u64,
-    })
+/// Everything measured at one rate, pooled and per block.
+#[derive(Default)]
+struct RateSeries {
+    /// Per series: every sample, ns.
+    pooled: BTreeMap<String, Vec<u64>>,
+    /// Per series: (start s, length s, histogram) per block.
+    intervals: BTreeMap<String, Vec<(f64, f64, Histogram<u64>)>>,
+    blocks: Vec<BTreeMap<String, BlockStats>>,
+    deadline_misses: u64,
+    ticks: u64,
+    raw_lost: u64,
 }
 
-/// `model name` of the first CPU in /proc/cpuinfo.
-fn cpu_model() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|m| m.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown".into())
+impl RateSeries {
+    /// Adds one block's samples of every series (`start`: seconds since the run began).
+    fn add_block(
+        &mut self,
+        series: Vec<(&str, Vec<u64>)>,
+        start: f64,
+        length: f64,
+        rate: f64,
+    ) -> Result<(), String> {
+        let mut block = BTreeMap::new();
+        for (name, mut samples) in series {
+            let stats = BlockStats::of_ns(&mut samples)
+                .ok_or_else(|| format!("{name} at {rate} Hz: no samples in a block"))?;
+            let mut h = histogram();
+            for &v in &samples {
+                let _ = h.record(v);
+            }
+            self.intervals
+                .entry(name.to_string())
+                .or_default()
+                .push((start, length, h));
+            self.pooled
+                .entry(name.to_string())
+                .or_default()
+                .extend(samples);
+            block.insert(name.to_string(), stats);
+        }
+        self.blocks.push(block);
+        Ok(())
+    }
+
+    fn figures(mut self, rate_hz: f64) -> RateFigures {
+        let mut stages = BTreeMap::new();
+        let mut curves = BTreeMap::new();
+        for (name, samples) in self.pooled.iter_mut() {
+            samples.sort_unstable();
+            if let Some(p) = Percentiles::of_sorted_ns(samples) {
+                stages.insert(name.clone(), p);
+            }
+            curves.insert(name.clone(), latency_gate::percentile_curve(samples));
+        }
+        RateFigures {
+            rate_hz,
+            stages,
+            curves,
+            blocks: self.blocks,
+            deadline_misses: self.deadline_misses,
+            ticks: self.ticks,
+            raw_lost: self.raw_lost,
+        }
+    }
 }
 
 /// Today's UTC date, YYYY-MM-DD (civil-from-days, H. Hinnant's algorithm).
@@ -647,360 +618,396 @@ fn utc_date() -> String {
     format!("{year:04}-{month:02}-{day:02}")
 }
 
+/// The commit measured: `git describe --always --dirty`, or `unknown` outside a checkout.
+fn commit() -> String {
+    Command::new("git")
+        .args(["describe", "--always", "--dirty"])
+        .stderr(Stdio::null())
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".into())
+}
+
 fn print_figures(report: &LatencyReport) {
-    println!("stage | rate | p50 µs | p99 µs | p99.9 µs | max µs | count");
+    println!("series | rate | p50 µs | p99 µs | p99.9 µs | max µs | count (pooled over blocks)");
     for r in &report.rates {
-        for name in std::iter::once(REFERENCE).chain(STAGES) {
-            if let Some(q) = r.stages.get(name) {
-                println!(
-                    "{name} | {} Hz | {:.1} | {:.1} | {:.1} | {:.1} | {}",
-                    r.rate_hz, q.p50, q.p99, q.p999, q.max, q.count
-                );
-            }
+        for (name, q) in &r.stages {
+            println!(
+                "{name} | {} Hz | {:.2} | {:.2} | {:.2} | {:.1} | {}",
+                r.rate_hz, q.p50, q.p99, q.p999, q.max, q.count
+            );
         }
         println!(
-            "  loop at {} Hz: {} deadline misses in {} ticks; {} raw answers lost",
-            r.rate_hz, r.deadline_misses, r.ticks, r.raw_lost
+            "  loop at {} Hz: {} deadline misses in {} ticks; {} raw answers lost; {} blocks",
+            r.rate_hz,
+            r.deadline_misses,
+            r.ticks,
+            r.raw_lost,
+            r.blocks.len()
         );
     }
 }
 
-/// Measures every rate; writes the logs and `latency.json`.
-fn measure(a: &LatencyArgs) -> Result<LatencyReport, String> {
-    if !(a.seconds.is_finite() && a.seconds > 0.0) {
-        return Err(format!("--seconds {} must be positive", a.seconds));
+/// Checks the arguments of a measurement.
+fn check_args(a: &LatencyArgs) -> Result<(usize, f64), Failure> {
+    let blocks = a.blocks.unwrap_or(a.mode.blocks());
+    let seconds = a.block_seconds.unwrap_or(a.mode.block_seconds());
+    if blocks < latency_gate::report::MIN_BLOCKS {
+        return Err(bad(format!(
+            "--blocks {blocks}: at least {} (the comparison's minimum)",
+            latency_gate::report::MIN_BLOCKS
+        )));
+    }
+    if !(seconds.is_finite() && (0.1..=600.0).contains(&seconds)) {
+        return Err(bad(format!(
+            "--block-seconds {seconds} must be within 0.1 … 600"
+        )));
     }
     if a.rates.is_empty() {
-        return Err("--rates: at least one rate".into());
+        return Err(bad("--rates: at least one rate"));
     }
     for &r in &a.rates {
         if !(r.is_finite() && (1.0..=8000.0).contains(&r)) {
-            return Err(format!("--rates: {r} Hz must be within 1 … 8000"));
+            return Err(bad(format!("--rates: {r} Hz must be within 1 … 8000")));
         }
     }
+    Ok((blocks, seconds))
+}
+
+/// Measures every block of every rate; writes the logs and `latency.json`.
+fn measure(a: &LatencyArgs) -> Result<LatencyReport, Failure> {
+    let (blocks, seconds) = check_args(a)?;
     std::fs::create_dir_all(&a.out)
-        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
-    let me = std::env::current_exe().map_err(|e| format!("cannot find own executable: {e}"))?;
-    let mut rates = Vec::new();
-    let mut model: Option<PathBuf> = None;
+        .map_err(|e| failed(format!("cannot create {}: {e}", a.out.display())))?;
+    let me =
+        std::env::current_exe().map_err(|e| failed(format!("cannot find own executable: {e}")))?;
     let layout = cpu_layout(a.cpus, true);
-    let raw_cpu = layout.as_ref().map(|(l, _)| l.as_str());
-    for (k, &rate) in a.rates.iter().enumerate() {
-        // The reference is measured in two halves, before and after the loop, and pooled:
-        // on a shared machine the load changes within a minute, and the ratio should
-        // compare the loop with a round trip that saw the same load, not an earlier one.
-        let half = (a.seconds * rate / 2.0).round().max(1.0) as u64;
-        eprintln!(
-            "controller latency: {rate} Hz: raw round trip, {} s",
-            half as f64 / rate
-        );
-        let (mut raw, mut intervals, mut lost) = raw_round_trip(&me, rate, half, a.rt, raw_cpu)?;
-        eprintln!(
-            "controller latency: {rate} Hz: the loop (controller demo --clock realtime), {} s",
-            a.seconds
-        );
-        let loop_dir = a.out.join(format!("loop_{rate}hz"));
-        let summary = loop_run(
-            &me,
-            a,
-            rate,
-            &loop_dir,
-            model.as_deref(),
-            k == 0 && !a.no_build,
-        )?;
-        // Train once: the later rates reuse the first run's model.
-        if model.is_none() {
-            let m = loop_dir.join("model.json");
-            model = m.exists().then_some(m);
+    let mut series: Vec<RateSeries> = a.rates.iter().map(|_| RateSeries::default()).collect();
+    let mut model: Option<PathBuf> = None;
+    let began = Instant::now();
+    for k in 0..blocks {
+        // Interleaved over the rates too: a change of the machine's load within the
+        // minute falls on every rate alike.
+        for (i, &rate) in a.rates.iter().enumerate() {
+            eprintln!(
+                "controller latency: block {}/{blocks} at {rate} Hz (references, then the loop, \
+                 {seconds} s each); {:.0} s so far",
+                k + 1,
+                began.elapsed().as_secs_f64()
+            );
+            let ticks = (seconds * rate).round().max(1.0) as u64;
+            let start = began.elapsed().as_secs_f64();
+            let refs = references(&me, rate, ticks, a.rt, layout.as_ref()).map_err(failed)?;
+            if refs.raw.is_empty() {
+                return Err(failed(format!("no raw round trip answered at {rate} Hz")));
+            }
+            let dir = a
+                .out
+                .join(format!("loop_{rate}hz"))
+                .join(format!("block_{k}"));
+            let summary = loop_run(
+                &me,
+                a,
+                rate,
+                seconds + WARM_UP_S,
+                &dir,
+                model.as_deref(),
+                k == 0 && i == 0 && !a.no_build,
+            )
+            .map_err(failed)?;
+            // Train once: every later block reuses the first one's model.
+            if model.is_none() {
+                let m = dir.join("model.json");
+                model = m.exists().then_some(m);
+            }
+            let loop_ticks = crate::summary::read_ticks(&dir).map_err(failed)?;
+            let counted = loop_ticks.iter().filter(|t| t.time >= WARM_UP_S);
+            let (mut s2c, mut ctl, mut rec) = (Vec::new(), Vec::new(), Vec::new());
+            for t in counted {
+                s2c.extend(t.latency_ns.map(|v| v.max(1)));
+                ctl.extend(t.controller_ns.map(|v| v.max(1)));
+                rec.extend(t.recognizer_ns.map(|v| v.max(1)));
+            }
+            let length = began.elapsed().as_secs_f64() - start;
+            let s = &mut series[i];
+            s.add_block(
+                vec![
+                    (latency_gate::report::RAW_ROUND_TRIP, refs.raw),
+                    (
+                        latency_gate::report::CALIBRATION_LOOP_CPU,
+                        refs.kernel_loop_cpu,
+                    ),
+                    (
+                        latency_gate::report::CALIBRATION_RECOGNIZER_CPU,
+                        refs.kernel_recognizer_cpu,
+                    ),
+                    (STAGES[0].name, s2c),
+                    (STAGES[1].name, ctl),
+                    (STAGES[2].name, rec),
+                ],
+                start,
+                length,
+                rate,
+            )
+            .map_err(failed)?;
+            s.raw_lost += refs.lost;
+            s.deadline_misses += summary["deadline_misses"].as_u64().unwrap_or(0);
+            s.ticks += summary["ticks"].as_u64().unwrap_or(0);
         }
-        eprintln!(
-            "controller latency: {rate} Hz: raw round trip again, {} s",
-            half as f64 / rate
-        );
-        let (after, after_intervals, after_lost) = raw_round_trip(&me, rate, half, a.rt, raw_cpu)?;
-        raw.add(&after)
-            .map_err(|e| format!("pooling the round trips: {e:?}"))?;
-        let offset = intervals.last().map_or(0.0, |(s, _)| s + 1.0);
-        intervals.extend(after_intervals.into_iter().map(|(s, h)| (s + offset, h)));
-        lost += after_lost;
-        if raw.is_empty() {
-            return Err(format!("no raw round trip answered at {rate} Hz"));
-        }
-        write_interval_log(
-            &a.out.join(format!("{REFERENCE}_{rate}hz.hlog")),
-            REFERENCE,
-            &intervals,
-        )?;
-        let mut stages = BTreeMap::new();
-        stages.insert(REFERENCE.to_string(), Percentiles::of(&raw));
-        for name in STAGES {
-            stages.insert(name.to_string(), stage_of(&summary, name, rate)?);
-        }
-        rates.push(RateFigures {
-            rate_hz: rate,
-            stages,
-            deadline_misses: summary["deadline_misses"].as_u64().unwrap_or(0),
-            ticks: summary["ticks"].as_u64().unwrap_or(0),
-            raw_lost: lost,
-        });
     }
+    let mut rates = Vec::new();
+    for (s, &rate) in series.into_iter().zip(&a.rates) {
+        for (name, intervals) in &s.intervals {
+            write_interval_log(
+                &a.out.join(format!("{name}_{rate}hz.hlog")),
+                name,
+                intervals,
+            )
+            .map_err(failed)?;
+        }
+        rates.push(s.figures(rate));
+    }
+    eprintln!(
+        "controller latency: measured in {:.0} s",
+        began.elapsed().as_secs_f64()
+    );
     let command: Vec<String> = std::env::args().skip(1).collect();
+    let pinning = layout.map_or(String::new(), |(l, r)| {
+        format!("plant, controller, raw round trip and loop-CPU kernel on {l}; recogniser and its kernel on {r}")
+    });
     let report = LatencyReport {
         format: FORMAT.into(),
         version: VERSION,
-        machine: Machine {
-            cpu: cpu_model(),
-            cores: std::thread::available_parallelism().map_or(0, |n| n.get()),
-        },
+        fingerprint: Fingerprint::of_this_machine(a.rt, pinning),
+        commit: commit(),
         date: utc_date(),
         command: format!("controller {}", command.join(" ")),
-        seconds: a.seconds,
-        realtime_scheduling: a.rt,
-        cpus: layout.map_or(String::new(), |(l, r)| {
-            format!("plant, controller and raw round trip on {l}; recogniser on {r}")
-        }),
+        mode: a.mode.name().into(),
+        block_seconds: seconds,
+        blocks_per_rate: blocks,
+        inject: a.inject.map_or(String::new(), |i| i.to_string()),
         note: String::new(),
         rates,
+        comparisons: Vec::new(),
     };
-    let path = a.out.join("latency.json");
-    std::fs::write(
-        &path,
-        serde_json::to_string_pretty(&report).unwrap_or_default() + "\n",
-    )
-    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    write_report(&a.out.join("latency.json"), &report)?;
     Ok(report)
 }
 
-pub fn latency(a: &LatencyArgs) -> Result<(), String> {
-    if !(a.factor.is_finite() && a.factor >= 1.0) {
-        return Err(format!("--factor {} must be at least 1", a.factor));
+fn write_report(path: &Path, report: &LatencyReport) -> Result<(), Failure> {
+    let text = serde_json::to_string_pretty(report)
+        .map_err(|e| failed(format!("cannot encode {}: {e}", path.display())))?;
+    std::fs::write(path, text + "\n")
+        .map_err(|e| failed(format!("cannot write {}: {e}", path.display())))
+}
+
+/// The gate of this run.
+fn gate(a: &LatencyArgs, widen: f64) -> Gate {
+    Gate {
+        level: a.level,
+        resamples: 4000,
+        seed: a.seed,
+        thresholds: THRESHOLDS,
+        gated: GATED.to_vec(),
+        widen,
     }
-    let measured = match &a.compare {
-        Some(p) => read_report(p).map_err(|e| e.to_string())?,
-        None => {
-            // Read the baseline first: a missing or broken one fails before minutes of
-            // measuring.
-            if !a.update_baseline {
-                read_report(&a.baseline).map_err(|e| e.to_string())?;
+}
+
+/// Compares `measured` with the baseline, prints the comparisons, draws the plots into
+/// `plots`; the regression, if any.
+fn judge(
+    a: &LatencyArgs,
+    measured: &mut LatencyReport,
+    baseline: &LatencyReport,
+    plots: &Path,
+) -> Result<(), Failure> {
+    let path = a.baseline.display().to_string();
+    let differences = measured.fingerprint.differences(&baseline.fingerprint);
+    let mut widen = 1.0;
+    if !differences.is_empty() {
+        let what = format!(
+            "{path}: measured on another machine ({}; this run vs the baseline)",
+            differences.join("; ")
+        );
+        match a.other_machine {
+            OtherMachine::Refuse => {
+                return Err(bad(format!(
+                    "{what}; refused (--other-machine refuse): write a baseline on this machine"
+                )))
             }
+            OtherMachine::Widen => {
+                widen = OTHER_MACHINE_WIDEN;
+                println!("note: {what}: every threshold widened ×{OTHER_MACHINE_WIDEN}");
+            }
+        }
+    }
+    if (measured.block_seconds - baseline.block_seconds).abs() > 1e-9 {
+        println!(
+            "note: blocks of {} s against the baseline's {} s: a block's percentiles depend on \
+             its length (p99.9 most); compare like with like",
+            measured.block_seconds, baseline.block_seconds
+        );
+    }
+    let gate = gate(a, widen);
+    let comparisons = latency_gate::compare(measured, baseline, &path, &gate).map_err(bad)?;
+    println!(
+        "stages against their references (the raw round trip; the kernel on the same CPU), \
+         this run / {path} (commit {}, {}):",
+        baseline.commit, baseline.date
+    );
+    for c in &comparisons {
+        let mark = match c.judgement.verdict {
+            Verdict::Regressed => "FAIL",
+            Verdict::RegressedUngated => "slow",
+            _ => "ok  ",
+        };
+        println!("  {mark} {c}");
+    }
+    if let Err(e) = draw_plots(plots, measured, baseline, &comparisons) {
+        eprintln!("controller latency: plots: {e}");
+    }
+    let failed: Vec<String> = latency_gate::regressions(&comparisons)
+        .iter()
+        .map(|c| c.to_string())
+        .collect();
+    measured.comparisons = comparisons.clone();
+    if failed.is_empty() {
+        println!("no latency regression");
+        Ok(())
+    } else {
+        Err(Failure::Regression(format!(
+            "latency regression in {} of {} comparisons: {}",
+            failed.len(),
+            comparisons.len(),
+            failed.join("; ")
+        )))
+    }
+}
+
+/// The percentile plots: per stage and rate, the stage and its reference, this run
+/// against the baseline (`percentiles_<stage>_<rate>hz.png`).
+fn draw_plots(
+    dir: &Path,
+    measured: &LatencyReport,
+    baseline: &LatencyReport,
+    comparisons: &[Comparison],
+) -> Result<(), String> {
+    for r in &measured.rates {
+        let Some(b) = baseline.rates.iter().find(|b| b.rate_hz == r.rate_hz) else {
+            continue;
+        };
+        for spec in &STAGES {
+            let change = comparisons
+                .iter()
+                .find(|c| {
+                    c.stage == spec.name
+                        && c.rate_hz == r.rate_hz
+                        && c.percentile == Percentile::P99
+                })
+                .map_or(String::new(), |c| {
+                    let i = c.judgement.interval;
+                    format!(
+                        " — p99 relative to {}: ×{:.2} [{:.2}, {:.2}], {}",
+                        spec.reference,
+                        i.estimate,
+                        i.lo,
+                        i.hi,
+                        c.judgement.verdict.word()
+                    )
+                });
+            let panel = |name: &str| teleop_plot::percentiles::Distribution {
+                title: format!("{name} at {} Hz", r.rate_hz),
+                series: vec![
+                    (
+                        format!("baseline ({}, {})", baseline.commit, baseline.date),
+                        b.curves.get(name).cloned().unwrap_or_default(),
+                    ),
+                    (
+                        format!("this run ({})", measured.commit),
+                        r.curves.get(name).cloned().unwrap_or_default(),
+                    ),
+                ],
+            };
+            let path = dir.join(format!("percentiles_{}_{}hz.png", spec.name, r.rate_hz));
+            teleop_plot::percentiles::plot_distributions(
+                &path,
+                &format!("{} at {} Hz{change}", spec.name, r.rate_hz),
+                &[panel(spec.name), panel(spec.reference)],
+            )
+            .map_err(|e| e.to_string())?;
+        }
+    }
+    Ok(())
+}
+
+pub fn latency(a: &LatencyArgs) -> Result<(), Failure> {
+    if !(a.level.is_finite() && a.level > 0.5 && a.level < 1.0) {
+        return Err(bad(format!(
+            "--level {} must be within 0.5 … 1 (exclusive)",
+            a.level
+        )));
+    }
+    // Read the baseline first: a missing or broken one fails before a minute of measuring.
+    let baseline = if a.update_baseline {
+        None
+    } else {
+        Some(latency_gate::read_report(&a.baseline).map_err(bad)?)
+    };
+    let (mut measured, plots) = match &a.compare {
+        Some(p) => {
+            let r = latency_gate::read_report(p).map_err(bad)?;
+            (r, p.parent().map_or(PathBuf::from("."), Path::to_path_buf))
+        }
+        None => {
             let r = measure(a)?;
             println!("figures written to {}", a.out.display());
-            r
+            (r, a.out.clone())
         }
     };
     print_figures(&measured);
-    if a.update_baseline {
+    let Some(baseline) = baseline else {
         let mut b = measured;
         b.note = format!(
-            "Baseline of `controller latency`: {} cores, {}; written by `{}` on {}. \
-             Compared as ratios to the raw round trip of the same run.",
-            b.machine.cores, b.machine.cpu, b.command, b.date
+            "Baseline of `controller latency`: {} cores, {}, kernel {}; written by `{}` on {} \
+             at commit {}. Stages are compared block by block relative to their references.",
+            b.fingerprint.cores,
+            b.fingerprint.cpu_model,
+            b.fingerprint.kernel,
+            b.command,
+            b.date,
+            b.commit
         );
-        std::fs::write(
-            &a.baseline,
-            serde_json::to_string_pretty(&b).unwrap_or_default() + "\n",
-        )
-        .map_err(|e| format!("cannot write {}: {e}", a.baseline.display()))?;
-        println!("baseline written to {}", a.baseline.display());
+        write_report(&a.baseline, &b)?;
+        latency_gate::append_history(&a.history, &b)
+            .map_err(|e| failed(format!("cannot append to {}: {e}", a.history.display())))?;
+        println!(
+            "baseline written to {}; history appended to {}",
+            a.baseline.display(),
+            a.history.display()
+        );
         return Ok(());
+    };
+    let verdict = judge(a, &mut measured, &baseline, &plots);
+    if a.compare.is_none() {
+        // latency.json keeps the comparisons of the run.
+        write_report(&a.out.join("latency.json"), &measured)?;
     }
-    let baseline = read_report(&a.baseline).map_err(|e| e.to_string())?;
-    let comparisons = compare(
-        &measured,
-        &baseline,
-        &a.baseline.display().to_string(),
-        a.factor,
-    )
-    .map_err(|e| e.to_string())?;
-    judge(&comparisons, &a.baseline)
+    verdict
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// A histogram of `n` values spread evenly over [lo, hi] µs plus a tail of `tail`
-    /// values at `tail_us` (which sets p99.9 when tail is 0.5 % of n).
-    fn synthetic(lo: f64, hi: f64, n: u64, tail_us: f64, tail: u64) -> Histogram<u64> {
-        let mut h = histogram();
-        for i in 0..n {
-            let v = lo + (hi - lo) * i as f64 / (n - 1) as f64;
-            h.record((v * 1000.0) as u64).unwrap();
-        }
-        for _ in 0..tail {
-            h.record((tail_us * 1000.0) as u64).unwrap();
-        }
-        h
-    }
-
-    /// A report at 1 kHz: the raw round trip, and every loop stage `scale` times it.
-    fn report(scale: f64) -> LatencyReport {
-        let raw = synthetic(10.0, 100.0, 10_000, 300.0, 50);
-        let stage = synthetic(10.0 * scale, 100.0 * scale, 10_000, 300.0 * scale, 50);
-        let mut stages = BTreeMap::new();
-        stages.insert(REFERENCE.to_string(), Percentiles::of(&raw));
-        for name in STAGES {
-            stages.insert(name.to_string(), Percentiles::of(&stage));
-        }
-        LatencyReport {
-            format: FORMAT.into(),
-            version: VERSION,
-            machine: Machine {
-                cpu: "test".into(),
-                cores: 2,
-            },
-            date: "2026-12-14".into(),
-            command: "test".into(),
-            seconds: 10.0,
-            realtime_scheduling: false,
-            cpus: String::new(),
-            note: String::new(),
-            rates: vec![RateFigures {
-                rate_hz: 1000.0,
-                stages,
-                deadline_misses: 0,
-                ticks: 10_000,
-                raw_lost: 0,
-            }],
-        }
-    }
-
     #[test]
-    fn percentiles_of_a_synthetic_histogram() {
-        let q = Percentiles::of(&synthetic(10.0, 100.0, 10_000, 300.0, 50));
-        // p99 of the even part (the tail is 0.5 %): about 99.5 % of the way up.
-        assert!((q.p99 - 99.5).abs() < 0.5, "{q:?}");
-        assert!((q.p999 - 300.0).abs() < 0.5, "{q:?}");
-        assert_eq!(q.count, 10_050);
-    }
-
-    #[test]
-    fn a_measurement_within_the_factor_passes_and_one_beyond_fails() {
-        let baseline = report(2.0);
-        // Twice as fast as the baseline, and a growth of 1.5× with factor 2: both pass.
-        for scale in [1.0, 3.0] {
-            let c = compare(&report(scale), &baseline, "b.json", 2.0).unwrap();
-            assert_eq!(c.len(), STAGES.len() * 2);
-            assert!(c.iter().all(|c| !c.regressed()), "{scale}: {c:?}");
-            assert!(judge(&c, Path::new("b.json")).is_ok());
-        }
-        // A stage 5 times slower relative to the same raw round trip: every one fails.
-        let c = compare(&report(10.0), &baseline, "b.json", 2.0).unwrap();
-        assert!(c.iter().all(Comparison::regressed));
-        let err = judge(&c, Path::new("b.json")).unwrap_err();
-        for needle in [
-            "sensor_to_command at 1000 Hz, p99:",
-            "p99.9",
-            "10.000×",
-            "baseline 2.000×",
-            "factor 2",
-            "limit 4.000×",
-        ] {
-            assert!(err.contains(needle), "{needle}: {err}");
-        }
-    }
-
-    #[test]
-    fn ratios_not_microseconds_are_compared() {
-        // The whole machine twice as slow (raw and stages alike): no regression.
-        let mut slow = report(2.0);
-        for q in slow.rates[0].stages.values_mut() {
-            q.p99 *= 2.0;
-            q.p999 *= 2.0;
-        }
-        let c = compare(&slow, &report(2.0), "b.json", 1.1).unwrap();
-        assert!(c.iter().all(|c| !c.regressed()), "{c:?}");
-        // Only p99.9 of one stage grew: exactly that comparison fails.
-        let mut tail = report(2.0);
-        tail.rates[0]
-            .stages
-            .get_mut("controller_compute")
-            .unwrap()
-            .p999 *= 3.0;
-        let c = compare(&tail, &report(2.0), "b.json", 2.0).unwrap();
-        let failed: Vec<_> = c.iter().filter(|c| c.regressed()).collect();
-        assert_eq!(failed.len(), 1);
-        assert_eq!(failed[0].stage, "controller_compute");
-        assert_eq!(failed[0].percentile, "p99.9");
-    }
-
-    #[test]
-    fn a_doctored_baseline_with_a_much_smaller_ratio_fails() {
-        let measured = report(2.0);
-        let mut doctored = report(2.0);
-        doctored.rates[0]
-            .stages
-            .get_mut("sensor_to_command")
-            .unwrap()
-            .p99 /= 10.0;
-        let c = compare(&measured, &doctored, "b.json", 2.0).unwrap();
-        let err = judge(&c, Path::new("b.json")).unwrap_err();
-        assert!(err.starts_with("latency regression in 1 of 6"), "{err}");
-        assert!(
-            err.contains("sensor_to_command at 1000 Hz, p99: 2.000×"),
-            "{err}"
-        );
-        assert!(err.contains("baseline 0.200×"), "{err}");
-    }
-
-    #[test]
-    fn missing_rates_and_stages_are_errors_not_passes() {
-        let mut other_rate = report(2.0);
-        other_rate.rates[0].rate_hz = 8000.0;
-        let e = compare(&other_rate, &report(2.0), "b.json", 2.0).unwrap_err();
-        assert!(
-            e.to_string().contains("b.json: no figures at 8000 Hz"),
-            "{e}"
-        );
-        let mut no_stage = report(2.0);
-        no_stage.rates[0].stages.remove("recognizer_compute");
-        let e = compare(&report(2.0), &no_stage, "b.json", 2.0).unwrap_err();
-        assert!(
-            e.to_string()
-                .contains("no stage recognizer_compute at 1000 Hz"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn malformed_and_missing_baselines_are_clear_errors() {
-        let dir = std::env::temp_dir().join(format!("latency-unit-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let e = read_report(&dir.join("absent.json")).unwrap_err();
-        assert!(matches!(e, ReportError::Read { .. }));
-        assert!(e.to_string().contains("absent.json"), "{e}");
-        let write = |name: &str, text: &str| {
-            let p = dir.join(name);
-            std::fs::write(&p, text).unwrap();
-            p
-        };
-        let e = read_report(&write("bad.json", "{ not json")).unwrap_err();
-        assert!(matches!(e, ReportError::Parse { .. }), "{e}");
-        assert!(
-            e.to_string().contains("bad.json: not a latency report"),
-            "{e}"
-        );
-        let e = read_report(&write("partial.json", r#"{"format": "teleop-latency"}"#)).unwrap_err();
-        assert!(e.to_string().contains("missing field"), "{e}");
-        let mut other = report(2.0);
-        other.version = 9;
-        let e =
-            read_report(&write("v9.json", &serde_json::to_string(&other).unwrap())).unwrap_err();
-        assert!(matches!(e, ReportError::Format { version: 9, .. }), "{e}");
-        let mut zero = report(2.0);
-        zero.rates[0].stages.get_mut(REFERENCE).unwrap().p99 = 0.0;
-        let e =
-            read_report(&write("zero.json", &serde_json::to_string(&zero).unwrap())).unwrap_err();
-        assert!(
-            e.to_string().contains("raw_round_trip at 1000 Hz: p99 = 0"),
-            "{e}"
-        );
-        // A good one round-trips.
-        let good = report(2.0);
-        let back =
-            read_report(&write("good.json", &serde_json::to_string(&good).unwrap())).unwrap();
-        assert_eq!(back, good);
-        let _ = std::fs::remove_dir_all(&dir);
+    fn the_calibration_kernel_is_a_fixed_finite_computation() {
+        let x = calibration_kernel(0.5);
+        assert!(x.is_finite());
+        assert_eq!(x, calibration_kernel(0.5));
+        assert!(time_kernel() >= 1);
     }
 
     #[test]
@@ -1009,5 +1016,12 @@ mod tests {
         assert_eq!(d.len(), 10, "{d}");
         let year: i32 = d[..4].parse().unwrap();
         assert!(year >= 2024, "{d}");
+    }
+
+    #[test]
+    fn exit_statuses_tell_a_regression_from_bad_input() {
+        assert_eq!(Failure::Regression(String::new()).code(), 1);
+        assert_eq!(Failure::BadInput(String::new()).code(), 2);
+        assert_eq!(Failure::Measurement(String::new()).code(), 3);
     }
 }

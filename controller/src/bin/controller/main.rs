@@ -36,13 +36,15 @@ enum Command {
     #[command(after_help = "Example:\n  \
         cargo run --release -p controller -- demo --duration 20 --assist adaptive --out out/demo")]
     Demo(demo::DemoArgs),
-    /// Run the latency benchmark and compare it with the baseline: at each rate the raw
-    /// iceoryx2 round trip and the loop in realtime (sensor-to-command, recogniser and
-    /// controller compute); writes HdrHistogram interval logs and latency.json, and fails
-    /// when a stage's p99 or p99.9 ratio to the raw round trip grew by more than --factor.
+    /// The latency regression gate: interleaved blocks of references (raw iceoryx2 round
+    /// trip, a CPU kernel on each CPU) and the loop in realtime; each stage relative to its
+    /// reference, compared with the baseline by a bootstrap interval and a noise
+    /// threshold. Writes interval logs, latency.json and percentile plots. Exit status 1:
+    /// a regression; 2: bad input (baseline version, missing rate or stage); 3: the
+    /// measurement failed. See docs/LATENCY.md.
     #[command(after_help = "Examples:\n  \
-        cargo run --release -p controller -- latency\n  \
-        cargo run --release -p controller -- latency --seconds 20 --update-baseline\n  \
+        cargo run --release -p controller -- latency                      # short mode, CI\n  \
+        cargo run --release -p controller -- latency --mode long --update-baseline\n  \
         controller latency --compare out/latency/latency.json --baseline docs/latency-baseline.json")]
     Latency(latency::LatencyArgs),
     /// The raw round trip's echo (started by `latency`).
@@ -101,6 +103,10 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+    /// Test only (`controller latency --inject`): a busy wait of this many µs added to
+    /// every tick's compute (inside its measured compute time).
+    #[arg(long, hide = true, default_value_t = 0)]
+    inject_busy_us: u64,
 }
 
 /// A builtin task name or a task file.
@@ -114,6 +120,7 @@ pub fn load_task(name: &str) -> Result<TaskDescription, String> {
 }
 
 fn run(a: &RunArgs) -> Result<(), String> {
+    shm_types::inject::set_busy_wait_us(a.inject_busy_us);
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("controller", list)?;
     }
@@ -176,7 +183,16 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(a) => run(&a),
         Command::Demo(a) => demo::demo(&a),
-        Command::Latency(a) => latency::latency(&a),
+        Command::Latency(a) => {
+            // Its own exit statuses: 1 a regression, 2 bad input, 3 a failed measurement.
+            return match latency::latency(&a) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("controller: error: {e}");
+                    ExitCode::from(e.code())
+                }
+            };
+        }
         Command::LatencyEcho(a) => latency::echo(&a),
     };
     match result {
