@@ -7,7 +7,9 @@
 //! worth a red build on a shared machine, however significant. A change whose interval
 //! excludes 1 but not the threshold band is reported as within the noise.
 
-use crate::stats::{bootstrap_ratio_of_medians, mann_whitney_p, Interval, Percentile};
+use crate::stats::{
+    bootstrap_ratio_of_quantile_ratios, mann_whitney_p, Interval, Pair, Percentile,
+};
 use serde::{Deserialize, Serialize};
 
 /// What a comparison concluded.
@@ -76,6 +78,10 @@ pub struct Gate {
     pub resamples: usize,
     /// Seed of the bootstrap (each comparison mixes in its index).
     pub seed: u64,
+    /// Which quantile over the blocks is compared: 0.5 the median; lower (0.25) looks at
+    /// the quieter blocks — the machine's load only ever adds latency, so a block it left
+    /// alone shows the code's own, while a slower code moves every block.
+    pub block_quantile: f64,
     /// The noise thresholds.
     pub thresholds: Thresholds,
     /// Percentiles whose regression fails the run; the others are reported only.
@@ -91,15 +97,27 @@ impl Gate {
         self.thresholds.get(p) * self.widen
     }
 
-    /// Judges one comparison: `current` and `baseline` are the normalised block
-    /// statistics (stage / reference, one per block) of percentile `p`; `index` makes the
-    /// bootstrap stream of each comparison its own.
-    pub fn judge(&self, current: &[f64], baseline: &[f64], p: Percentile, index: u64) -> Judgement {
+    /// Judges one comparison: `current` and `baseline` are the blocks of percentile `p`,
+    /// each (stage, its reference); `index` makes the bootstrap stream of each comparison
+    /// its own.
+    pub fn judge(
+        &self,
+        current: &[Pair],
+        baseline: &[Pair],
+        p: Percentile,
+        index: u64,
+    ) -> Judgement {
         let seed = self
             .seed
             .wrapping_add(index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let interval =
-            bootstrap_ratio_of_medians(current, baseline, self.level, self.resamples, seed);
+        let interval = bootstrap_ratio_of_quantile_ratios(
+            current,
+            baseline,
+            self.block_quantile,
+            self.level,
+            self.resamples,
+            seed,
+        );
         let threshold = self.threshold(p);
         let verdict = if interval.lo > 1.0 + threshold {
             if self.gated.contains(&p) {
@@ -117,20 +135,26 @@ impl Gate {
         Judgement {
             interval,
             threshold,
-            mann_whitney_p: mann_whitney_p(current, baseline),
+            mann_whitney_p: mann_whitney_p(&per_block(current), &per_block(baseline)),
             verdict,
         }
     }
 }
 
+/// Each block's stage / reference.
+fn per_block(blocks: &[Pair]) -> Vec<f64> {
+    blocks.iter().map(|b| b.0 / b.1).collect()
+}
+
 /// The outcome of one comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Judgement {
-    /// Ratio of medians (this run / baseline) and its interval.
+    /// The change (this run / baseline, see [`crate::stats::quantile_ratio`]) and its
+    /// interval.
     pub interval: Interval,
     /// The (widened) noise threshold applied.
     pub threshold: f64,
-    /// Mann-Whitney's two-sided p-value on the same block statistics (reported only).
+    /// Mann-Whitney's two-sided p-value on the blocks' stage / reference (reported only).
     pub mann_whitney_p: f64,
     /// The verdict.
     pub verdict: Verdict,
@@ -148,6 +172,7 @@ mod tests {
             level: 0.99,
             resamples: 2000,
             seed: 1,
+            block_quantile: 0.5,
             thresholds: Thresholds {
                 p50: 0.2,
                 p99: 0.25,
@@ -159,9 +184,14 @@ mod tests {
     }
 
     /// `n` block statistics around `centre` with a log-normal spread of `sigma`.
-    fn blocks(rng: &mut ChaCha8Rng, n: usize, centre: f64, sigma: f64) -> Vec<f64> {
+    fn blocks(rng: &mut ChaCha8Rng, n: usize, centre: f64, sigma: f64) -> Vec<Pair> {
         let d = LogNormal::new(centre.ln(), sigma).unwrap();
-        (0..n).map(|_| d.sample(rng)).collect()
+        (0..n).map(|_| (d.sample(rng), 1.0)).collect()
+    }
+
+    /// Blocks of a constant reference.
+    fn flat(v: &[f64]) -> Vec<Pair> {
+        v.iter().map(|&x| (x, 1.0)).collect()
     }
 
     #[test]
@@ -191,25 +221,64 @@ mod tests {
     }
 
     #[test]
+    fn the_lower_quartile_sees_through_stalled_blocks() {
+        // Half of this run's blocks hit by the machine's stalls (×10 tails, as on the VM
+        // under four parallel builds): the lower quartile over blocks judges the quiet
+        // half — no false alarm on unchanged code, and a 1.5-fold slowdown still caught.
+        let g = Gate {
+            block_quantile: 0.25,
+            ..gate()
+        };
+        let (mut flagged, mut false_alarms) = (0, 0);
+        for seed in 0..100u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let baseline = blocks(&mut rng, 24, 2.0, 0.08);
+            // The stalls hit the stage's tail only (the reference's half of the block was
+            // spared): the case a run-level ratio cannot cancel.
+            let stalled = |mut v: Vec<Pair>| {
+                for x in v.iter_mut().take(3) {
+                    x.0 *= 10.0;
+                }
+                v
+            };
+            let same = stalled(blocks(&mut rng, 6, 2.0, 0.08));
+            let slow = stalled(blocks(&mut rng, 6, 3.0, 0.08));
+            false_alarms += g
+                .judge(&same, &baseline, Percentile::P99, seed)
+                .verdict
+                .fails() as u32;
+            flagged += g
+                .judge(&slow, &baseline, Percentile::P99, seed)
+                .verdict
+                .fails() as u32;
+        }
+        assert_eq!(false_alarms, 0);
+        assert!(flagged >= 95, "{flagged} of 100");
+    }
+
+    #[test]
     fn small_significant_changes_are_within_the_noise_and_ungated_percentiles_do_not_fail() {
         let g = gate();
         let baseline: Vec<f64> = (0..20).map(|i| 1.0 + 0.001 * i as f64).collect();
         let ten_percent: Vec<f64> = baseline.iter().map(|x| x * 1.1).collect();
-        let j = g.judge(&ten_percent, &baseline, Percentile::P99, 0);
+        let j = g.judge(&flat(&ten_percent), &flat(&baseline), Percentile::P99, 0);
         assert_eq!(j.verdict, Verdict::WithinNoise, "{j:?}");
         let double: Vec<f64> = baseline.iter().map(|x| x * 2.0).collect();
         assert_eq!(
-            g.judge(&double, &baseline, Percentile::P50, 0).verdict,
+            g.judge(&flat(&double), &flat(&baseline), Percentile::P50, 0)
+                .verdict,
             Verdict::RegressedUngated
         );
         assert!(!Verdict::RegressedUngated.fails());
         let half: Vec<f64> = baseline.iter().map(|x| x * 0.5).collect();
         assert_eq!(
-            g.judge(&half, &baseline, Percentile::P99, 0).verdict,
+            g.judge(&flat(&half), &flat(&baseline), Percentile::P99, 0)
+                .verdict,
             Verdict::Improved
         );
         assert_eq!(
-            g.judge(&baseline, &baseline, Percentile::P99, 0).verdict,
+            g.judge(&flat(&baseline), &flat(&baseline), Percentile::P99, 0)
+                .verdict,
             Verdict::NoChange
         );
     }
@@ -220,11 +289,11 @@ mod tests {
         let baseline: Vec<f64> = (0..20).map(|i| 1.0 + 0.001 * i as f64).collect();
         let slow: Vec<f64> = baseline.iter().map(|x| x * 1.5).collect();
         assert!(g
-            .judge(&slow, &baseline, Percentile::P99, 0)
+            .judge(&flat(&slow), &flat(&baseline), Percentile::P99, 0)
             .verdict
             .fails());
         g.widen = 2.5;
-        let j = g.judge(&slow, &baseline, Percentile::P99, 0);
+        let j = g.judge(&flat(&slow), &flat(&baseline), Percentile::P99, 0);
         assert_eq!(j.verdict, Verdict::WithinNoise);
         assert!((j.threshold - 0.625).abs() < 1e-12);
     }

@@ -31,12 +31,19 @@ impl InjectStage {
 }
 
 /// A busy wait of `micros` µs in every tick of `stage`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Injection {
     /// Where.
     pub stage: InjectStage,
-    /// How long, µs.
-    pub micros: u64,
+    /// How long, µs (fractions allowed: a recogniser step takes about one).
+    pub micros: f64,
+}
+
+impl Injection {
+    /// How long, ns (what the processes' hidden `--inject-busy-ns` takes).
+    pub fn nanos(&self) -> u64 {
+        (self.micros * 1000.0).round() as u64
+    }
 }
 
 /// Why `--inject` was refused.
@@ -50,8 +57,8 @@ pub enum InjectError {
         "--inject: stage {0:?} is none of controller_compute, recognizer_compute, plant_publish"
     )]
     Stage(String),
-    /// MICROS is not a whole number from 1 to 10 000.
-    #[error("--inject: {0:?} µs is not a whole number from 1 to 10000")]
+    /// MICROS is not a number from 0.01 to 10 000.
+    #[error("--inject: {0:?} µs is not a number from 0.01 to 10000")]
     Micros(String),
 }
 
@@ -68,9 +75,9 @@ impl std::str::FromStr for Injection {
             .map(|(st, _)| *st)
             .ok_or_else(|| InjectError::Stage(stage.to_string()))?;
         let micros = micros
-            .parse::<u64>()
+            .parse::<f64>()
             .ok()
-            .filter(|m| (1..=10_000).contains(m))
+            .filter(|m| (0.01..=10_000.0).contains(m))
             .ok_or_else(|| InjectError::Micros(micros.to_string()))?;
         Ok(Injection { stage, micros })
     }
@@ -93,10 +100,15 @@ mod tests {
             i,
             Injection {
                 stage: InjectStage::PlantPublish,
-                micros: 40
+                micros: 40.0
             }
         );
         assert_eq!(i.to_string(), "plant_publish:40");
+        let r: Injection = "recognizer_compute:1.1".parse().unwrap();
+        assert_eq!(
+            (r.nanos(), r.to_string().as_str()),
+            (1100, "recognizer_compute:1.1")
+        );
         assert_eq!(
             "x".parse::<Injection>(),
             Err(InjectError::Shape("x".into()))
@@ -108,7 +120,8 @@ mod tests {
         for bad in [
             "controller_compute:0",
             "controller_compute:-1",
-            "controller_compute:1e3",
+            "controller_compute:NaN",
+            "controller_compute:2e4",
         ] {
             assert!(
                 matches!(bad.parse::<Injection>(), Err(InjectError::Micros(_))),

@@ -3,7 +3,7 @@
 
 use crate::fingerprint::Fingerprint;
 use crate::gate::{Gate, Judgement, Verdict};
-use crate::stats::{quantile_of_sorted, BlockStats, Percentile};
+use crate::stats::{quantile_of_sorted, BlockStats, Pair, Percentile};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -296,14 +296,23 @@ pub fn parse_report(text: &str, path: &str) -> Result<LatencyReport, ReportError
 /// The fewest blocks a comparison accepts on either side.
 pub const MIN_BLOCKS: usize = 3;
 
-/// The normalised block statistics (stage / reference, per block) of one stage and
-/// percentile at one rate; `what` names the report in errors.
+/// The blocks of one stage and percentile at one rate: per block, (the stage's
+/// percentile, its reference's same percentile); `what` names the report in errors.
+///
+/// Why the reference's same percentile, set against the stage's over the whole run
+/// ([`crate::stats::quantile_ratio`]) rather than block by block: a tail is set by when a
+/// neighbour preempts. When the machine stalls a whole run (on the VM under four parallel
+/// builds: every block's controller p99 155–224 µs against 10–12 µs quiet), the kernel's
+/// tail stalls with it (29–144 µs against 4 µs) and cancels it; its median (2.8 µs) would
+/// not. But within one block the reference's half and the loop's half are preempted at
+/// different moments, so a block-by-block ratio of tails doubles the noise (the baseline's
+/// block controller p99 / kernel p99 at 8 kHz spread 0.44–7.2).
 pub fn normalised(
     r: &RateFigures,
     spec: &StageSpec,
     p: Percentile,
     what: &str,
-) -> Result<Vec<f64>, ReportError> {
+) -> Result<Vec<Pair>, ReportError> {
     let missing = |detail: String| ReportError::Content {
         path: what.to_string(),
         detail,
@@ -324,7 +333,7 @@ pub fn normalised(
                     missing(format!("no stage {name} at {} Hz (block {k})", r.rate_hz))
                 })
             };
-            Ok(get(spec.name)?.get(p) / get(spec.reference)?.get(p))
+            Ok((get(spec.name)?.get(p), get(spec.reference)?.get(p)))
         })
         .collect()
 }
@@ -384,6 +393,9 @@ pub fn regressions(comparisons: &[Comparison]) -> Vec<&Comparison> {
         .collect()
 }
 
+/// The quantile over blocks of the history's figures (the gate's default).
+pub const HISTORY_QUANTILE: f64 = 0.25;
+
 /// One line of the baseline history: what a baseline said, small enough to keep them all.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HistoryLine {
@@ -397,8 +409,9 @@ pub struct HistoryLine {
     pub mode: String,
     /// Blocks per rate.
     pub blocks_per_rate: usize,
-    /// Per rate: pooled percentiles per series, and the median over blocks of each stage's
-    /// normalised percentile (stage / reference), the figure the gate compares.
+    /// Per rate: pooled percentiles per series, and each stage's
+    /// [`crate::stats::quantile_ratio`] per percentile (at [`HISTORY_QUANTILE`]), the
+    /// figure the gate compares.
     pub rates: Vec<HistoryRate>,
 }
 
@@ -409,7 +422,7 @@ pub struct HistoryRate {
     pub rate_hz: f64,
     /// Pooled, per series.
     pub stages: BTreeMap<String, Percentiles>,
-    /// Per stage, per percentile name: median over blocks of stage / reference.
+    /// Per stage, per percentile name: [`crate::stats::quantile_ratio`] of its blocks.
     pub normalised: BTreeMap<String, BTreeMap<String, f64>>,
 }
 
@@ -425,7 +438,10 @@ impl HistoryLine {
                     let mut per = BTreeMap::new();
                     for p in Percentile::ALL {
                         if let Ok(v) = normalised(r, spec, p, "") {
-                            per.insert(p.name().to_string(), crate::stats::median(&v));
+                            per.insert(
+                                p.name().to_string(),
+                                crate::stats::quantile_ratio(&v, HISTORY_QUANTILE),
+                            );
                         }
                     }
                     normalised_medians.insert(spec.name.to_string(), per);
@@ -471,6 +487,7 @@ pub(crate) mod tests {
             level: 0.99,
             resamples: 1000,
             seed: 3,
+            block_quantile: 0.5,
             thresholds: Thresholds {
                 p50: 0.25,
                 p99: 0.25,

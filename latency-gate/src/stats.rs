@@ -102,20 +102,28 @@ pub fn quantile_of_sorted<T: Copy>(sorted: &[T], q: f64) -> T {
 
 /// The median of values (the mean of the middle two for an even count); NaN when empty.
 pub fn median(values: &[f64]) -> f64 {
-    let mut v = values.to_vec();
-    median_in_place(&mut v)
+    quantile(values, 0.5)
 }
 
-fn median_in_place(v: &mut [f64]) -> f64 {
+/// The `q` quantile of values, interpolated linearly between order statistics (position
+/// `(n − 1) q`; 0.5 is the median); NaN when empty.
+pub fn quantile(values: &[f64], q: f64) -> f64 {
+    let mut v = values.to_vec();
+    quantile_in_place(&mut v, q)
+}
+
+fn quantile_in_place(v: &mut [f64], q: f64) -> f64 {
     let n = v.len();
     if n == 0 {
         return f64::NAN;
     }
     v.sort_unstable_by(f64::total_cmp);
-    if n % 2 == 1 {
-        v[n / 2]
+    let h = (n - 1) as f64 * q.clamp(0.0, 1.0);
+    let (lo, frac) = (h.floor() as usize, h - h.floor());
+    if lo + 1 < n {
+        v[lo] + frac * (v[lo + 1] - v[lo])
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        v[lo]
     }
 }
 
@@ -132,11 +140,8 @@ pub struct Interval {
     pub level: f64,
 }
 
-/// The ratio median(`current`) / median(`baseline`) with a percentile-bootstrap interval
-/// at `level`: `resamples` times, each sample is resampled with replacement on its own
-/// and the ratio of the medians taken; the interval is the central `level` of those
-/// ratios. `seed` makes it repeat exactly. Both samples must be non-empty and positive
-/// (the caller checks; a non-positive median gives a NaN or infinite ratio).
+/// The ratio median(`current`) / median(`baseline`) with a percentile-bootstrap interval;
+/// [`bootstrap_ratio_of_quantiles`] at 0.5.
 pub fn bootstrap_ratio_of_medians(
     current: &[f64],
     baseline: &[f64],
@@ -144,7 +149,23 @@ pub fn bootstrap_ratio_of_medians(
     resamples: usize,
     seed: u64,
 ) -> Interval {
-    let estimate = median(current) / median(baseline);
+    bootstrap_ratio_of_quantiles(current, baseline, 0.5, level, resamples, seed)
+}
+
+/// The ratio of the `q` quantiles, `current` over `baseline`, with a percentile-bootstrap
+/// interval at `level`: `resamples` times, each sample is resampled with replacement on
+/// its own and the ratio taken; the interval is the central `level` of those ratios.
+/// `seed` makes it repeat exactly. Both samples must be non-empty and positive (the
+/// caller checks; a non-positive quantile gives a NaN or infinite ratio).
+pub fn bootstrap_ratio_of_quantiles(
+    current: &[f64],
+    baseline: &[f64],
+    q: f64,
+    level: f64,
+    resamples: usize,
+    seed: u64,
+) -> Interval {
+    let estimate = quantile(current, q) / quantile(baseline, q);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut c = vec![0.0; current.len()];
     let mut b = vec![0.0; baseline.len()];
@@ -156,7 +177,64 @@ pub fn bootstrap_ratio_of_medians(
         for x in b.iter_mut() {
             *x = baseline[rng.random_range(0..baseline.len())];
         }
-        ratios.push(median_in_place(&mut c) / median_in_place(&mut b));
+        ratios.push(quantile_in_place(&mut c, q) / quantile_in_place(&mut b, q));
+    }
+    ratios.sort_unstable_by(f64::total_cmp);
+    let tail = (1.0 - level) / 2.0;
+    let (lo, hi) = if ratios.is_empty() {
+        (estimate, estimate)
+    } else {
+        (
+            quantile_of_sorted(&ratios, tail),
+            quantile_of_sorted(&ratios, 1.0 - tail),
+        )
+    };
+    Interval {
+        estimate,
+        lo,
+        hi,
+        level,
+    }
+}
+
+/// One block of a stage: (the stage's percentile, its reference's same percentile), µs.
+pub type Pair = (f64, f64);
+
+/// The `q` quantile over blocks of the stage divided by the `q` quantile over blocks of
+/// its reference: how many references one stage is, with the load of the run cancelled at
+/// the run's level rather than block by block.
+pub fn quantile_ratio(blocks: &[Pair], q: f64) -> f64 {
+    let stage: Vec<f64> = blocks.iter().map(|b| b.0).collect();
+    let reference: Vec<f64> = blocks.iter().map(|b| b.1).collect();
+    quantile(&stage, q) / quantile(&reference, q)
+}
+
+/// [`quantile_ratio`] of `current` over that of `baseline`, with a percentile-bootstrap
+/// interval at `level`: `resamples` times, each side's blocks are resampled with
+/// replacement on their own (a block's stage and reference stay together) and the ratio
+/// taken; the interval is the central `level` of those ratios. `seed` makes it repeat
+/// exactly. Both sides must be non-empty and positive.
+pub fn bootstrap_ratio_of_quantile_ratios(
+    current: &[Pair],
+    baseline: &[Pair],
+    q: f64,
+    level: f64,
+    resamples: usize,
+    seed: u64,
+) -> Interval {
+    let estimate = quantile_ratio(current, q) / quantile_ratio(baseline, q);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut c = vec![(0.0, 0.0); current.len()];
+    let mut b = vec![(0.0, 0.0); baseline.len()];
+    let mut ratios = Vec::with_capacity(resamples);
+    for _ in 0..resamples {
+        for x in c.iter_mut() {
+            *x = current[rng.random_range(0..current.len())];
+        }
+        for x in b.iter_mut() {
+            *x = baseline[rng.random_range(0..baseline.len())];
+        }
+        ratios.push(quantile_ratio(&c, q) / quantile_ratio(&b, q));
     }
     ratios.sort_unstable_by(f64::total_cmp);
     let tail = (1.0 - level) / 2.0;
@@ -242,6 +320,9 @@ mod tests {
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
         assert!(median(&[]).is_nan());
+        assert_eq!(quantile(&[4.0, 1.0, 2.0, 3.0, 5.0], 0.25), 2.0);
+        assert_eq!(quantile(&[1.0, 2.0], 0.25), 1.25);
+        assert_eq!(quantile(&[7.0], 0.1), 7.0);
     }
 
     #[test]
@@ -255,6 +336,22 @@ mod tests {
         // A narrower level gives a narrower interval.
         let y = bootstrap_ratio_of_medians(&c, &b, 0.5, 2000, 7);
         assert!(y.hi - y.lo < x.hi - x.lo);
+    }
+
+    #[test]
+    fn quantile_ratios_cancel_a_load_shared_by_stage_and_reference() {
+        let quiet: Vec<Pair> = (0..8).map(|i| (10.0 + i as f64 * 0.1, 4.0)).collect();
+        // The same code on a run the machine stalled throughout: stage and reference
+        // tails both ten times longer.
+        let stalled: Vec<Pair> = quiet.iter().map(|b| (b.0 * 10.0, b.1 * 10.0)).collect();
+        let x = bootstrap_ratio_of_quantile_ratios(&stalled, &quiet, 0.25, 0.99, 1000, 1);
+        assert!(
+            (x.estimate - 1.0).abs() < 1e-12 && x.lo < 1.05 && x.hi > 0.95,
+            "{x:?}"
+        );
+        let slower: Vec<Pair> = quiet.iter().map(|b| (b.0 * 1.5, b.1)).collect();
+        let y = bootstrap_ratio_of_quantile_ratios(&slower, &quiet, 0.25, 0.99, 1000, 1);
+        assert!((y.estimate - 1.5).abs() < 1e-12 && y.lo > 1.4, "{y:?}");
     }
 
     #[test]

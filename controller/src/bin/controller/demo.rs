@@ -308,7 +308,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     };
     let inject = |stage: latency_gate::InjectStage| -> Vec<String> {
         match a.inject {
-            Some(i) if i.stage == stage => vec!["--inject-busy-us".into(), i.micros.to_string()],
+            Some(i) if i.stage == stage => vec!["--inject-busy-ns".into(), i.nanos().to_string()],
             _ => vec![],
         }
     };

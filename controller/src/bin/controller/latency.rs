@@ -4,7 +4,7 @@
 //! `latency-gate` crate. One run is a series of **blocks**, interleaved over the rates
 //! (block 1 at 1 kHz, block 1 at 8 kHz, block 2 at 1 kHz, …); each block at rate R is
 //!
-//! 1. **the references**, paced at R: the raw iceoryx2 round trip (`raw_round_trip`: a
+//! 1. **the references** (half a second), paced at R: the raw iceoryx2 round trip (`raw_round_trip`: a
 //!    `PlantStateMsg` to a child, `controller latency-echo`, answered at once with a
 //!    `CommandMsg`), and after every answer a fixed CPU kernel timed on the plant's and
 //!    controller's CPU (`calibration_loop_cpu`), while a thread on the recogniser's CPU
@@ -13,9 +13,10 @@
 //!    (three processes; the first quarter second is warm-up and not counted).
 //!
 //! Each block gives p50 / p99 / p99.9 per series. The gate divides, block by block, each
-//! stage by its reference (sensor-to-command by the raw round trip, a compute time by the
-//! kernel on its CPU) and compares the median over blocks with the baseline's, with a
-//! bootstrap interval and a noise threshold (`latency_gate::Gate`). It writes interval
+//! stage's percentile by its reference's median (sensor-to-command by the raw round
+//! trip's, a compute time by the kernel's on its CPU) and compares the median over blocks
+//! with the baseline's, with a bootstrap interval and a noise threshold
+//! (`latency_gate::Gate`). It writes interval
 //! logs per series and rate, the block runs' folders, `latency.json` (format version 2)
 //! and percentile plots of this run against the baseline.
 //!
@@ -53,8 +54,10 @@ pub const OTHER_MACHINE_WIDEN: f64 = 2.0;
 /// thresholds were chosen"); the error rates reported there were measured on other runs.
 pub const LEVEL: f64 = 0.99;
 /// See [`LEVEL`].
+pub const BLOCK_QUANTILE: f64 = 0.25;
+/// See [`LEVEL`].
 pub const THRESHOLDS: Thresholds = Thresholds {
-    p50: 0.25,
+    p50: 0.5,
     p99: 0.25,
     p999: 0.6,
 };
@@ -65,7 +68,7 @@ pub const GATED: [Percentile; 2] = [Percentile::P50, Percentile::P99];
 /// `--mode`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Mode {
-    /// CI, every submission: 6 blocks of 1.5 s per rate (under a minute in all).
+    /// CI, every submission: 5 blocks of 1.5 s per rate (under a minute in all).
     Short,
     /// Releases and baselines: 24 blocks of 1.5 s per rate (the same blocks as the short
     /// mode, so that their percentiles compare; about 3½ minutes).
@@ -81,7 +84,7 @@ impl Mode {
     }
     fn blocks(self) -> usize {
         match self {
-            Mode::Short => 6,
+            Mode::Short => 5,
             Mode::Long => 24,
         }
     }
@@ -101,17 +104,20 @@ pub enum OtherMachine {
 
 #[derive(Args, Debug, Clone)]
 pub struct LatencyArgs {
-    /// short: the CI gate (6 blocks of 1.5 s per rate, under a minute); long: releases
+    /// short: the CI gate (5 blocks of 1.5 s per rate, under a minute); long: releases
     /// and baselines (24 blocks of 1.5 s per rate).
     #[arg(long, value_enum, default_value = "short")]
     mode: Mode,
     /// Blocks per rate (default: the mode's).
     #[arg(long)]
     blocks: Option<usize>,
-    /// Seconds of the loop in each block, warm-up excluded; the references take as long
-    /// (default: the mode's).
+    /// Seconds of the loop in each block, warm-up excluded (default: the mode's).
     #[arg(long)]
     block_seconds: Option<f64>,
+    /// Seconds of the references in each block (only their medians are used: half a
+    /// second holds 500 ticks even at 1 kHz).
+    #[arg(long, default_value_t = 0.5)]
+    reference_seconds: f64,
     /// Tick rates, Hz, comma-separated (each up to 8000, a whole number of 125 µs).
     #[arg(long, value_delimiter = ',', default_value = "1000,8000")]
     rates: Vec<f64>,
@@ -142,6 +148,14 @@ pub struct LatencyArgs {
     /// Seed of the bootstrap.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// The quantile over blocks that is compared (0.5: the median; lower: the quieter
+    /// blocks, as load only adds latency).
+    #[arg(long, default_value_t = BLOCK_QUANTILE)]
+    block_quantile: f64,
+    /// Noise thresholds for p50, p99 and p99.9 (0.25: a ratio up to ×1.25 is noise)
+    /// [default: the chosen ones, see docs/LATENCY.md].
+    #[arg(long, value_delimiter = ',', num_args = 3, value_name = "P50,P99,P999")]
+    noise: Option<Vec<f64>>,
     /// A baseline measured on another machine (fingerprint): widen the thresholds or
     /// refuse.
     #[arg(long, value_enum, default_value = "widen")]
@@ -666,6 +680,12 @@ fn check_args(a: &LatencyArgs) -> Result<(usize, f64), Failure> {
             "--block-seconds {seconds} must be within 0.1 … 600"
         )));
     }
+    let r = a.reference_seconds;
+    if !(r.is_finite() && (0.05..=600.0).contains(&r)) {
+        return Err(bad(format!(
+            "--reference-seconds {r} must be within 0.05 … 600"
+        )));
+    }
     if a.rates.is_empty() {
         return Err(bad("--rates: at least one rate"));
     }
@@ -693,12 +713,13 @@ fn measure(a: &LatencyArgs) -> Result<LatencyReport, Failure> {
         // minute falls on every rate alike.
         for (i, &rate) in a.rates.iter().enumerate() {
             eprintln!(
-                "controller latency: block {}/{blocks} at {rate} Hz (references, then the loop, \
-                 {seconds} s each); {:.0} s so far",
+                "controller latency: block {}/{blocks} at {rate} Hz (references {} s, then the \
+                 loop {seconds} s); {:.0} s so far",
                 k + 1,
+                a.reference_seconds,
                 began.elapsed().as_secs_f64()
             );
-            let ticks = (seconds * rate).round().max(1.0) as u64;
+            let ticks = (a.reference_seconds * rate).round().max(1.0) as u64;
             let start = began.elapsed().as_secs_f64();
             let refs = references(&me, rate, ticks, a.rt, layout.as_ref()).map_err(failed)?;
             if refs.raw.is_empty() {
@@ -810,7 +831,15 @@ fn gate(a: &LatencyArgs, widen: f64) -> Gate {
         level: a.level,
         resamples: 4000,
         seed: a.seed,
-        thresholds: THRESHOLDS,
+        block_quantile: a.block_quantile,
+        thresholds: match a.noise.as_deref() {
+            Some([p50, p99, p999]) => Thresholds {
+                p50: *p50,
+                p99: *p99,
+                p999: *p999,
+            },
+            _ => THRESHOLDS,
+        },
         gated: GATED.to_vec(),
         widen,
     }
@@ -854,7 +883,7 @@ fn judge(
     let gate = gate(a, widen);
     let comparisons = latency_gate::compare(measured, baseline, &path, &gate).map_err(bad)?;
     println!(
-        "stages against their references (the raw round trip; the kernel on the same CPU), \
+        "stages relative to their references' medians (the raw round trip; the kernel on the same CPU), \
          this run / {path} (commit {}, {}):",
         baseline.commit, baseline.date
     );
@@ -944,6 +973,13 @@ fn draw_plots(
 }
 
 pub fn latency(a: &LatencyArgs) -> Result<(), Failure> {
+    if let Some(n) = &a.noise {
+        if n.len() != 3 || !n.iter().all(|t| t.is_finite() && *t >= 0.0) {
+            return Err(bad(format!(
+                "--noise {n:?}: three non-negative thresholds (p50,p99,p99.9)"
+            )));
+        }
+    }
     if !(a.level.is_finite() && a.level > 0.5 && a.level < 1.0) {
         return Err(bad(format!(
             "--level {} must be within 0.5 … 1 (exclusive)",

@@ -103,10 +103,10 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
-    /// Test only (`controller latency --inject`): a busy wait of this many µs added to
+    /// Test only (`controller latency --inject`): a busy wait of this many ns added to
     /// every tick's compute (inside its measured compute time).
     #[arg(long, hide = true, default_value_t = 0)]
-    inject_busy_us: u64,
+    inject_busy_ns: u64,
 }
 
 /// A builtin task name or a task file.
@@ -120,7 +120,7 @@ pub fn load_task(name: &str) -> Result<TaskDescription, String> {
 }
 
 fn run(a: &RunArgs) -> Result<(), String> {
-    shm_types::inject::set_busy_wait_us(a.inject_busy_us);
+    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("controller", list)?;
     }
