@@ -162,10 +162,10 @@ struct RunArgs {
     /// Foxglove and by `plant-sim replay` and `teleop-plot`.
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
-    /// Test only (`controller latency --inject`): a busy wait of this many µs added to
+    /// Test only (`controller latency --inject`): a busy wait of this many ns added to
     /// every tick's publish (after the state's publication time is taken).
     #[arg(long, hide = true, default_value_t = 0)]
-    inject_busy_us: u64,
+    inject_busy_ns: u64,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -422,7 +422,7 @@ fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
 }
 
 fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
-    shm_types::inject::set_busy_wait_us(args.inject_busy_us);
+    shm_types::inject::set_busy_wait_ns(args.inject_busy_ns);
     let usage = SynthCommandError::Usage;
     if let Some(list) = &args.cpu {
         // First, so that the recorder thread started later shares the pinning.

@@ -76,10 +76,10 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
-    /// Test only (`controller latency --inject`): a busy wait of this many µs added to
+    /// Test only (`controller latency --inject`): a busy wait of this many ns added to
     /// every tick's compute (inside its measured compute time).
     #[arg(long, hide = true, default_value_t = 0)]
-    inject_busy_us: u64,
+    inject_busy_ns: u64,
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -92,7 +92,7 @@ enum ClockArg {
 }
 
 fn run_process(a: &RunArgs) -> Result<(), String> {
-    shm_types::inject::set_busy_wait_us(a.inject_busy_us);
+    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     use recognizer::process::{self, RecognizerLoop};
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("recognizer", list)?;

@@ -1,6 +1,6 @@
 //! A test-only slowdown: a busy wait added to one stage's work in each tick, so that the
 //! latency gate (`controller latency --inject STAGE:MICROS`) can show it catches a real
-//! slowdown. Each process sets it once from its hidden `--inject-busy-us` flag; the tick
+//! slowdown. Each process sets it once from its hidden `--inject-busy-ns` flag; the tick
 //! calls [`busy_wait`] at the one place its stage's time is measured. Zero (the default)
 //! costs one relaxed atomic load per tick.
 
@@ -8,9 +8,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 static BUSY_NS: AtomicU64 = AtomicU64::new(0);
 
-/// Sets this process's injected busy wait, µs (0: none). Not for production use.
-pub fn set_busy_wait_us(micros: u64) {
-    BUSY_NS.store(micros.saturating_mul(1000), Ordering::Relaxed);
+/// Sets this process's injected busy wait, ns (0: none). Not for production use.
+pub fn set_busy_wait_ns(nanos: u64) {
+    BUSY_NS.store(nanos, Ordering::Relaxed);
 }
 
 /// The injected busy wait, ns.
@@ -41,12 +41,12 @@ mod tests {
         let t = crate::rt::monotonic_ns();
         busy_wait();
         let none = crate::rt::monotonic_ns() - t;
-        set_busy_wait_us(200);
+        set_busy_wait_ns(200_000);
         assert_eq!(busy_wait_ns(), 200_000);
         let t = crate::rt::monotonic_ns();
         busy_wait();
         let waited = crate::rt::monotonic_ns() - t;
-        set_busy_wait_us(0);
+        set_busy_wait_ns(0);
         assert!(waited >= 200_000, "{waited} ns");
         assert!(none < 200_000, "{none} ns");
     }
