@@ -8,7 +8,9 @@
 #   scripts/latency-error-rates.sh inject 20 out/rates controller_compute:10 recognizer_compute:1 plant_publish:44
 #
 # Injections rotate over the STAGE:MICROS given. Extra `controller latency` arguments go
-# in LATENCY_ARGS (e.g. LATENCY_ARGS="--mode long").
+# in LATENCY_ARGS (e.g. LATENCY_ARGS="--baseline my-baseline.json"). LATENCY_BIN_DIR runs
+# copies of the three binaries from there (so that a build meanwhile does not swap them
+# under a running campaign); without it they are built and run from target/release.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 kind=${1:?unchanged or inject}
@@ -20,8 +22,12 @@ if [[ $kind == inject && ${#injections[@]} -eq 0 ]]; then
   echo "inject: give at least one STAGE:MICROS" >&2
   exit 2
 fi
-cargo build --release -q -p controller -p plant-sim -p recognizer
-bin=target/release/controller
+bin_dir=${LATENCY_BIN_DIR:-}
+if [[ -z $bin_dir ]]; then
+  cargo build --release -q -p controller -p plant-sim -p recognizer
+  bin_dir=target/release
+fi
+bin=$bin_dir/controller
 mkdir -p "$out"
 tally="$out/$kind.tsv"
 printf 'run\tinject\texit\tseconds\tload\tfailed\n' >"$tally"
@@ -37,7 +43,7 @@ for ((n = 1; n <= runs; n++)); do
   start=$(date +%s)
   set +e
   # shellcheck disable=SC2086
-  "$bin" latency --no-build --out "$dir" "${inject[@]}" ${LATENCY_ARGS:-} >"$dir.stdout" 2>"$dir.stderr"
+  "$bin" latency --no-build --bin-dir "$bin_dir" --out "$dir" "${inject[@]}" ${LATENCY_ARGS:-} >"$dir.stdout" 2>"$dir.stderr"
   code=$?
   set -e
   seconds=$(($(date +%s) - start))
