@@ -16,3 +16,8 @@ else
   cargo test --release --workspace --no-fail-fast
 fi
 cargo test --release --workspace --doc
+
+# The latency gate's short mode (docs/LATENCY.md): under a minute, against the baseline in
+# the repository; exit 1 on a regression, 2 on a bad baseline. On another machine than the
+# baseline's it says so and widens its thresholds ×2.
+cargo run --release -q -p controller -- latency --out target/latency-ci

@@ -198,7 +198,8 @@ fn a_short_run_writes_blocks_a_baseline_and_its_history_and_the_comparison_judge
     }
 
     // A doctored baseline whose controller computed three times faster, relative to the
-    // kernel: this run's controller_compute regressed (exit 1), and the message says where.
+    // kernel: this run's controller_compute regressed (exit 1), and the message says where
+    // and by how much.
     let mut doctored = b.clone();
     for block in doctored["rates"][0]["blocks"].as_array_mut().unwrap() {
         let s = &mut block["controller_compute"];
@@ -209,10 +210,13 @@ fn a_short_run_writes_blocks_a_baseline_and_its_history_and_the_comparison_judge
     let failed = compare(&write("doctored.json", &doctored), &[]);
     assert_eq!(failed.status.code(), Some(1), "{}", text(&failed));
     let msg = String::from_utf8_lossy(&failed.stderr);
+    // (p50 for certain; p99 too unless three blocks' references spread its interval below
+    // the threshold.)
     for needle in [
-        "latency regression in 2 of 9 comparisons",
-        "controller_compute at 1000 Hz, p99 (relative to calibration_loop_cpu): ×3.000 [",
-        "threshold ×1.250: REGRESSED",
+        "latency regression in ",
+        " of 9 comparisons: controller_compute at 1000 Hz, p50 (relative to \
+         calibration_loop_cpu): ×3.000 [",
+        "threshold ×1.500: REGRESSED",
     ] {
         assert!(msg.contains(needle), "{needle}: {msg}");
     }

@@ -110,7 +110,8 @@ pub enum CpusArg {
 /// interrupt, which on the 2-vCPU development VM cost 40–50 µs each way: with the two on
 /// different CPUs the loop's median sensor-to-command was 104 µs at 1 kHz, on the same
 /// CPU 26–28 µs, and at 8 kHz deadline misses fell from 15–18 % to 0.3–0.4 % of the ticks
-/// (README, "Latency"). The recogniser, which must not delay that path, goes elsewhere.
+/// (docs/LATENCY.md, "Earlier latency figures"). The recogniser, which must not delay that
+/// path, goes elsewhere.
 /// On a machine with isolated cores for each process one would rather pin each to its own
 /// (`--cpu` of each process).
 pub fn cpu_layout(cpus: CpusArg, realtime: bool) -> Option<(String, String)> {
