@@ -690,9 +690,7 @@ fn check_args(a: &LatencyArgs) -> Result<(usize, f64), Failure> {
         return Err(bad("--rates: at least one rate"));
     }
     for &r in &a.rates {
-        if !(r.is_finite() && (1.0..=8000.0).contains(&r)) {
-            return Err(bad(format!("--rates: {r} Hz must be within 1 … 8000")));
-        }
+        shm_types::budget::check_rate("--rates", r).map_err(bad)?;
     }
     Ok((blocks, seconds))
 }
