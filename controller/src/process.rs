@@ -307,6 +307,7 @@ impl ControllerLoop {
         if msg.mode == command_mode::HALT {
             self.counters.halts_sent += 1;
         }
+        shm_types::inject::busy_wait();
         msg.send_ns = rt::monotonic_ns();
         if !self.lockstep && msg.send_ns - receive_ns > self.budget.ns(state.period) {
             self.counters.budget_overruns += 1;

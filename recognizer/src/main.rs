@@ -81,6 +81,10 @@ struct RunArgs {
     /// over the budget is counted; lockstep has no deadline).
     #[arg(long, default_value_t = shm_types::budget::Budget::DEFAULT_FRACTION)]
     budget: f64,
+    /// Test only (`controller latency --inject`): a busy wait of this many ns added to
+    /// every tick's compute (inside its measured compute time).
+    #[arg(long, hide = true, default_value_t = 0)]
+    inject_busy_ns: u64,
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -93,6 +97,7 @@ enum ClockArg {
 }
 
 fn run_process(a: &RunArgs) -> Result<(), String> {
+    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     use recognizer::process::{self, RecognizerLoop};
     if let Some(list) = &a.cpu {
         shm_types::rt::pin_process("recognizer", list)?;

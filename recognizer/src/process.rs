@@ -350,6 +350,7 @@ impl RecognizerLoop {
             0.0
         };
         m.previous_work_ns = self.previous_work_ns;
+        shm_types::inject::busy_wait();
         let now = rt::monotonic_ns();
         m.deadline_met = (now <= budget_end) as u32;
         if m.deadline_met == 0 {

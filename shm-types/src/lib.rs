@@ -31,6 +31,7 @@
 pub mod alloc_counter;
 pub mod arm;
 pub mod budget;
+pub mod inject;
 pub mod kinematics;
 pub mod messages;
 pub mod rt;

@@ -83,6 +83,13 @@ pub struct DemoArgs {
     /// Do not record the run.
     #[arg(long, conflicts_with = "record")]
     no_record: bool,
+    /// Do not draw the run folder's plots (the latency benchmark's blocks).
+    #[arg(long)]
+    no_plots: bool,
+    /// Test only (`controller latency --inject`): a busy wait of MICROS µs in every tick of
+    /// controller_compute, recognizer_compute or plant_publish.
+    #[arg(long, hide = true, value_name = "STAGE:MICROS")]
+    inject: Option<latency_gate::Injection>,
 }
 
 /// `controller demo --cpus`.
@@ -103,7 +110,8 @@ pub enum CpusArg {
 /// interrupt, which on the 2-vCPU development VM cost 40–50 µs each way: with the two on
 /// different CPUs the loop's median sensor-to-command was 104 µs at 1 kHz, on the same
 /// CPU 26–28 µs, and at 8 kHz deadline misses fell from 15–18 % to 0.3–0.4 % of the ticks
-/// (README, "Latency"). The recogniser, which must not delay that path, goes elsewhere.
+/// (docs/LATENCY.md, "Earlier latency figures"). The recogniser, which must not delay that
+/// path, goes elsewhere.
 /// On a machine with isolated cores for each process one would rather pin each to its own
 /// (`--cpu` of each process).
 pub fn cpu_layout(cpus: CpusArg, realtime: bool) -> Option<(String, String)> {
@@ -300,6 +308,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         Some((l, r)) => (vec!["--cpu", l], vec!["--cpu", r]),
         None => (vec![], vec![]),
     };
+    let inject = |stage: latency_gate::InjectStage| -> Vec<String> {
+        match a.inject {
+            Some(i) if i.stage == stage => vec!["--inject-busy-ns".into(), i.nanos().to_string()],
+            _ => vec![],
+        }
+    };
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
@@ -310,7 +324,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     rec.args(["run", "--prefix", &prefix, "--clock", clock, "--model"])
         .arg(&model)
         .args(rt_flag)
-        .args(&recognizer_cpu);
+        .args(&recognizer_cpu)
+        .args(inject(latency_gate::InjectStage::RecognizerCompute));
     rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
     children.0.push((
         "recognizer".into(),
@@ -321,7 +336,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     ctl.args([
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
-    ctl.args(rt_flag).args(&loop_cpu);
+    ctl.args(rt_flag)
+        .args(&loop_cpu)
+        .args(inject(latency_gate::InjectStage::ControllerCompute));
     if let Some(c) = &a.config {
         ctl.arg("--config").arg(c);
     }
@@ -341,7 +358,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if a.deviation != "none" {
         plant.arg("--deviation").arg(&a.deviation);
     }
-    plant.arg("--out").arg(out).args(rt_flag).args(&loop_cpu);
+    plant
+        .arg("--out")
+        .arg(out)
+        .args(rt_flag)
+        .args(&loop_cpu)
+        .args(inject(latency_gate::InjectStage::PlantPublish));
     if !a.no_record {
         let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
         plant.arg("--record").arg(file);
@@ -399,16 +421,18 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     s.model = Some(model.display().to_string());
     s.cpus = layout;
     summary::write_run_folder(out, &s)?;
-    let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
-        .iter()
-        .map(|t| teleop_plot::run::RunTick {
-            time: t.time,
-            tool: t.tool,
-            sub_task: t.sub_task,
-            probs: t.probs,
-        })
-        .collect();
-    teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
+    if !a.no_plots {
+        let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
+            .iter()
+            .map(|t| teleop_plot::run::RunTick {
+                time: t.time,
+                tool: t.tool,
+                sub_task: t.sub_task,
+                probs: t.probs,
+            })
+            .collect();
+        teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
+    }
     if a.json {
         println!(
             "{}",
