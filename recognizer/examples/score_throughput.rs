@@ -1,4 +1,4 @@
-//! Times `Hmm::log_likelihood` over the model and sequences of a JSON file written by
+//! Times `Hmm::log_likelihoods` (what `recognizer hmm score` runs) over the model and sequences of a JSON file written by
 //! `benches/hmmlearn_compare.py` (the same data hmmlearn was timed on), and checks that
 //! the total log-likelihood agrees with hmmlearn's. Prints JSON:
 //! `{"median_ns_per_symbol": …, "total": …}`.
@@ -48,12 +48,13 @@ fn main() {
         })
         .collect();
     let symbols: usize = seqs.iter().map(Vec::len).sum();
+    let refs: Vec<&[usize]> = seqs.iter().map(Vec::as_slice).collect();
     let repeats = doc["repeats"].as_u64().unwrap_or(7) as usize;
     let mut times = Vec::new();
     let mut total = 0.0;
     for _ in 0..repeats {
         let t0 = Instant::now();
-        total = seqs.iter().map(|s| hmm.log_likelihood(s)).sum::<f64>();
+        total = hmm.log_likelihoods(&refs).iter().sum::<f64>();
         times.push(t0.elapsed().as_secs_f64());
     }
     times.sort_by(f64::total_cmp);

@@ -26,8 +26,11 @@
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
 //! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
 //!   state over iceoryx2, overruns counted and skipped.
-//! - [`data`], [`model`], [`pipeline`] — CSV datasets, JSON model files, and the training
+//! - [`data`], [`model`], [`obs`], [`pipeline`] — CSV datasets, JSON model files, observation
+//!   files (a typed streaming parser), and the training
 //!   and evaluation that the `recognizer` command runs.
+//! - [`select`] — the presets (`paper`, and the project's best for gestemes and for
+//!   tasks) and model selection by cross-validation over the training sequences.
 //!
 //! The per-symbol path ([`lhmm::OnlineLhmm::push_sample`]) does no heap allocation after
 //! construction and costs O(K·N²) for K gestemes of N states.
@@ -55,6 +58,8 @@ pub mod features;
 pub mod hmm;
 pub mod lhmm;
 pub mod model;
+pub mod obs;
 pub mod pipeline;
 pub mod process;
+pub mod select;
 pub mod task;

@@ -2,13 +2,14 @@
 //! loop, the real-time process).
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use recognizer::bank::{BankConfig, Init, RestartMode};
+use recognizer::bank::{Init, RestartMode};
 use recognizer::cusum::CusumConfig;
 use recognizer::data::Dataset;
-use recognizer::features::{Features, FrontEndConfig, Kind};
+use recognizer::features::{Features, Kind};
 use recognizer::hmm::{FitOptions, Hmm, ParamMask, Topology};
 use recognizer::model::{self, HmmJson};
 use recognizer::pipeline::{self, EvalReport, TrainConfig};
+use recognizer::select::{self, Grid, Preset};
 use recognizer::task::{TaskConfig, TaskInput};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -203,48 +204,92 @@ enum RestartArg {
     None,
 }
 
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PresetArg {
+    /// `task` when the data have a `state` column, `gestemes` otherwise.
+    Auto,
+    /// The paper's method as written (4 states, 25 OD centres, winner-takes-all task input).
+    Paper,
+    /// The project's best for isolated gestemes (3 states, emission floor 0.03, 20 OD centres in 2D).
+    Gestemes,
+    /// The project's best for tasks (composed inference, 20 single-step states, 40 OD
+    /// symbols, emission kernel 0.2).
+    Task,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SelectArg {
+    /// Cross-validation for the `gestemes` and `task` presets, none for `paper`.
+    Auto,
+    /// Choose states, symbols and emission kernel by k-fold cross-validation over the
+    /// training sequences (settings given as flags are held).
+    Cv,
+    /// Train the preset (with the flags given) as it is.
+    Off,
+}
+
+/// Every setting of every preset has a flag; a flag left out takes the preset's value
+/// (`--preset`), and with cross-validation (`--select`) a flag given holds that setting.
 #[derive(Args, Clone)]
 struct ModelOptions {
+    /// Starting configuration: auto (task with a `state` column, gestemes without), paper,
+    /// gestemes or task.
+    #[arg(long, value_enum, default_value = "auto")]
+    preset: PresetArg,
+    /// Model selection on the training data: auto (cv unless --preset paper), cv or off.
+    #[arg(long, value_enum, default_value = "auto")]
+    select: SelectArg,
+    /// Cross-validation folds (fewer when the data have fewer runs per gesteme / sequences).
+    #[arg(long, default_value_t = 5)]
+    folds: usize,
+    /// Threads for cross-validation (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
     /// Front-end kind.
     #[arg(long, value_enum, default_value = "od")]
     kind: Kind,
     /// What the channels are.
     #[arg(long, value_enum, default_value = "direction")]
     features: Features,
-    /// Symbols: k-means centres (od, default 25) or bins per dimension (md/mdft, default 10).
+    /// Symbols: k-means centres (od) or bins per dimension (md/mdft). Preset: paper 25 (od)
+    /// / 10; gestemes 20 for 2D od; task 40 for od.
     #[arg(long)]
     symbols: Option<usize>,
-    /// States per gesteme HMM.
-    #[arg(long, default_value_t = 4)]
-    states: usize,
+    /// States per gesteme HMM (preset: paper 4, gestemes 3, task 20).
+    #[arg(long)]
+    states: Option<usize>,
     /// Largest forward jump of the left-right gesteme HMMs (1 = every state is visited,
-    /// a minimum duration; the experiments' composed-inference setting uses 10 states, 1).
-    #[arg(long, default_value_t = 2)]
-    max_jump: usize,
+    /// a minimum duration). Preset: paper and gestemes 2, task 1 (with 20 states).
+    #[arg(long)]
+    max_jump: Option<usize>,
+    /// Emission floor of the gesteme HMMs after each Baum-Welch step (preset: paper and
+    /// task 1e-3, gestemes 0.03).
+    #[arg(long)]
+    emission_floor: Option<f64>,
     /// Resampling step for direction features (default: median sample spacing).
     #[arg(long)]
     resample: Option<f64>,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Initialisation of the gesteme HMMs.
-    #[arg(long, value_enum, default_value = "segmental")]
-    init: Init,
-    /// Baum-Welch iterations per gesteme HMM.
-    #[arg(long, default_value_t = 40)]
-    iterations: usize,
-    /// Online restart scheme.
-    #[arg(long, value_enum, default_value = "cusum")]
-    restart: RestartArg,
+    /// Initialisation of the gesteme HMMs (every preset: segmental).
+    #[arg(long, value_enum)]
+    init: Option<Init>,
+    /// Baum-Welch iterations per gesteme HMM (every preset: 40).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Online restart scheme (every preset: cusum).
+    #[arg(long, value_enum)]
+    restart: Option<RestartArg>,
     /// CUSUM drift v.
     #[arg(long, default_value_t = CusumConfig::default().drift)]
     cusum_drift: f64,
     /// CUSUM threshold h.
     #[arg(long, default_value_t = CusumConfig::default().threshold)]
     cusum_threshold: f64,
-    /// How the bank feeds the task HMM.
-    #[arg(long, value_enum, default_value = "composed")]
-    task_input: TaskInput,
+    /// How the bank feeds the task HMM (preset: paper winner, gestemes and task composed).
+    #[arg(long, value_enum)]
+    task_input: Option<TaskInput>,
     /// Floor of the task HMM's counted emission probabilities.
     #[arg(long, default_value_t = TaskConfig::default().emission_floor)]
     task_emission_floor: f64,
@@ -255,22 +300,42 @@ struct ModelOptions {
     #[arg(long, default_value_t = TaskConfig::default().iterations)]
     task_iterations: usize,
     /// OD direction features: spread each gesteme state's emissions over neighbouring
-    /// directions with a von Mises kernel of this angular width, radians (e.g. 0.2; off
-    /// when not given). Helps when a few training runs left directions unseen.
-    #[arg(long, value_name = "SIGMA")]
-    emission_kernel: Option<f64>,
+    /// directions with a von Mises kernel of this angular width, radians, or `off`
+    /// (preset: task 0.2, others off). Helps when a few training runs left directions
+    /// unseen.
+    #[arg(long, value_name = "SIGMA|off")]
+    emission_kernel: Option<String>,
+}
+
+/// What `ModelOptions` resolved to for a dataset.
+struct Resolved {
+    preset: Preset,
+    config: TrainConfig,
+    grid: Option<Grid>,
 }
 
 impl ModelOptions {
-    fn config(&self) -> Result<TrainConfig, String> {
-        let mut front = FrontEndConfig::new(self.kind, self.features);
+    fn resolve(&self, data: &Dataset) -> Result<Resolved, String> {
+        let preset = match self.preset {
+            PresetArg::Auto => Preset::for_data(data),
+            PresetArg::Paper => Preset::Paper,
+            PresetArg::Gestemes => Preset::Gestemes,
+            PresetArg::Task => Preset::Task,
+        };
+        let mut c = preset.config(self.kind, self.features, data.channel_count(), self.seed);
+        let preset_config = c;
         if let Some(m) = self.symbols {
-            front.symbols = m;
+            if m == 0 {
+                return Err("--symbols must be at least 1".into());
+            }
+            c.front.symbols = m;
         }
-        front.resample = self.resample;
-        front.seed = self.seed;
-        if self.states == 0 {
-            return Err("--states must be at least 1".into());
+        c.front.resample = self.resample;
+        if let Some(n) = self.states {
+            if n == 0 {
+                return Err("--states must be at least 1".into());
+            }
+            c.bank.states = n;
         }
         let cusum = CusumConfig {
             drift: self.cusum_drift,
@@ -286,48 +351,103 @@ impl ModelOptions {
                 return Err(format!("{name} must be in [0, 0.5), not {v}"));
             }
         }
-        if let Some(sigma) = self.emission_kernel {
-            if !(sigma.is_finite() && sigma > 0.0) {
-                return Err(format!("--emission-kernel must be positive, not {sigma}"));
+        if let Some(f) = self.emission_floor {
+            if !(f.is_finite() && (0.0..0.5).contains(&f)) {
+                return Err(format!("--emission-floor must be in [0, 0.5), not {f}"));
             }
+            c.bank.fit.emission_floor = f;
         }
-        let mut bank = BankConfig {
-            states: self.states,
-            init: self.init,
-            seed: self.seed,
-            emission_kernel: self.emission_kernel,
-            ..BankConfig::default()
-        };
-        bank.fit.iterations = self.iterations;
-        if self.max_jump == 0 {
+        if let Some(k) = &self.emission_kernel {
+            c.bank.emission_kernel = if k == "off" {
+                None
+            } else {
+                match k.parse::<f64>() {
+                    Ok(sigma) if sigma.is_finite() && sigma > 0.0 => Some(sigma),
+                    _ => return Err(format!(
+                        "--emission-kernel must be a positive width in radians or `off`, not {k:?}"
+                    )),
+                }
+            };
+        }
+        if let Some(init) = self.init {
+            c.bank.init = init;
+        }
+        if let Some(it) = self.iterations {
+            c.bank.fit.iterations = it;
+        }
+        if self.max_jump == Some(0) {
             return Err("--max-jump must be at least 1".into());
         }
-        bank.topology = if self.init == Init::Random {
+        let jump = match (self.max_jump, c.bank.topology) {
+            (Some(j), _) => j,
+            (None, Topology::LeftRight { max_jump }) => max_jump,
+            (None, Topology::Ergodic) => 2,
+        };
+        c.bank.topology = if c.bank.init == Init::Random {
             Topology::Ergodic
         } else {
-            Topology::LeftRight {
-                max_jump: self.max_jump,
-            }
+            Topology::LeftRight { max_jump: jump }
         };
-        Ok(TrainConfig {
-            front,
-            bank,
-            restart: match self.restart {
-                RestartArg::Cusum => RestartMode::Cusum {
-                    config: cusum,
-                    buffer: 32,
-                },
-                RestartArg::Reset => RestartMode::StarterReset,
-                RestartArg::None => RestartMode::None,
+        c.restart = match self.restart {
+            None | Some(RestartArg::Cusum) => RestartMode::Cusum {
+                config: cusum,
+                buffer: 32,
             },
-            task: TaskConfig {
-                emission_floor: self.task_emission_floor,
-                transition_floor: self.task_transition_floor,
-                iterations: self.task_iterations,
-            },
-            task_input: self.task_input,
+            Some(RestartArg::Reset) => RestartMode::StarterReset,
+            Some(RestartArg::None) => RestartMode::None,
+        };
+        c.task = TaskConfig {
+            emission_floor: self.task_emission_floor,
+            transition_floor: self.task_transition_floor,
+            iterations: self.task_iterations,
+        };
+        if let Some(input) = self.task_input {
+            c.task_input = input;
+        }
+        let cv = match self.select {
+            SelectArg::Auto => preset != Preset::Paper,
+            SelectArg::Cv => true,
+            SelectArg::Off => false,
+        };
+        let grid = cv.then(|| {
+            // The search around the preset, with every setting given as a flag held.
+            let mut g = Grid::around(preset, &preset_config);
+            if self.states.is_some() {
+                g.states = vec![c.bank.states];
+            }
+            if self.symbols.is_some() {
+                g.symbols = vec![c.front.symbols];
+            }
+            if self.emission_kernel.is_some() {
+                g.emission_kernel = vec![c.bank.emission_kernel];
+            }
+            if self.emission_floor.is_some() {
+                g.emission_floor = vec![c.bank.fit.emission_floor];
+            }
+            g
+        });
+        if self.folds < 2 {
+            return Err(format!("--folds must be at least 2, not {}", self.folds));
+        }
+        Ok(Resolved {
+            preset,
+            config: c,
+            grid,
         })
     }
+}
+
+/// One line describing a configuration's searched settings.
+fn describe(c: &TrainConfig) -> String {
+    format!(
+        "states {}, symbols {}, emission kernel {}, emission floor {}",
+        c.bank.states,
+        c.front.symbols,
+        c.bank
+            .emission_kernel
+            .map_or("off".to_string(), |k| k.to_string()),
+        c.bank.fit.emission_floor
+    )
 }
 
 #[derive(Args)]
@@ -384,51 +504,6 @@ fn main() -> ExitCode {
     }
 }
 
-/// Reads {"sequences": [[s, …], …]}; a step is a symbol, or an array of one symbol per
-/// dimension for a multi-dimensional model.
-fn read_observations(path: &Path, dims: Option<usize>) -> Result<Vec<Vec<usize>>, String> {
-    let origin = path.display().to_string();
-    let text = model::read_text(path).map_err(|e| e.to_string())?;
-    let value: serde_json::Value = model::parse_json(&text, &origin).map_err(|e| e.to_string())?;
-    let seqs = value
-        .get("sequences")
-        .ok_or_else(|| format!("{origin}: missing key `sequences`"))?
-        .as_array()
-        .ok_or_else(|| format!("{origin}: `sequences` must be an array of arrays"))?;
-    let symbol = |v: &serde_json::Value, s: usize, t: usize| -> Result<usize, String> {
-        v.as_u64().map(|x| x as usize).ok_or_else(|| {
-            format!("{origin}: sequences[{s}][{t}]: {v} is not a symbol (a whole number ≥ 0)")
-        })
-    };
-    let mut out = Vec::with_capacity(seqs.len());
-    for (s, seq) in seqs.iter().enumerate() {
-        let steps = seq
-            .as_array()
-            .ok_or_else(|| format!("{origin}: sequences[{s}] is not an array"))?;
-        let mut flat = Vec::with_capacity(steps.len());
-        for (t, step) in steps.iter().enumerate() {
-            match step.as_array() {
-                Some(obs) => {
-                    if let Some(d) = dims {
-                        if obs.len() != d {
-                            return Err(format!(
-                                "{origin}: sequences[{s}][{t}] has {} symbols, the model has {d} dimensions",
-                                obs.len()
-                            ));
-                        }
-                    }
-                    for v in obs {
-                        flat.push(symbol(v, s, t)?);
-                    }
-                }
-                None => flat.push(symbol(step, s, t)?),
-            }
-        }
-        out.push(flat);
-    }
-    Ok(out)
-}
-
 fn print_json(value: &serde_json::Value) -> Result<(), String> {
     println!(
         "{}",
@@ -442,7 +517,8 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
         Some(p) => Some(model::load_hmm(p).map_err(|e| e.to_string())?),
         None => None,
     };
-    let sequences = read_observations(&a.obs, loaded.as_ref().map(Hmm::dims))?;
+    let obs =
+        recognizer::obs::load(&a.obs, loaded.as_ref().map(Hmm::dims)).map_err(|e| e.to_string())?;
     let mut hmm = match loaded {
         Some(h) => h,
         None => {
@@ -452,7 +528,7 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
                 );
             }
             let n = a.states.ok_or("fit without --model needs --states N")?;
-            let largest = sequences.iter().flatten().copied().max().unwrap_or(0);
+            let largest = obs.symbols.iter().copied().max().unwrap_or(0);
             let m = a.symbols.unwrap_or(largest + 1);
             if n == 0 || m == 0 {
                 return Err("--states and --symbols must be at least 1".into());
@@ -462,14 +538,15 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             Hmm::random(n, &[m], Topology::Ergodic, &mut rng)
         }
     };
-    for (i, s) in sequences.iter().enumerate() {
+    for (i, s) in obs.iter().enumerate() {
         hmm.check_sequence(i, s)
             .map_err(|e| format!("{}: {e}", a.obs.display()))?;
     }
+    let sequences: Vec<&[usize]> = obs.iter().collect();
     let n = hmm.n_states();
     match a.action {
         HmmAction::Score => {
-            let ll: Vec<f64> = sequences.iter().map(|s| hmm.log_likelihood(s)).collect();
+            let ll = hmm.log_likelihoods(&sequences);
             print_json(&json!({ "log_likelihood": ll }))
         }
         HmmAction::Decode => {
@@ -490,7 +567,6 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             if !(tol_ok && floor_ok) {
                 return Err("--tol must be ≥ 0 and --emission-floor in [0, 1)".into());
             }
-            let refs: Vec<&[usize]> = sequences.iter().map(|s| s.as_slice()).collect();
             let opts = FitOptions {
                 iterations: a.iterations,
                 tolerance: a.tol,
@@ -502,7 +578,7 @@ fn run_hmm(a: &HmmArgs) -> Result<(), String> {
                 },
             };
             let report = hmm
-                .fit(&refs, &opts)
+                .fit(&sequences, &opts)
                 .map_err(|e| format!("{}: {e}", a.obs.display()))?;
             print_json(&json!({
                 "model": HmmJson::from_hmm(&hmm),
@@ -518,7 +594,6 @@ fn train_to_file(
     options: &ModelOptions,
     quiet: bool,
 ) -> Result<recognizer::lhmm::Lhmm, String> {
-    let config = options.config()?;
     let data = Dataset::load(data_path).map_err(|e| e.to_string())?;
     if data.labels.len() < 2 {
         return Err(format!(
@@ -529,16 +604,86 @@ fn train_to_file(
         ));
     }
     let start = std::time::Instant::now();
-    let model = pipeline::train(&data, &config, |step| {
+    let say = |msg: &str| {
         if !quiet {
-            eprintln!("[{:6.2} s] training {step}", start.elapsed().as_secs_f64());
+            eprintln!("[{:6.2} s] {msg}", start.elapsed().as_secs_f64());
         }
-    })
-    .map_err(|e| e.to_string())?;
+    };
+    let resolved = options.resolve(&data)?;
+    let mut config = resolved.config;
+    say(&format!(
+        "preset {}: {}",
+        resolved.preset.name(),
+        describe(&config)
+    ));
+    let mut selection_json = serde_json::Value::Null;
+    if let Some(grid) = resolved.grid.as_ref().filter(|g| g.len() > 1) {
+        let workers = options
+            .jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+        match select::fold_assignment(&data, options.folds) {
+            Err(why) => say(&format!("no model selection ({why}); training the preset")),
+            Ok((_, k)) => {
+                say(&format!(
+                    "model selection: {} candidates, {k}-fold cross-validation over the training sequences",
+                    grid.len()
+                ));
+                let sel = select::select(
+                    &data,
+                    &config,
+                    grid,
+                    options.folds,
+                    workers,
+                    |done, total, c| {
+                        say(&format!(
+                            "  candidate {done}/{total}: {} → {:.1} %",
+                            describe(&c.config),
+                            100.0 * c.score
+                        ))
+                    },
+                )
+                .map_err(|e| e.to_string())?;
+                say(&format!(
+                    "chose {} ({} {:.1} %, {} folds)",
+                    describe(&sel.best.config),
+                    sel.metric,
+                    100.0 * sel.best.score,
+                    sel.folds
+                ));
+                if !quiet {
+                    println!(
+                        "selected: {} ({} {:.1} %)",
+                        describe(&sel.best.config),
+                        sel.metric,
+                        100.0 * sel.best.score
+                    );
+                }
+                config = sel.best.config;
+                selection_json = json!({
+                    "folds": sel.folds,
+                    "metric": sel.metric,
+                    "score": sel.best.score,
+                    "candidates": sel.candidates.iter().map(|c| json!({
+                        "states": c.config.bank.states,
+                        "symbols": c.config.front.symbols,
+                        "emission_kernel": c.config.bank.emission_kernel,
+                        "emission_floor": c.config.bank.fit.emission_floor,
+                        "score": c.score,
+                    })).collect::<Vec<_>>(),
+                });
+            }
+        }
+    }
+    let model = pipeline::train(&data, &config, |step| say(&format!("training {step}")))
+        .map_err(|e| e.to_string())?;
     let provenance = json!({
         "data": data_path.display().to_string(),
+        "preset": resolved.preset.name(),
         "kind": options.kind, "features": options.features, "symbols": config.front.symbols,
-        "states": options.states, "seed": options.seed, "iterations": options.iterations,
+        "states": config.bank.states, "seed": options.seed, "iterations": config.bank.fit.iterations,
+        "emission_floor": config.bank.fit.emission_floor,
+        "emission_kernel": config.bank.emission_kernel,
+        "selection": selection_json,
     });
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)

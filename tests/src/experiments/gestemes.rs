@@ -2,7 +2,7 @@
 //! samples (Fig. 5 right), noise (Fig. 6, 7), number of symbols (Fig. 10, 11), fraction
 //! observed online (Fig. 12), and the headline targets.
 
-use super::{ensure_out, f, kind_label, train_config, ExperimentError, Options, Variant};
+use super::{choose, ensure_out, f, kind_label, train_config, ExperimentError, Options, Variant};
 use crate::parallel;
 use crate::plot::{draw, write_csv, Panel, Series};
 use crate::stats::mean_std;
@@ -11,6 +11,7 @@ use plant_sim::synthetic::GestemeKind;
 use recognizer::bank::{OnlineBank, RestartMode};
 use recognizer::features::Kind;
 use recognizer::pipeline::{train, TrainConfig};
+use recognizer::select::{Grid, Preset};
 use std::collections::BTreeMap;
 
 /// Offline accuracy of one trial: train on `data`'s training performances, classify
@@ -20,8 +21,20 @@ pub fn offline_trial(
     config: &TrainConfig,
     seeds: TrialSeeds,
 ) -> Result<f64, ExperimentError> {
+    offline_trial_with(data, config, seeds, None)
+}
+
+/// [`offline_trial`], with model selection by cross-validation on the training
+/// performances alone when `grid` is given (the test performances are drawn only after).
+pub fn offline_trial_with(
+    data: &GestemeData,
+    config: &TrainConfig,
+    seeds: TrialSeeds,
+    grid: Option<&Grid>,
+) -> Result<f64, ExperimentError> {
     let (train_set, test_set) = data.make(seeds)?;
-    let model = train(&train_set, config, |_| {})?;
+    let config = choose(&train_set, config, grid)?;
+    let model = train(&train_set, &config, |_| {})?;
     let bank = &model.bank;
     let (mut right, mut total) = (0usize, 0usize);
     for seq in &test_set.sequences {
@@ -103,7 +116,8 @@ fn run_jobs(opts: &Options, name: &str, jobs: &[Job]) -> Result<Curves, Experime
             if let Some(m) = j.symbols {
                 cfg.front.symbols = m;
             }
-            offline_trial(&j.data, &cfg, j.seeds)
+            let grid = j.variant.grid(Preset::Gestemes, &cfg);
+            offline_trial_with(&j.data, &cfg, j.seeds, grid.as_ref())
         },
         opts.ticker(name),
     );
@@ -550,6 +564,7 @@ pub fn fig_targets(opts: &Options) -> Result<(), ExperimentError> {
     let methods: Vec<(Variant, Kind)> = [Variant::Paper, Variant::Ours]
         .iter()
         .flat_map(|&v| KINDS.iter().map(move |&k| (v, k)))
+        .chain([(Variant::Default, Kind::Od)])
         .collect();
     let noises = [0.2, 0.3];
     let mut jobs = Vec::new();

@@ -8,7 +8,7 @@
 //! quantised directions directly, B counted from the labels exactly like the task HMM's —
 //! which is what the paper compares the LHMM's discriminative margin against.
 
-use super::{ensure_out, f, task_config, ExperimentError, Options, Variant};
+use super::{choose, ensure_out, f, task_config, ExperimentError, Options, Variant};
 use crate::parallel;
 use crate::plot::{draw, write_csv, Panel, Series, Style};
 use crate::stats::{mean_std, median};
@@ -18,6 +18,7 @@ use recognizer::data::Dataset;
 use recognizer::features::{Encoded, Encoder};
 use recognizer::lhmm::OnlineLhmm;
 use recognizer::pipeline::{train, PipelineError, TrainConfig};
+use recognizer::select::{Grid, Preset};
 use recognizer::task::{LabelledRun, OnlineTask, TaskConfig, TaskHmm, TaskInput};
 use shm_types::task::TaskDescription;
 
@@ -191,6 +192,17 @@ pub fn task_trial(
     config: &TrainConfig,
     seeds: TrialSeeds,
 ) -> Result<TaskTrial, ExperimentError> {
+    task_trial_with(setup, config, seeds, None)
+}
+
+/// [`task_trial`], with model selection by cross-validation over the training runs alone
+/// when `grid` is given.
+pub fn task_trial_with(
+    setup: &TaskSetup,
+    config: &TrainConfig,
+    seeds: TrialSeeds,
+    grid: Option<&Grid>,
+) -> Result<TaskTrial, ExperimentError> {
     let task = TaskDescription::builtin(setup.task)?;
     let trained: Vec<usize> = (0..task.states.len()).collect();
     let train_set = task_dataset(&task, &trained, setup.train_runs, setup.noise, seeds.train)?;
@@ -201,7 +213,8 @@ pub fn task_trial(
         setup.noise,
         seeds.test,
     )?;
-    let model = train(&train_set, config, |_| {})?;
+    let config = choose(&train_set, config, grid)?;
+    let model = train(&train_set, &config, |_| {})?;
     let flat = train_flat(&model.bank.front, &train_set)?;
     let mut online = OnlineLhmm::new(&model);
     let mut flat_online = OnlineTask::new(&flat);
@@ -333,7 +346,7 @@ fn run_setup(
     name: &str,
     setup: &TaskSetup,
 ) -> Result<Vec<(Variant, Vec<TaskTrial>)>, ExperimentError> {
-    let variants = [Variant::Paper, Variant::Ours];
+    let variants = [Variant::Paper, Variant::Ours, Variant::Default];
     let jobs: Vec<(Variant, usize)> = variants
         .iter()
         .flat_map(|&v| (0..opts.trials()).map(move |t| (v, t)))
@@ -344,7 +357,8 @@ fn run_setup(
         opts.workers,
         |&(v, t)| {
             let seeds = TrialSeeds::of(opts.seed, t);
-            task_trial(setup, &task_config(v, seeds.set), seeds)
+            let cfg = task_config(v, seeds.set);
+            task_trial_with(setup, &cfg, seeds, v.grid(Preset::Task, &cfg).as_ref())
         },
         opts.ticker(name),
     );

@@ -6,7 +6,9 @@
 //! folder. Two recogniser variants are compared wherever it matters, labelled:
 //!
 //! - **paper** — the method as the paper writes it (recognizer's faithful settings);
-//! - **ours** — the improved defaults (see [`Variant`]).
+//! - **ours** — the project's preset for the data, as it is;
+//! - **default** — what `recognizer train` does without options: the preset, then model
+//!   selection by cross-validation on the training runs (see [`Variant`]).
 
 mod gestemes;
 mod lhmm;
@@ -14,20 +16,19 @@ mod restarts;
 
 pub use gestemes::{
     fig_gestemes, fig_noise, fig_online, fig_samples, fig_symbols, fig_targets, offline_trial,
-    online_fraction_trial,
+    offline_trial_with, online_fraction_trial,
 };
 pub use gestemes::{LOW_NOISE, MEDIUM_NOISE};
 pub use lhmm::{
-    fig_five_state, fig_orders, five_state_setup, task_trial, TaskSetup, TaskTrial, Trace,
+    fig_five_state, fig_orders, five_state_setup, task_trial, task_trial_with, TaskSetup,
+    TaskTrial, Trace,
 };
 pub use restarts::fig_restarts;
 
 use crate::plot::PlotError;
-use recognizer::bank::{BankConfig, RestartMode};
-use recognizer::features::{Features, FrontEndConfig, Kind};
-use recognizer::hmm::Topology;
+use recognizer::features::{Features, Kind};
 use recognizer::pipeline::{PipelineError, TrainConfig};
-use recognizer::task::{TaskConfig, TaskInput};
+use recognizer::select::{select, Grid, Preset};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -122,12 +123,18 @@ impl Options {
 /// Which recogniser settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Variant {
-    /// The paper's method as written: 25 k-means centres (OD) or 10 bins (MD, MD-FT), one
-    /// direction per resampling step of the median sample spacing, 4-state left-right
-    /// gesteme HMMs, CUSUM restarts, winner-takes-all task input.
+    /// The paper's method as written (`recognizer::select::Preset::Paper`): 25 k-means
+    /// centres (OD) or 10 bins (MD, MD-FT), one direction per resampling step of the
+    /// median sample spacing, 4-state left-right gesteme HMMs, CUSUM restarts,
+    /// winner-takes-all task input.
     Paper,
-    /// Our improved defaults (see `recognizer`'s defaults and docs/EXPERIMENTS.md).
+    /// The project's preset for the data (`Preset::Gestemes` for isolated gestemes,
+    /// `Preset::Task` for tasks), trained as it is.
     Ours,
+    /// What `recognizer train` does without options: the preset, then states, symbols and
+    /// emission kernel chosen by cross-validation over the training runs
+    /// (`recognizer::select`).
+    Default,
 }
 
 impl Variant {
@@ -136,7 +143,13 @@ impl Variant {
         match self {
             Variant::Paper => "paper",
             Variant::Ours => "ours",
+            Variant::Default => "default",
         }
+    }
+
+    /// The selection grid of this variant around `base` (Default only).
+    pub fn grid(self, preset: Preset, base: &TrainConfig) -> Option<Grid> {
+        (self == Variant::Default).then(|| Grid::around(preset, base))
     }
 }
 
@@ -149,69 +162,39 @@ pub fn kind_label(kind: Kind) -> &'static str {
     }
 }
 
-/// Gesteme-model states of our variant for tasks (left-right, single steps: every state
-/// is visited, which gives each gesteme a minimum duration inside the composed model; the
-/// task runs' gestemes last 20–31 chords of 5 mm).
-pub const OURS_STATES: usize = 20;
-
-/// OD direction symbols of our variant for tasks: finer than the paper's 25, which the
-/// emission kernel makes affordable with three training runs.
-pub const OURS_TASK_SYMBOLS: usize = 40;
-
-/// Angular width (rad, ≈ 11°) of the von Mises kernel that spreads our task models'
-/// emissions over neighbouring directions (`recognizer::bank::smooth_direction_emissions`).
-pub const OURS_EMISSION_KERNEL: f64 = 0.2;
-
-/// The training settings of a variant with quantiser `kind` for isolated gestemes. Ours:
-/// 3-state models, emission floor [`OURS_GESTEME_FLOOR`], 20 OD centres in 2D.
+/// The training settings of a variant with quantiser `kind` for isolated gestemes
+/// (Default trains the same preset as Ours; its selection grid is [`Variant::grid`]).
 pub fn train_config(variant: Variant, kind: Kind, dim: usize, seed: u64) -> TrainConfig {
-    let mut front = FrontEndConfig::new(kind, Features::Direction);
-    front.seed = seed;
-    let bank = BankConfig {
-        seed,
-        ..BankConfig::default()
+    let preset = match variant {
+        Variant::Paper => Preset::Paper,
+        Variant::Ours | Variant::Default => Preset::Gestemes,
     };
-    let config = TrainConfig {
-        front,
-        bank,
-        restart: RestartMode::default(),
-        task: TaskConfig::default(),
-        task_input: TaskInput::Winner,
-    };
-    match variant {
-        Variant::Paper => config,
-        Variant::Ours => {
-            let mut c = config;
-            c.bank.states = 3;
-            c.bank.fit.emission_floor = OURS_GESTEME_FLOOR;
-            // Fewer centres generalise better on the circle of 2D directions; the sphere of
-            // 3D directions needs the paper's 25.
-            if kind == Kind::Od && dim == 2 {
-                c.front.symbols = 20;
-            }
-            c
-        }
-    }
+    preset.config(kind, Features::Direction, dim, seed)
 }
 
-/// The emission floor of our gesteme models for large random sets: it keeps a model from
-/// ruling out a direction its five training runs happened not to show.
-pub const OURS_GESTEME_FLOOR: f64 = 0.03;
-
-/// The training settings of a variant for the task experiments (OD front-end). Ours =
-/// the library's default task input (composed inference) with 20-state single-step
-/// left-right gesteme models over 40 direction symbols, their emissions spread by the
-/// direction kernel (chosen on `--seed 100`; the suite reports `--seed 0`).
+/// The training settings of a variant for the task experiments (OD front-end): the
+/// library's task preset for Ours and Default (composed inference, 20-state single-step
+/// left-right gesteme models over 40 direction symbols with the direction kernel).
 pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
-    let mut c = train_config(Variant::Paper, Kind::Od, 3, seed);
-    if variant == Variant::Ours {
-        c.task_input = TaskInput::Composed;
-        c.bank.states = OURS_STATES;
-        c.bank.topology = Topology::LeftRight { max_jump: 1 };
-        c.front.symbols = OURS_TASK_SYMBOLS;
-        c.bank.emission_kernel = Some(OURS_EMISSION_KERNEL);
+    let preset = match variant {
+        Variant::Paper => Preset::Paper,
+        Variant::Ours | Variant::Default => Preset::Task,
+    };
+    preset.config(Kind::Od, Features::Direction, 3, seed)
+}
+
+/// Selects on the training set when `grid` is given (the Default variant), else `config`.
+pub fn choose(
+    train_set: &recognizer::data::Dataset,
+    config: &TrainConfig,
+    grid: Option<&Grid>,
+) -> Result<TrainConfig, PipelineError> {
+    match grid {
+        None => Ok(*config),
+        Some(g) => Ok(select(train_set, config, g, 5, 1, |_, _, _| {})?
+            .best
+            .config),
     }
-    c
 }
 
 /// Runs every figure.

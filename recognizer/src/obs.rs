@@ -1,0 +1,489 @@
+//! Observation files for `recognizer hmm`: `{"sequences": [[0, 3, 1], [2, 2]]}`, or for a
+//! model of D emission dimensions `{"sequences": [[[0, 1], [2, 0]]]}` (one array of D
+//! symbols per step).
+//!
+//! A typed single-pass parser straight into one flat symbol buffer: no intermediate JSON
+//! tree, one allocation growth pattern for all sequences, and a digit loop for the
+//! symbols (a million symbols parse in a few milliseconds, where building a
+//! `serde_json::Value` first took longer than scoring them). Other top-level keys are
+//! skipped (they may hold anything valid). Every error names the file, the line and
+//! column, and the element (`sequences[s][t]`).
+
+use crate::model::ModelError;
+
+/// Sequences of observations, flat: sequence `i` is `symbols[ends[i-1]..ends[i]]`
+/// (D symbols per step).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Observations {
+    /// Every symbol of every sequence, in order.
+    pub symbols: Vec<usize>,
+    /// End offset (into `symbols`) of each sequence.
+    pub ends: Vec<usize>,
+}
+
+impl Observations {
+    /// Number of sequences.
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// Whether there is no sequence.
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    /// Sequence `i` (flat, D symbols per step).
+    pub fn sequence(&self, i: usize) -> &[usize] {
+        let start = if i == 0 { 0 } else { self.ends[i - 1] };
+        &self.symbols[start..self.ends[i]]
+    }
+
+    /// Every sequence in order.
+    pub fn iter(&self) -> impl Iterator<Item = &[usize]> + '_ {
+        (0..self.len()).map(|i| self.sequence(i))
+    }
+}
+
+/// Reads and parses an observation file (see [`parse`]).
+pub fn load(path: &std::path::Path, dims: Option<usize>) -> Result<Observations, ModelError> {
+    let origin = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| ModelError {
+        origin: origin.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    parse(&bytes, &origin, dims)
+}
+
+/// Parses observation JSON. `dims`: the model's emission dimensions, when known (a step
+/// given as an array must then hold exactly that many symbols).
+pub fn parse(text: &[u8], origin: &str, dims: Option<usize>) -> Result<Observations, ModelError> {
+    let mut p = Parser {
+        text,
+        pos: 0,
+        origin,
+    };
+    p.parse(dims)
+}
+
+struct Parser<'a> {
+    text: &'a [u8],
+    pos: usize,
+    origin: &'a str,
+}
+
+impl Parser<'_> {
+    fn error(&self, at: usize, message: String) -> ModelError {
+        let at = at.min(self.text.len());
+        let before = &self.text[..at];
+        let line = before.iter().filter(|&&b| b == b'\n').count() + 1;
+        let column = at
+            - before
+                .iter()
+                .rposition(|&b| b == b'\n')
+                .map_or(0, |i| i + 1)
+            + 1;
+        ModelError {
+            origin: self.origin.to_string(),
+            message: format!("line {line}, column {column}: {message}"),
+        }
+    }
+
+    fn ws(&mut self) {
+        while let Some(b' ' | b'\n' | b'\r' | b'\t') = self.text.get(self.pos) {
+            self.pos += 1;
+        }
+    }
+
+    fn peek(&mut self) -> Option<u8> {
+        self.ws();
+        self.text.get(self.pos).copied()
+    }
+
+    fn expect(&mut self, byte: u8, what: &str) -> Result<(), ModelError> {
+        if self.peek() == Some(byte) {
+            self.pos += 1;
+            Ok(())
+        } else {
+            Err(self.error(self.pos, format!("expected {what}, found {}", self.found())))
+        }
+    }
+
+    /// The token at the cursor, for messages.
+    fn found(&self) -> String {
+        let rest = &self.text[self.pos.min(self.text.len())..];
+        if rest.is_empty() {
+            return "the end of the file".into();
+        }
+        let end = rest
+            .iter()
+            .position(|b| matches!(b, b',' | b']' | b'}' | b' ' | b'\n' | b'\r' | b'\t'))
+            .unwrap_or(rest.len())
+            .clamp(1, 24);
+        format!("`{}`", String::from_utf8_lossy(&rest[..end]))
+    }
+
+    fn string(&mut self) -> Result<&[u8], ModelError> {
+        self.expect(b'"', "a string")?;
+        let start = self.pos;
+        while let Some(&b) = self.text.get(self.pos) {
+            match b {
+                b'"' => {
+                    self.pos += 1;
+                    return Ok(&self.text[start..self.pos - 1]);
+                }
+                b'\\' => self.pos += 2,
+                _ => self.pos += 1,
+            }
+        }
+        Err(self.error(start, "unterminated string".into()))
+    }
+
+    /// Skips any JSON value (for keys other than `sequences`).
+    fn skip_value(&mut self) -> Result<(), ModelError> {
+        match self.peek() {
+            Some(b'"') => self.string().map(|_| ()),
+            Some(open @ (b'[' | b'{')) => {
+                let close = if open == b'[' { b']' } else { b'}' };
+                self.pos += 1;
+                if self.peek() == Some(close) {
+                    self.pos += 1;
+                    return Ok(());
+                }
+                loop {
+                    if open == b'{' {
+                        self.string()?;
+                        self.expect(b':', "`:`")?;
+                    }
+                    self.skip_value()?;
+                    match self.peek() {
+                        Some(b',') => self.pos += 1,
+                        Some(b) if b == close => {
+                            self.pos += 1;
+                            return Ok(());
+                        }
+                        _ => {
+                            return Err(self.error(
+                                self.pos,
+                                format!(
+                                    "expected `,` or `{}`, found {}",
+                                    close as char,
+                                    self.found()
+                                ),
+                            ))
+                        }
+                    }
+                }
+            }
+            Some(_) => {
+                let start = self.pos;
+                while let Some(b) = self.text.get(self.pos) {
+                    if matches!(b, b',' | b']' | b'}' | b' ' | b'\n' | b'\r' | b'\t') {
+                        break;
+                    }
+                    self.pos += 1;
+                }
+                let token = &self.text[start..self.pos];
+                let literal = matches!(token, b"true" | b"false" | b"null");
+                let number = !token.is_empty()
+                    && token.iter().all(|b| {
+                        b.is_ascii_digit() || matches!(b, b'-' | b'+' | b'.' | b'e' | b'E')
+                    });
+                if literal || number {
+                    Ok(())
+                } else {
+                    Err(self.error(
+                        start,
+                        format!("`{}` is not JSON", String::from_utf8_lossy(token)),
+                    ))
+                }
+            }
+            None => Err(self.error(self.pos, "unexpected end of the file".into())),
+        }
+    }
+
+    /// One symbol: a whole number ≥ 0.
+    #[inline]
+    fn symbol(&mut self, s: usize, t: usize) -> Result<usize, ModelError> {
+        self.ws();
+        let start = self.pos;
+        let mut v: u64 = 0;
+        while let Some(&b) = self.text.get(self.pos) {
+            let d = b.wrapping_sub(b'0');
+            if d > 9 {
+                break;
+            }
+            v = match v.checked_mul(10).and_then(|x| x.checked_add(u64::from(d))) {
+                Some(x) => x,
+                None => break,
+            };
+            self.pos += 1;
+        }
+        let whole = self.pos > start
+            && !matches!(
+                self.text.get(self.pos),
+                Some(
+                    b'.'
+                    | b'e'
+                    | b'E'
+                    | b'0'..=b'9'
+                    | b'a'..=b'z'
+                    | b'A'..=b'Z'
+                    | b'-'
+                    | b'+'
+                    | b'"',
+                )
+            );
+        if !whole {
+            self.pos = start;
+            return Err(self.error(
+                start,
+                format!(
+                    "sequences[{s}][{t}]: {} is not a symbol (a whole number ≥ 0)",
+                    self.found()
+                ),
+            ));
+        }
+        usize::try_from(v)
+            .map_err(|_| self.error(start, format!("sequences[{s}][{t}]: {v} is too large")))
+    }
+
+    fn sequences(&mut self, dims: Option<usize>, out: &mut Observations) -> Result<(), ModelError> {
+        if self.peek() != Some(b'[') {
+            return Err(self.error(
+                self.pos,
+                format!(
+                    "`sequences` must be an array of arrays, found {}",
+                    self.found()
+                ),
+            ));
+        }
+        self.pos += 1;
+        if self.peek() == Some(b']') {
+            self.pos += 1;
+            return Ok(());
+        }
+        for s in 0.. {
+            if self.peek() != Some(b'[') {
+                return Err(self.error(
+                    self.pos,
+                    format!("sequences[{s}] is not an array (found {})", self.found()),
+                ));
+            }
+            self.pos += 1;
+            if self.peek() == Some(b']') {
+                self.pos += 1;
+            } else {
+                for t in 0.. {
+                    if self.peek() == Some(b'[') {
+                        // A multi-dimensional step: one symbol per dimension.
+                        let at = self.pos;
+                        self.pos += 1;
+                        let before = out.symbols.len();
+                        if self.peek() == Some(b']') {
+                            self.pos += 1;
+                        } else {
+                            loop {
+                                let v = self.symbol(s, t)?;
+                                out.symbols.push(v);
+                                match self.peek() {
+                                    Some(b',') => self.pos += 1,
+                                    Some(b']') => {
+                                        self.pos += 1;
+                                        break;
+                                    }
+                                    _ => return Err(self.error(
+                                        self.pos,
+                                        format!(
+                                            "sequences[{s}][{t}]: expected `,` or `]`, found {}",
+                                            self.found()
+                                        ),
+                                    )),
+                                }
+                            }
+                        }
+                        let got = out.symbols.len() - before;
+                        if let Some(d) = dims {
+                            if got != d {
+                                return Err(self.error(
+                                    at,
+                                    format!("sequences[{s}][{t}] has {got} symbols, the model has {d} dimensions"),
+                                ));
+                            }
+                        }
+                    } else {
+                        let v = self.symbol(s, t)?;
+                        out.symbols.push(v);
+                    }
+                    match self.peek() {
+                        Some(b',') => self.pos += 1,
+                        Some(b']') => {
+                            self.pos += 1;
+                            break;
+                        }
+                        _ => {
+                            return Err(self.error(
+                                self.pos,
+                                format!(
+                                    "sequences[{s}]: expected `,` or `]` after step {t}, found {}",
+                                    self.found()
+                                ),
+                            ))
+                        }
+                    }
+                }
+            }
+            out.ends.push(out.symbols.len());
+            match self.peek() {
+                Some(b',') => self.pos += 1,
+                Some(b']') => {
+                    self.pos += 1;
+                    return Ok(());
+                }
+                _ => {
+                    return Err(self.error(
+                        self.pos,
+                        format!(
+                            "`sequences`: expected `,` or `]` after sequence {s}, found {}",
+                            self.found()
+                        ),
+                    ))
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn parse(&mut self, dims: Option<usize>) -> Result<Observations, ModelError> {
+        let mut out = Observations::default();
+        // Roughly one symbol per three bytes: one reservation instead of many regrowths.
+        out.symbols.reserve(self.text.len() / 3);
+        let mut found = false;
+        self.expect(b'{', "a JSON object `{\"sequences\": [...]}`")?;
+        if self.peek() == Some(b'}') {
+            self.pos += 1;
+        } else {
+            loop {
+                let key_at = self.pos;
+                let is_sequences = self.string()? == b"sequences";
+                self.expect(b':', "`:`")?;
+                if is_sequences {
+                    if found {
+                        return Err(self.error(key_at, "duplicate key `sequences`".into()));
+                    }
+                    found = true;
+                    self.sequences(dims, &mut out)?;
+                } else {
+                    self.skip_value()?;
+                }
+                match self.peek() {
+                    Some(b',') => self.pos += 1,
+                    Some(b'}') => {
+                        self.pos += 1;
+                        break;
+                    }
+                    _ => {
+                        return Err(self.error(
+                            self.pos,
+                            format!("expected `,` or `}}`, found {}", self.found()),
+                        ))
+                    }
+                }
+            }
+        }
+        if self.peek().is_some() {
+            return Err(self.error(
+                self.pos,
+                format!("trailing characters after the object: {}", self.found()),
+            ));
+        }
+        if !found {
+            return Err(ModelError {
+                origin: self.origin.to_string(),
+                message: "missing key `sequences`".into(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ok(text: &str, dims: Option<usize>) -> Observations {
+        parse(text.as_bytes(), "o.json", dims).unwrap()
+    }
+
+    fn err(text: &str, dims: Option<usize>) -> String {
+        parse(text.as_bytes(), "o.json", dims)
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn parses_flat_and_multi_dimensional_sequences() {
+        let o = ok(
+            r#" { "model": {"a": [1, 2.5e3, "x\"]"], "b": null}, "sequences" : [[0, 3,1], [], [2 ,2]] } "#,
+            None,
+        );
+        assert_eq!(o.len(), 3);
+        assert_eq!(o.sequence(0), [0, 3, 1]);
+        assert!(o.sequence(1).is_empty());
+        assert_eq!(o.sequence(2), [2, 2]);
+        let o = ok("{\"sequences\":[[[0,1],[2,0]]]}", Some(2));
+        assert_eq!(o.sequence(0), [0, 1, 2, 0]);
+        assert_eq!(ok(r#"{"sequences":[]}"#, None).len(), 0);
+    }
+
+    #[test]
+    fn agrees_with_serde_json_on_random_files() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..50 {
+            let seqs: Vec<Vec<u64>> = (0..rng.random_range(0..5))
+                .map(|_| {
+                    (0..rng.random_range(0..30))
+                        .map(|_| rng.random_range(0..200))
+                        .collect()
+                })
+                .collect();
+            let text =
+                serde_json::to_string_pretty(&serde_json::json!({ "sequences": seqs, "x": 1 }))
+                    .unwrap();
+            let o = ok(&text, None);
+            let back: Vec<Vec<u64>> = o
+                .iter()
+                .map(|s| s.iter().map(|&v| v as u64).collect())
+                .collect();
+            assert_eq!(back, seqs);
+        }
+    }
+
+    #[test]
+    fn errors_name_line_column_and_element() {
+        let e = err("{\"sequences\": [[0, 1],\n [2, -1]]}", None);
+        assert!(
+            e.contains("o.json: line 2, column 6: sequences[1][1]: `-1` is not a symbol"),
+            "{e}"
+        );
+        assert!(err(r#"{"sequences":[[0,1.5]]}"#, None)
+            .contains("sequences[0][1]: `1.5` is not a symbol"));
+        assert!(err(r#"{"sequences":[[0,"a"]]}"#, None).contains("is not a symbol"));
+        assert!(err(r#"{"sequences":[[0,true]]}"#, None).contains("is not a symbol"));
+        assert!(
+            err(r#"{"sequences":[[0,99999999999999999999999]]}"#, None).contains("is not a symbol")
+        );
+        assert!(err(r#"{"seqs":[[0]]}"#, None).contains("missing key `sequences`"));
+        assert!(err(r#"{"sequences":[0]}"#, None).contains("sequences[0] is not an array"));
+        assert!(err(r#"{"sequences":3}"#, None).contains("must be an array of arrays"));
+        assert!(err(r#"{"sequences":[[0,1]"#, None).contains("the end of the file"));
+        assert!(err(r#"{"sequences":[[0 1]]}"#, None).contains("expected `,` or `]`"));
+        assert!(
+            err(r#"{"sequences":[[[0,1]]]}"#, Some(3)).contains("has 2 symbols, the model has 3")
+        );
+        assert!(err(r#"{"sequences":[[0]]} x"#, None).contains("trailing"));
+        assert!(err(r#"{"sequences":[[0]],"sequences":[]}"#, None).contains("duplicate"));
+        assert!(err(r#"{"a": nope, "sequences":[[0]]}"#, None).contains("`nope` is not JSON"));
+        assert!(err("", None).contains("expected a JSON object"));
+    }
+}

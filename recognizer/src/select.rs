@@ -1,0 +1,422 @@
+//! Presets and model selection on the training data alone.
+//!
+//! A [`Preset`] is a complete training configuration: [`Preset::Paper`] is the method as
+//! the paper writes it; [`Preset::Gestemes`] and [`Preset::Task`] are the project's best
+//! settings for isolated gestemes and for tasks (how each was chosen: docs/EXPERIMENTS.md,
+//! "How the defaults were chosen"). [`Preset::for_data`] picks Task when the data have a
+//! `state` column and Gestemes otherwise — what `recognizer train` does without options.
+//!
+//! [`select`] then chooses the capacity (gesteme states, symbols, emission kernel) from a
+//! small [`Grid`] around the preset by **k-fold cross-validation over the training
+//! sequences**: every candidate is trained on all folds but one and scored on the one left
+//! out, for every fold; the candidate with the best mean validation score wins and is
+//! retrained on all the data by the caller. Folds never look past the training file, so
+//! no choice sees test data.
+//!
+//! - Isolated gestemes (no `state` column): the i-th performance of every gesteme goes to
+//!   fold i mod k (stratified, k ≤ the fewest performances of any gesteme); the score is
+//!   the share of held-out performances classified correctly.
+//! - Tasks: fold = sequence i mod k (leave-one-sequence-out when there are at most k
+//!   sequences); the score is the per-sample online task-state accuracy.
+//!
+//! Ties (frequent: a few dozen validation items) go to the candidate listed first, and the
+//! grid lists the preset's own setting first, so selection only moves away from the preset
+//! when the training data say so. Deterministic: folds follow file order, every candidate
+//! trains with the configuration's seed, and the parallel workers only share out the
+//! candidates.
+
+use crate::bank::{BankConfig, RestartMode};
+use crate::data::Dataset;
+use crate::features::{Features, FrontEndConfig, Kind};
+use crate::hmm::Topology;
+use crate::pipeline::{evaluate, train, PipelineError, TrainConfig};
+use crate::task::{TaskConfig, TaskInput};
+
+/// A named, complete training configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The paper's method as written: 25 k-means centres (OD) or 10 bins (MD, MD-FT), one
+    /// direction per resampling step of the median sample spacing, 4-state left-right
+    /// gesteme HMMs (jumps up to 2) with emission floor 1e-3, CUSUM restarts,
+    /// winner-takes-all task input.
+    Paper,
+    /// Best known for isolated gestemes: 3-state models with emission floor 0.03; OD in 2D
+    /// uses 20 centres (the paper's 25 elsewhere).
+    Gestemes,
+    /// Best known for tasks: composed task inference over 20-state strictly left-right
+    /// gesteme models (every state visited: a minimum duration), 40 OD direction symbols
+    /// whose emissions a von Mises kernel of width 0.2 rad spreads over neighbouring
+    /// directions.
+    Task,
+}
+
+/// Gesteme states of [`Preset::Gestemes`].
+pub const GESTEMES_STATES: usize = 3;
+/// Gesteme emission floor of [`Preset::Gestemes`]: keeps a model from ruling out a
+/// direction its few training runs happened not to show.
+pub const GESTEMES_EMISSION_FLOOR: f64 = 0.03;
+/// OD centres of [`Preset::Gestemes`] for 2D directions (fewer centres generalise better
+/// on the circle; the sphere of 3D directions keeps the paper's 25).
+pub const GESTEMES_SYMBOLS_2D: usize = 20;
+/// Gesteme states of [`Preset::Task`].
+pub const TASK_STATES: usize = 20;
+/// OD direction symbols of [`Preset::Task`].
+pub const TASK_SYMBOLS: usize = 40;
+/// Emission-kernel width (rad, ≈ 11°) of [`Preset::Task`].
+pub const TASK_EMISSION_KERNEL: f64 = 0.2;
+
+impl Preset {
+    /// The preset `recognizer train` uses for these data: Task with a `state` column,
+    /// Gestemes without.
+    pub fn for_data(data: &Dataset) -> Preset {
+        if data.states.is_empty() {
+            Preset::Gestemes
+        } else {
+            Preset::Task
+        }
+    }
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Gestemes => "gestemes",
+            Preset::Task => "task",
+        }
+    }
+
+    /// The full configuration for quantiser `kind` and `features` on data of `channels`
+    /// channels, every random choice seeded by `seed`.
+    pub fn config(self, kind: Kind, features: Features, channels: usize, seed: u64) -> TrainConfig {
+        let mut front = FrontEndConfig::new(kind, features);
+        front.seed = seed;
+        let mut c = TrainConfig {
+            front,
+            bank: BankConfig {
+                seed,
+                ..BankConfig::default()
+            },
+            restart: RestartMode::default(),
+            task: TaskConfig::default(),
+            task_input: TaskInput::Winner,
+        };
+        let directions = features == Features::Direction && kind == Kind::Od;
+        match self {
+            Preset::Paper => {}
+            Preset::Gestemes => {
+                c.task_input = TaskInput::Composed;
+                c.bank.states = GESTEMES_STATES;
+                c.bank.fit.emission_floor = GESTEMES_EMISSION_FLOOR;
+                if directions && channels == 2 {
+                    c.front.symbols = GESTEMES_SYMBOLS_2D;
+                }
+            }
+            Preset::Task => {
+                c.task_input = TaskInput::Composed;
+                c.bank.states = TASK_STATES;
+                c.bank.topology = Topology::LeftRight { max_jump: 1 };
+                if kind == Kind::Od {
+                    c.front.symbols = TASK_SYMBOLS;
+                }
+                if directions {
+                    c.bank.emission_kernel = Some(TASK_EMISSION_KERNEL);
+                }
+            }
+        }
+        c
+    }
+}
+
+/// The candidate values of each setting that selection searches; a setting with one value
+/// is held. The first value of every axis is the preset's own.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// States per gesteme model.
+    pub states: Vec<usize>,
+    /// Symbols (OD centres or bins per dimension).
+    pub symbols: Vec<usize>,
+    /// Emission kernel widths (None = off).
+    pub emission_kernel: Vec<Option<f64>>,
+    /// Gesteme emission floors.
+    pub emission_floor: Vec<f64>,
+}
+
+impl Grid {
+    /// Only `base` itself (no search).
+    pub fn single(base: &TrainConfig) -> Grid {
+        Grid {
+            states: vec![base.bank.states],
+            symbols: vec![base.front.symbols],
+            emission_kernel: vec![base.bank.emission_kernel],
+            emission_floor: vec![base.bank.fit.emission_floor],
+        }
+    }
+
+    /// The search around `preset`'s configuration `base` (see docs/EXPERIMENTS.md, "How
+    /// the defaults were chosen", for why these axes and values).
+    pub fn around(preset: Preset, base: &TrainConfig) -> Grid {
+        let mut g = Grid::single(base);
+        let od_directions =
+            base.front.kind == Kind::Od && base.front.features == Features::Direction;
+        match preset {
+            Preset::Paper => {}
+            Preset::Gestemes => {
+                g.states = vec![base.bank.states, 4, 6];
+                if od_directions {
+                    g.symbols = dedup(vec![base.front.symbols, 30]);
+                    g.emission_kernel = vec![base.bank.emission_kernel, Some(0.2)];
+                }
+            }
+            Preset::Task => {
+                g.states = vec![base.bank.states, 10];
+                if base.front.kind == Kind::Od {
+                    g.symbols = vec![base.front.symbols, 25];
+                }
+            }
+        }
+        g
+    }
+
+    /// Every combination, first axis values first; each with `base`'s other settings.
+    pub fn candidates(&self, base: &TrainConfig) -> Vec<TrainConfig> {
+        let mut out = Vec::new();
+        for &states in &self.states {
+            for &symbols in &self.symbols {
+                for &kernel in &self.emission_kernel {
+                    for &floor in &self.emission_floor {
+                        let mut c = *base;
+                        c.bank.states = states;
+                        c.front.symbols = symbols;
+                        c.bank.emission_kernel = kernel;
+                        c.bank.fit.emission_floor = floor;
+                        out.push(c);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Number of candidates.
+    pub fn len(&self) -> usize {
+        self.states.len()
+            * self.symbols.len()
+            * self.emission_kernel.len()
+            * self.emission_floor.len()
+    }
+
+    /// Whether the grid is empty (an axis without values).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+fn dedup<T: PartialEq>(mut v: Vec<T>) -> Vec<T> {
+    let mut out = Vec::with_capacity(v.len());
+    for x in v.drain(..) {
+        if !out.contains(&x) {
+            out.push(x);
+        }
+    }
+    out
+}
+
+/// One candidate's cross-validation result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// The configuration.
+    pub config: TrainConfig,
+    /// Mean validation score over the folds (share correct, 0–1).
+    pub score: f64,
+}
+
+/// What [`select`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    /// The winner.
+    pub best: Candidate,
+    /// Every candidate in grid order.
+    pub candidates: Vec<Candidate>,
+    /// Folds used.
+    pub folds: usize,
+    /// What the score is ("held-out gesteme accuracy" or "held-out task-state accuracy").
+    pub metric: &'static str,
+}
+
+/// The fold of every sequence, or why cross-validation cannot run on these data.
+pub fn fold_assignment(data: &Dataset, folds: usize) -> Result<(Vec<usize>, usize), String> {
+    if folds < 2 {
+        return Err(format!(
+            "cross-validation needs at least 2 folds, not {folds}"
+        ));
+    }
+    if data.states.is_empty() {
+        // Stratified: the i-th performance of each gesteme (by its first label) → fold i mod k.
+        let mut seen = vec![0usize; data.labels.len()];
+        let mut fold = Vec::with_capacity(data.sequences.len());
+        for s in &data.sequences {
+            let l = s.labels.first().copied().unwrap_or(0);
+            fold.push(seen[l]);
+            seen[l] += 1;
+        }
+        let fewest = seen.iter().copied().min().unwrap_or(0);
+        if fewest < 2 {
+            return Err(format!(
+                "{}: a gesteme has {fewest} performance(s); cross-validation needs at least 2 of each",
+                data.origin
+            ));
+        }
+        let k = folds.min(fewest);
+        Ok((fold.into_iter().map(|i| i % k).collect(), k))
+    } else {
+        let n = data.sequences.len();
+        if n < 2 {
+            return Err(format!(
+                "{}: {n} task sequence(s); cross-validation needs at least 2",
+                data.origin
+            ));
+        }
+        let k = folds.min(n);
+        Ok(((0..n).map(|i| i % k).collect(), k))
+    }
+}
+
+fn subset(data: &Dataset, fold: &[usize], keep: impl Fn(usize) -> bool) -> Dataset {
+    Dataset {
+        origin: data.origin.clone(),
+        channels: data.channels.clone(),
+        labels: data.labels.clone(),
+        states: data.states.clone(),
+        sequences: data
+            .sequences
+            .iter()
+            .zip(fold)
+            .filter(|(_, &f)| keep(f))
+            .map(|(s, _)| s.clone())
+            .collect(),
+    }
+}
+
+/// Cross-validation score of one configuration on prepared folds.
+fn cv_score(
+    folds: &[(Dataset, Dataset)],
+    config: &TrainConfig,
+    task: bool,
+) -> Result<f64, PipelineError> {
+    let (mut right, mut total) = (0.0, 0.0);
+    for (train_set, valid) in folds {
+        let model = train(train_set, config, |_| {})?;
+        if task {
+            let r = evaluate(&model, valid)?;
+            let n = r.samples as f64;
+            right += r.state_accuracy.unwrap_or(0.0) * n;
+            total += n;
+        } else {
+            // Every label run of every held-out sequence, classified whole.
+            let bank = &model.bank;
+            let dims = bank.front.dims();
+            for seq in &valid.sequences {
+                let enc = bank.front.encode(&seq.samples)?;
+                let labels: Vec<usize> = enc.source.iter().map(|&i| seq.labels[i]).collect();
+                let mut start = 0;
+                for t in 1..=labels.len() {
+                    if t == labels.len() || labels[t] != labels[start] {
+                        let c = bank.classify(&enc.symbols[start * dims..t * dims]);
+                        right += f64::from(u8::from(c.best == labels[start]));
+                        total += 1.0;
+                        start = t;
+                    }
+                }
+            }
+        }
+    }
+    Ok(if total > 0.0 { right / total } else { 0.0 })
+}
+
+/// Chooses among `grid`'s candidates around `base` by `folds`-fold cross-validation on
+/// `data` (see the module documentation). `workers` threads share out the candidates;
+/// `progress(done, total, candidate)` is called after each candidate, in grid order.
+pub fn select(
+    data: &Dataset,
+    base: &TrainConfig,
+    grid: &Grid,
+    folds: usize,
+    workers: usize,
+    progress: impl Fn(usize, usize, &Candidate) + Sync,
+) -> Result<Selection, PipelineError> {
+    let (fold, k) = fold_assignment(data, folds).map_err(PipelineError::Data)?;
+    let prepared: Vec<(Dataset, Dataset)> = (0..k)
+        .map(|f| {
+            (
+                subset(data, &fold, |g| g != f),
+                subset(data, &fold, |g| g == f),
+            )
+        })
+        .collect();
+    let task = !data.states.is_empty();
+    let configs = grid.candidates(base);
+    let total = configs.len();
+    if total == 0 {
+        return Err(PipelineError::Data("model selection: an empty grid".into()));
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Result<f64, PipelineError>>>> =
+        std::sync::Mutex::new((0..total).map(|_| None).collect());
+    let reported = std::sync::Mutex::new(0usize);
+    std::thread::scope(|scope| {
+        for _ in 0..workers.clamp(1, total) {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if i >= total {
+                    break;
+                }
+                let r = cv_score(&prepared, &configs[i], task);
+                let mut res = results.lock().unwrap_or_else(|e| e.into_inner());
+                res[i] = Some(r);
+                // Report finished candidates in grid order, so progress reads the same
+                // however the workers interleave.
+                let mut done = reported.lock().unwrap_or_else(|e| e.into_inner());
+                while *done < total {
+                    match &res[*done] {
+                        Some(Ok(score)) => {
+                            let c = Candidate {
+                                config: configs[*done],
+                                score: *score,
+                            };
+                            *done += 1;
+                            progress(*done, total, &c);
+                        }
+                        Some(Err(_)) => *done += 1,
+                        None => break,
+                    }
+                }
+            });
+        }
+    });
+    let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let mut candidates = Vec::with_capacity(total);
+    for (config, r) in configs.iter().zip(results) {
+        let score = r.expect("every candidate scored")?;
+        candidates.push(Candidate {
+            config: *config,
+            score,
+        });
+    }
+    let mut best = 0;
+    for (i, c) in candidates.iter().enumerate() {
+        if c.score > candidates[best].score {
+            best = i;
+        }
+    }
+    Ok(Selection {
+        best: candidates[best].clone(),
+        candidates,
+        folds: k,
+        metric: if task {
+            "held-out task-state accuracy"
+        } else {
+            "held-out gesteme accuracy"
+        },
+    })
+}
