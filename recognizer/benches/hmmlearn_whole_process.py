@@ -14,6 +14,7 @@ Run: python3 recognizer/benches/hmmlearn_whole_process.py   (from the repository
 """
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -24,13 +25,22 @@ from hmmlearn import hmm
 
 
 def median_time(fn, repeats):
-    times = []
+    """Median wall time and median CPU time (this process's for in-process calls, the
+    children's for a subprocess) of `repeats` calls, and the last result."""
+    walls, cpus = [], []
     out = None
     for _ in range(repeats):
+        c0 = time.process_time() + children_cpu()
         t0 = time.perf_counter()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times)), out
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() + children_cpu() - c0)
+    return float(np.median(walls)), float(np.median(cpus)), out
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def main():
@@ -40,8 +50,9 @@ def main():
                    cwd=root, check=True)
     exe = os.path.join(root, "target", "release", "recognizer")
     n_seq, t_len = 1000, 1000
-    print(f"{'model':>12} {'hmmlearn log':>13} {'hmmlearn scaling':>17} {'recognizer (process)':>21} "
-          f"{'vs log':>7} {'vs scaling':>11}")
+    print("wall clock (CPU time in brackets; on a loaded machine the CPU ratios are the steadier):")
+    print(f"{'model':>12} {'hmmlearn log':>20} {'hmmlearn scaling':>20} {'recognizer process':>20} "
+          f"{'vs log':>14} {'vs scaling':>14}")
     with tempfile.TemporaryDirectory() as tmp:
         for n, m in [(5, 25), (10, 125)]:
             start = rng.uniform(0.1, 1, n); start /= start.sum()
@@ -50,13 +61,12 @@ def main():
             seqs = rng.integers(0, m, (n_seq, t_len))
             x = seqs.reshape(-1, 1)
             lengths = [t_len] * n_seq
-            ms = {}
-            total = {}
+            ms, cpu, total = {}, {}, {}
             for impl in ["log", "scaling"]:
                 model = hmm.CategoricalHMM(n_components=n, n_features=m, init_params="",
                                            implementation=impl)
                 model.startprob_, model.transmat_, model.emissionprob_ = start, trans, emit
-                ms[impl], total[impl] = median_time(lambda: model.score(x, lengths), 3)
+                ms[impl], cpu[impl], total[impl] = median_time(lambda: model.score(x, lengths), 3)
             model_path = os.path.join(tmp, f"hmm{n}.json")
             obs_path = os.path.join(tmp, f"obs{n}.json")
             with open(model_path, "w") as f:
@@ -64,13 +74,17 @@ def main():
             with open(obs_path, "w") as f:
                 json.dump({"sequences": seqs.tolist()}, f)
             cmd = [exe, "hmm", "score", "--model", model_path, "--obs", obs_path]
-            ours, out = median_time(lambda: subprocess.run(cmd, capture_output=True, check=True).stdout, 5)
+            ours, ours_cpu, out = median_time(
+                lambda: subprocess.run(cmd, capture_output=True, check=True).stdout, 5)
             ll = json.loads(out)["log_likelihood"]
             ours_total = float(np.sum(ll))
             if abs(ours_total - total["log"]) > 1e-8 * abs(total["log"]):
                 sys.exit(f"N={n}: totals disagree: recognizer {ours_total}, hmmlearn {total['log']}")
-            print(f"{f'N={n} M={m}':>12} {ms['log'] * 1e3:10.1f} ms {ms['scaling'] * 1e3:14.1f} ms "
-                  f"{ours * 1e3:18.1f} ms {ms['log'] / ours:6.1f}x {ms['scaling'] / ours:10.1f}x")
+            print(f"{f'N={n} M={m}':>12} {ms['log'] * 1e3:7.1f} ({cpu['log'] * 1e3:6.1f}) ms "
+                  f"{ms['scaling'] * 1e3:7.1f} ({cpu['scaling'] * 1e3:6.1f}) ms "
+                  f"{ours * 1e3:7.1f} ({ours_cpu * 1e3:6.1f}) ms "
+                  f"{ms['log'] / ours:5.1f}x ({cpu['log'] / ours_cpu:5.1f}x) "
+                  f"{ms['scaling'] / ours:5.1f}x ({cpu['scaling'] / ours_cpu:5.1f}x)")
     print(f"{n_seq * t_len} symbols per call; hmmlearn {__import__('hmmlearn').__version__}, "
           f"numpy {np.__version__}, {os.cpu_count()} CPUs; targets: >= 10x log, >= 2x scaling",
           file=sys.stderr)

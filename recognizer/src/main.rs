@@ -363,9 +363,11 @@ impl ModelOptions {
             } else {
                 match k.parse::<f64>() {
                     Ok(sigma) if sigma.is_finite() && sigma > 0.0 => Some(sigma),
-                    _ => return Err(format!(
+                    _ => {
+                        return Err(format!(
                         "--emission-kernel must be a positive width in radians or `off`, not {k:?}"
-                    )),
+                    ))
+                    }
                 }
             };
         }

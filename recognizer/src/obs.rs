@@ -201,26 +201,30 @@ impl Parser<'_> {
         }
     }
 
-    /// One symbol: a whole number ≥ 0.
-    #[inline]
+    /// One symbol: a whole number ≥ 0 (at most 18 digits: any larger value is out of
+    /// range for every model anyway). The hot loop of the parser: a digit loop without
+    /// overflow checks, whitespace skipped inline.
+    #[inline(always)]
     fn symbol(&mut self, s: usize, t: usize) -> Result<usize, ModelError> {
-        self.ws();
-        let start = self.pos;
+        let text = self.text;
+        let mut pos = self.pos;
+        while let Some(b' ' | b'\n' | b'\r' | b'\t') = text.get(pos) {
+            pos += 1;
+        }
+        let start = pos;
         let mut v: u64 = 0;
-        while let Some(&b) = self.text.get(self.pos) {
+        while let Some(&b) = text.get(pos) {
             let d = b.wrapping_sub(b'0');
-            if d > 9 {
+            if d > 9 || pos - start == 18 {
                 break;
             }
-            v = match v.checked_mul(10).and_then(|x| x.checked_add(u64::from(d))) {
-                Some(x) => x,
-                None => break,
-            };
-            self.pos += 1;
+            v = v * 10 + u64::from(d);
+            pos += 1;
         }
-        let whole = self.pos > start
+        self.pos = pos;
+        let whole = pos > start
             && !matches!(
-                self.text.get(self.pos),
+                text.get(pos),
                 Some(
                     b'.'
                     | b'e'
@@ -238,13 +242,13 @@ impl Parser<'_> {
             return Err(self.error(
                 start,
                 format!(
-                    "sequences[{s}][{t}]: {} is not a symbol (a whole number ≥ 0)",
+                    "sequences[{s}][{t}]: {} is not a symbol (a whole number ≥ 0 below 10^18)",
                     self.found()
                 ),
             ));
         }
-        usize::try_from(v)
-            .map_err(|_| self.error(start, format!("sequences[{s}][{t}]: {v} is too large")))
+        // Out of range on a 32-bit target: the model's range check reports it.
+        Ok(usize::try_from(v).unwrap_or(usize::MAX))
     }
 
     fn sequences(&mut self, dims: Option<usize>, out: &mut Observations) -> Result<(), ModelError> {
@@ -291,13 +295,15 @@ impl Parser<'_> {
                                         self.pos += 1;
                                         break;
                                     }
-                                    _ => return Err(self.error(
-                                        self.pos,
-                                        format!(
+                                    _ => {
+                                        return Err(self.error(
+                                            self.pos,
+                                            format!(
                                             "sequences[{s}][{t}]: expected `,` or `]`, found {}",
                                             self.found()
                                         ),
-                                    )),
+                                        ))
+                                    }
                                 }
                             }
                         }

@@ -60,13 +60,13 @@ fn quick_suite_writes_every_figure_with_sane_numbers() {
         let (lo, hi) = (c.first().unwrap(), c.last().unwrap());
         assert!(lo.0 < hi.0 && lo.1 > hi.1 + 10.0, "{k:?}: {c:?}");
     }
-    // Every accuracy is a percentage; the 5-state summary has both variants.
+    // Every accuracy is a percentage; the 5-state summary has every variant (default = preset + cross-validated selection).
     for r in &g {
         let v: f64 = r[3].parse().unwrap();
         assert!((0.0..=100.0).contains(&v));
     }
     let five = rows(&out.join("five_state.csv"));
-    for variant in ["paper", "ours"] {
+    for variant in ["paper", "ours", "default"] {
         let acc: f64 = five
             .iter()
             .find(|r| r[0] == variant && r[1] == "state_accuracy_pct")
