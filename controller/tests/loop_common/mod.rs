@@ -107,7 +107,11 @@ pub fn latencies(out: &Path) -> Vec<Option<u64>> {
 }
 
 /// A recogniser model for the planar task, trained into `dir` from three scripted runs
-/// (`plant-sim synth` + `recognizer train` with its defaults); returns its path.
+/// (`plant-sim synth` + `recognizer train`); returns its path. The model is pinned to the
+/// light configuration these loop tests were written against (the paper preset with
+/// composed task input, no model selection: 4-state gestemes over 25 symbols), not
+/// `train`'s defaults, so the loop's timing tests do not change with the recogniser's
+/// defaults.
 pub fn train_planar_model(dir: &Path) -> PathBuf {
     let bins = bin_dir();
     let train = dir.join("train.csv");
@@ -124,6 +128,14 @@ pub fn train_planar_model(dir: &Path) -> PathBuf {
         .arg(&train)
         .arg("--out")
         .arg(&model)
+        .args([
+            "--preset",
+            "paper",
+            "--task-input",
+            "composed",
+            "--select",
+            "off"
+        ])
         .stderr(Stdio::null())
         .status()
         .unwrap()

@@ -79,7 +79,17 @@ fn train_model(dir: &Path, out: &Path) -> PathBuf {
             .arg("--data")
             .arg(&data)
             .arg("--out")
-            .arg(&model),
+            .arg(&model)
+            // The light model this test was written against (4-state gestemes, composed
+            // task input), not `train`'s heavier cross-validated default.
+            .args([
+                "--preset",
+                "paper",
+                "--task-input",
+                "composed",
+                "--select",
+                "off",
+            ]),
         "recognizer train",
     );
     model
