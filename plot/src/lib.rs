@@ -3,6 +3,10 @@
 //! Every PNG of the workspace is drawn here, with plotters' bitmap backend and the one
 //! bundled font (`assets/DejaVuSans.ttf`, registered as `sans-serif`):
 //!
+//! - [`layout`]: where the plotting area and the legend sit (returned, so tests check the
+//!   geometry: equal scale for spatial plots, legends beside the data);
+//! - [`spatial`]: the top view of a tool path against its reference, at equal scale, the
+//!   transit between passes drawn apart;
 //! - [`figure`]: panels of series in a grid, and CSV tables — the experiment suite's
 //!   figures (`docs/figures`);
 //! - [`run`]: the run folder's plots of `controller demo` (the tool path against the
@@ -34,5 +38,7 @@
 #![warn(missing_docs)]
 
 pub mod figure;
+pub mod layout;
 pub mod recording;
 pub mod run;
+pub mod spatial;

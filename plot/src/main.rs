@@ -27,6 +27,14 @@ struct Cli {
     /// The task file, when the recording neither embeds it nor names a builtin task.
     #[arg(long)]
     task: Option<PathBuf>,
+    /// The CUSUM threshold h to draw in cusum.png [default: `restart.threshold` of the
+    /// recogniser model, --model or the run folder's model.json; not drawn when unknown].
+    #[arg(long, value_name = "H", allow_negative_numbers = true)]
+    cusum_threshold: Option<f64>,
+    /// The recogniser model the run used, for its CUSUM threshold [default: the run
+    /// folder's model.json, when there is one].
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -65,6 +73,29 @@ fn run(cli: &Cli) -> Result<Vec<PathBuf>, String> {
             )
         })?,
     };
+    let cusum_threshold = match (cli.cusum_threshold, &cli.model) {
+        (Some(h), _) if h.is_finite() && h > 0.0 => Some(h),
+        (Some(h), _) => {
+            return Err(format!(
+                "--cusum-threshold {h}: must be a finite number > 0"
+            ))
+        }
+        (None, Some(model)) => Some(
+            teleop_plot::recording::cusum_threshold_of_model(model).ok_or_else(|| {
+                format!(
+                    "{}: no CUSUM threshold (restart.threshold) in this model",
+                    model.display()
+                )
+            })?,
+        ),
+        (None, None) if cli.input.is_dir() => {
+            teleop_plot::recording::cusum_threshold_of_model(&cli.input.join("model.json"))
+        }
+        (None, None) => None,
+    };
     let out = cli.out.clone().unwrap_or(default_out);
-    teleop_plot::recording::plot_recording(&recording, &task, &out).map_err(|e| e.to_string())
+    let options = teleop_plot::recording::PlotOptions { cusum_threshold };
+    teleop_plot::recording::plot_recording_with(&recording, &task, &out, &options)
+        .map(|p| p.files)
+        .map_err(|e| e.to_string())
 }

@@ -5,13 +5,22 @@
 //!   ln `state_probs[i]`; the normalised state probabilities; the gesteme layer's output
 //!   (gesteme probabilities), the input of the task layer. The true sub-task is shaded in
 //!   its state's colour in the top two panels, the true gesteme in the bottom one.
-//! - `cusum.png` (Fig. 16, right): the CUSUM statistic g_t, the alarms (dotted red: when
-//!   the test triggered) and the true change times (solid green: where the true sub-task
-//!   changes).
-//! - `tool_path.png`: the tool path (top view) against the reference path of the task the
-//!   recording names, deviating ticks in orange.
+//!   A full-colour ribbon along each panel's top names the truth too, since light shades of
+//!   neighbouring palette colours are hard to tell apart.
+//! - `cusum.png` (Fig. 16, right): the CUSUM statistic g_t, its threshold h (when known:
+//!   from the run folder's `model.json` or given), the alarms (dotted red, marked where the
+//!   test crossed h — g_t itself is reset to 0 at an alarm) and the true change times
+//!   (solid green: where the true sub-task changes).
+//! - `tool_path.png`: the tool path (top view, equal scale) against the reference path of
+//!   the task the recording names, deviating ticks in orange, the transit back to the
+//!   path's start (no sub-task) dashed grey.
+//!
+//! Legends sit in a column right of each chart, never on the data; [`plot_recording_with`]
+//! returns every chart's [`Layout`] so tests check that.
 
 use crate::figure::{colour, register_font, write_png, PlotError};
+use crate::layout::{chart_rect, legend_column, split_for_legend, Entry, Layout, Swatch};
+use crate::spatial::{draw_spatial, runs_where, Layer};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use shm_types::task::TaskDescription;
@@ -29,11 +38,11 @@ type PanelSpec<'a> = (
 );
 
 /// Pixel size of the stacked figure.
-const LHMM_SIZE: (u32, u32) = (1000, 900);
+const LHMM_SIZE: (u32, u32) = (1200, 900);
 /// Pixel size of the CUSUM figure.
-const CUSUM_SIZE: (u32, u32) = (1000, 360);
+const CUSUM_SIZE: (u32, u32) = (1200, 380);
 /// Pixel size of the path figure.
-const PATH_SIZE: (u32, u32) = (760, 700);
+const PATH_SIZE: (u32, u32) = (960, 700);
 /// At most this many points per drawn series (a recording has one per tick).
 const MAX_POINTS: usize = 1500;
 
@@ -61,12 +70,42 @@ fn runs(points: &[(f64, i64)]) -> Vec<(f64, f64, i64)> {
     out
 }
 
+/// What the recording does not say and a plot can use.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlotOptions {
+    /// The CUSUM threshold h the recogniser ran with (`None`: not drawn, the title says so).
+    pub cusum_threshold: Option<f64>,
+}
+
+/// The files written and where each chart put its data and legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordingPlots {
+    /// `lhmm.png`, `cusum.png`, `tool_path.png`.
+    pub files: Vec<PathBuf>,
+    /// The three panels of `lhmm.png`, top to bottom.
+    pub lhmm: Vec<Layout>,
+    /// `cusum.png`.
+    pub cusum: Layout,
+    /// `tool_path.png`.
+    pub tool_path: Layout,
+}
+
 /// Draws the recording's plots into `out`; returns the files written.
 pub fn plot_recording(
     recording: &Recording,
     task: &TaskDescription,
     out: &Path,
 ) -> Result<Vec<PathBuf>, PlotError> {
+    plot_recording_with(recording, task, out, &PlotOptions::default()).map(|p| p.files)
+}
+
+/// [`plot_recording`] with options; returns the files and the charts' layouts.
+pub fn plot_recording_with(
+    recording: &Recording,
+    task: &TaskDescription,
+    out: &Path,
+    options: &PlotOptions,
+) -> Result<RecordingPlots, PlotError> {
     register_font();
     std::fs::create_dir_all(out).map_err(|source| PlotError::Io {
         path: out.display().to_string(),
@@ -77,10 +116,30 @@ pub fn plot_recording(
         out.join("cusum.png"),
         out.join("tool_path.png"),
     ];
-    lhmm(recording, task, &files[0])?;
-    cusum(recording, &files[1])?;
-    tool_path(recording, task, &files[2])?;
-    Ok(files)
+    let lhmm = lhmm(recording, task, &files[0])?;
+    let cusum = cusum(recording, options.cusum_threshold, &files[1])?;
+    let tool_path = tool_path(recording, task, &files[2])?;
+    Ok(RecordingPlots {
+        files,
+        lhmm,
+        cusum,
+        tool_path,
+    })
+}
+
+/// The CUSUM threshold of a model file (`restart.threshold` in the recogniser's model
+/// JSON), `None` when the file has none (another restart scheme) or is not readable.
+pub fn cusum_threshold_of_model(model: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(model).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let restart = json.get("restart")?;
+    if restart.get("mode").and_then(|m| m.as_str()) != Some("cusum") {
+        return None;
+    }
+    restart
+        .get("threshold")
+        .and_then(|h| h.as_f64())
+        .filter(|h| h.is_finite())
 }
 
 fn stride(n: usize) -> usize {
@@ -108,12 +167,24 @@ fn shade<DB: DrawingBackend>(
     (y0, y1): (f64, f64),
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     chart.draw_series(spans.iter().filter(|s| s.2 >= 0).map(|&(a, b, v)| {
-        Rectangle::new([(a, y0), (b, y1)], colour(v as usize).mix(0.14).filled())
+        Rectangle::new([(a, y0), (b, y1)], colour(v as usize).mix(0.16).filled())
     }))?;
+    // The ribbon: the truth in full colour along the top 5 % of the panel.
+    let r0 = y1 - 0.05 * (y1 - y0);
+    chart.draw_series(
+        spans
+            .iter()
+            .filter(|s| s.2 >= 0)
+            .map(|&(a, b, v)| Rectangle::new([(a, r0), (b, y1)], colour(v as usize).filled())),
+    )?;
     Ok(())
 }
 
-fn lhmm(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<(), PlotError> {
+fn lhmm(
+    recording: &Recording,
+    task: &TaskDescription,
+    file: &Path,
+) -> Result<Vec<Layout>, PlotError> {
     let fail = draw_err(file);
     let (w, h) = LHMM_SIZE;
     let (t0, t1) = time_range(recording);
@@ -179,6 +250,7 @@ fn lhmm(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<()
             })
             .collect::<Vec<_>>(),
     );
+    let mut layouts = Vec::with_capacity(3);
     let mut pixels = vec![0u8; w as usize * h as usize * 3];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
@@ -243,7 +315,7 @@ fn lhmm(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<()
             ),
         ];
         for (area, (title, y_label, y_range, series, names, spans)) in panels.iter().zip(specs) {
-            panel(
+            let layout = panel(
                 area,
                 title,
                 y_label,
@@ -254,10 +326,12 @@ fn lhmm(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<()
                 spans,
             )
             .map_err(|e| fail(&e))?;
+            layouts.push(layout);
         }
         root.present().map_err(|e| fail(&e))?;
     }
-    write_png(file, &pixels, w, h)
+    write_png(file, &pixels, w, h)?;
+    Ok(layouts)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -270,8 +344,17 @@ fn panel<DB: DrawingBackend>(
     series: &[Vec<(f64, f64)>],
     names: &[String],
     spans: &[(f64, f64, i64)],
-) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-    let mut chart = ChartBuilder::on(area)
+) -> Result<Layout, DrawingAreaErrorKind<DB::ErrorType>> {
+    let entries: Vec<Entry> = (0..series.len())
+        .map(|k| {
+            Entry::new(
+                names.get(k).cloned().unwrap_or_default(),
+                Swatch::Line(colour(k), 2),
+            )
+        })
+        .collect();
+    let (chart_area, legend_area) = split_for_legend(area, entries.len());
+    let mut chart = ChartBuilder::on(&chart_area)
         .caption(title, ("sans-serif", 14))
         .margin(6)
         .x_label_area_size(28)
@@ -290,23 +373,28 @@ fn panel<DB: DrawingBackend>(
         .draw()?;
     shade(&mut chart, spans, (y0, y1))?;
     for (k, s) in series.iter().enumerate() {
-        let c = colour(k);
-        chart
-            .draw_series(LineSeries::new(s.iter().copied(), c.stroke_width(2)))?
-            .label(names.get(k).cloned().unwrap_or_default())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], c.stroke_width(2)));
+        chart.draw_series(LineSeries::new(
+            s.iter().copied(),
+            colour(k).stroke_width(2),
+        ))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .label_font(("sans-serif", 11))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
-    Ok(())
+    let plot = chart_rect(&chart);
+    let legend = match legend_area {
+        Some(la) => {
+            let top = plot.y0 - la.get_pixel_range().1.start;
+            Some(legend_column(&la, &entries, top)?)
+        }
+        None => None,
+    };
+    Ok(Layout {
+        plot,
+        x_range: (t0, t1),
+        y_range: (y0, y1),
+        legend,
+    })
 }
 
-fn cusum(recording: &Recording, file: &Path) -> Result<(), PlotError> {
+fn cusum(recording: &Recording, threshold: Option<f64>, file: &Path) -> Result<Layout, PlotError> {
     let fail = draw_err(file);
     let (w, h) = CUSUM_SIZE;
     let (t0, t1) = time_range(recording);
@@ -335,17 +423,39 @@ fn cusum(recording: &Recording, file: &Path) -> Result<(), PlotError> {
     if lo > hi {
         (lo, hi) = (-1.0, 1.0);
     }
+    if let Some(h) = threshold {
+        (lo, hi) = (lo.min(h), hi.max(h));
+    }
     let pad = ((hi - lo) * 0.05).max(1e-3);
     (lo, hi) = (lo - pad, hi + pad);
+    let green = RGBColor(44, 160, 44);
+    let red = RGBColor(214, 39, 40);
+    let mut entries = vec![
+        Entry::new("CUSUM statistic g_t", Swatch::Line(BLACK, 1)),
+        Entry::new("true change time", Swatch::Line(green, 2)),
+        Entry::new("alarm (dotted; dot at h)", Swatch::Dashed(red)),
+    ];
+    if let Some(h) = threshold {
+        entries.push(Entry::new(
+            format!("threshold h = {h}"),
+            Swatch::Dashed(colour(4)),
+        ));
+    }
+    let title = match threshold {
+        Some(_) => "CUSUM statistic g_t (reset to 0 at each alarm) and its threshold h".to_string(),
+        None => {
+            "CUSUM statistic g_t (reset to 0 at each alarm); threshold unknown (--cusum-threshold)"
+                .to_string()
+        }
+    };
     let mut pixels = vec![0u8; w as usize * h as usize * 3];
+    let layout;
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(&e))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "CUSUM statistic; green: true change times, dotted red: alarms",
-                ("sans-serif", 16),
-            )
+        let (chart_area, legend_area) = split_for_legend(&root, entries.len());
+        let mut chart = ChartBuilder::on(&chart_area)
+            .caption(title, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(32)
             .y_label_area_size(56)
@@ -361,7 +471,6 @@ fn cusum(recording: &Recording, file: &Path) -> Result<(), PlotError> {
             .bold_line_style(BLACK.mix(0.08))
             .draw()
             .map_err(|e| fail(&e))?;
-        let green = RGBColor(44, 160, 44);
         chart
             .draw_series(
                 changes
@@ -370,7 +479,6 @@ fn cusum(recording: &Recording, file: &Path) -> Result<(), PlotError> {
             )
             .map_err(|e| fail(&e))?;
         // Dotted: short dashes along the line.
-        let red = RGBColor(214, 39, 40);
         let dots = 60;
         chart
             .draw_series(alarms.iter().flat_map(|&t| {
@@ -381,15 +489,48 @@ fn cusum(recording: &Recording, file: &Path) -> Result<(), PlotError> {
                 })
             }))
             .map_err(|e| fail(&e))?;
+        if let Some(h) = threshold {
+            let dashes = 80;
+            chart
+                .draw_series((0..dashes).step_by(2).map(|k| {
+                    let a = t0 + (t1 - t0) * k as f64 / dashes as f64;
+                    let b = t0 + (t1 - t0) * (k as f64 + 1.0) / dashes as f64;
+                    PathElement::new(vec![(a, h), (b, h)], colour(4).stroke_width(2))
+                }))
+                .map_err(|e| fail(&e))?;
+            // The test fired where g crossed h: mark each alarm there.
+            chart
+                .draw_series(alarms.iter().map(|&t| Circle::new((t, h), 4, red.filled())))
+                .map_err(|e| fail(&e))?;
+        }
         chart
             .draw_series(LineSeries::new(g.iter().copied(), BLACK.stroke_width(1)))
             .map_err(|e| fail(&e))?;
+        let plot = chart_rect(&chart);
+        let legend = match legend_area {
+            Some(la) => {
+                let top = plot.y0 - la.get_pixel_range().1.start;
+                Some(legend_column(&la, &entries, top).map_err(|e| fail(&e))?)
+            }
+            None => None,
+        };
+        layout = Layout {
+            plot,
+            x_range: (t0, t1),
+            y_range: (lo, hi),
+            legend,
+        };
         root.present().map_err(|e| fail(&e))?;
     }
-    write_png(file, &pixels, w, h)
+    write_png(file, &pixels, w, h)?;
+    Ok(layout)
 }
 
-fn tool_path(recording: &Recording, task: &TaskDescription, file: &Path) -> Result<(), PlotError> {
+fn tool_path(
+    recording: &Recording,
+    task: &TaskDescription,
+    file: &Path,
+) -> Result<Layout, PlotError> {
     let fail = draw_err(file);
     let (w, h) = PATH_SIZE;
     let path = task.trained_path();
@@ -400,88 +541,60 @@ fn tool_path(recording: &Recording, task: &TaskDescription, file: &Path) -> Resu
         })
         .collect();
     let step = stride(recording.states.len());
-    let tool: Vec<(f64, f64)> = recording
-        .states
-        .iter()
-        .step_by(step)
-        .map(|s| (s.tool_position[0], s.tool_position[1]))
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-        .collect();
-    // Deviating ticks (truth phase 1), thinned like the path.
-    let deviating: Vec<(f64, f64)> = recording
+    // A state's truth, by index (the recorder writes one truth per state).
+    let ticks: Vec<_> = recording
         .states
         .iter()
         .zip(recording.truth.iter())
         .step_by(step)
-        .filter(|(_, t)| t.phase == 1)
-        .map(|(s, _)| (s.tool_position[0], s.tool_position[1]))
         .collect();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in reference.iter().chain(tool.iter()) {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
-    }
-    let pad = 0.01;
+    let point = |t: &&(&shm_types::messages::PlantStateMsg, &teleop_record::Truth)| {
+        (t.0.tool_position[0], t.0.tool_position[1])
+    };
+    let transit =
+        |t: &&(&shm_types::messages::PlantStateMsg, &teleop_record::Truth)| t.1.sub_task < 0;
+    let layers = vec![
+        Layer {
+            name: "reference (trained path)".into(),
+            runs: vec![reference],
+            swatch: Swatch::Line(BLACK, 2),
+        },
+        Layer {
+            name: "tool (on a sub-task)".into(),
+            runs: runs_where(ticks.iter(), point, |t| !transit(t)),
+            swatch: Swatch::Line(colour(0), 1),
+        },
+        Layer {
+            name: "tool, deviating (truth)".into(),
+            runs: vec![ticks
+                .iter()
+                .filter(|t| t.1.phase == 1)
+                .map(|t| point(&t))
+                .collect()],
+            swatch: Swatch::Dot(colour(1)),
+        },
+        Layer {
+            name: "transit (no sub-task)".into(),
+            runs: runs_where(ticks.iter(), point, transit),
+            swatch: Swatch::Dashed(RGBColor(127, 127, 127)),
+        },
+    ];
     let mut pixels = vec![0u8; w as usize * h as usize * 3];
+    let layout;
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| fail(&e))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("tool path (top view) against the reference: {}", task.name),
-                ("sans-serif", 16),
-            )
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(56)
-            .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))
-            .map_err(|e| fail(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("x, m (base frame)")
-            .y_desc("y, m")
-            .label_style(("sans-serif", 11))
-            .axis_desc_style(("sans-serif", 12))
-            .light_line_style(WHITE.mix(0.0))
-            .bold_line_style(BLACK.mix(0.08))
-            .draw()
-            .map_err(|e| fail(&e))?;
-        chart
-            .draw_series(LineSeries::new(
-                reference.iter().copied(),
-                BLACK.stroke_width(2),
-            ))
-            .map_err(|e| fail(&e))?
-            .label("reference (trained path)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2)));
-        let blue = colour(0);
-        chart
-            .draw_series(LineSeries::new(tool.iter().copied(), blue.stroke_width(1)))
-            .map_err(|e| fail(&e))?
-            .label("tool")
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], blue.stroke_width(2))
-            });
-        let orange = colour(1);
-        chart
-            .draw_series(
-                deviating
-                    .iter()
-                    .map(|&p| Circle::new(p, 2, orange.filled())),
-            )
-            .map_err(|e| fail(&e))?
-            .label("tool, deviating (truth)")
-            .legend(move |(x, y)| Circle::new((x + 8, y), 3, orange.filled()));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 11))
-            .draw()
-            .map_err(|e| fail(&e))?;
+        layout = draw_spatial(
+            &root,
+            &format!(
+                "tool path (top view, equal scale) against the reference: {}",
+                task.name
+            ),
+            &layers,
+        )
+        .map_err(|e| fail(&e))?;
         root.present().map_err(|e| fail(&e))?;
     }
-    write_png(file, &pixels, w, h)
+    write_png(file, &pixels, w, h)?;
+    Ok(layout)
 }

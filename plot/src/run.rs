@@ -1,11 +1,14 @@
 //! The run folder's plots (`controller demo`): the tool path against the reference and the
 //! task-state probabilities over time, from the plant's per-tick records.
 
+use crate::figure::colour;
+use crate::layout::{chart_rect, legend_column, split_for_legend, Entry, Layout, Swatch};
+use crate::spatial::{draw_spatial, runs_where, Layer};
 use plotters::prelude::*;
 use shm_types::task::{TaskDescription, MAX_TASK_STATES};
 use std::path::Path;
 
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
+type PlotResult<T = ()> = Result<T, Box<dyn std::error::Error>>;
 
 /// One tick of the plant's records (`ticks.csv`), what the run plots need.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -14,16 +17,34 @@ pub struct RunTick {
     pub time: f64,
     /// Tool point, base frame, m.
     pub tool: [f64; 3],
-    /// The true sub-task, −1 when none.
+    /// The true sub-task, −1 when none (the transit back to the path's start, or done).
     pub sub_task: i32,
     /// The recorded intent's state probabilities.
     pub probs: [f64; MAX_TASK_STATES],
+}
+
+/// The layouts of the two run plots (for tests of their geometry).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunLayouts {
+    /// `path.png`.
+    pub path: Layout,
+    /// `state_probabilities.png`.
+    pub probabilities: Layout,
 }
 
 /// Writes `path.png` (tool path against the reference, top view) and
 /// `state_probabilities.png` (the recogniser's per-state probability over time, with the
 /// true sub-task).
 pub fn plot_run(dir: &Path, task: &TaskDescription, ticks: &[RunTick]) -> PlotResult {
+    plot_run_layouts(dir, task, ticks).map(|_| ())
+}
+
+/// [`plot_run`], returning where each plot put its data and legend.
+pub fn plot_run_layouts(
+    dir: &Path,
+    task: &TaskDescription,
+    ticks: &[RunTick],
+) -> PlotResult<RunLayouts> {
     crate::figure::register_font();
     let path = task.trained_path();
     let reference: Vec<(f64, f64)> = (0..=1000)
@@ -32,102 +53,125 @@ pub fn plot_run(dir: &Path, task: &TaskDescription, ticks: &[RunTick]) -> PlotRe
             (p[0], p[1])
         })
         .collect();
-    let tool: Vec<(f64, f64)> = ticks.iter().map(|t| (t.tool[0], t.tool[1])).collect();
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for (x, y) in reference.iter().chain(tool.iter()) {
-        x0 = x0.min(*x);
-        x1 = x1.max(*x);
-        y0 = y0.min(*y);
-        y1 = y1.max(*y);
-    }
-    let pad = 0.01;
-    {
+    let point = |t: &&RunTick| (t.tool[0], t.tool[1]);
+    let layers = vec![
+        Layer {
+            name: "reference (trained path)".into(),
+            runs: vec![reference],
+            swatch: Swatch::Line(BLACK, 2),
+        },
+        Layer {
+            name: "tool (on a sub-task)".into(),
+            runs: runs_where(ticks.iter(), point, |t| t.sub_task >= 0),
+            swatch: Swatch::Line(colour(0), 1),
+        },
+        Layer {
+            name: "tool (transit, no sub-task)".into(),
+            runs: runs_where(ticks.iter(), point, |t| t.sub_task < 0),
+            swatch: Swatch::Dashed(RGBColor(127, 127, 127)),
+        },
+    ];
+    let path_layout = {
         let file = dir.join("path.png");
-        let root = BitMapBackend::new(&file, (900, 800)).into_drawing_area();
+        let root = BitMapBackend::new(&file, (1000, 760)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "tool path (top view) against the reference",
-                ("sans-serif", 22),
-            )
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
-        chart
-            .configure_mesh()
-            .x_desc("x, m (base frame)")
-            .y_desc("y, m")
-            .draw()?;
-        chart
-            .draw_series(LineSeries::new(
-                reference.iter().copied(),
-                BLACK.stroke_width(2),
-            ))?
-            .label("reference (trained path)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-        chart
-            .draw_series(LineSeries::new(tool.iter().copied(), RED.mix(0.6)))?
-            .label("tool")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        let layout = draw_spatial(
+            &root,
+            &format!(
+                "tool path (top view, equal scale) against the reference: {}",
+                task.name
+            ),
+            &layers,
+        )?;
         root.present()?;
-    }
-    {
+        layout
+    };
+    let probabilities = {
         let file = dir.join("state_probabilities.png");
-        let n = task.states.len();
-        let root = BitMapBackend::new(&file, (1200, 200 + 90 * n as u32)).into_drawing_area();
+        let n = task.states.len().max(1);
+        let root = BitMapBackend::new(&file, (1300, 200 + 90 * n as u32)).into_drawing_area();
         root.fill(&WHITE)?;
+        let root = root.titled(
+            "task-state probabilities (each state's band: 0…1) and the true sub-task (black)",
+            ("sans-serif", 20),
+        )?;
         let t_end = ticks.last().map_or(1.0, |t| t.time).max(1e-3);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                "task-state probabilities (colour) and the true sub-task (black)",
-                ("sans-serif", 22),
-            )
+        let mut entries: Vec<Entry> = (0..n)
+            .map(|k| {
+                Entry::new(
+                    task.states
+                        .get(k)
+                        .map_or(format!("S{}", k + 1), |s| s.name.clone()),
+                    Swatch::Line(colour(k), 2),
+                )
+            })
+            .collect();
+        entries.push(Entry::new("true sub-task", Swatch::Line(BLACK, 2)));
+        let (chart_area, legend_area) = split_for_legend(&root, entries.len());
+        // Band k is centred on y = k; a probability p is drawn at k − 0.45 + 0.9 p, so the
+        // axis can name each band by its state.
+        let names: Vec<String> = entries.iter().take(n).map(|e| e.name.clone()).collect();
+        let mut chart = ChartBuilder::on(&chart_area)
             .margin(12)
             .x_label_area_size(40)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_end, 0.0..n as f64)?;
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_end, -0.5..(n as f64 - 0.5))?;
         chart
             .configure_mesh()
             .x_desc("simulated time, s")
-            .y_desc("state (band = probability 0…1)")
+            .y_desc("task state")
+            .y_labels(n)
+            .y_label_formatter(&|v: &f64| {
+                let k = v.round();
+                if (v - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < names.len() {
+                    names[k as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .light_line_style(WHITE.mix(0.0))
             .draw()?;
         // Thin the series to ≤ 4000 points per line.
         let stride = (ticks.len() / 4000).max(1);
+        let band = |k: usize, p: f64| k as f64 - 0.45 + 0.9 * p;
         for k in 0..n {
-            let colour = Palette99::pick(k).to_rgba();
-            chart
-                .draw_series(LineSeries::new(
-                    ticks
-                        .iter()
-                        .step_by(stride)
-                        .map(|t| (t.time, k as f64 + 0.9 * t.probs[k])),
-                    colour.stroke_width(2),
-                ))?
-                .label(task.states[k].name.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
-                });
+            chart.draw_series(LineSeries::new(
+                ticks
+                    .iter()
+                    .step_by(stride)
+                    .map(|t| (t.time, band(k, t.probs[k]))),
+                colour(k).stroke_width(2),
+            ))?;
         }
-        chart.draw_series(LineSeries::new(
-            ticks
-                .iter()
-                .step_by(stride)
-                .filter(|t| t.sub_task >= 0)
-                .map(|t| (t.time, t.sub_task as f64 + 0.95)),
-            BLACK.stroke_width(1),
-        ))?;
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
+        // The true sub-task: a black mark at the top of its band, broken during transit.
+        for run in runs_where(
+            ticks.iter().step_by(stride),
+            |t| (t.time, band(t.sub_task.max(0) as usize, 1.0) + 0.03),
+            |t| t.sub_task >= 0,
+        ) {
+            chart.draw_series(std::iter::once(PathElement::new(
+                run,
+                BLACK.stroke_width(2),
+            )))?;
+        }
+        let plot = chart_rect(&chart);
+        let legend = match legend_area {
+            Some(la) => {
+                let top = plot.y0 - la.get_pixel_range().1.start;
+                Some(legend_column(&la, &entries, top)?)
+            }
+            None => None,
+        };
         root.present()?;
-    }
-    Ok(())
+        Layout {
+            plot,
+            x_range: (0.0, t_end),
+            y_range: (-0.5, n as f64 - 0.5),
+            legend,
+        }
+    };
+    Ok(RunLayouts {
+        path: path_layout,
+        probabilities,
+    })
 }

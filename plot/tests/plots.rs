@@ -177,3 +177,78 @@ fn the_binary_plots_a_run_folder_and_refuses_a_non_mcap_file() {
     assert!(String::from_utf8_lossy(&help.stdout).contains("run folder"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Checks the geometry a reader relies on: the legend's box lies beside the plotting
+/// area, never on it, and inside the picture.
+fn legend_beside_the_data(what: &str, layout: &teleop_plot::layout::Layout, size: (i32, i32)) {
+    let legend = layout.legend.unwrap_or_else(|| panic!("{what}: no legend"));
+    assert!(
+        !legend.overlaps(&layout.plot),
+        "{what}: the legend {legend:?} covers the plotting area {:?}",
+        layout.plot
+    );
+    assert!(
+        legend.x0 >= 0 && legend.y0 >= 0 && legend.x1 <= size.0 && legend.y1 <= size.1,
+        "{what}: the legend {legend:?} leaves the {size:?} picture"
+    );
+}
+
+/// One metre is as many pixels along x as along y (within half a percent).
+fn equal_scale(what: &str, layout: &teleop_plot::layout::Layout) {
+    let (ux, uy) = layout.units_per_pixel();
+    assert!(
+        ((ux - uy) / ux).abs() < 0.005,
+        "{what}: {ux:.3e} m/px along x but {uy:.3e} along y"
+    );
+}
+
+#[test]
+fn spatial_plots_keep_equal_scale_and_every_legend_sits_beside_the_data() {
+    let dir = temp("layout");
+    let file = synthetic_recording(&dir);
+    let recording = teleop_record::read(&file).unwrap();
+    let task = recording.info.task().unwrap();
+    let options = teleop_plot::recording::PlotOptions {
+        cusum_threshold: Some(6.0),
+    };
+    let plots =
+        teleop_plot::recording::plot_recording_with(&recording, &task, &dir, &options).unwrap();
+    equal_scale("tool_path.png", &plots.tool_path);
+    legend_beside_the_data("tool_path.png", &plots.tool_path, (960, 700));
+    for (k, l) in plots.lhmm.iter().enumerate() {
+        legend_beside_the_data(&format!("lhmm.png panel {k}"), l, (1200, 900));
+    }
+    legend_beside_the_data("cusum.png", &plots.cusum, (1200, 380));
+    // The threshold is drawn inside the range shown.
+    assert!(plots.cusum.y_range.0 < 6.0 && 6.0 < plots.cusum.y_range.1);
+
+    // The run folder's plots, from ticks with a transit (no sub-task) between two passes.
+    let path = task.trained_path();
+    let ticks: Vec<teleop_plot::run::RunTick> = (0..3000)
+        .map(|k| {
+            let s = path.length() * (k % 1500) as f64 / 1500.0;
+            let p = path.point_at(s);
+            let mut probs = [0.0; shm_types::task::MAX_TASK_STATES];
+            probs[(k / 250) % 6] = 1.0;
+            teleop_plot::run::RunTick {
+                time: k as f64 * 0.01,
+                tool: p,
+                sub_task: if (1400..1600).contains(&k) {
+                    -1
+                } else {
+                    ((k % 1500) / 250) as i32
+                },
+                probs,
+            }
+        })
+        .collect();
+    let run = teleop_plot::run::plot_run_layouts(&dir, &task, &ticks).unwrap();
+    equal_scale("path.png", &run.path);
+    legend_beside_the_data("path.png", &run.path, (1000, 760));
+    legend_beside_the_data(
+        "state_probabilities.png",
+        &run.probabilities,
+        (1300, 200 + 90 * 6),
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
