@@ -51,6 +51,31 @@ pub use write::{RecordCounts, Recorder, WriteError};
 
 pub use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
 
+/// One message as one line of JSON, in the recording's encoding (the same field names; a
+/// non-finite number as `null`): what `teleop-topic echo` prints.
+pub trait JsonLine {
+    /// The JSON object, on one line.
+    fn json_line(&self) -> String;
+}
+
+impl JsonLine for PlantStateMsg {
+    fn json_line(&self) -> String {
+        serde_json::to_string(&json::StateJson::from(self)).unwrap_or_default()
+    }
+}
+
+impl JsonLine for CommandMsg {
+    fn json_line(&self) -> String {
+        serde_json::to_string(&json::CommandJson::from(self)).unwrap_or_default()
+    }
+}
+
+impl JsonLine for IntentMsg {
+    fn json_line(&self) -> String {
+        serde_json::to_string(&json::IntentJson::from(self)).unwrap_or_default()
+    }
+}
+
 /// Topic of the plant state channel.
 pub const TOPIC_STATE: &str = "/teleop/state";
 /// Topic of the command channel.

@@ -74,6 +74,12 @@ pub enum ChannelError {
         /// This build's [`crate::messages::CONTRACT_VERSION`].
         contract: u32,
     },
+    /// A read-only attach found no such channel: no loop of that run prefix is running.
+    #[error("no channel {service}: is a loop with that run prefix running? (teleop-topic list)")]
+    NotRunning {
+        /// The service.
+        service: String,
+    },
     /// iceoryx2 refused an operation (the service, port or node named).
     #[error("iceoryx2: {what}: {detail}")]
     Iceoryx {
@@ -324,6 +330,89 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
             None => Ok(None),
         }
     }
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
+    /// Attaches to the *existing* channel `name` as a read-only subscriber (a monitor: it
+    /// never creates the service, never publishes, and with safe overflow never slows the
+    /// publisher). Fails with [`ChannelError::NotRunning`] when no loop has the channel.
+    pub fn attach(node: &LoopNode, name: &str) -> Result<Reader<T>, ChannelError> {
+        let service_name = ServiceName::new(name).map_err(ice(format!("service name {name}")))?;
+        let service = match node
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .open()
+        {
+            Ok(s) => s,
+            Err(PublishSubscribeOpenError::DoesNotExist) => {
+                return Err(ChannelError::NotRunning {
+                    service: name.to_string(),
+                })
+            }
+            Err(PublishSubscribeOpenError::IncompatibleTypes) => {
+                return Err(ChannelError::ContractMismatch {
+                    service: name.to_string(),
+                    // SAFETY: reading the type's name; nothing is assumed about a layout.
+                    ours: unsafe { <T as ZeroCopySend>::type_name() },
+                    contract: crate::messages::CONTRACT_VERSION,
+                });
+            }
+            Err(e) => return Err(ice(format!("publish-subscribe service {name}"))(e)),
+        };
+        let subscriber = service.subscriber_builder().create().map_err(ice(format!(
+            "subscriber of {name} (all {MAX_SUBSCRIBERS} subscriber slots taken?)"
+        )))?;
+        Ok(Reader {
+            service,
+            subscriber,
+        })
+    }
+}
+
+/// One loop channel found on this machine ([`running_channels`]).
+#[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RunningChannel {
+    /// The run prefix (`teleop/<run>/…`).
+    pub run: String,
+    /// The channel: `state`, `command`, `intent`.
+    pub channel: String,
+    /// The live processes attached to it (a channel whose processes all died has 0).
+    pub live_nodes: usize,
+}
+
+/// The loop channels on this machine: every publish-subscribe service named
+/// `teleop/<run>/<channel>`, sorted by run and channel.
+pub fn running_channels() -> Result<Vec<RunningChannel>, ChannelError> {
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    let mut found = Vec::new();
+    ipc::Service::list(Config::global_config(), |details| {
+        let name = details.static_details.name().to_string();
+        let pubsub = matches!(
+            details.static_details.messaging_pattern(),
+            iceoryx2::service::static_config::messaging_pattern::MessagingPattern::PublishSubscribe(
+                _
+            )
+        );
+        if let (true, Some(rest)) = (pubsub, name.strip_prefix("teleop/")) {
+            if let Some((run, channel)) = rest.rsplit_once('/') {
+                let live_nodes = details.dynamic_details.as_ref().map_or(0, |d| {
+                    d.nodes
+                        .iter()
+                        .filter(|n| matches!(n, NodeState::Alive(_)))
+                        .count()
+                });
+                found.push(RunningChannel {
+                    run: run.to_string(),
+                    channel: channel.to_string(),
+                    live_nodes,
+                });
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(ice("listing the services"))?;
+    found.sort();
+    Ok(found)
 }
 
 impl WakeUps {
