@@ -4,7 +4,13 @@
 //! mirror here with the same field names (the explicit padding left out). Floats are written
 //! with serde_json's `float_roundtrip`, so a value read back is bit-identical. JSON has no
 //! NaN or ∞: a non-finite float is written as `null` and read back as NaN (a recording of a
-//! faulty driver stays readable; the kind of non-finite value is lost).
+//! faulty driver stays readable; the kind of non-finite value is lost); the schemas say
+//! so (`"type": ["number", "null"]`).
+//!
+//! No integer beyond 2⁵³ is written as a JSON number (JavaScript readers such as Foxglove
+//! would round it): an unsigned field above 2⁵³ — a `CLOCK_MONOTONIC` stamp after 104 days
+//! of uptime, a session id — is written as a decimal string, and `intent_sequence`'s
+//! "none" (2⁶⁴ − 1) as `null`. Every schema lists all its fields as `required`.
 
 use crate::Truth;
 use serde::{Deserialize, Serialize};
@@ -19,6 +25,52 @@ mod nullable {
     }
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
+/// `u64` written as a JSON number up to 2⁵³ (exact in every JSON reader) and as a decimal
+/// string above; both forms are read back.
+mod safe_u64 {
+    use serde::{de::Error, Deserialize, Deserializer, Serializer};
+    /// The largest integer a JSON reader with IEEE doubles holds exactly.
+    pub const MAX_EXACT: u64 = 1 << 53;
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        if *v <= MAX_EXACT {
+            s.serialize_u64(*v)
+        } else {
+            s.collect_str(v)
+        }
+    }
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Either {
+        Number(u64),
+        Text(String),
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        match Either::deserialize(d)? {
+            Either::Number(v) => Ok(v),
+            Either::Text(t) => t
+                .parse()
+                .map_err(|_| D::Error::custom(format!("{t:?} is not a u64"))),
+        }
+    }
+}
+
+/// A sequence number whose "none" (`u64::MAX`) is written as `null`.
+mod none_sequence {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
+        if *v == u64::MAX {
+            s.serialize_none()
+        } else {
+            super::safe_u64::serialize(v, s)
+        }
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        #[derive(Deserialize)]
+        struct Wrap(#[serde(with = "super::safe_u64")] u64);
+        Ok(Option::<Wrap>::deserialize(d)?.map_or(u64::MAX, |w| w.0))
     }
 }
 
@@ -55,7 +107,9 @@ mod nullable_array {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct StateJson {
+    #[serde(with = "safe_u64")]
     sequence: u64,
+    #[serde(with = "safe_u64")]
     publish_ns: u64,
     #[serde(with = "nullable")]
     time: f64,
@@ -82,7 +136,9 @@ pub(crate) struct StateJson {
     flags: u32,
     raw_counts: [i16; 6],
     filter_id: u8,
+    #[serde(with = "safe_u64")]
     rejected_commands: u64,
+    #[serde(with = "safe_u64")]
     session: u64,
 }
 
@@ -143,15 +199,19 @@ impl From<StateJson> for PlantStateMsg {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct CommandJson {
+    #[serde(with = "safe_u64")]
     sequence: u64,
     #[serde(with = "nullable")]
     time: f64,
+    #[serde(with = "safe_u64")]
     receive_ns: u64,
+    #[serde(with = "safe_u64")]
     send_ns: u64,
     #[serde(with = "nullable_array")]
     joint_velocities: [f64; 6],
     mode: u32,
     reasons: u32,
+    #[serde(with = "none_sequence")]
     intent_sequence: u64,
 }
 
@@ -189,10 +249,13 @@ impl From<CommandJson> for CommandMsg {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct IntentJson {
+    #[serde(with = "safe_u64")]
     sequence: u64,
     #[serde(with = "nullable")]
     time: f64,
+    #[serde(with = "safe_u64")]
     send_ns: u64,
+    #[serde(with = "safe_u64")]
     compute_ns: u64,
     #[serde(with = "nullable_array")]
     state_probs: [f64; 16],
@@ -200,7 +263,9 @@ pub(crate) struct IntentJson {
     gesteme_probs: [f64; 32],
     #[serde(with = "nullable")]
     confidence: f64,
+    #[serde(with = "safe_u64")]
     symbols: u64,
+    #[serde(with = "safe_u64")]
     overruns: u64,
     state_count: u32,
     gesteme_count: u32,
@@ -211,6 +276,12 @@ pub(crate) struct IntentJson {
     log_likelihood: f64,
     #[serde(with = "nullable")]
     cusum_statistic: f64,
+    /// The most probable task state's name (a recording knows the task; `echo` does not).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) most_probable_name: Option<String>,
+    /// The winning gesteme's name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) gesteme_name: Option<String>,
 }
 
 impl From<&IntentMsg> for IntentJson {
@@ -232,6 +303,8 @@ impl From<&IntentMsg> for IntentJson {
             cusum_alarm: m.cusum_alarm,
             log_likelihood: m.log_likelihood,
             cusum_statistic: m.cusum_statistic,
+            most_probable_name: None,
+            gesteme_name: None,
         }
     }
 }
@@ -264,6 +337,7 @@ impl From<IntentJson> for IntentMsg {
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct TruthJson {
+    #[serde(with = "safe_u64")]
     sequence: u64,
     #[serde(with = "nullable")]
     time: f64,
@@ -305,21 +379,43 @@ impl From<TruthJson> for Truth {
 fn int(description: &str) -> Value {
     json!({"type": "integer", "description": description})
 }
+/// An unsigned 64-bit field: a number up to 2⁵³, a decimal string above.
+fn u64_(description: &str) -> Value {
+    json!({"type": ["integer", "string"], "pattern": "^[0-9]+$",
+           "description": format!("{description} (a decimal string above 2^53)")})
+}
 fn num(description: &str) -> Value {
-    json!({"type": "number", "description": description})
+    json!({"type": ["number", "null"], "description": format!("{description} (null: not finite)")})
 }
 fn array(item: &str, n: usize, description: &str) -> Value {
+    let item = if item == "number" {
+        json!(["number", "null"])
+    } else {
+        json!(item)
+    };
     json!({"type": "array", "items": {"type": item}, "minItems": n, "maxItems": n,
            "description": description})
 }
-fn object(title: &str, fields: Vec<(&str, Value)>) -> String {
+fn string(description: &str) -> Value {
+    json!({"type": "string", "description": description})
+}
+/// An object schema; every field is required but those named in `optional`.
+fn object_with(title: &str, fields: Vec<(&str, Value)>, optional: &[&str]) -> String {
     let mut properties = serde_json::Map::new();
+    let mut required = Vec::new();
     for (name, schema) in fields {
+        if !optional.contains(&name) {
+            required.push(name.to_string());
+        }
         properties.insert(name.to_string(), schema);
     }
     json!({"$schema": "https://json-schema.org/draft/2020-12/schema",
-           "title": title, "type": "object", "properties": properties})
+           "title": title, "type": "object", "properties": properties,
+           "required": required, "additionalProperties": false})
     .to_string()
+}
+fn object(title: &str, fields: Vec<(&str, Value)>) -> String {
+    object_with(title, fields, &[])
 }
 
 /// JSON Schema of the `state` channel.
@@ -327,8 +423,8 @@ pub(crate) fn state_schema() -> String {
     object(
         "teleop.PlantState.v2",
         vec![
-            ("sequence", int("tick number, from 0")),
-            ("publish_ns", int("CLOCK_MONOTONIC at publication, ns")),
+            ("sequence", u64_("tick number, from 0")),
+            ("publish_ns", u64_("CLOCK_MONOTONIC at publication, ns")),
             ("time", num("simulated time, s")),
             ("period", num("tick period, s")),
             ("joint_positions", array("number", 6, "rad")),
@@ -368,8 +464,8 @@ pub(crate) fn state_schema() -> String {
                 array("integer", 6, "sensor raw counts, ±16384 full scale"),
             ),
             ("filter_id", int("JR3 filter 0…6")),
-            ("rejected_commands", int("commands refused since start-up")),
-            ("session", int("the plant's session id")),
+            ("rejected_commands", u64_("commands refused since start-up")),
+            ("session", u64_("the plant's session id")),
         ],
     )
 }
@@ -379,22 +475,23 @@ pub(crate) fn command_schema() -> String {
     object(
         "teleop.Command.v2",
         vec![
-            ("sequence", int("sequence of the state answered")),
+            ("sequence", u64_("sequence of the state answered")),
             ("time", num("simulated time of that state, s")),
             (
                 "receive_ns",
-                int("CLOCK_MONOTONIC when the state was received, ns"),
+                u64_("CLOCK_MONOTONIC when the state was received, ns"),
             ),
             (
                 "send_ns",
-                int("CLOCK_MONOTONIC when the command was sent, ns"),
+                u64_("CLOCK_MONOTONIC when the command was sent, ns"),
             ),
             ("joint_velocities", array("number", 6, "rad/s")),
             ("mode", int("0 velocity, 1 halt")),
             ("reasons", int("the controller's reason bits")),
             (
                 "intent_sequence",
-                int("sequence of the intent used (2^64−1: none)"),
+                json!({"type": ["integer", "string", "null"],
+                       "description": "sequence of the intent used (null: none)"}),
             ),
         ],
     )
@@ -402,16 +499,16 @@ pub(crate) fn command_schema() -> String {
 
 /// JSON Schema of the `intent` channel.
 pub(crate) fn intent_schema() -> String {
-    object(
+    object_with(
         "teleop.Intent.v2",
         vec![
             (
                 "sequence",
-                int("sequence of the state the estimate is from"),
+                u64_("sequence of the state the estimate is from"),
             ),
             ("time", num("simulated time of that state, s")),
-            ("send_ns", int("CLOCK_MONOTONIC when sent, ns")),
-            ("compute_ns", int("LHMM update time, ns")),
+            ("send_ns", u64_("CLOCK_MONOTONIC when sent, ns")),
+            ("compute_ns", u64_("LHMM update time, ns")),
             (
                 "state_probs",
                 array("number", 16, "probability of each task state"),
@@ -424,8 +521,8 @@ pub(crate) fn intent_schema() -> String {
                 "confidence",
                 num("c_t, the unnormalised likelihood of the newest symbol"),
             ),
-            ("symbols", int("symbols processed")),
-            ("overruns", int("states skipped")),
+            ("symbols", u64_("symbols processed")),
+            ("overruns", u64_("states skipped")),
             ("state_count", int("task states of the model")),
             ("gesteme_count", int("gestemes of the model")),
             ("most_probable", int("most probable task state")),
@@ -433,7 +530,13 @@ pub(crate) fn intent_schema() -> String {
             ("cusum_alarm", int("1 when a CUSUM alarm fired")),
             ("log_likelihood", num("ln P(O1…Ot)")),
             ("cusum_statistic", num("the CUSUM statistic g_t")),
+            (
+                "most_probable_name",
+                string("the most probable task state's name (S1…)"),
+            ),
+            ("gesteme_name", string("the winning gesteme's name")),
         ],
+        &["most_probable_name", "gesteme_name"],
     )
 }
 
@@ -442,14 +545,17 @@ pub(crate) fn truth_schema() -> String {
     object(
         "teleop.Truth.v2",
         vec![
-            ("sequence", int("sequence of the state")),
+            ("sequence", u64_("sequence of the state")),
             ("time", num("simulated time, s")),
             ("sub_task", int("task state performed, −1 none")),
             (
                 "phase",
                 int("operator phase: 0 following, 1 deviating, 2 returning, 3 done"),
             ),
-            ("phase_name", json!({"type": "string"})),
+            (
+                "phase_name",
+                string("following, deviating, returning or done"),
+            ),
             (
                 "hand_force",
                 array(

@@ -2,20 +2,27 @@
 //!
 //! A recording holds the loop's three channels and, from the simulator, its ground truth:
 //!
-//! | topic | message | log time | publish time |
+//! | topic | message | log time (wall clock of) | publish time |
 //! |---|---|---|---|
 //! | `/teleop/state` | [`PlantStateMsg`] | `publish_ns` | simulated `time` |
 //! | `/teleop/command` | [`CommandMsg`] | `send_ns` | simulated `time` of the state answered |
-//! | `/teleop/intent` | [`IntentMsg`] | `send_ns` | simulated `time` of the state used |
+//! | `/teleop/intent` | [`IntentMsg`] (+ the state's and gesteme's names) | `send_ns` | simulated `time` of the state used |
 //! | `/teleop/truth` | [`Truth`] (simulator only) | the state's `publish_ns` | simulated `time` |
+//! | `/tf`, `/tool_pose`, `/scene` | Foxglove's well-known schemas ([`foxglove`]) | the state's or intent's | simulated `time` |
 //!
-//! Log times are `CLOCK_MONOTONIC` nanoseconds (one clock for every process of the
-//! machine), publish times simulated nanoseconds (`round(time · 10⁹)`). Messages are JSON
+//! Log times are nanoseconds since the epoch on the wall clock: each message's
+//! `CLOCK_MONOTONIC` stamp (which stays in the payload, one clock for every process of the
+//! machine) plus the realtime − monotonic offset read when the recording started (in the
+//! metadata, `monotonic_to_realtime_ns`); publish times are simulated nanoseconds
+//! (`round(time · 10⁹)`). No integer beyond 2⁵³ is a JSON number (a larger `u64` is a
+//! decimal string; "no intent" is `null`), and every schema lists its fields as
+//! `required`. Messages are JSON
 //! (`message_encoding = "json"`) with one JSON Schema per channel (`encoding = "jsonschema"`),
 //! so Foxglove opens the file and decodes every field; chunks are zstd-compressed. A
 //! metadata record named [`METADATA_NAME`] holds the contract version, the rate, the clock,
-//! the task (its name and its JSON, so that a plot can draw the reference path) and the
-//! recording tool with its version ([`RecordingInfo`]).
+//! the task (its name and its JSON, so that a plot can draw the reference path; its state
+//! and gesteme names as JSON lists) and the recording tool with its version
+//! ([`RecordingInfo`]).
 //!
 //! [`Recorder`] writes a file synchronously; [`BackgroundRecorder`] does so on a writer
 //! thread fed through a preallocated bounded channel, for the plant's tick path (which
@@ -41,6 +48,7 @@
 #![warn(missing_docs)]
 
 mod background;
+pub mod foxglove;
 mod json;
 mod read;
 mod write;

@@ -4,6 +4,7 @@ use crate::json::{self, CommandJson, IntentJson, StateJson, TruthJson};
 use crate::{sim_ns, RecordingInfo, Truth, METADATA_NAME, PROFILE};
 use crate::{TOPIC_COMMAND, TOPIC_INTENT, TOPIC_STATE, TOPIC_TRUTH};
 use mcap::records::{MessageHeader, Metadata};
+use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -41,14 +42,40 @@ pub struct RecordCounts {
     pub intents: u64,
     /// `truth` messages.
     pub truths: u64,
+    /// Messages of the 3D topics (`/tf`, `/tool_pose`, `/scene`; thinned to 60 Hz).
+    pub scene: u64,
 }
 
 /// Writes one recording: call a method per message, then [`Recorder::finish`].
 pub struct Recorder<W: Write + Seek> {
     writer: mcap::Writer<W>,
-    channels: [u16; 4],
+    /// The loop's four channels, then `/tf`, `/tool_pose`, `/scene`.
+    channels: [u16; 7],
+    scene: crate::foxglove::Scene,
     counts: RecordCounts,
     buffer: Vec<u8>,
+    /// CLOCK_REALTIME − CLOCK_MONOTONIC at the start, ns: log times are wall-clock.
+    wall_offset_ns: i128,
+    /// The task's state and gesteme names (empty when the recording names no task).
+    state_names: Vec<String>,
+    gesteme_names: Vec<String>,
+}
+
+/// CLOCK_REALTIME − CLOCK_MONOTONIC now, ns (read back to back; the two reads are ≪ 1 µs
+/// apart, which is the error of every converted stamp).
+pub fn wall_clock_offset_ns() -> i128 {
+    let read = |clock| {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec we own.
+        unsafe { libc::clock_gettime(clock, &mut ts) };
+        i128::from(ts.tv_sec) * 1_000_000_000 + i128::from(ts.tv_nsec)
+    };
+    let mono = read(libc::CLOCK_MONOTONIC);
+    let wall = read(libc::CLOCK_REALTIME);
+    wall - mono
 }
 
 impl<W: Write + Seek> Recorder<W> {
@@ -62,7 +89,7 @@ impl<W: Write + Seek> Recorder<W> {
             .compression_level(1);
         let mut writer = options.create(w)?;
         let empty = BTreeMap::new();
-        let mut channels = [0u16; 4];
+        let mut channels = [0u16; 7];
         for (i, (topic, name, schema)) in [
             (TOPIC_STATE, "teleop.PlantState.v2", json::state_schema()),
             (TOPIC_COMMAND, "teleop.Command.v2", json::command_schema()),
@@ -75,6 +102,10 @@ impl<W: Write + Seek> Recorder<W> {
             let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
             channels[i] = writer.add_channel(schema_id, topic, "json", &empty)?;
         }
+        for (i, (topic, name, schema)) in crate::foxglove::schemas().into_iter().enumerate() {
+            let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
+            channels[4 + i] = writer.add_channel(schema_id, topic, "json", &empty)?;
+        }
         let mut metadata = BTreeMap::new();
         metadata.insert(
             "contract_version".to_string(),
@@ -86,6 +117,39 @@ impl<W: Write + Seek> Recorder<W> {
         if let Some(j) = &info.task_json {
             metadata.insert("task_json".to_string(), j.clone());
         }
+        let task = info.task().ok();
+        let scene = crate::foxglove::Scene::new(ArmDescription::powercube(), task.as_ref());
+        let (state_names, gesteme_names) = match task {
+            Some(task) => (
+                task.states
+                    .iter()
+                    .map(|s| s.name.clone())
+                    .collect::<Vec<_>>(),
+                task.gestemes
+                    .iter()
+                    .map(|g| g.name.clone())
+                    .collect::<Vec<_>>(),
+            ),
+            None => (Vec::new(), Vec::new()),
+        };
+        metadata.insert(
+            "state_names".to_string(),
+            serde_json::to_string(&state_names)?,
+        );
+        metadata.insert(
+            "gesteme_names".to_string(),
+            serde_json::to_string(&gesteme_names)?,
+        );
+        let wall_offset_ns = wall_clock_offset_ns();
+        metadata.insert(
+            "log_time".to_string(),
+            "CLOCK_REALTIME ns since the epoch (the payloads' *_ns stamps are CLOCK_MONOTONIC)"
+                .to_string(),
+        );
+        metadata.insert(
+            "monotonic_to_realtime_ns".to_string(),
+            wall_offset_ns.to_string(),
+        );
         metadata.insert("tool".to_string(), info.tool.clone());
         metadata.insert("tool_version".to_string(), info.tool_version.clone());
         writer.write_metadata(&Metadata {
@@ -95,17 +159,33 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(Recorder {
             writer,
             channels,
+            scene,
             counts: RecordCounts::default(),
             buffer: Vec::with_capacity(4096),
+            wall_offset_ns,
+            state_names,
+            gesteme_names,
         })
     }
 
-    fn put(&mut self, channel: usize, log_time: u64, publish_time: u64) -> Result<(), WriteError> {
+    /// A `CLOCK_MONOTONIC` stamp on the wall clock (ns since the epoch).
+    fn wall(&self, monotonic_ns: u64) -> u64 {
+        (i128::from(monotonic_ns) + self.wall_offset_ns).clamp(0, i128::from(u64::MAX)) as u64
+    }
+
+    fn put(
+        &mut self,
+        channel: usize,
+        monotonic_ns: u64,
+        publish_time: u64,
+    ) -> Result<(), WriteError> {
+        let log_time = self.wall(monotonic_ns);
         let sequence = match channel {
             0 => self.counts.states,
             1 => self.counts.commands,
             2 => self.counts.intents,
-            _ => self.counts.truths,
+            3 => self.counts.truths,
+            _ => self.counts.scene,
         };
         self.writer.write_to_known_channel(
             &MessageHeader {
@@ -121,7 +201,8 @@ impl<W: Write + Seek> Recorder<W> {
             0 => self.counts.states += 1,
             1 => self.counts.commands += 1,
             2 => self.counts.intents += 1,
-            _ => self.counts.truths += 1,
+            3 => self.counts.truths += 1,
+            _ => self.counts.scene += 1,
         }
         Ok(())
     }
@@ -130,7 +211,30 @@ impl<W: Write + Seek> Recorder<W> {
     pub fn state(&mut self, m: &PlantStateMsg) -> Result<(), WriteError> {
         self.buffer.clear();
         serde_json::to_writer(&mut self.buffer, &StateJson::from(m))?;
-        self.put(0, m.publish_ns, sim_ns(m.time))
+        self.put(0, m.publish_ns, sim_ns(m.time))?;
+        let wall = self.wall(m.publish_ns);
+        for (topic, message) in self.scene.on_state(m, wall) {
+            self.put_scene(topic, &message, m.publish_ns, sim_ns(m.time))?;
+        }
+        Ok(())
+    }
+
+    /// Writes a message of a 3D topic.
+    fn put_scene(
+        &mut self,
+        topic: &str,
+        message: &serde_json::Value,
+        monotonic_ns: u64,
+        publish_time: u64,
+    ) -> Result<(), WriteError> {
+        let channel = match topic {
+            crate::foxglove::TOPIC_TF => 4,
+            crate::foxglove::TOPIC_TOOL_POSE => 5,
+            _ => 6,
+        };
+        self.buffer.clear();
+        serde_json::to_writer(&mut self.buffer, message)?;
+        self.put(channel, monotonic_ns, publish_time)
     }
 
     /// Records a command.
@@ -143,8 +247,16 @@ impl<W: Write + Seek> Recorder<W> {
     /// Records an intent.
     pub fn intent(&mut self, m: &IntentMsg) -> Result<(), WriteError> {
         self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, &IntentJson::from(m))?;
-        self.put(2, m.send_ns, sim_ns(m.time))
+        let mut j = IntentJson::from(m);
+        j.most_probable_name = self.state_names.get(m.most_probable as usize).cloned();
+        j.gesteme_name = self.gesteme_names.get(m.gesteme as usize).cloned();
+        serde_json::to_writer(&mut self.buffer, &j)?;
+        self.put(2, m.send_ns, sim_ns(m.time))?;
+        let wall = self.wall(m.send_ns);
+        if let Some((topic, message)) = self.scene.on_intent(m, wall) {
+            self.put_scene(topic, &message, m.send_ns, sim_ns(m.time))?;
+        }
+        Ok(())
     }
 
     /// Records the ground truth of a state published at `log_ns` (`CLOCK_MONOTONIC`).
