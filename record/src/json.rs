@@ -213,6 +213,12 @@ pub(crate) struct CommandJson {
     reasons: u32,
     #[serde(with = "none_sequence")]
     intent_sequence: u64,
+    #[serde(with = "nullable")]
+    fixture_weight: f64,
+    #[serde(with = "safe_u64")]
+    refused_intents: u64,
+    #[serde(with = "safe_u64")]
+    budget_overruns: u64,
 }
 
 impl From<&CommandMsg> for CommandJson {
@@ -226,6 +232,9 @@ impl From<&CommandMsg> for CommandJson {
             mode: m.mode,
             reasons: m.reasons,
             intent_sequence: m.intent_sequence,
+            fixture_weight: m.fixture_weight,
+            refused_intents: m.refused_intents,
+            budget_overruns: m.budget_overruns,
         }
     }
 }
@@ -241,6 +250,9 @@ impl From<CommandJson> for CommandMsg {
             mode: j.mode,
             reasons: j.reasons,
             intent_sequence: j.intent_sequence,
+            fixture_weight: j.fixture_weight,
+            refused_intents: j.refused_intents,
+            budget_overruns: j.budget_overruns,
         }
     }
 }
@@ -266,16 +278,29 @@ pub(crate) struct IntentJson {
     #[serde(with = "safe_u64")]
     symbols: u64,
     #[serde(with = "safe_u64")]
-    overruns: u64,
+    superseded_states: u64,
     state_count: u32,
     gesteme_count: u32,
     most_probable: u32,
     gesteme: u32,
     cusum_alarm: u32,
+    deadline_met: u32,
     #[serde(with = "nullable")]
     log_likelihood: f64,
     #[serde(with = "nullable")]
     cusum_statistic: f64,
+    #[serde(with = "none_sequence")]
+    evidence_sequence: u64,
+    #[serde(with = "nullable")]
+    evidence_age: f64,
+    #[serde(with = "safe_u64")]
+    budget_overruns: u64,
+    #[serde(with = "safe_u64")]
+    lost_states: u64,
+    #[serde(with = "safe_u64")]
+    deferred_symbols: u64,
+    #[serde(with = "safe_u64")]
+    previous_work_ns: u64,
     /// The most probable task state's name (a recording knows the task; `echo` does not).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) most_probable_name: Option<String>,
@@ -295,14 +320,21 @@ impl From<&IntentMsg> for IntentJson {
             gesteme_probs: m.gesteme_probs,
             confidence: m.confidence,
             symbols: m.symbols,
-            overruns: m.overruns,
+            superseded_states: m.superseded_states,
             state_count: m.state_count,
             gesteme_count: m.gesteme_count,
             most_probable: m.most_probable,
             gesteme: m.gesteme,
             cusum_alarm: m.cusum_alarm,
+            deadline_met: m.deadline_met,
             log_likelihood: m.log_likelihood,
             cusum_statistic: m.cusum_statistic,
+            evidence_sequence: m.evidence_sequence,
+            evidence_age: m.evidence_age,
+            budget_overruns: m.budget_overruns,
+            lost_states: m.lost_states,
+            deferred_symbols: m.deferred_symbols,
+            previous_work_ns: m.previous_work_ns,
             most_probable_name: None,
             gesteme_name: None,
         }
@@ -320,15 +352,21 @@ impl From<IntentJson> for IntentMsg {
             gesteme_probs: j.gesteme_probs,
             confidence: j.confidence,
             symbols: j.symbols,
-            overruns: j.overruns,
+            superseded_states: j.superseded_states,
             state_count: j.state_count,
             gesteme_count: j.gesteme_count,
             most_probable: j.most_probable,
             gesteme: j.gesteme,
             cusum_alarm: j.cusum_alarm,
-            _pad: 0,
+            deadline_met: j.deadline_met,
             log_likelihood: j.log_likelihood,
             cusum_statistic: j.cusum_statistic,
+            evidence_sequence: j.evidence_sequence,
+            evidence_age: j.evidence_age,
+            budget_overruns: j.budget_overruns,
+            lost_states: j.lost_states,
+            deferred_symbols: j.deferred_symbols,
+            previous_work_ns: j.previous_work_ns,
         }
     }
 }
@@ -421,7 +459,7 @@ fn object(title: &str, fields: Vec<(&str, Value)>) -> String {
 /// JSON Schema of the `state` channel.
 pub(crate) fn state_schema() -> String {
     object(
-        "teleop.PlantState.v2",
+        "teleop.PlantState.v3",
         vec![
             ("sequence", u64_("tick number, from 0")),
             ("publish_ns", u64_("CLOCK_MONOTONIC at publication, ns")),
@@ -473,7 +511,7 @@ pub(crate) fn state_schema() -> String {
 /// JSON Schema of the `command` channel.
 pub(crate) fn command_schema() -> String {
     object(
-        "teleop.Command.v2",
+        "teleop.Command.v3",
         vec![
             ("sequence", u64_("sequence of the state answered")),
             ("time", num("simulated time of that state, s")),
@@ -493,6 +531,15 @@ pub(crate) fn command_schema() -> String {
                 json!({"type": ["integer", "string", "null"],
                        "description": "sequence of the intent used (null: none)"}),
             ),
+            (
+                "fixture_weight",
+                num("weight of the fixture applied, 0 (admittance) to 1"),
+            ),
+            ("refused_intents", u64_("intents refused since start-up")),
+            (
+                "budget_overruns",
+                u64_("controller ticks over their budget since start-up"),
+            ),
         ],
     )
 }
@@ -500,7 +547,7 @@ pub(crate) fn command_schema() -> String {
 /// JSON Schema of the `intent` channel.
 pub(crate) fn intent_schema() -> String {
     object_with(
-        "teleop.Intent.v2",
+        "teleop.Intent.v3",
         vec![
             (
                 "sequence",
@@ -508,7 +555,10 @@ pub(crate) fn intent_schema() -> String {
             ),
             ("time", num("simulated time of that state, s")),
             ("send_ns", u64_("CLOCK_MONOTONIC when sent, ns")),
-            ("compute_ns", u64_("LHMM update time, ns")),
+            (
+                "compute_ns",
+                u64_("work for this sample before its send, ns"),
+            ),
             (
                 "state_probs",
                 array("number", 16, "probability of each task state"),
@@ -522,14 +572,40 @@ pub(crate) fn intent_schema() -> String {
                 num("c_t, the unnormalised likelihood of the newest symbol"),
             ),
             ("symbols", u64_("symbols processed")),
-            ("overruns", u64_("states skipped")),
+            (
+                "superseded_states",
+                u64_("states skipped: a newer one was waiting"),
+            ),
             ("state_count", int("task states of the model")),
             ("gesteme_count", int("gestemes of the model")),
             ("most_probable", int("most probable task state")),
             ("gesteme", int("winning gesteme")),
             ("cusum_alarm", int("1 when a CUSUM alarm fired")),
+            (
+                "deadline_met",
+                int("1 when the sample's work met the budget"),
+            ),
             ("log_likelihood", num("ln P(O1…Ot)")),
             ("cusum_statistic", num("the CUSUM statistic g_t")),
+            (
+                "evidence_sequence",
+                json!({"type": ["integer", "string", "null"],
+                       "description": "newest state fully taken in (null: none)"}),
+            ),
+            ("evidence_age", num("age of that evidence, simulated s")),
+            (
+                "budget_overruns",
+                u64_("ticks over the budget since start-up"),
+            ),
+            (
+                "lost_states",
+                u64_("states lost to the buffer's overflow since start-up"),
+            ),
+            ("deferred_symbols", u64_("buffered symbols still to replay")),
+            (
+                "previous_work_ns",
+                u64_("all work of the previous tick incl. the warm-up, ns"),
+            ),
             (
                 "most_probable_name",
                 string("the most probable task state's name (S1…)"),
