@@ -11,6 +11,10 @@
 //!   this reader's wake-ups), with the messages lost to the reader counted from sequence
 //!   gaps.
 //!
+//! [`status::LoopStatus`] is the one-line status a realtime `controller demo` prints each
+//! second (tick, rate, late commands, the recognised state and its probability, the
+//! fixture weight applied, a watchdog halt).
+//!
 //! Read-only by construction: a tool attaches as a subscriber to a channel that must
 //! already exist ([`shm_types::services::Reader::attach`]) — it never creates a service,
 //! never publishes, and the channels' safe overflow means a slow reader loses its own
@@ -31,6 +35,8 @@
 //! ```
 
 #![warn(missing_docs)]
+
+pub mod status;
 
 use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 

@@ -355,6 +355,16 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             .map_err(|e| format!("cannot start plant-sim: {e}"))?,
     ));
 
+    // Realtime: say where the loop runs, and a one-line status each second (a read-only
+    // monitor on its own thread, at the lowest scheduling priority: it never delays the loop).
+    let _status = if a.clock == ClockArg::Realtime {
+        eprintln!(
+            "controller demo: the loop runs on run prefix {prefix} (watch it: teleop-topic hz --prefix {prefix} state)"
+        );
+        Some(StatusMonitor::start(&prefix, &task))
+    } else {
+        None
+    };
     let limit = Duration::from_secs_f64(a.timeout.unwrap_or(match a.clock {
         ClockArg::Realtime => a.duration * 2.0 + 60.0,
         ClockArg::Lockstep => a.duration * a.rate / 1000.0 * 3.0 + 120.0,
@@ -418,6 +428,73 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         summary::print_human(&s, out);
     }
     Ok(())
+}
+
+/// The realtime demo's status line: a thread that attaches read-only to the run's channels
+/// (once they exist) and prints [`teleop_topic::status::LoopStatus`]'s line every second to
+/// stderr; stopped and joined when dropped.
+struct StatusMonitor {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl StatusMonitor {
+    fn start(prefix: &str, task: &shm_types::task::TaskDescription) -> StatusMonitor {
+        use std::sync::atomic::Ordering;
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let names: Vec<String> = task.states.iter().map(|s| s.name.clone()).collect();
+        let (prefix, flag) = (prefix.to_string(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let _ = shm_types::rt::lower_to_idle();
+            let Ok(services) = shm_types::services::ServiceNames::new(&prefix) else {
+                return;
+            };
+            let Ok(node) = shm_types::services::node(&format!("status-{}", std::process::id()))
+            else {
+                return;
+            };
+            // The channels appear as the processes start.
+            let mut status = None;
+            let since = Instant::now();
+            while status.is_none() && !flag.load(Ordering::Relaxed) {
+                match teleop_topic::status::LoopStatus::attach(&node, &services, names.clone()) {
+                    Ok(s) => status = Some(s),
+                    Err(_) if since.elapsed() < Duration::from_secs(30) => {
+                        std::thread::sleep(Duration::from_millis(50))
+                    }
+                    Err(e) => {
+                        eprintln!("controller demo: no status line: {e}");
+                        return;
+                    }
+                }
+            }
+            let Some(mut status) = status else { return };
+            let mut next = Instant::now() + Duration::from_secs(1);
+            while !flag.load(Ordering::Relaxed) {
+                if status.poll().is_err() {
+                    return;
+                }
+                if Instant::now() >= next {
+                    eprintln!("{}", status.line());
+                    next += Duration::from_secs(1);
+                }
+                std::thread::sleep(Duration::from_micros(250));
+            }
+        });
+        StatusMonitor {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for StatusMonitor {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 #[cfg(test)]
