@@ -108,10 +108,20 @@ pub struct FixtureConfig {
     pub p_unsure: f64,
     /// Probability at or above which the adaptive fixture is at `c_tau_sure`.
     pub p_sure: f64,
-    /// Intent age up to which the adaptive fixture has its full effect, s.
+    /// Intent age up to which the adaptive fixture has its full effect, s — at least
+    /// `fade_start_periods` tick periods (see [`FixtureConfig::at_period`]).
     pub fade_start_age: f64,
-    /// Intent age from which the adaptive fixture has no effect (c_τ = 1), s.
+    /// Intent age from which the adaptive fixture has no effect (c_τ = 1), s — at least
+    /// `fade_end_periods` tick periods.
     pub fade_end_age: f64,
+    /// The fade's start in tick periods: the fade starts at max(`fade_start_age`,
+    /// `fade_start_periods` · period). The recogniser answers once per tick, so an intent
+    /// is at least one period old when a command uses it; an age fade fixed in seconds
+    /// would, at 100 Hz (10 ms), find every intent already past 8 ms and the fixture off.
+    pub fade_start_periods: f64,
+    /// The fade's end in tick periods: the fixture is gone at max(`fade_end_age`,
+    /// `fade_end_periods` · period).
+    pub fade_end_periods: f64,
     /// Distance from the path up to which the fixture has its full effect, m.
     pub capture_distance: f64,
     /// Distance from the path beyond which the fixture has no effect, m.
@@ -159,6 +169,12 @@ impl Default for FixtureConfig {
             // gone within 10 ms of the recogniser's death.
             fade_start_age: 0.003,
             fade_end_age: 0.008,
+            // The same ages in periods at 1 kHz: below 1 kHz the fade keeps its shape in
+            // intents (full effect with two intents lost, none after seven); above, it
+            // keeps its 3 / 8 ms, so the fixture is still gone within 10 ms of the
+            // recogniser's death.
+            fade_start_periods: 3.0,
+            fade_end_periods: 8.0,
             capture_distance: 0.05,
             release_distance: 0.10,
             end_release: 0.002,
@@ -173,6 +189,83 @@ impl Default for FixtureConfig {
             search_window: 0.05,
             polyline_step: 0.005,
         }
+    }
+}
+
+/// A parameter that cannot work at the loop's tick rate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "controller parameter {field} = {value} cannot work at {rate_hz} Hz (period {period_ms} ms): {why}",
+    rate_hz = 1.0 / self.period,
+    period_ms = self.period * 1e3
+)]
+pub struct RateError {
+    /// Dotted name of the parameter, e.g. `fixture.fade_end_age`.
+    pub field: &'static str,
+    /// Its value (for a fade age: the effective one at this period), in its unit.
+    pub value: f64,
+    /// The tick period, s.
+    pub period: f64,
+    /// Why, and what to change.
+    pub why: &'static str,
+}
+
+impl FixtureConfig {
+    /// The intent-age fade's start at tick period `period` (s):
+    /// max(`fade_start_age`, `fade_start_periods` · period).
+    pub fn fade_start_at(&self, period: f64) -> f64 {
+        self.fade_start_age.max(self.fade_start_periods * period)
+    }
+
+    /// The fade's end at tick period `period` (s):
+    /// max(`fade_end_age`, `fade_end_periods` · period).
+    pub fn fade_end_at(&self, period: f64) -> f64 {
+        self.fade_end_age.max(self.fade_end_periods * period)
+    }
+
+    /// This configuration as it acts at tick period `period` (s): the fade ages replaced
+    /// by their effective values ([`Self::fade_start_at`], [`Self::fade_end_at`]), or the
+    /// reason why it cannot work at that rate. Every other time constant of the fixture
+    /// (switch blend and capture, deviation low-pass, stiffness rate) is in seconds and
+    /// integrated with the measured tick, so it works at any rate.
+    pub fn at_period(&self, period: f64) -> Result<FixtureConfig, RateError> {
+        let refuse = |field, value, why| RateError {
+            field,
+            value,
+            period,
+            why,
+        };
+        if !(period.is_finite() && period > 0.0) {
+            return Err(refuse(
+                "nominal_period",
+                period,
+                "the tick period must be finite and > 0",
+            ));
+        }
+        let (start, end) = (self.fade_start_at(period), self.fade_end_at(period));
+        if start < period {
+            // In lockstep every intent is exactly one period old, in realtime a little more.
+            return Err(refuse(
+                "fixture.fade_start_age",
+                start,
+                "an intent is at least one tick period old when a command uses it, so the \
+                 adaptive fixture would never act fully; raise fixture.fade_start_periods to \
+                 ≥ 1 (default 3) or fixture.fade_start_age to ≥ one period",
+            ));
+        }
+        if end <= start {
+            return Err(refuse(
+                "fixture.fade_end_age",
+                end,
+                "the fade's end, max(fade_end_age, fade_end_periods · period), must be above \
+                 its start, max(fade_start_age, fade_start_periods · period)",
+            ));
+        }
+        Ok(FixtureConfig {
+            fade_start_age: start,
+            fade_end_age: end,
+            ..*self
+        })
     }
 }
 
@@ -303,6 +396,20 @@ impl ControllerConfig {
     }
 }
 
+impl ControllerConfig {
+    /// This configuration as it acts at tick period `period` (s): `nominal_period` set to
+    /// it and the fixture's fade ages resolved ([`FixtureConfig::at_period`]); or why it
+    /// cannot work at that rate. Checked before a loop starts (`controller demo`) and for
+    /// each plant session (`controller run`, which learns the period from the state).
+    pub fn at_period(&self, period: f64) -> Result<ControllerConfig, RateError> {
+        Ok(ControllerConfig {
+            nominal_period: period,
+            fixture: self.fixture.at_period(period)?,
+            ..*self
+        })
+    }
+}
+
 /// What is wrong with a [`ControllerConfig`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("controller parameter {field} = {value}: {why}")]
@@ -411,6 +518,16 @@ impl ControllerConfig {
             f.fade_end_age,
             "must be above fixture.fade_start_age",
         )?;
+        non_negative("fixture.fade_start_periods", f.fade_start_periods)?;
+        non_negative("fixture.fade_end_periods", f.fade_end_periods)?;
+        if f.fade_end_periods > 0.0 {
+            ordered(
+                "fixture.fade_end_periods",
+                f.fade_start_periods,
+                f.fade_end_periods,
+                "must be above fixture.fade_start_periods (or 0: no period rule)",
+            )?;
+        }
         non_negative("fixture.capture_distance", f.capture_distance)?;
         ordered(
             "fixture.release_distance",
@@ -484,6 +601,62 @@ mod tests {
         let mut bad = c;
         bad.keep_out.margin = 0.005;
         assert_eq!(bad.validate().unwrap_err().field, "keep_out.margin");
+    }
+
+    #[test]
+    fn the_default_fade_works_at_every_rate_and_keeps_its_shape_in_periods() {
+        let c = FixtureConfig::default();
+        for rate in [100.0, 125.0, 250.0, 333.0, 500.0, 1000.0, 2000.0, 8000.0] {
+            let period = 1.0 / rate;
+            let r = c.at_period(period).unwrap();
+            // Full effect for an intent one period old (lockstep) and two lost ones.
+            assert!(r.fade_start_age >= 3.0 * period - 1e-15, "{rate} Hz");
+            assert!(r.fade_end_age > r.fade_start_age);
+            // Never slower than 8 periods, never faster than 3 / 8 ms.
+            assert!(r.fade_end_age <= (8.0 * period).max(0.008) + 1e-15);
+            assert!(r.fade_start_age >= 0.003 && r.fade_end_age >= 0.008);
+        }
+        let r100 = c.at_period(0.01).unwrap();
+        assert_eq!((r100.fade_start_age, r100.fade_end_age), (0.03, 0.08));
+        let r1k = c.at_period(0.001).unwrap();
+        assert_eq!((r1k.fade_start_age, r1k.fade_end_age), (0.003, 0.008));
+        let r8k = c.at_period(1.0 / 8000.0).unwrap();
+        assert_eq!((r8k.fade_start_age, r8k.fade_end_age), (0.003, 0.008));
+    }
+
+    #[test]
+    fn a_fade_that_cannot_work_at_the_rate_is_refused_with_the_reason() {
+        // Seconds only (the old rule): fine at 1 kHz, never acting at 100 Hz.
+        let mut c = ControllerConfig::default();
+        c.fixture.fade_start_periods = 0.0;
+        c.fixture.fade_end_periods = 0.0;
+        c.validate().unwrap();
+        c.at_period(0.001).unwrap();
+        let err = c.at_period(0.01).unwrap_err();
+        assert_eq!(err.field, "fixture.fade_start_age");
+        let text = err.to_string();
+        assert!(
+            text.contains("100 Hz") && text.contains("one tick period"),
+            "{text}"
+        );
+        // An end that falls below the start at a long period.
+        let mut c = FixtureConfig::default();
+        c.fade_start_periods = 4.0;
+        c.fade_end_periods = 0.0;
+        c.fade_end_age = 0.01;
+        assert_eq!(c.at_period(0.001).unwrap().fade_end_age, 0.01);
+        assert_eq!(
+            c.at_period(0.005).unwrap_err().field,
+            "fixture.fade_end_age"
+        );
+        assert!(c.at_period(f64::NAN).is_err());
+        assert!(c.at_period(0.0).is_err());
+        // The period counts must be ordered and finite.
+        let mut c = ControllerConfig::default();
+        c.fixture.fade_end_periods = 2.0;
+        assert_eq!(c.validate().unwrap_err().field, "fixture.fade_end_periods");
+        c.fixture.fade_end_periods = f64::INFINITY;
+        assert_eq!(c.validate().unwrap_err().field, "fixture.fade_end_periods");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! The per-tick controller: state in, joint velocity command out, on preallocated memory.
 
 use crate::admittance::{limit_speed, WrenchFilter};
-use crate::config::{ConfigError, ControllerConfig};
+use crate::config::{ConfigError, ControllerConfig, RateError};
 use crate::fixture::{Fixture, FixtureGeometry, FixtureOutput, IntentView};
 use crate::ik::{self, IkSolution};
 use crate::keep_out::{Clearance, KeepOut};
@@ -181,6 +181,9 @@ pub enum ControllerCreateError {
 /// The admittance controller with its fixture, keep-out, IK and safety, for one arm and task.
 #[derive(Debug, Clone)]
 pub struct Controller {
+    /// The parameters as given (fade ages before [`Controller::set_period`]).
+    configured: ControllerConfig,
+    /// The parameters as they act at the current tick period.
     config: ControllerConfig,
     arm: ArmDescription,
     state_count: usize,
@@ -211,6 +214,7 @@ impl Controller {
         }
         let geometry = FixtureGeometry::new(&task.trained_path(), config.fixture.polyline_step);
         Ok(Controller {
+            configured: config,
             config,
             arm,
             state_count: task.states.len(),
@@ -232,7 +236,8 @@ impl Controller {
         })
     }
 
-    /// The parameters.
+    /// The parameters as they act at the current tick period (the fade ages resolved by
+    /// [`Controller::set_period`]; as given before it is called).
     pub fn config(&self) -> &ControllerConfig {
         &self.config
     }
@@ -255,6 +260,17 @@ impl Controller {
     /// The fixture (its geometry and switching state).
     pub fn fixture(&self) -> &Fixture {
         &self.fixture
+    }
+
+    /// Sets the loop's tick period (s), which the plant's states carry: the fixture's
+    /// intent-age fade resolves to it ([`ControllerConfig::at_period`]) and it is the dt of
+    /// a session's first tick. On an error nothing changes. Allocation-free; the process
+    /// calls it for each plant session, before the session's first tick.
+    pub fn set_period(&mut self, period: f64) -> Result<(), RateError> {
+        let resolved = self.configured.at_period(period)?;
+        self.config = resolved;
+        self.fixture.set_config(resolved.fixture);
+        Ok(())
     }
 
     /// Starts over with a new plant session (for instance a restarted plant whose sequence

@@ -78,6 +78,8 @@ pub fn adaptive_c_tau(config: &FixtureConfig, p: f64) -> f64 {
 
 /// How much of the adaptive fixture's effect remains for an intent of this age (s): 1 up to
 /// `fade_start_age`, falling linearly to 0 at `fade_end_age`. A non-finite age gives 0.
+/// The fixture applies it to its configuration resolved for the tick period
+/// ([`FixtureConfig::at_period`]), where both ages are at least their period counts.
 pub fn age_gain(config: &FixtureConfig, age: f64) -> f64 {
     if !age.is_finite() {
         return 0.0;
@@ -367,6 +369,12 @@ impl Fixture {
             push: Vector3::zeros(),
             across: 0.0,
         }
+    }
+
+    /// Replaces the parameters (for instance the fade ages resolved for a new tick period);
+    /// the tracked state is kept.
+    pub fn set_config(&mut self, config: FixtureConfig) {
+        self.config = config;
     }
 
     /// The geometry.

@@ -69,7 +69,9 @@ pub mod keep_out;
 pub mod process;
 pub mod safety;
 
-pub use crate::config::{AssistMode, ConfigError, ControllerConfig, ParseAssistModeError};
+pub use crate::config::{
+    AssistMode, ConfigError, ControllerConfig, ParseAssistModeError, RateError,
+};
 pub use crate::controller::{
     CommandMode, Controller, ControllerCreateError, ControllerInput, Intent, JointCommand,
     TickReport,

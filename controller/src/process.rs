@@ -32,7 +32,8 @@
 //!   (`rejected_intents`); one whose sequence is ahead of the newest state by more than one
 //!   (another session's leftover) is refused here ([`LoopCounters::foreign_intents`]).
 //! - The recogniser gone: no fresh intent, so the fixture fades out as the intent ages
-//!   (3 → 8 ms by default) and the controller goes on as plain admittance; [`run`] says so
+//!   (by default from max(3 ms, 3 periods) to max(8 ms, 8 periods): 3 → 8 ms at 1 kHz and
+//!   above, 30 → 80 ms at 100 Hz) and the controller goes on as plain admittance; [`run`] says so
 //!   once on stderr (`fixture faded out at state N …`).
 //! - The plant gone: no state, so the controller sends nothing; [`run`] reports the stale
 //!   state once (last sequence, session, age) and keeps waiting for a plant until the
@@ -106,6 +107,8 @@ pub struct ControllerLoop {
     gate: SessionGate,
     last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
+    /// The controller's parameters cannot work at the tick period of the plant's session.
+    rate_error: Option<crate::RateError>,
 }
 
 impl ControllerLoop {
@@ -126,6 +129,7 @@ impl ControllerLoop {
             gate: SessionGate::default(),
             last_state: None,
             counters: LoopCounters::default(),
+            rate_error: None,
         })
     }
 
@@ -151,9 +155,23 @@ impl ControllerLoop {
         }
     }
 
+    /// The current plant session and its last accepted sequence number, if any.
+    pub fn session(&self) -> Option<(u64, u64)> {
+        self.gate.current()
+    }
+
     /// The last state answered, if any.
     pub fn last_state(&self) -> Option<&PlantStateMsg> {
         self.last_state.as_ref()
+    }
+
+    /// Why the controller's parameters cannot work at the tick period of the current
+    /// plant session, if they cannot ([`Controller::set_period`]): its states are then
+    /// dropped unanswered ([`run_with`] says so once). Not an exit: the period is the
+    /// sender's payload, and a stray state must not stop the controller; the next plant
+    /// session is judged afresh.
+    pub fn rate_error(&self) -> Option<&crate::RateError> {
+        self.rate_error.as_ref()
     }
 
     /// The intent the controller uses now, if any.
@@ -179,6 +197,12 @@ impl ControllerLoop {
         };
         if newest.new_session {
             self.reset_session();
+            // The fade ages are resolved for the session's tick period (the state carries
+            // it); a configuration that cannot work at it answers nothing.
+            self.rate_error = self.controller.set_period(state.period).err();
+        }
+        if self.rate_error.is_some() {
+            return Ok(Poll::Idle);
         }
         let receive_ns = rt::monotonic_ns();
         loop {
@@ -334,12 +358,12 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             eprintln!("{w}");
         }
     }
-    let fade_end = cl.controller().config().fixture.fade_end_age;
     let mut last = rt::monotonic_ns();
     let mut stale = false;
     let mut had_fresh_intent = false;
     let mut faded = false;
     let mut sessions = 0;
+    let mut refused_session = None;
     loop {
         if rt::shutdown_requested() {
             eprintln!(
@@ -349,6 +373,16 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             return Ok(cl.counters());
         }
         let polled = cl.poll().map_err(|e| e.to_string())?;
+        if let Some(e) = cl.rate_error() {
+            let session = cl.session();
+            if refused_session != session {
+                refused_session = session;
+                eprintln!(
+                    "controller: plant session {} refused, its states are not answered: {e}",
+                    session.map_or(0, |(s, _)| s)
+                );
+            }
+        }
         if polled != Poll::Idle {
             last = rt::monotonic_ns();
             let state = *cl.last_state().expect("answered a state");
@@ -378,7 +412,7 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             let intent_age = cl
                 .usable_intent()
                 .map_or(f64::INFINITY, |i| (state.time - i.time).max(0.0));
-            if intent_age < fade_end {
+            if intent_age < cl.controller().config().fixture.fade_end_age {
                 if faded {
                     eprintln!(
                         "controller: intent fresh again at state {} (intent {}); fixture back",
@@ -404,7 +438,11 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             Poll::Answered => {}
             Poll::Idle => {
                 let idle = rt::monotonic_ns() - last;
-                if !stale && idle > settings.stale_after.as_nanos() as u64 {
+                let stale_ns = shm_types::session::stale_after_ns(
+                    settings.stale_after,
+                    cl.last_state().map_or(0.0, |s| s.period),
+                );
+                if !stale && idle > stale_ns {
                     stale = true;
                     match cl.last_state() {
                         Some(s) => eprintln!(
@@ -423,9 +461,12 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
                 }
                 if idle > settings.idle_timeout.as_nanos() as u64 {
                     return Err(format!(
-                        "no plant state for {:?} (answered {})",
+                        "no plant state for {:?} (answered {}){}",
                         settings.idle_timeout,
-                        cl.counters().answered
+                        cl.counters().answered,
+                        cl.rate_error().map_or(String::new(), |e| format!(
+                            "; the plant's session was refused: {e}"
+                        ))
                     ));
                 }
                 cl.ports()

@@ -391,3 +391,75 @@ fn hard_fixture_takes_the_corner_onto_the_next_segment_without_a_jump() {
     // No jump: the largest tick-to-tick change stays far below the speed (≈ 0.06 m/s).
     assert!(largest < 2e-3, "largest step {largest} m/s");
 }
+
+#[test]
+fn at_100_hz_the_adaptive_fixture_acts_on_intents_one_period_old() {
+    // At 100 Hz each intent the controller uses is one 10 ms period old. With the fade in
+    // seconds only (3 → 8 ms, the old rule) the adaptive fixture was off on every tick,
+    // and `--assist adaptive` equalled `--assist off`; resolved for the period it is
+    // fully on, and it still fades after the intents stop (from 3 to 8 periods).
+    let arm = ArmDescription::powercube();
+    let q = well_conditioned(&arm);
+    let (u, n1, _) = frame();
+    let task = line_through(tool(&arm, &q), u);
+    let period = 0.01;
+    let run = |c: ControllerConfig, resolve: bool, intents_until: f64| {
+        let mut controller = Controller::new(c, arm, &task).unwrap();
+        if resolve {
+            controller.set_period(period).unwrap();
+        }
+        let mut sim = Sim::new(arm, q);
+        let mut last_intent = None;
+        let mut c_tau = Vec::new();
+        for tick in 0..40 {
+            let input = sim.input(force(u * 5.0 + n1 * 1.0), last_intent);
+            controller.tick(&input);
+            c_tau.push((sim.time, controller.report().fixture.c_tau));
+            // The recogniser answers this state; the next tick uses it (lockstep).
+            if sim.time < intents_until {
+                last_intent = Some(Intent::certain(0, 1, sim.time));
+            }
+            sim.time = (tick + 1) as f64 * period;
+        }
+        c_tau
+    };
+    let adaptive = config(AssistMode::Adaptive, 0.0);
+    let mut seconds_only = adaptive;
+    seconds_only.fixture.fade_start_periods = 0.0;
+    seconds_only.fixture.fade_end_periods = 0.0;
+    let old = run(seconds_only, false, f64::INFINITY);
+    assert!(
+        old.iter().all(|&(_, c)| c == 1.0),
+        "the seconds-only fade is off at 100 Hz: {old:?}"
+    );
+    // The same configuration is refused at this period, with the reason.
+    let mut refused = Controller::new(seconds_only, arm, &task).unwrap();
+    let err = refused.set_period(period).unwrap_err();
+    assert!(err.to_string().contains("100 Hz"), "{err}");
+
+    let fc = adaptive.fixture;
+    let on = run(adaptive, true, f64::INFINITY);
+    // The stiffness ramps at c_tau_rate per second from 1, then holds at c_tau_sure.
+    let settled = &on[20..];
+    assert!(
+        settled
+            .iter()
+            .all(|&(_, c)| (c - fc.c_tau_sure).abs() < 1e-12),
+        "fully on with fresh intents: {settled:?}"
+    );
+    // The intents stop at 0.2 s: full effect while the last one is ≤ 3 periods old, gone
+    // from 8 periods.
+    let faded = run(adaptive, true, 0.2);
+    let last_intent = 0.2 - 1e-9;
+    let last_intent = (last_intent / period).floor() * period;
+    for &(t, c) in &faded[20..] {
+        let age = t - last_intent;
+        if age <= 3.0 * period + 1e-9 {
+            assert!((c - fc.c_tau_sure).abs() < 1e-12, "age {age}: {c}");
+        } else if age >= 8.0 * period - 1e-9 {
+            assert_eq!(c, 1.0, "age {age}");
+        } else {
+            assert!(c > fc.c_tau_sure && c < 1.0, "age {age}: {c}");
+        }
+    }
+}

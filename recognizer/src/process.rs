@@ -367,7 +367,11 @@ pub fn run_with(
             Poll::Published => {}
             Poll::Idle => {
                 let idle = rt::monotonic_ns() - last;
-                if !stale && idle > stale_after.as_nanos() as u64 {
+                let stale_ns = shm_types::session::stale_after_ns(
+                    stale_after,
+                    rl.last_state().map_or(0.0, |s| s.period),
+                );
+                if !stale && idle > stale_ns {
                     if let Some(s) = rl.last_state() {
                         stale = true;
                         eprintln!(

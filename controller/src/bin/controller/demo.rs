@@ -209,7 +209,12 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Err(format!("--duration {} must be positive", a.duration));
     }
-    let _: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    let mode: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(format!("--rate {} must be a positive number of Hz", a.rate));
+    }
+    // Before anything starts: the controller's parameters must work at this rate.
+    crate::load_config(a.config.as_deref(), mode, Some(a.rate))?;
     let task_arg = a
         .task
         .as_ref()
@@ -320,6 +325,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     ctl.args([
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
+    ctl.arg("--rate").arg(a.rate.to_string());
     ctl.args(rt_flag).args(&loop_cpu);
     if let Some(c) = &a.config {
         ctl.arg("--config").arg(c);

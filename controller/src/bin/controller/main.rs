@@ -101,6 +101,46 @@ struct RunArgs {
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
+    /// The loop's tick rate, Hz, if known: a configuration that cannot work at it is
+    /// refused before anything starts. Without it, the controller checks each plant
+    /// session's period (the states carry it) and exits 1 on one it cannot serve.
+    #[arg(long, value_name = "HZ")]
+    rate: Option<f64>,
+}
+
+/// The controller's configuration for `controller run`: the `--config` file (or the
+/// defaults) with the assist mode; without a file the halting mask suits the simulated
+/// PowerCube. Checked with [`ControllerConfig::validate`] and, when the rate is known, at
+/// its period ([`ControllerConfig::at_period`]).
+pub fn load_config(
+    file: Option<&Path>,
+    mode: AssistMode,
+    rate_hz: Option<f64>,
+) -> Result<ControllerConfig, String> {
+    let mut config = match file {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+            serde_json::from_str::<ControllerConfig>(&text)
+                .map_err(|e| format!("{}: {e}", p.display()))?
+        }
+        None => ControllerConfig::default(),
+    };
+    config.fixture.mode = mode;
+    if file.is_none() {
+        // The simulated PowerCube reports HALTED on the tick after a halt command and at a
+        // limit: both are answers to the controller's own commands, not faults. Halting on
+        // them would latch the loop in a halt; only a module error halts here.
+        config.safety.halted_status_mask = controller::joint_status::ERROR;
+    }
+    config.validate().map_err(|e| e.to_string())?;
+    if let Some(rate) = rate_hz {
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(format!("--rate {rate} must be a positive number of Hz"));
+        }
+        config.at_period(1.0 / rate).map_err(|e| e.to_string())?;
+    }
+    Ok(config)
 }
 
 /// A builtin task name or a task file.
@@ -119,22 +159,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
     }
     let task = load_task(&a.task)?;
     let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
-    let mut config = match &a.config {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
-            serde_json::from_str::<ControllerConfig>(&text)
-                .map_err(|e| format!("{}: {e}", p.display()))?
-        }
-        None => ControllerConfig::default(),
-    };
-    config.fixture.mode = mode;
-    if a.config.is_none() {
-        // The simulated PowerCube reports HALTED on the tick after a halt command and at a
-        // limit: both are answers to the controller's own commands, not faults. Halting on
-        // them would latch the loop in a halt; only a module error halts here.
-        config.safety.halted_status_mask = controller::joint_status::ERROR;
-    }
+    let config = load_config(a.config.as_deref(), mode, a.rate)?;
     if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
         return Err("--idle-timeout must be positive".into());
     }
