@@ -1,37 +1,76 @@
-//! Which plant states a reader accepts: sessions and sequence numbers.
+//! Which plant states a reader accepts: senders, sessions and sequence numbers.
 //!
-//! Every [`PlantStateMsg`] carries the plant's *session*
-//! (`CLOCK_MONOTONIC` ns when the plant started) and a *sequence* number that counts from
-//! 0 within the session. A reader (controller, recogniser, a monitor) passes each state
-//! through a [`SessionGate`], which applies one rule:
+//! Every [`PlantStateMsg`] carries the plant's *session* (`CLOCK_MONOTONIC` ns when the
+//! plant started) and a *sequence* number that counts from 0 within the session; every
+//! sample also carries, in the header iceoryx2 writes, the system-wide unique id of the
+//! **publisher** that sent it ([`PublisherId`], read by [`Reader::receive_from`]). A reader
+//! (controller, recogniser, a monitor) passes each state through a [`SessionGate`], which
+//! applies one rule:
 //!
-//! | the state's session … | sequence | verdict | the reader |
-//! |---|---|---|---|
-//! | the first one seen | any | [`Admit::NewSession`] | starts |
-//! | newer than the current (larger) | any | [`Admit::NewSession`] | resets its per-session state (filters, intent, LHMM) and goes on |
-//! | older than the current (smaller) | any | [`Admit::StaleSession`] | drops it (a dead plant's leftover), counts it |
-//! | the current one | larger than the last | [`Admit::Next`] | processes it (a gap is allowed: ticks may be skipped) |
-//! | the current one | equal to the last | [`Admit::Duplicate`] | drops it, counts it |
-//! | the current one | smaller than the last | [`Admit::OutOfOrder`] | drops it, counts it |
+//! | the state's publisher … | session | sequence | verdict | the reader |
+//! |---|---|---|---|---|
+//! | the first one seen | any | any | [`Admit::NewSession`] | starts |
+//! | one never seen before (a restarted plant) | any | any | [`Admit::NewSession`] | resets its per-session state (filters, intent, LHMM) and goes on; the previous publisher is retired |
+//! | a retired one (a dead plant's leftover) | any | any | [`Admit::StaleSession`] | drops it, counts it |
+//! | the current one | newer (larger) | any | [`Admit::NewSession`] | resets |
+//! | the current one | older (smaller) | any | [`Admit::StaleSession`] | drops it |
+//! | the current one | the current one | larger than the last | [`Admit::Next`] | processes it (a gap is allowed: ticks may be skipped) |
+//! | the current one | the current one | equal to the last | [`Admit::Duplicate`] | drops it, counts it |
+//! | the current one | the current one | smaller than the last | [`Admit::OutOfOrder`] | drops it, counts it |
 //!
-//! A restarted plant therefore has a new session and its sequence 0 is not out of order.
-//! The gate is allocation-free and lock-free (per-tick path).
+//! **Why the publisher and not the session number decides.** A session number is payload:
+//! any sender can write any value. When "larger is newer" decided, one forged state with
+//! session 2⁶³ (or a driver whose sessions come from another clock) made every later real
+//! plant look old, and the readers dropped it for ever. The publisher id is written by
+//! iceoryx2 into the sample header, unique on the machine (process id, time, counter),
+//! and each state channel admits **one publisher at a time** (`max_publishers(1)`, see
+//! [`crate::services`]): while a live plant holds the channel nobody else can send on it,
+//! and a plant that starts after a rogue (or after a dead plant) is a publisher never seen
+//! before — recognised as a new session whatever its session number. What a retired
+//! publisher still has in flight is dropped. The session number only orders the states of
+//! one publisher. The gate remembers the last [`RETIRED_PUBLISHERS`] retired publishers
+//! (a fixed array: allocation-free); a sample older than that many restarts cannot still
+//! be in a subscriber's buffer of 16.
+//!
+//! A restarted plant therefore starts a new session and its sequence 0 is not out of
+//! order. The gate is allocation-free and lock-free (per-tick path).
 //!
 //! ```
+//! use shm_types::services::PublisherId;
 //! use shm_types::session::{Admit, SessionGate};
+//! let (plant, rogue, restarted) = (PublisherId(1), PublisherId(2), PublisherId(3));
 //! let mut gate = SessionGate::default();
-//! assert_eq!(gate.admit(100, 0), Admit::NewSession);
-//! assert_eq!(gate.admit(100, 1), Admit::Next);
-//! assert_eq!(gate.admit(100, 1), Admit::Duplicate);
-//! assert_eq!(gate.admit(100, 0), Admit::OutOfOrder);
-//! assert_eq!(gate.admit(200, 0), Admit::NewSession); // the plant restarted
-//! assert_eq!(gate.admit(100, 5), Admit::StaleSession);
+//! assert_eq!(gate.admit(plant, 100, 0), Admit::NewSession);
+//! assert_eq!(gate.admit(plant, 100, 1), Admit::Next);
+//! assert_eq!(gate.admit(plant, 100, 1), Admit::Duplicate);
+//! assert_eq!(gate.admit(plant, 100, 0), Admit::OutOfOrder);
+//! assert_eq!(gate.admit(rogue, 1 << 63, 0), Admit::NewSession); // a forged session
+//! assert_eq!(gate.admit(restarted, 200, 0), Admit::NewSession); // not locked out
+//! assert_eq!(gate.admit(plant, 100, 5), Admit::StaleSession);   // the dead plant's leftover
 //! let c = gate.counts();
-//! assert_eq!((c.accepted, c.duplicates, c.out_of_order, c.stale_sessions, c.sessions), (3, 1, 1, 1, 2));
+//! assert_eq!((c.accepted, c.duplicates, c.out_of_order, c.stale_sessions, c.sessions), (4, 1, 1, 1, 3));
 //! ```
+//!
+//! [`Reader::receive_from`]: crate::services::Reader::receive_from
 
 use crate::messages::PlantStateMsg;
-use crate::services::{ChannelError, Reader};
+use crate::services::{ChannelError, PublisherId, Reader};
+
+/// A reader reports the plant's state stale after at least this many of its tick periods
+/// without a state (see [`stale_after_ns`]).
+pub const STALE_PERIODS: f64 = 5.0;
+
+/// When a reader calls the plant's state stale, ns: the configured time (`--stale-after`,
+/// 50 ms by default) or [`STALE_PERIODS`] tick periods of the last state, whichever is
+/// longer — so that at a slow rate a normal gap between two states is never "stale".
+/// A non-finite or non-positive period counts as none.
+pub fn stale_after_ns(configured: std::time::Duration, period: f64) -> u64 {
+    let configured = configured.as_nanos().min(u64::MAX as u128) as u64;
+    if !(period.is_finite() && period > 0.0) {
+        return configured;
+    }
+    configured.max((STALE_PERIODS * period * 1e9).min(u64::MAX as f64) as u64)
+}
 
 /// The verdict on one state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,7 +84,8 @@ pub enum Admit {
     Duplicate,
     /// A smaller sequence number than the last accepted state: drop it.
     OutOfOrder,
-    /// A state of an older session than the current one: drop it.
+    /// A state of a retired publisher, or of an older session of the current publisher:
+    /// drop it.
     StaleSession,
 }
 
@@ -71,22 +111,38 @@ pub struct GateCounts {
     pub sessions: u64,
 }
 
-/// The session and sequence check of a state reader (see the module documentation).
+/// Publishers a [`SessionGate`] remembers after they were replaced.
+pub const RETIRED_PUBLISHERS: usize = 8;
+
+/// The sender, session and sequence check of a state reader (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SessionGate {
-    current: Option<(u64, u64)>,
+    /// The current publisher, session and last accepted sequence number.
+    current: Option<(PublisherId, u64, u64)>,
+    /// Replaced publishers, a ring (`retired_count` of them valid, newest at `next - 1`).
+    retired: [PublisherId; RETIRED_PUBLISHERS],
+    retired_count: usize,
+    next: usize,
     counts: GateCounts,
 }
 
 impl SessionGate {
-    /// Judges a state of `session` with `sequence` and remembers it if accepted.
-    pub fn admit(&mut self, session: u64, sequence: u64) -> Admit {
+    /// Judges a state of `session` with `sequence` sent by `publisher`, and remembers it if
+    /// accepted.
+    pub fn admit(&mut self, publisher: PublisherId, session: u64, sequence: u64) -> Admit {
         let verdict = match self.current {
             None => Admit::NewSession,
-            Some((s, _)) if session > s => Admit::NewSession,
-            Some((s, _)) if session < s => Admit::StaleSession,
-            Some((_, last)) if sequence > last => Admit::Next,
-            Some((_, last)) if sequence == last => Admit::Duplicate,
+            Some((p, _, _)) if p != publisher => {
+                if self.is_retired(publisher) {
+                    Admit::StaleSession
+                } else {
+                    Admit::NewSession
+                }
+            }
+            Some((_, s, _)) if session > s => Admit::NewSession,
+            Some((_, s, _)) if session < s => Admit::StaleSession,
+            Some((_, _, last)) if sequence > last => Admit::Next,
+            Some((_, _, last)) if sequence == last => Admit::Duplicate,
             Some(_) => Admit::OutOfOrder,
         };
         let c = &mut self.counts;
@@ -99,14 +155,35 @@ impl SessionGate {
         }
         if verdict.accepted() {
             c.accepted += 1;
-            self.current = Some((session, sequence));
+            if let Some((p, _, _)) = self.current {
+                if p != publisher {
+                    self.retire(p);
+                }
+            }
+            self.current = Some((publisher, session, sequence));
         }
         verdict
+    }
+
+    fn is_retired(&self, publisher: PublisherId) -> bool {
+        self.retired[..self.retired_count].contains(&publisher)
+    }
+
+    fn retire(&mut self, publisher: PublisherId) {
+        self.retired[self.next] = publisher;
+        self.next = (self.next + 1) % RETIRED_PUBLISHERS;
+        self.retired_count = (self.retired_count + 1).min(RETIRED_PUBLISHERS);
+    }
+
+    /// The publisher of the current session, if any.
+    pub fn publisher(&self) -> Option<PublisherId> {
+        self.current.map(|(p, _, _)| p)
     }
 
     /// The current session and the last accepted sequence number, if any.
     pub fn current(&self) -> Option<(u64, u64)> {
         self.current
+            .map(|(_, session, sequence)| (session, sequence))
     }
 
     /// The counts so far.
@@ -120,8 +197,8 @@ impl SessionGate {
     /// Allocation-free (the reader's tick path).
     pub fn newest(&mut self, inbox: &Reader<PlantStateMsg>) -> Result<Newest, ChannelError> {
         let mut newest = Newest::default();
-        while let Some(s) = inbox.receive()? {
-            match self.admit(s.session, s.sequence) {
+        while let Some((s, publisher)) = inbox.receive_from()? {
+            match self.admit(publisher, s.session, s.sequence) {
                 Admit::NewSession => newest.new_session = true,
                 Admit::Next => {}
                 Admit::Duplicate | Admit::OutOfOrder | Admit::StaleSession => continue,
@@ -151,15 +228,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn stale_after_is_the_longer_of_the_setting_and_five_periods() {
+        let ms = std::time::Duration::from_millis;
+        assert_eq!(stale_after_ns(ms(50), 0.001), 50_000_000);
+        assert_eq!(stale_after_ns(ms(50), 1.0 / 8000.0), 50_000_000);
+        assert_eq!(stale_after_ns(ms(50), 0.1), 500_000_000);
+        assert_eq!(stale_after_ns(ms(50), f64::NAN), 50_000_000);
+        assert_eq!(stale_after_ns(ms(50), -1.0), 50_000_000);
+    }
+
+    #[test]
     fn gaps_are_accepted_and_every_drop_is_counted_once() {
+        let p = PublisherId(10);
         let mut g = SessionGate::default();
-        assert_eq!(g.admit(7, 3), Admit::NewSession);
-        assert_eq!(g.admit(7, 10), Admit::Next);
-        assert_eq!(g.admit(7, 10), Admit::Duplicate);
-        assert_eq!(g.admit(7, 9), Admit::OutOfOrder);
-        assert_eq!(g.admit(6, 11), Admit::StaleSession);
+        assert_eq!(g.admit(p, 7, 3), Admit::NewSession);
+        assert_eq!(g.admit(p, 7, 10), Admit::Next);
+        assert_eq!(g.admit(p, 7, 10), Admit::Duplicate);
+        assert_eq!(g.admit(p, 7, 9), Admit::OutOfOrder);
+        assert_eq!(g.admit(p, 6, 11), Admit::StaleSession);
         assert_eq!(g.current(), Some((7, 10)));
-        assert_eq!(g.admit(8, 0), Admit::NewSession);
+        assert_eq!(g.admit(p, 8, 0), Admit::NewSession);
         assert_eq!(g.current(), Some((8, 0)));
         let c = g.counts();
         assert_eq!(
@@ -172,5 +260,30 @@ mod tests {
             ),
             (3, 1, 1, 1, 2)
         );
+    }
+
+    #[test]
+    fn no_session_number_locks_out_a_new_publisher_and_retired_ones_stay_out() {
+        let mut g = SessionGate::default();
+        // A rogue's forged session, then a real plant whose session is far smaller.
+        let rogue = PublisherId(0xdead);
+        assert_eq!(g.admit(rogue, u64::MAX, u64::MAX), Admit::NewSession);
+        let plant = PublisherId(0xbeef);
+        assert_eq!(g.admit(plant, 5, 0), Admit::NewSession);
+        assert_eq!(g.admit(plant, 5, 1), Admit::Next);
+        // What the rogue still has in flight is dropped, whatever it claims.
+        assert_eq!(g.admit(rogue, u64::MAX, 2), Admit::StaleSession);
+        assert_eq!(g.admit(plant, 5, 2), Admit::Next);
+        assert_eq!(g.publisher(), Some(plant));
+        // More restarts than the ring remembers: the newest retired ones are still out,
+        // every new publisher is in.
+        for i in 0..(3 * RETIRED_PUBLISHERS as u128) {
+            assert_eq!(g.admit(PublisherId(1000 + i), 1, 0), Admit::NewSession);
+        }
+        let last = 1000 + 3 * RETIRED_PUBLISHERS as u128 - 1;
+        for i in 1..=RETIRED_PUBLISHERS as u128 {
+            assert_eq!(g.admit(PublisherId(last - i), 99, 99), Admit::StaleSession);
+        }
+        assert_eq!(g.admit(PublisherId(last), 1, 1), Admit::Next);
     }
 }
