@@ -348,7 +348,7 @@ fn channels_exist(prefix: &str) -> Vec<String> {
         let sn = ServiceName::new(name).unwrap();
         if ipc::Service::does_exist(
             &sn,
-            Config::global_config(),
+            services::loop_config().unwrap(),
             MessagingPattern::PublishSubscribe,
         )
         .unwrap()
@@ -357,7 +357,12 @@ fn channels_exist(prefix: &str) -> Vec<String> {
         }
         let wake = ServiceNames::wake(name);
         let sn = ServiceName::new(&wake).unwrap();
-        if ipc::Service::does_exist(&sn, Config::global_config(), MessagingPattern::Event).unwrap()
+        if ipc::Service::does_exist(
+            &sn,
+            services::loop_config().unwrap(),
+            MessagingPattern::Event,
+        )
+        .unwrap()
         {
             left.push(wake);
         }
@@ -775,16 +780,20 @@ fn kill_restart_cycles_each_recover_within_a_second() {
     let mut plant = run.plant(120.0, 10.0);
     wait_states(&monitor, 300);
 
-    // Each process twice, in a seeded random order.
-    let mut order = [
-        Which::Plant,
-        Which::Controller,
-        Which::Recognizer,
-        Which::Plant,
-        Which::Controller,
-        Which::Recognizer,
-    ];
+    // Each process twice, in a seeded random order; `FAULT_CYCLES=N` (a multiple of 3)
+    // runs N cycles instead — the measurement of README / docs/FAULTS.md used 100 (99).
+    let cycles_wanted: usize = std::env::var("FAULT_CYCLES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(6);
+    let mut order: Vec<Which> = [Which::Plant, Which::Controller, Which::Recognizer]
+        .into_iter()
+        .cycle()
+        .take(cycles_wanted.max(3))
+        .collect();
     order.shuffle(&mut ChaCha8Rng::seed_from_u64(7));
+    let kills = |w: Which| order.iter().filter(|&&o| o == w).count();
+    let starts = 1 + order.len();
     let mut survived = 0;
     let mut worst_halt_ticks = 0u64;
     let mut worst_recovery_ms = 0.0f64;
@@ -920,7 +929,7 @@ fn kill_restart_cycles_each_recover_within_a_second() {
     }
     // The plant's own figure for the halts (its stderr lines, every plant instance).
     let mut plant_halt_lines = 0;
-    for n in 1..=3 {
+    for n in 1..=starts {
         let log =
             std::fs::read_to_string(run.dir.join(format!("plant-{n}.log"))).unwrap_or_default();
         for l in log
@@ -937,7 +946,10 @@ fn kill_restart_cycles_each_recover_within_a_second() {
             plant_halt_lines += 1;
         }
     }
-    assert!(plant_halt_lines >= 2, "one line per controller kill");
+    assert!(
+        plant_halt_lines >= kills(Which::Controller),
+        "one line per controller kill"
+    );
 
     // A clean shutdown of the survivors ends the run.
     plant.signal(libc::SIGTERM);
@@ -954,7 +966,7 @@ fn kill_restart_cycles_each_recover_within_a_second() {
     assert!(seen.commands.iter().all(|c| c.mode <= 1));
     for who in ["controller", "recognizer"] {
         // Whoever was running saw each restarted plant as a new session and reset.
-        let resets: usize = (1..=3)
+        let resets: usize = (1..=starts)
             .map(|n| {
                 std::fs::read_to_string(run.dir.join(format!("{who}-{n}.log")))
                     .unwrap_or_default()
@@ -962,7 +974,11 @@ fn kill_restart_cycles_each_recover_within_a_second() {
                     .count()
             })
             .sum();
-        assert_eq!(resets, 2, "{who}: one reset per plant restart");
+        assert_eq!(
+            resets,
+            kills(Which::Plant),
+            "{who}: one reset per plant restart"
+        );
     }
     // Every killed process's resources were cleaned up by its successor.
     assert_eq!(channels_exist(&run.prefix), Vec::<String>::new());

@@ -70,3 +70,4 @@ pub mod recording;
 pub mod replay;
 pub mod scene;
 pub mod synthetic;
+pub mod ticks;

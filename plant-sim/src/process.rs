@@ -13,12 +13,12 @@
 //!   newest command is [`WATCHDOG_TICKS`] or more ticks old the plant halts the arm (flag
 //!   `WATCHDOG_HALT`; see *Faults* below).
 //!
-//! Per tick the plant records (into memory allocated before the first tick) what the run
-//! summary needs: the sensor-to-command latency (state published → command received, one
-//! `CLOCK_MONOTONIC` for all processes), the controller's and recogniser's compute times,
-//! the intent, and the ground truth a real plant would not know (operator phase, sub-task,
-//! hand force). After the run it writes them as `ticks.csv` and its counters as
-//! `plant.json`.
+//! Per tick the plant records what the run summary needs: the sensor-to-command latency
+//! (state published → command received, one `CLOCK_MONOTONIC` for all processes), the
+//! controller's and recogniser's compute times, the intent, and the ground truth a real
+//! plant would not know (operator phase, sub-task, hand force). The records stream to
+//! `ticks.csv` as the run goes, off the tick path, in constant memory whatever
+//! `--duration` ([`crate::ticks`]); after the run it writes its counters as `plant.json`.
 //!
 //! [`PlantLoop`] holds the tick's pieces as non-blocking, allocation-free methods
 //! ([`PlantLoop::publish`], [`PlantLoop::collect`], [`PlantLoop::step`]) so that a test
@@ -55,7 +55,6 @@ use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, Plan
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, PlantPorts, ServiceNames};
 use shm_types::task::MAX_TASK_STATES;
-use std::io::Write;
 use std::path::Path;
 use std::time::Duration;
 
@@ -98,6 +97,9 @@ pub enum RunError {
     /// Writing the MCAP recording failed.
     #[error(transparent)]
     Record(#[from] teleop_record::WriteError),
+    /// Writing the tick records failed.
+    #[error(transparent)]
+    Ticks(#[from] crate::ticks::TickWriteError),
     /// Writing the run's records failed.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -191,7 +193,15 @@ pub struct PlantLoop {
     message: PlantStateMsg,
     newest_command: Option<CommandMsg>,
     newest_intent: Option<IntentMsg>,
-    records: Vec<TickRecord>,
+    /// The newest records (a late command fills in its latency here).
+    window: crate::ticks::RecordWindow,
+    /// Records kept in memory after they leave the window, up to the capacity given to
+    /// [`PlantLoop::new`] (tests; `run` keeps none and streams them).
+    kept: Vec<TickRecord>,
+    /// Where final records stream to (`ticks.csv`), if anywhere.
+    tick_writer: Option<crate::ticks::TickWriter>,
+    /// Final records whose command never came.
+    missing: u64,
     current: TickRecord,
     counters: PlantCounters,
     got_command: bool,
@@ -204,12 +214,13 @@ pub struct PlantLoop {
 }
 
 impl PlantLoop {
-    /// Builds the plant and opens its ports; reserves room for `ticks` records.
+    /// Builds the plant and opens its ports; keeps up to `keep` records in memory for
+    /// [`PlantLoop::records`] (0 in `run`, which streams them: [`PlantLoop::set_tick_writer`]).
     pub fn new(
         config: PlantConfig,
         node: &LoopNode,
         names: &ServiceNames,
-        ticks: u64,
+        keep: u64,
     ) -> Result<PlantLoop, RunError> {
         let period = config.step_seconds;
         let state_count = config.task.states.len();
@@ -228,7 +239,10 @@ impl PlantLoop {
             },
             newest_command: None,
             newest_intent: None,
-            records: Vec::with_capacity(ticks as usize + 1),
+            window: crate::ticks::RecordWindow::default(),
+            kept: Vec::with_capacity(keep as usize),
+            tick_writer: None,
+            missing: 0,
             current: TickRecord::default(),
             counters: PlantCounters::default(),
             got_command: false,
@@ -243,6 +257,30 @@ impl PlantLoop {
     /// Records every tick from now on into `tap` (see [`crate::recording`]).
     pub fn set_recorder(&mut self, tap: teleop_record::TickTap) {
         self.recorder = Some(tap);
+    }
+
+    /// Streams every final record from now on to `writer` (`ticks.csv`).
+    pub fn set_tick_writer(&mut self, writer: crate::ticks::TickWriter) {
+        self.tick_writer = Some(writer);
+    }
+
+    /// Takes the tick writer back (to finish the file; after [`PlantLoop::finish`]).
+    pub fn take_tick_writer(&mut self) -> Option<crate::ticks::TickWriter> {
+        self.tick_writer.take()
+    }
+
+    /// A record leaves the window: it is final. Counted, kept (up to the capacity) and
+    /// streamed. Allocation-free.
+    fn finalise(&mut self, record: TickRecord) {
+        if record.latency_ns == u64::MAX {
+            self.missing += 1;
+        }
+        if self.kept.len() < self.kept.capacity() {
+            self.kept.push(record);
+        }
+        if let Some(w) = &mut self.tick_writer {
+            w.send(record);
+        }
     }
 
     /// Takes the recorder back (to finish the file).
@@ -407,12 +445,7 @@ impl PlantLoop {
             } else if c.sequence < seq {
                 // The answer to a state whose tick is over: late; its latency was long.
                 self.counters.late_commands += 1;
-                if let Some(r) = self
-                    .records
-                    .iter_mut()
-                    .rev()
-                    .find(|r| r.sequence == c.sequence)
-                {
+                if let Some(r) = self.window.find_mut(c.sequence) {
                     if r.latency_ns == u64::MAX {
                         r.latency_ns = now.saturating_sub(r.publish_ns);
                         r.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
@@ -496,8 +529,8 @@ impl PlantLoop {
             }
         };
         self.current.halted = command.mode == CommandMode::Halt;
-        if self.records.len() < self.records.capacity() {
-            self.records.push(self.current);
+        if let Some(done) = self.window.push(self.current) {
+            self.finalise(done);
         }
         self.record_tick();
         self.counters.ticks += 1;
@@ -520,9 +553,19 @@ impl PlantLoop {
         self.force_halt = None;
     }
 
-    /// The records so far.
-    pub fn records(&self) -> &[TickRecord] {
-        &self.records
+    /// The records so far that are kept in memory (the capacity given to
+    /// [`PlantLoop::new`]), then those still in the window; a copy (not for the tick path).
+    pub fn records(&self) -> Vec<TickRecord> {
+        self.kept
+            .iter()
+            .chain(self.window.iter())
+            .copied()
+            .collect()
+    }
+
+    /// Records the tick writer dropped (realtime, the writer behind).
+    pub fn records_dropped(&self) -> u64 {
+        self.tick_writer.as_ref().map_or(0, |w| w.dropped())
     }
 
     /// The counters so far (commands still missing are counted by [`PlantLoop::finish`]).
@@ -531,13 +574,13 @@ impl PlantLoop {
     }
 
     /// Counts the commands that never arrived (and records the last, unstepped state).
+    /// Every record still in the window becomes final (streamed and counted).
     pub fn finish(&mut self) -> PlantCounters {
         self.record_tick();
-        self.counters.commands_missing = self
-            .records
-            .iter()
-            .filter(|r| r.latency_ns == u64::MAX)
-            .count() as u64;
+        while let Some(r) = self.window.pop_oldest() {
+            self.finalise(r);
+        }
+        self.counters.commands_missing = self.missing;
         self.counters
     }
 }
@@ -625,7 +668,15 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     let node = shm_types::services::node("plant")?;
     let task_json = options.record.as_ref().map(|_| config.task.to_json());
     let rate_hz = 1.0 / config.step_seconds;
-    let mut pl = PlantLoop::new(config, &node, &options.names, options.ticks)?;
+    let mut pl = PlantLoop::new(config, &node, &options.names, 0)?;
+    if let Some(dir) = &options.out {
+        // Before SCHED_FIFO, like the recorder: the writer thread must not inherit it.
+        let overflow = match options.clock {
+            Clock::Lockstep => crate::ticks::WriterOverflow::Block,
+            Clock::Realtime => crate::ticks::WriterOverflow::Drop,
+        };
+        pl.set_tick_writer(crate::ticks::TickWriter::start(dir, overflow)?);
+    }
     if let Some(to) = &options.record {
         // Before SCHED_FIFO: the writer thread must not inherit it.
         let tap = crate::recording::start(to, options.clock, rate_hz, task_json)?;
@@ -763,8 +814,12 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     if let Some(tap) = pl.take_recorder() {
         crate::recording::finish(tap, options.record.as_ref())?;
     }
+    let records_dropped = pl.records_dropped();
+    if let Some(writer) = pl.take_tick_writer() {
+        writer.finish()?;
+    }
     if let Some(dir) = &options.out {
-        write_records(dir, pl.records(), &counters, options, period, end)?;
+        write_counters(dir, &counters, records_dropped, options, period, end)?;
     }
     if end == RunEnd::PeerTimeout {
         return Err(RunError::Peer(format!(
@@ -774,10 +829,10 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     Ok(counters)
 }
 
-fn write_records(
+fn write_counters(
     dir: &Path,
-    records: &[TickRecord],
     counters: &PlantCounters,
+    records_dropped: u64,
     options: &RunOptions,
     period_ns: u64,
     end: RunEnd,
@@ -787,58 +842,6 @@ fn write_records(
         move |source| RunError::Write { path, source }
     };
     std::fs::create_dir_all(dir).map_err(werr(dir))?;
-    let path = dir.join("ticks.csv");
-    let file = std::fs::File::create(&path).map_err(werr(&path))?;
-    let mut w = std::io::BufWriter::new(file);
-    let opt = |v: u64| {
-        if v == u64::MAX {
-            String::new()
-        } else {
-            v.to_string()
-        }
-    };
-    let mut text = String::from(
-        "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
-         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
-    );
-    for k in 0..MAX_TASK_STATES {
-        text.push_str(&format!(",p{k}"));
-    }
-    // Added by the fault handling; last, so that the columns before keep their places.
-    text.push_str(",watchdog,halted,applied_max");
-    writeln!(w, "{text}").map_err(werr(&path))?;
-    for r in records {
-        let mut line = format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.sequence,
-            r.time,
-            r.tool[0],
-            r.tool[1],
-            r.tool[2],
-            phase_name(r.phase),
-            r.sub_task,
-            r.hand_force[0],
-            r.hand_force[1],
-            r.hand_force[2],
-            opt(r.latency_ns),
-            opt(r.controller_ns),
-            opt(r.recognizer_ns),
-            opt(r.intent_sequence),
-            r.intent_state,
-            r.reasons,
-            r.missed as u8,
-            opt(r.command_intent_sequence)
-        );
-        for p in r.state_probs {
-            line.push_str(&format!(",{p}"));
-        }
-        line.push_str(&format!(
-            ",{},{},{}",
-            r.watchdog as u8, r.halted as u8, r.applied_max
-        ));
-        writeln!(w, "{line}").map_err(werr(&path))?;
-    }
-    w.flush().map_err(werr(&path))?;
     let json = serde_json::json!({
         "clock": options.clock.name(),
         "rate_hz": 1e9 / period_ns as f64,
@@ -854,6 +857,7 @@ fn write_records(
         "duplicate_commands": counters.duplicate_commands,
         "out_of_order_commands": counters.out_of_order_commands,
         "foreign_commands": counters.foreign_commands,
+        "records_dropped": records_dropped,
         "ended": end.name(),
     });
     let path = dir.join("plant.json");

@@ -1,0 +1,173 @@
+//! Constant memory for any duration, with real processes on real iceoryx2 channels: the
+//! loop started for 60 s and for 10⁶ s (11.6 days) holds the same memory in each of its
+//! three processes, and the long run's plant starts at once and streams its records.
+//! Before, the plant reserved ≈ 200 B per tick of `--duration` up front and locked it with
+//! `mlockall`: `--duration 1e6` aborted ("memory allocation of 200000000200 bytes failed").
+//!
+//! Every child is killed and reaped when its guard drops; every wait has a watchdog.
+//! (How long the starts take is printed, not asserted: timings belong in benchmarks.)
+
+mod loop_common;
+
+use loop_common::{bin_dir, out_dir, train_planar_model, SERIAL};
+use shm_types::services;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+struct Proc {
+    child: Option<Child>,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn spawn(name: &str, args: &[&str], log: PathBuf) -> Proc {
+        let file = std::fs::File::create(&log).unwrap();
+        let child = Command::new(bin_dir().join(name))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::from(file))
+            .spawn()
+            .unwrap_or_else(|e| panic!("{name} starts: {e}"));
+        Proc {
+            child: Some(child),
+            log,
+        }
+    }
+
+    fn pid(&self) -> u32 {
+        self.child.as_ref().expect("running").id()
+    }
+
+    fn log_text(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// Resident memory now, kB (`VmRSS`).
+    fn rss_kb(&self) -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).unwrap();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no VmRSS in {status}"))
+    }
+
+    fn terminate(&mut self) -> bool {
+        // SAFETY: a signal to our own child, whose pid is valid until it is reaped.
+        unsafe { libc::kill(self.pid() as i32, libc::SIGTERM) };
+        let started = Instant::now();
+        let c = self.child.as_mut().unwrap();
+        loop {
+            if let Some(status) = c.try_wait().unwrap() {
+                self.child = None;
+                return status.success();
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(30),
+                "watchdog: no exit after SIGTERM; {}",
+                self.log_text()
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Starts the loop for `duration` s, lets it run 3 s after the plant's first tick, and
+/// returns (plant start time, RSS kB of plant / controller / recogniser, ticks written).
+fn run_for(dir: &Path, model: &Path, duration: &str) -> (Duration, [u64; 3], u64) {
+    let prefix = services::unique_run_prefix("mem");
+    let common = ["--prefix", &prefix, "--clock", "lockstep", "--no-rt"];
+    let mut rec = Proc::spawn(
+        "recognizer",
+        &[&["run", "--model", model.to_str().unwrap()], &common[..]].concat(),
+        dir.join(format!("recognizer-{duration}.log")),
+    );
+    let mut ctl = Proc::spawn(
+        "controller",
+        &[&["run"][..], &common[..]].concat(),
+        dir.join(format!("controller-{duration}.log")),
+    );
+    // The peers first, so that the plant's start is its own (allocation, records, lock).
+    std::thread::sleep(Duration::from_millis(500));
+    let out = dir.join(format!("plant-{duration}"));
+    let spawned = Instant::now();
+    let mut plant = Proc::spawn(
+        "plant-sim",
+        &[
+            &[
+                "run",
+                "--duration",
+                duration,
+                "--peer-timeout",
+                "20",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            &common[..],
+        ]
+        .concat(),
+        dir.join(format!("plant-{duration}.log")),
+    );
+    while !plant.log_text().contains("started") {
+        assert!(
+            spawned.elapsed() < Duration::from_secs(60),
+            "watchdog: the plant never started; {}",
+            plant.log_text()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let start = spawned.elapsed();
+    std::thread::sleep(Duration::from_secs(3));
+    let rss = [plant.rss_kb(), ctl.rss_kb(), rec.rss_kb()];
+    assert!(plant.terminate(), "{}", plant.log_text());
+    assert!(ctl.terminate(), "{}", ctl.log_text());
+    assert!(rec.terminate(), "{}", rec.log_text());
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
+    let ticks = summary["ticks"].as_u64().unwrap();
+    let rows = std::fs::read_to_string(out.join("ticks.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(rows, ticks, "every tick streamed to ticks.csv");
+    assert_eq!(summary["records_dropped"], 0, "lockstep streams losslessly");
+    (start, rss, ticks)
+}
+
+#[test]
+fn memory_of_every_process_is_independent_of_the_duration() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = out_dir("memory");
+    let model = train_planar_model(&dir);
+    let (short_start, short, short_ticks) = run_for(&dir, &model, "60");
+    let (long_start, long, long_ticks) = run_for(&dir, &model, "1e6");
+    println!(
+        "start of the plant (spawn → first tick): 60 s run {short_start:?}, 10⁶ s run \
+         {long_start:?}; RSS kB plant / controller / recogniser after 3 s: {short:?} \
+         ({short_ticks} ticks) against {long:?} ({long_ticks} ticks)"
+    );
+    assert!(short_ticks > 100 && long_ticks > 100, "both loops ran");
+    for (k, who) in ["plant", "controller", "recognizer"].iter().enumerate() {
+        // The 10⁶ s plant would need ≈ 200 GB for a per-tick reservation; a few MB of
+        // difference is page-cache and allocator noise.
+        assert!(
+            long[k] <= short[k] + 8 * 1024,
+            "{who}: {} kB for 10⁶ s against {} kB for 60 s",
+            long[k],
+            short[k]
+        );
+    }
+}
