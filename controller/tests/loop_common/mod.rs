@@ -43,18 +43,23 @@ pub fn out_dir(name: &str) -> PathBuf {
     d
 }
 
-/// iceoryx2's files in /dev/shm and /tmp/iceoryx2 (machine-wide).
+/// The loop's iceoryx2 files: shared memory under its prefix in /dev/shm, and the node
+/// and service files under its root folder (`shm_types::services::local_domain`: this
+/// user's domain, shared by every loop this user runs).
 pub fn iceoryx_files() -> usize {
-    let count = |p: &str| {
+    let domain = shm_types::services::local_domain();
+    let count = |p: &str, prefix: &str| {
         std::fs::read_dir(p)
             .map(|r| {
                 r.filter_map(|e| e.ok())
-                    .filter(|e| e.file_name().to_string_lossy().starts_with("iox2"))
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
                     .count()
             })
             .unwrap_or(0)
     };
-    count("/dev/shm") + count("/tmp/iceoryx2") + count("/tmp/iceoryx2/nodes")
+    count("/dev/shm", &domain.prefix)
+        + count(&format!("{}nodes", domain.root), "")
+        + count(&format!("{}services", domain.root), "")
 }
 
 /// Runs `controller demo` with `args` (plus `--json --no-build --no-rt --bin-dir --out`)
