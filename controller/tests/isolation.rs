@@ -189,12 +189,11 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
     let script = format!(
         "for f in {shm}; do \
            cat \"$f\" >/dev/null 2>&1 && echo \"READ $f\"; \
-           : 2>/dev/null > \"$f\" && echo \"TRUNCATED $f\"; \
+           ( : > \"$f\" ) 2>/dev/null && echo \"TRUNCATED $f\"; \
            rm -f \"$f\" 2>/dev/null; [ -e \"$f\" ] || echo \"REMOVED $f\"; \
          done; \
          ls {root} >/dev/null 2>&1 && echo LISTED; \
          rm -rf {root}services {root}nodes 2>/dev/null; \
-         [ -e {root}services ] || echo ROOT_EMPTIED; \
          echo done",
         shm = shm.join(" "),
         root = domain.root
@@ -202,8 +201,14 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
     let out = as_nobody("/bin/sh", &["-c", &script], &[]);
     let said = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(said.trim_end().ends_with("done"), "{said}");
-    for word in ["READ", "TRUNCATED", "REMOVED", "LISTED", "ROOT_EMPTIED"] {
+    for word in ["READ", "TRUNCATED", "REMOVED", "LISTED"] {
         assert!(!said.contains(word), "nobody could: {said}");
+    }
+    for folder in ["services", "nodes"] {
+        assert!(
+            std::path::Path::new(&format!("{}{folder}", domain.root)).is_dir(),
+            "nobody emptied the root folder ({folder})"
+        );
     }
     // Nor can it join the loop as a process: pointed at the loop's domain, the
     // controller refuses the folder that is not its user's and exits 1 with the reason.
