@@ -30,7 +30,7 @@ pub struct DemoArgs {
     /// Pacing: lockstep (deterministic, as fast as possible) or realtime.
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
-    /// Tick rate, Hz (up to 8000).
+    /// Tick rate, Hz (100 … 8000).
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Assist: off, hard or adaptive.
@@ -209,10 +209,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if !(a.duration.is_finite() && a.duration > 0.0) {
         return Err(format!("--duration {} must be positive", a.duration));
     }
+    shm_types::budget::check_rate("--rate", a.rate).map_err(|e| e.to_string())?;
     let mode: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        return Err(format!("--rate {} must be a positive number of Hz", a.rate));
-    }
     // Before anything starts: the controller's parameters must work at this rate.
     crate::load_config(a.config.as_deref(), mode, Some(a.rate))?;
     let task_arg = a
