@@ -218,7 +218,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         return Err(format!("--duration {} must be positive", a.duration));
     }
     shm_types::budget::check_rate("--rate", a.rate).map_err(|e| e.to_string())?;
-    let _: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    let mode: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    // Before anything starts: the controller's parameters must work at this rate.
+    crate::load_config(a.config.as_deref(), mode, Some(a.rate))?;
     let task_arg = a
         .task
         .as_ref()
@@ -342,6 +344,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     ctl.args([
         "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
     ]);
+    ctl.arg("--rate").arg(a.rate.to_string());
     ctl.args(rt_flag)
         .args(&loop_cpu)
         .args(inject(latency_gate::InjectStage::ControllerCompute));
