@@ -628,8 +628,12 @@ pub struct RunningChannel {
 /// `teleop/<run>/<channel>`, sorted by run and channel.
 pub fn running_channels() -> Result<Vec<RunningChannel>, ChannelError> {
     iceoryx2::prelude::set_log_level(LogLevel::Error);
+    let config = loop_config().map_err(|e| ChannelError::Iceoryx {
+        what: "the loop's iceoryx2 domain".into(),
+        detail: e.to_string(),
+    })?;
     let mut found = Vec::new();
-    ipc::Service::list(Config::global_config(), |details| {
+    ipc::Service::list(config, |details| {
         let name = details.static_details.name().to_string();
         let pubsub = matches!(
             details.static_details.messaging_pattern(),
