@@ -205,7 +205,8 @@ impl Controller {
         task: &TaskDescription,
     ) -> Result<Self, ControllerCreateError> {
         config.validate()?;
-        arm.validate().map_err(ControllerCreateError::Arm)?;
+        arm.validate()
+            .map_err(|e| ControllerCreateError::Arm(e.to_string()))?;
         if task.states.len() > MAX_TASK_STATES {
             return Err(ControllerCreateError::TooManyStates(task.states.len()));
         }
@@ -235,6 +236,11 @@ impl Controller {
     /// The parameters.
     pub fn config(&self) -> &ControllerConfig {
         &self.config
+    }
+
+    /// The arm it controls.
+    pub fn arm(&self) -> &ArmDescription {
+        &self.arm
     }
 
     /// The last command.

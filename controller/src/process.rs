@@ -34,6 +34,11 @@
 //! - The recogniser gone: no fresh intent, so the fixture fades out as the intent ages
 //!   (3 → 8 ms by default) and the controller goes on as plain admittance; [`run`] says so
 //!   once on stderr (`fixture faded out at state N …`).
+//! - A plant that drives another arm (its states' `arm_id` is not the identity of this
+//!   controller's arm description, [`shm_types::arm::ArmDescription::identity`]): the
+//!   state is refused unanswered ([`Poll::WrongArm`], [`LoopCounters::wrong_arm_states`])
+//!   and [`run`] ends with an error naming both identities — no command is ever built
+//!   from another arm's joint positions.
 //! - The plant gone: no state, so the controller sends nothing; [`run`] reports the stale
 //!   state once (last sequence, session, age) and keeps waiting for a plant until the
 //!   idle timeout. A restarted plant (new session) is picked up at once.
@@ -60,6 +65,9 @@ pub enum Poll {
     Answered,
     /// Answered the plant's last state.
     EndOfRun,
+    /// Refused a state, unanswered: the plant drives another arm than this controller's
+    /// (its `arm_id` differs; [`ControllerLoop::wrong_arm`] has it).
+    WrongArm,
 }
 
 /// Counters of a controller run.
@@ -90,6 +98,8 @@ pub struct LoopCounters {
     pub nonfinite_commands_blocked: u64,
     /// States answered with a halt (any reason bit set).
     pub halts_sent: u64,
+    /// States refused unanswered because their `arm_id` is not this controller's arm.
+    pub wrong_arm_states: u64,
 }
 
 /// Lockstep: how long the controller waits for the intent of the previous state, ns.
@@ -106,6 +116,8 @@ pub struct ControllerLoop {
     gate: SessionGate,
     last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
+    arm_id: u64,
+    wrong_arm: Option<PlantStateMsg>,
 }
 
 impl ControllerLoop {
@@ -117,6 +129,8 @@ impl ControllerLoop {
         lockstep: bool,
     ) -> Result<ControllerLoop, ChannelError> {
         Ok(ControllerLoop {
+            arm_id: controller.arm().identity(),
+            wrong_arm: None,
             controller,
             ports: ControllerPorts::open(node, names)?,
             lockstep,
@@ -151,6 +165,16 @@ impl ControllerLoop {
         }
     }
 
+    /// The identity of this controller's arm (what every state's `arm_id` must be).
+    pub fn arm_id(&self) -> u64 {
+        self.arm_id
+    }
+
+    /// The last state refused for another arm, if any.
+    pub fn wrong_arm(&self) -> Option<&PlantStateMsg> {
+        self.wrong_arm.as_ref()
+    }
+
     /// The last state answered, if any.
     pub fn last_state(&self) -> Option<&PlantStateMsg> {
         self.last_state.as_ref()
@@ -177,6 +201,13 @@ impl ControllerLoop {
         let Some(state) = newest.state else {
             return Ok(Poll::Idle);
         };
+        if state.arm_id != self.arm_id {
+            // Another arm's joint positions through this arm's Jacobian would be a wrong
+            // command: none is built.
+            self.counters.wrong_arm_states += 1;
+            self.wrong_arm = Some(state);
+            return Ok(Poll::WrongArm);
+        }
         if newest.new_session {
             self.reset_session();
         }
@@ -349,7 +380,7 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             return Ok(cl.counters());
         }
         let polled = cl.poll().map_err(|e| e.to_string())?;
-        if polled != Poll::Idle {
+        if polled != Poll::Idle && polled != Poll::WrongArm {
             last = rt::monotonic_ns();
             let state = *cl.last_state().expect("answered a state");
             let c = cl.counters();
@@ -400,6 +431,10 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             }
         }
         match polled {
+            Poll::WrongArm => {
+                let s = cl.wrong_arm().expect("refused a state");
+                return Err(wrong_arm_message(s.arm_id, cl.arm_id(), s.sequence));
+            }
             Poll::EndOfRun => return Ok(cl.counters()),
             Poll::Answered => {}
             Poll::Idle => {
@@ -434,5 +469,22 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
                     .map_err(|e| e.to_string())?;
             }
         }
+    }
+}
+
+/// The one-line refusal of a plant whose `arm_id` is not this controller's.
+pub fn wrong_arm_message(plant_arm: u64, own_arm: u64, sequence: u64) -> String {
+    if plant_arm == 0 {
+        format!(
+            "plant state {sequence} has arm_id 0 (not filled in): the plant must publish the \
+             identity of its arm description ({own_arm:#018x} for this controller's arm); \
+             no command sent"
+        )
+    } else {
+        format!(
+            "plant state {sequence} has arm_id {plant_arm:#018x}, this controller's arm is \
+             {own_arm:#018x}: the plant drives another arm (give both the same --arm file); \
+             no command sent"
+        )
     }
 }

@@ -174,6 +174,7 @@ fn bad_states_and_intents_are_dropped_or_halted_and_counted_never_a_nan_command(
                     period: 0.001,
                     joint_positions: arm.home,
                     tool_position: [0.5, 0.0, 0.3],
+                    arm_id: arm.identity(),
                     ..PlantStateMsg::default()
                 };
                 state.wrench_tool_base[0] = 2.0;

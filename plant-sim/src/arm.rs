@@ -219,7 +219,9 @@ fn to_f64_pose(p: &Pose) -> Isometry3<f64> {
 impl Arm {
     /// Builds the arm of `description` standing still at joint positions `start`.
     pub fn new(description: &ArmDescription, start: [f64; JOINTS]) -> Result<Arm, ArmError> {
-        description.validate().map_err(ArmError::Description)?;
+        description
+            .validate()
+            .map_err(|e| ArmError::Description(e.to_string()))?;
         if let Some(j) = start.iter().position(|q| !q.is_finite()) {
             return Err(ArmError::StartPosition { joint: j + 1 });
         }

@@ -155,6 +155,11 @@ struct RunArgs {
     /// its channels; `controller demo` chooses them in realtime (`--cpus`).
     #[arg(long, value_name = "LIST")]
     cpu: Option<String>,
+    /// The arm description file (docs/DRIVER.md, "The arm description file"); the
+    /// controller must be given the same one [default: the PowerCube arm of
+    /// assets/arms/powercube.json].
+    #[arg(long, value_name = "FILE")]
+    arm: Option<PathBuf>,
     /// Do not try mlockall and SCHED_FIFO.
     #[arg(long)]
     no_rt: bool,
@@ -453,6 +458,10 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     }
     let start_point = task.trained_path().point_at(0.0);
     let mut config = PlantConfig::new(task);
+    if let Some(path) = &args.arm {
+        config.arm =
+            shm_types::arm::ArmDescription::load(path).map_err(|e| usage(e.to_string()))?;
+    }
     if let StartArg::Path = args.start {
         config.start = Some(process::start_at(&config.arm, start_point).ok_or_else(|| {
             usage(format!(

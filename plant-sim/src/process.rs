@@ -51,7 +51,9 @@
 
 use crate::operator::Phase;
 use crate::plant::{CommandMode, JointCommand, Plant, PlantConfig, PlantError};
-use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
+use shm_types::messages::{
+    command_mode, joint_status, state_flags, CommandMsg, IntentMsg, PlantStateMsg,
+};
 use shm_types::rt;
 use shm_types::services::{ChannelError, LoopNode, PlantPorts, ServiceNames};
 use shm_types::task::MAX_TASK_STATES;
@@ -199,6 +201,8 @@ pub struct PlantLoop {
     watchdog_active: bool,
     trip_pending: Option<(u64, u64)>,
     force_halt: Option<bool>,
+    /// The last step halted for a refused command (its state reports HALTED | ERROR).
+    refused_step: bool,
     /// The recording's tap (`--record`): each tick's copies go to its writer thread.
     recorder: Option<teleop_record::TickTap>,
 }
@@ -212,6 +216,7 @@ impl PlantLoop {
         ticks: u64,
     ) -> Result<PlantLoop, RunError> {
         let period = config.step_seconds;
+        let arm_id = config.arm.identity();
         let state_count = config.task.states.len();
         let plant = Plant::new(config)?;
         let ports = PlantPorts::open(node, names)?;
@@ -224,6 +229,7 @@ impl PlantLoop {
             message: PlantStateMsg {
                 // A new session per plant start (see `PlantStateMsg::session`).
                 session: rt::monotonic_ns(),
+                arm_id,
                 ..PlantStateMsg::default()
             },
             newest_command: None,
@@ -236,6 +242,7 @@ impl PlantLoop {
             watchdog_active: false,
             trip_pending: None,
             force_halt: None,
+            refused_step: false,
             recorder: None,
         })
     }
@@ -332,6 +339,13 @@ impl PlantLoop {
         m.tool_orientation = s.tool_orientation;
         m.sensor_age = 0.0;
         m.joint_status = s.joint_status;
+        if self.refused_step {
+            // The newest command was refused (docs/DRIVER.md §7): every module halted, in
+            // error, for as long as it is the newest.
+            for j in &mut m.joint_status {
+                *j |= joint_status::HALTED | joint_status::ERROR;
+            }
+        }
         m.sensor_status = s.sensor_status;
         m.flags = flags
             | if self.watchdog_active {
@@ -419,6 +433,11 @@ impl PlantLoop {
                     }
                 }
             }
+            if c.mode != command_mode::HALT && !c.is_valid_velocity() {
+                // Refused: counted once per command received (docs/DRIVER.md §7), however
+                // many steps it stays the newest.
+                self.counters.commands_rejected += 1;
+            }
             self.newest_command = Some(c);
         }
         while let Some(i) = self.ports.intent.receive()? {
@@ -461,6 +480,7 @@ impl PlantLoop {
                 *p = *q as f32;
             }
         }
+        self.refused_step = false;
         let command = match &self.newest_command {
             _ if self.force_halt == Some(false) => JointCommand::halt(),
             Some(c) if self.force_halt.is_none() && c.sequence + WATCHDOG_TICKS > seq => {
@@ -473,7 +493,7 @@ impl PlantLoop {
                         velocities: c.joint_velocities,
                     }
                 } else {
-                    self.counters.commands_rejected += 1;
+                    self.refused_step = true;
                     JointCommand::halt()
                 }
             }

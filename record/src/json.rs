@@ -84,6 +84,7 @@ pub(crate) struct StateJson {
     filter_id: u8,
     rejected_commands: u64,
     session: u64,
+    arm_id: u64,
 }
 
 impl From<&PlantStateMsg> for StateJson {
@@ -108,6 +109,7 @@ impl From<&PlantStateMsg> for StateJson {
             filter_id: m.filter_id,
             rejected_commands: m.rejected_commands,
             session: m.session,
+            arm_id: m.arm_id,
         }
     }
 }
@@ -135,6 +137,7 @@ impl From<StateJson> for PlantStateMsg {
             _pad: [0; 3],
             rejected_commands: j.rejected_commands,
             session: j.session,
+            arm_id: j.arm_id,
         }
     }
 }
@@ -325,7 +328,7 @@ fn object(title: &str, fields: Vec<(&str, Value)>) -> String {
 /// JSON Schema of the `state` channel.
 pub(crate) fn state_schema() -> String {
     object(
-        "teleop.PlantState.v2",
+        "teleop.PlantState.v3",
         vec![
             ("sequence", int("tick number, from 0")),
             ("publish_ns", int("CLOCK_MONOTONIC at publication, ns")),
@@ -370,6 +373,7 @@ pub(crate) fn state_schema() -> String {
             ("filter_id", int("JR3 filter 0…6")),
             ("rejected_commands", int("commands refused since start-up")),
             ("session", int("the plant's session id")),
+            ("arm_id", int("identity of the plant's arm description")),
         ],
     )
 }
@@ -377,7 +381,7 @@ pub(crate) fn state_schema() -> String {
 /// JSON Schema of the `command` channel.
 pub(crate) fn command_schema() -> String {
     object(
-        "teleop.Command.v2",
+        "teleop.Command.v3",
         vec![
             ("sequence", int("sequence of the state answered")),
             ("time", num("simulated time of that state, s")),
@@ -403,7 +407,7 @@ pub(crate) fn command_schema() -> String {
 /// JSON Schema of the `intent` channel.
 pub(crate) fn intent_schema() -> String {
     object(
-        "teleop.Intent.v2",
+        "teleop.Intent.v3",
         vec![
             (
                 "sequence",
@@ -440,7 +444,7 @@ pub(crate) fn intent_schema() -> String {
 /// JSON Schema of the simulator's `truth` channel.
 pub(crate) fn truth_schema() -> String {
     object(
-        "teleop.Truth.v2",
+        "teleop.Truth.v3",
         vec![
             ("sequence", int("sequence of the state")),
             ("time", num("simulated time, s")),

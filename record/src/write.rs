@@ -64,10 +64,10 @@ impl<W: Write + Seek> Recorder<W> {
         let empty = BTreeMap::new();
         let mut channels = [0u16; 4];
         for (i, (topic, name, schema)) in [
-            (TOPIC_STATE, "teleop.PlantState.v2", json::state_schema()),
-            (TOPIC_COMMAND, "teleop.Command.v2", json::command_schema()),
-            (TOPIC_INTENT, "teleop.Intent.v2", json::intent_schema()),
-            (TOPIC_TRUTH, "teleop.Truth.v2", json::truth_schema()),
+            (TOPIC_STATE, "teleop.PlantState.v3", json::state_schema()),
+            (TOPIC_COMMAND, "teleop.Command.v3", json::command_schema()),
+            (TOPIC_INTENT, "teleop.Intent.v3", json::intent_schema()),
+            (TOPIC_TRUTH, "teleop.Truth.v3", json::truth_schema()),
         ]
         .into_iter()
         .enumerate()

@@ -15,6 +15,8 @@
 //! - [`messages`]: the zero-copy `#[repr(C)]` messages of the closed loop's iceoryx2
 //!   channels (plant state, command, intent), versioned by their type names, and the joint
 //!   status bits.
+//! - [`layout`]: the messages' layout and the contract's constants as data, from which the
+//!   C header, the Python module and docs/DRIVER.md's layout tables are generated.
 //! - [`services`]: the service names under a per-run prefix and the channel ends
 //!   ([`services::Outbox`], [`services::Inbox`] — a [`services::Reader`] and the channel's
 //!   [`services::WakeUps`]) every process opens.
@@ -31,6 +33,7 @@
 pub mod alloc_counter;
 pub mod arm;
 pub mod kinematics;
+pub mod layout;
 pub mod messages;
 pub mod rt;
 pub mod services;

@@ -27,7 +27,7 @@
 //! state.joint_status[2] = joint_status::HALTED | joint_status::BEYOND_LIMIT;
 //! let command = CommandMsg { sequence: state.sequence, mode: command_mode::HALT, ..CommandMsg::default() };
 //! assert!(!command.is_valid_velocity()); // a halt is not a velocity command
-//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 400);
+//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 408);
 //! ```
 
 use crate::arm::JOINTS;
@@ -35,7 +35,12 @@ use crate::task::{MAX_GESTEMES, MAX_TASK_STATES};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message contract; part of every type name.
-pub const CONTRACT_VERSION: u32 = 2;
+pub const CONTRACT_VERSION: u32 = 3;
+
+/// Ticks after the last command at which a realtime plant halts the arm (the driver's
+/// watchdog, docs/DRIVER.md §6): the command answering state *L* drives the steps from
+/// states *L* and *L* + 1; the step from *L* + `WATCHDOG_TICKS` is a halt.
+pub const WATCHDOG_TICKS: u64 = 2;
 
 /// Joint status bits of [`PlantStateMsg::joint_status`] (PowerCube-style), the single
 /// definition used by the plant and the controller.
@@ -70,7 +75,7 @@ pub mod command_mode {
 
 /// The plant's state after one tick: what the plant publishes on `state`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::PlantState::v2")]
+#[type_name("teleop::PlantState::v3")]
 #[repr(C)]
 pub struct PlantStateMsg {
     /// Tick number, counting from 0 (the start-up state); +1 per tick.
@@ -119,11 +124,15 @@ pub struct PlantStateMsg {
     /// sequence numbers from 0 again; within one session sequence numbers only grow, so a
     /// reader rejects a smaller or repeated one as out of order or duplicate.
     pub session: u64,
+    /// The identity of the arm the plant drives ([`crate::arm::ArmDescription::identity`]
+    /// of its description file; never 0). The controller refuses a plant whose arm is not
+    /// its own (contract v3).
+    pub arm_id: u64,
 }
 
 /// The controller's answer to one state: what it publishes on `command`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Command::v2")]
+#[type_name("teleop::Command::v3")]
 #[repr(C)]
 pub struct CommandMsg {
     /// Sequence number of the state this command answers.
@@ -146,7 +155,7 @@ pub struct CommandMsg {
 
 /// The recogniser's estimate after one state: what it publishes on `intent`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("teleop::Intent::v2")]
+#[type_name("teleop::Intent::v3")]
 #[repr(C)]
 pub struct IntentMsg {
     /// Sequence number of the state this estimate was computed from.
@@ -219,7 +228,7 @@ mod tests {
     #[test]
     fn plant_state_layout_is_pinned() {
         type M = PlantStateMsg;
-        assert_eq!(size_of::<M>(), 400);
+        assert_eq!(size_of::<M>(), 408);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -242,12 +251,13 @@ mod tests {
             offset_of!(M, _pad),
             offset_of!(M, rejected_commands),
             offset_of!(M, session),
+            offset_of!(M, arm_id),
         ];
         assert_eq!(
             offsets,
             [
                 0, 8, 16, 24, 32, 80, 128, 176, 224, 272, 296, 328, 336, 360, 364, 368, 380, 381,
-                384, 392
+                384, 392, 400
             ]
         );
     }

@@ -28,7 +28,7 @@
 //! one-publisher rule because of its dead predecessor).
 //!
 //! A peer built against another contract version opens a service with another message
-//! type name (`teleop::PlantState::v1` against `v2`); iceoryx2 refuses it and the opening
+//! type name (`teleop::PlantState::v1` against `v3`); iceoryx2 refuses it and the opening
 //! fails with [`ChannelError::ContractMismatch`], whose message says so.
 //!
 //! [`PlantStateMsg`]: crate::messages::PlantStateMsg
@@ -69,7 +69,7 @@ pub enum ChannelError {
     ContractMismatch {
         /// The service.
         service: String,
-        /// This process's iceoryx2 type name, e.g. `teleop::PlantState::v2`.
+        /// This process's iceoryx2 type name, e.g. `teleop::PlantState::v3`.
         ours: &'static str,
         /// This build's [`crate::messages::CONTRACT_VERSION`].
         contract: u32,
@@ -532,11 +532,11 @@ mod tests {
         // This build's plant created the service; an old recogniser tries to subscribe.
         let _plant: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
         let err = match Inbox::<PlantStateV1>::open(&node, &names.state) {
-            Ok(_) => panic!("a v1 subscriber was let onto the v2 state channel"),
+            Ok(_) => panic!("a v1 subscriber was let onto the v3 state channel"),
             Err(e) => e,
         };
         assert!(
-            matches!(&err, ChannelError::ContractMismatch { service, ours, contract: 2 }
+            matches!(&err, ChannelError::ContractMismatch { service, ours, contract: 3 }
                 if service == &names.state && *ours == "teleop::PlantState::v1"),
             "{err:?}"
         );
@@ -549,12 +549,12 @@ mod tests {
         let _old: Outbox<PlantStateV1> = Outbox::open(&node, &names.state).unwrap();
         let started = std::time::Instant::now();
         let err = match Inbox::<PlantStateMsg>::open(&node, &names.state) {
-            Ok(_) => panic!("a v2 subscriber was let onto a v1 state channel"),
+            Ok(_) => panic!("a v3 subscriber was let onto a v1 state channel"),
             Err(e) => e,
         };
         assert!(
             matches!(&err, ChannelError::ContractMismatch { ours, .. }
-                if *ours == "teleop::PlantState::v2"),
+                if *ours == "teleop::PlantState::v3"),
             "{err:?}"
         );
         assert!(err.to_string().contains("contract versions differ"));

@@ -196,6 +196,7 @@ impl ConstantPoseRobot {
             raw_counts,
             filter_id: FILTER_ID,
             session,
+            arm_id: arm.identity(),
             ..PlantStateMsg::default()
         };
         ConstantPoseRobot {

@@ -48,6 +48,10 @@ struct Cli {
     /// Start without waiting for the recogniser (the intent channel is optional).
     #[arg(long)]
     no_recognizer: bool,
+    /// The arm description file (the controller's --arm must be the same) [default: the
+    /// PowerCube arm of assets/arms/powercube.json].
+    #[arg(long, value_name = "FILE")]
+    arm: Option<std::path::PathBuf>,
     /// Print the run's figures as JSON on stdout (else a summary on stderr).
     #[arg(long)]
     json: bool,
@@ -99,6 +103,10 @@ fn run(cli: &Cli) -> Result<(), String> {
         ));
     }
     let wrench = parse_wrench(&cli.wrench)?;
+    let arm = match &cli.arm {
+        Some(path) => ArmDescription::load(path).map_err(|e| e.to_string())?,
+        None => ArmDescription::powercube(),
+    };
     let names = ServiceNames::new(&cli.run).map_err(|e| format!("--run: {e}"))?;
     let period_ns = (1e9 / cli.rate).round() as u64;
     let ticks = (cli.duration * cli.rate).round() as u64;
@@ -132,7 +140,6 @@ fn run(cli: &Cli) -> Result<(), String> {
         std::thread::sleep(Duration::from_millis(2));
     }
 
-    let arm = ArmDescription::powercube();
     let session = rt::monotonic_ns();
     let mut robot = ConstantPoseRobot::new(arm, wrench, period_ns as f64 * 1e-9, session);
     let mut report = Report::default();

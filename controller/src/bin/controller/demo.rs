@@ -46,6 +46,10 @@ pub struct DemoArgs {
     /// `--assist` still sets the mode).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The arm description file, given to `plant-sim run --arm` and `controller run
+    /// --arm` [default: the builtin PowerCube arm, assets/arms/powercube.json].
+    #[arg(long, value_name = "FILE")]
+    arm: Option<PathBuf>,
     /// Seed of the plant's noise and of the training demonstrations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -215,6 +219,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         .as_ref()
         .map_or_else(|| "planar".to_string(), |p| p.display().to_string());
     let task = crate::load_task(&task_arg)?;
+    // Checked here too: a bad arm file is one line before any process starts.
+    crate::load_arm(a.arm.as_deref())?;
     let dir = sibling_dir(a)?;
     let plant_exe = dir.join(exe_name("plant-sim"));
     let recognizer_exe = dir.join(exe_name("recognizer"));
@@ -324,6 +330,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     if let Some(c) = &a.config {
         ctl.arg("--config").arg(c);
     }
+    if let Some(arm) = &a.arm {
+        ctl.arg("--arm").arg(arm);
+    }
     ctl.stdout(Stdio::null()).stderr(logs("controller")?);
     children.0.push((
         "controller".into(),
@@ -337,6 +346,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     plant.arg("--rate").arg(a.rate.to_string());
     plant.arg("--duration").arg(a.duration.to_string());
     plant.arg("--seed").arg(a.seed.to_string());
+    if let Some(arm) = &a.arm {
+        plant.arg("--arm").arg(arm);
+    }
     if a.deviation != "none" {
         plant.arg("--deviation").arg(&a.deviation);
     }

@@ -26,7 +26,8 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run the controller process: answer every plant state on the run's iceoryx2
-    /// channels with a joint velocity command, using the newest intent.
+    /// channels with a joint velocity command, using the newest intent. A plant whose
+    /// states carry another arm's identity (arm_id) is refused with an error.
     #[command(after_help = "Example (normally started by `controller demo`):\n  \
         controller run --prefix myrun --assist adaptive --clock lockstep")]
     Run(RunArgs),
@@ -86,6 +87,11 @@ struct RunArgs {
     /// Controller configuration JSON (every field optional).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The arm description file (docs/DRIVER.md, "The arm description file"); the plant
+    /// must drive the same arm (its states' arm_id) [default: the PowerCube arm of
+    /// assets/arms/powercube.json].
+    #[arg(long, value_name = "FILE")]
+    arm: Option<PathBuf>,
     /// Exit with an error when no plant state comes for this many seconds (the plant is
     /// gone and did not come back).
     #[arg(long, default_value_t = 30.0)]
@@ -103,6 +109,14 @@ struct RunArgs {
     no_rt: bool,
 }
 
+/// The arm description of `--arm FILE`, validated, or the builtin PowerCube arm.
+pub fn load_arm(file: Option<&Path>) -> Result<ArmDescription, String> {
+    match file {
+        Some(path) => ArmDescription::load(path).map_err(|e| e.to_string()),
+        None => Ok(ArmDescription::powercube()),
+    }
+}
+
 /// A builtin task name or a task file.
 pub fn load_task(name: &str) -> Result<TaskDescription, String> {
     match name {
@@ -118,6 +132,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
         shm_types::rt::pin_process("controller", list)?;
     }
     let task = load_task(&a.task)?;
+    let arm = load_arm(a.arm.as_deref())?;
     let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
     let mut config = match &a.config {
         Some(p) => {
@@ -144,8 +159,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
-    let ctl =
-        Controller::new(config, ArmDescription::powercube(), &task).map_err(|e| e.to_string())?;
+    let ctl = Controller::new(config, arm, &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
     let cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
         .map_err(|e| e.to_string())?;

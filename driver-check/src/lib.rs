@@ -1,0 +1,925 @@
+//! # driver-check — does a robot driver keep the contract of docs/DRIVER.md?
+//!
+//! `check-driver --prefix P [--seconds S]` attaches to a running driver (the plant of run
+//! `P`) in the controller's place and answers its states as the controller would, with a
+//! small joint-6 velocity that encodes the state's sequence — and, on a fixed
+//! [`Schedule`], also:
+//!
+//! - a block of **halt** commands (the arm must stop: zero applied, every module HALTED);
+//! - a **malformed** command (a NaN velocity, then an unknown mode), each followed by one
+//!   withheld answer so that it is the newest command at one whole step: the driver must
+//!   **refuse** it (count it once in `rejected_commands`, halt with HALTED | ERROR);
+//! - a **foreign** command (a sequence far ahead: another session's), a **late** one (an
+//!   older sequence) and a **duplicate**, each with a marker velocity that must never be
+//!   applied (they are *ignored*, not refused: not counted in `rejected_commands`);
+//! - a block of **withheld** answers: the driver's watchdog must halt the arm
+//!   [`WATCHDOG_TICKS`] ticks after the last command (flag WATCHDOG_HALT on every state
+//!   while halted) and obey the next command at once.
+//!
+//! The binary records every state and every command it sent; [`evaluate`] (pure, unit
+//! tested) turns the record into a [`Report`]: one [`RuleResult`] per rule, named, and the
+//! timing figures (rate, jitter, drift). `check-driver` exits 0 only if every rule holds.
+//!
+//! [`WATCHDOG_TICKS`]: shm_types::messages::WATCHDOG_TICKS
+
+use shm_types::messages::{
+    command_mode, joint_status, state_flags, CommandMsg, PlantStateMsg, WATCHDOG_TICKS,
+};
+
+/// What the checker does with a state (by its index since the first state it saw).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// Answer with the sequence's velocity ([`velocity_for`]).
+    Velocity,
+    /// Answer with a halt.
+    Halt,
+    /// Send no answer.
+    Withhold,
+    /// Answer with a NaN velocity (must be refused).
+    BadNan,
+    /// Answer with mode 7 (must be refused).
+    BadMode,
+    /// Send a command for a sequence far ahead (must be ignored), then the answer.
+    Foreign,
+    /// Answer, then send a late command (the previous sequence) and a duplicate (this
+    /// sequence again), both with a marker velocity (must be ignored).
+    LateAndDuplicate,
+}
+
+impl Action {
+    /// Whether the checker answers the state with a valid velocity command.
+    pub fn answers_with_velocity(self) -> bool {
+        matches!(
+            self,
+            Action::Velocity | Action::Foreign | Action::LateAndDuplicate
+        )
+    }
+}
+
+/// Joint-6 velocity of a marker command (foreign, late, duplicate), rad/s: never a value
+/// of [`velocity_for`].
+pub const MARKER_VELOCITY: f64 = 0.05;
+/// The mode of the malformed-mode probe.
+pub const BAD_MODE: u32 = 7;
+/// The checker's reason bit on its halt commands.
+pub const CHECKER_HALT_REASON: u32 = 1 << 31;
+
+/// The joint velocities answering state `sequence`: joint 6 at ±(1…16) mrad/s (the value
+/// tells which command a step applied; the sign flips every 256 ticks so the arm barely
+/// moves), the others 0.
+pub fn velocity_for(sequence: u64) -> [f64; 6] {
+    let magnitude = 0.001 * (1 + sequence % 16) as f64;
+    let sign = if (sequence / 256) % 2 == 0 { 1.0 } else { -1.0 };
+    [0.0, 0.0, 0.0, 0.0, 0.0, sign * magnitude]
+}
+
+/// The probes' place in the run, in ticks since the first state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Schedule {
+    /// Normal answers between probes.
+    pub gap: u64,
+    /// Length of the halt block.
+    pub halt_ticks: u64,
+    /// Length of the withheld block (the watchdog probe).
+    pub withhold_ticks: u64,
+    /// Ticks in all (the rest is normal answers).
+    pub total: u64,
+}
+
+impl Schedule {
+    /// A schedule for `seconds` at period `period` s: gaps of max(20 ticks, 0.2 s), halt and
+    /// withheld blocks of max(10 ticks, 50 ms); at least long enough for every probe.
+    pub fn new(period: f64, seconds: f64) -> Schedule {
+        let ticks = |s: f64| (s / period).ceil() as u64;
+        let gap = ticks(0.2).max(20);
+        let block = ticks(0.05).max(10);
+        let minimum = 8 * gap + 2 * block + 8;
+        Schedule {
+            gap,
+            halt_ticks: block,
+            withhold_ticks: block,
+            total: ticks(seconds).max(minimum),
+        }
+    }
+
+    /// What to do with the state `k` ticks after the first.
+    pub fn action(&self, k: u64) -> Action {
+        let g = self.gap;
+        let mut at = g;
+        if k < at {
+            return Action::Velocity;
+        }
+        // Halt block.
+        if k < at + self.halt_ticks {
+            return Action::Halt;
+        }
+        at += self.halt_ticks + g;
+        // Malformed: NaN, withheld; then after a gap the unknown mode, withheld.
+        for bad in [Action::BadNan, Action::BadMode] {
+            if k < at {
+                return Action::Velocity;
+            }
+            if k == at {
+                return bad;
+            }
+            if k == at + 1 {
+                return Action::Withhold;
+            }
+            at += 2 + g;
+        }
+        if k < at {
+            return Action::Velocity;
+        }
+        if k == at {
+            return Action::Foreign;
+        }
+        at += 1 + g;
+        if k < at {
+            return Action::Velocity;
+        }
+        if k == at {
+            return Action::LateAndDuplicate;
+        }
+        at += 1 + g;
+        if k < at {
+            return Action::Velocity;
+        }
+        if k < at + self.withhold_ticks {
+            return Action::Withhold;
+        }
+        Action::Velocity
+    }
+}
+
+/// A state as received.
+#[derive(Debug, Clone, Copy)]
+pub struct Received {
+    /// The message.
+    pub state: PlantStateMsg,
+    /// `CLOCK_MONOTONIC` when the checker took it, ns.
+    pub receive_ns: u64,
+}
+
+/// A command as sent.
+#[derive(Debug, Clone, Copy)]
+pub struct Sent {
+    /// The message.
+    pub command: CommandMsg,
+    /// `CLOCK_MONOTONIC` when sent, ns.
+    pub sent_ns: u64,
+}
+
+/// Everything the checker saw and did.
+#[derive(Debug, Clone, Default)]
+pub struct Record {
+    /// States in the order received.
+    pub states: Vec<Received>,
+    /// Commands in the order sent.
+    pub sent: Vec<Sent>,
+    /// The first state's sequence (k = sequence − first).
+    pub first_sequence: u64,
+    /// The schedule the checker followed.
+    pub schedule: Option<Schedule>,
+    /// The arm identity expected (`--arm FILE`), if any.
+    pub expected_arm: Option<u64>,
+    /// Whether the end of the run was waited for, and how it went: `Some(true)` an
+    /// END_OF_RUN state came (and nothing of its session after it), `Some(false)` not.
+    pub end_of_run: Option<bool>,
+    /// States of the same session that came after END_OF_RUN.
+    pub states_after_end: u64,
+}
+
+/// One rule's verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RuleResult {
+    /// The rule's name (stable; the tests and docs/DRIVER.md use it).
+    pub rule: &'static str,
+    /// `None`: not checked (and why in `detail`); `Some(true)` holds; `Some(false)` broken.
+    pub holds: Option<bool>,
+    /// What was measured, or the first violation.
+    pub detail: String,
+}
+
+/// The timing figures.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Timing {
+    /// The driver's period, s.
+    pub period: f64,
+    /// States received.
+    pub states: u64,
+    /// Mean publication interval over the run, s.
+    pub mean_interval: f64,
+    /// Median, 99th percentile and largest |interval − period|, s.
+    pub jitter_p50: f64,
+    /// 99th percentile of |interval − period|, s.
+    pub jitter_p99: f64,
+    /// Largest |interval − period|, s.
+    pub jitter_max: f64,
+    /// Watchdog: ticks from the last command's step to the halting step.
+    pub watchdog_delay_ticks: Option<u64>,
+    /// Watchdog: from sending the last command to the first state reporting the halt, s.
+    pub watchdog_delay_seconds: Option<f64>,
+}
+
+/// The outcome of a check.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Report {
+    /// Every rule, in order.
+    pub rules: Vec<RuleResult>,
+    /// The figures.
+    pub timing: Timing,
+}
+
+impl Report {
+    /// Whether every checked rule holds (and at least one was checked).
+    pub fn passed(&self) -> bool {
+        self.rules.iter().all(|r| r.holds != Some(false))
+            && self.rules.iter().any(|r| r.holds == Some(true))
+    }
+
+    /// The rules that are broken.
+    pub fn broken(&self) -> Vec<&'static str> {
+        self.rules
+            .iter()
+            .filter(|r| r.holds == Some(false))
+            .map(|r| r.rule)
+            .collect()
+    }
+
+    /// The report as text, one line per rule and figure.
+    pub fn text(&self) -> String {
+        let t = &self.timing;
+        let mut s = format!(
+            "rate: period {:.6} s ({:.1} Hz), {} states, mean interval {:.6} s; jitter |interval − period| p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs\n",
+            t.period,
+            1.0 / t.period,
+            t.states,
+            t.mean_interval,
+            t.jitter_p50 * 1e6,
+            t.jitter_p99 * 1e6,
+            t.jitter_max * 1e6
+        );
+        if let (Some(k), Some(sec)) = (t.watchdog_delay_ticks, t.watchdog_delay_seconds) {
+            s.push_str(&format!(
+                "watchdog: halted {k} ticks after the last command's step, {:.2} ms after it was sent\n",
+                sec * 1e3
+            ));
+        }
+        for r in &self.rules {
+            let verdict = match r.holds {
+                Some(true) => "PASS",
+                Some(false) => "FAIL",
+                None => "SKIP",
+            };
+            s.push_str(&format!("{verdict} {}: {}\n", r.rule, r.detail));
+        }
+        s.push_str(if self.passed() {
+            "every rule holds\n"
+        } else {
+            "rules broken\n"
+        });
+        s
+    }
+
+    /// The report as JSON.
+    pub fn json(&self) -> serde_json::Value {
+        let t = &self.timing;
+        serde_json::json!({
+            "passed": self.passed(),
+            "broken": self.broken(),
+            "rules": self.rules.iter().map(|r| serde_json::json!({
+                "rule": r.rule, "holds": r.holds, "detail": r.detail,
+            })).collect::<Vec<_>>(),
+            "timing": {
+                "period": t.period, "states": t.states, "mean_interval": t.mean_interval,
+                "jitter_p50": t.jitter_p50, "jitter_p99": t.jitter_p99, "jitter_max": t.jitter_max,
+                "watchdog_delay_ticks": t.watchdog_delay_ticks,
+                "watchdog_delay_seconds": t.watchdog_delay_seconds,
+            },
+        })
+    }
+}
+
+/// Collects the first violation of a rule and how often it held.
+struct Rule {
+    name: &'static str,
+    checked: u64,
+    first_violation: Option<String>,
+    violations: u64,
+}
+
+impl Rule {
+    fn new(name: &'static str) -> Rule {
+        Rule {
+            name,
+            checked: 0,
+            first_violation: None,
+            violations: 0,
+        }
+    }
+    fn check(&mut self, ok: bool, why: impl FnOnce() -> String) {
+        self.checked += 1;
+        if !ok {
+            self.violations += 1;
+            if self.first_violation.is_none() {
+                self.first_violation = Some(why());
+            }
+        }
+    }
+    fn result(self, what: &str) -> RuleResult {
+        match (self.checked, self.first_violation) {
+            (0, _) => RuleResult {
+                rule: self.name,
+                holds: None,
+                detail: format!("not checked ({what}: no state to check)"),
+            },
+            (n, None) => RuleResult {
+                rule: self.name,
+                holds: Some(true),
+                detail: format!("{what}: {n} checked"),
+            },
+            (n, Some(v)) => RuleResult {
+                rule: self.name,
+                holds: Some(false),
+                detail: format!("{} of {n} broken; first: {v}", self.violations),
+            },
+        }
+    }
+}
+
+fn all_halted(s: &PlantStateMsg, bits: u32) -> bool {
+    s.applied_commands.iter().all(|v| *v == 0.0) && s.joint_status.iter().all(|j| j & bits == bits)
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
+    sorted[i]
+}
+
+/// Judges a record against every rule of the contract.
+pub fn evaluate(record: &Record) -> Report {
+    let mut report = Report::default();
+    let states = &record.states;
+    let Some(first) = states.first() else {
+        report.rules.push(RuleResult {
+            rule: "attach",
+            holds: Some(false),
+            detail: "no state received".into(),
+        });
+        return report;
+    };
+    let schedule = record
+        .schedule
+        .unwrap_or(Schedule::new(first.state.period.max(1e-6), 0.0));
+    let first_seq = record.first_sequence;
+    let k_of = |seq: u64| seq.checked_sub(first_seq);
+    let action = |seq: u64| k_of(seq).map(|k| schedule.action(k));
+    let sent_answer = |seq: u64| {
+        record
+            .sent
+            .iter()
+            .find(|s| s.command.sequence == seq && s.command.joint_velocities[5] != MARKER_VELOCITY)
+    };
+    let period = first.state.period;
+
+    // --- Sequence, time, session, period, publication time.
+    let mut sequence = Rule::new("sequence: +1 per tick, never repeated or back");
+    let mut time = Rule::new("time = sequence · period");
+    let mut session = Rule::new("session: constant, non-zero, not in the future");
+    let mut period_rule = Rule::new("period: positive, finite, constant");
+    let mut publish = Rule::new("publish_ns: increasing, before the state was received");
+    let mut values = Rule::new("state values finite, orientation a unit quaternion");
+    let mut flags = Rule::new("flags: only END_OF_RUN, EMERGENCY_STOP, WATCHDOG_HALT");
+    let mut arm = Rule::new("arm_id: non-zero (and the --arm file's identity)");
+    for (i, r) in states.iter().enumerate() {
+        let s = &r.state;
+        if i > 0 {
+            let p = &states[i - 1].state;
+            sequence.check(s.sequence == p.sequence + 1, || {
+                format!("state {} after state {}", s.sequence, p.sequence)
+            });
+            publish.check(s.publish_ns > p.publish_ns, || {
+                format!(
+                    "state {} published at {} ns, the one before at {} ns",
+                    s.sequence, s.publish_ns, p.publish_ns
+                )
+            });
+        }
+        time.check(
+            (s.time - s.sequence as f64 * s.period).abs() <= 1e-9 * (1.0 + s.time.abs()),
+            || {
+                format!(
+                    "state {}: time {} ≠ {} · {}",
+                    s.sequence, s.time, s.sequence, s.period
+                )
+            },
+        );
+        session.check(
+            s.session == first.state.session && s.session != 0 && s.session <= r.receive_ns,
+            || {
+                format!(
+                    "state {}: session {} (first {})",
+                    s.sequence, s.session, first.state.session
+                )
+            },
+        );
+        period_rule.check(
+            s.period.is_finite() && s.period > 0.0 && s.period == period,
+            || format!("state {}: period {} (first {period})", s.sequence, s.period),
+        );
+        publish.check(s.publish_ns <= r.receive_ns, || {
+            format!(
+                "state {}: publish_ns {} after it was received ({})",
+                s.sequence, s.publish_ns, r.receive_ns
+            )
+        });
+        let finite = s
+            .joint_positions
+            .iter()
+            .chain(&s.joint_velocities)
+            .chain(&s.applied_commands)
+            .chain(&s.wrench_sensor)
+            .chain(&s.wrench_tool_base)
+            .chain(&s.tool_position)
+            .chain(&s.tool_orientation)
+            .all(|v| v.is_finite())
+            && s.sensor_age.is_finite()
+            && s.sensor_age >= 0.0;
+        let norm = s.tool_orientation.iter().map(|v| v * v).sum::<f64>().sqrt();
+        values.check(finite && (norm - 1.0).abs() < 1e-6, || {
+            format!(
+                "state {}: a non-finite value or |orientation| = {norm}",
+                s.sequence
+            )
+        });
+        let known =
+            state_flags::END_OF_RUN | state_flags::EMERGENCY_STOP | state_flags::WATCHDOG_HALT;
+        flags.check(s.flags & !known == 0, || {
+            format!("state {}: flags {:#x}", s.sequence, s.flags)
+        });
+        arm.check(
+            s.arm_id != 0 && record.expected_arm.is_none_or(|a| a == s.arm_id),
+            || match record.expected_arm {
+                Some(a) if s.arm_id != 0 => format!(
+                    "state {}: arm_id {:#018x}, the --arm file's is {a:#018x}",
+                    s.sequence, s.arm_id
+                ),
+                _ => format!("state {}: arm_id 0 (not filled in)", s.sequence),
+            },
+        );
+    }
+
+    // --- Timing.
+    let mut intervals: Vec<f64> = states
+        .windows(2)
+        .filter(|w| w[1].state.sequence == w[0].state.sequence + 1)
+        .map(|w| (w[1].state.publish_ns - w[0].state.publish_ns) as f64 * 1e-9)
+        .collect();
+    let last = states.last().unwrap();
+    let span_ticks = last.state.sequence.saturating_sub(first.state.sequence);
+    let mean_interval = if span_ticks > 0 {
+        (last.state.publish_ns.saturating_sub(first.state.publish_ns)) as f64 * 1e-9
+            / span_ticks as f64
+    } else {
+        0.0
+    };
+    let mut jitter: Vec<f64> = intervals.iter().map(|i| (i - period).abs()).collect();
+    jitter.sort_by(f64::total_cmp);
+    intervals.clear();
+    report.timing = Timing {
+        period,
+        states: states.len() as u64,
+        mean_interval,
+        jitter_p50: percentile(&jitter, 0.5),
+        jitter_p99: percentile(&jitter, 0.99),
+        jitter_max: jitter.last().copied().unwrap_or(0.0),
+        watchdog_delay_ticks: None,
+        watchdog_delay_seconds: None,
+    };
+    let mut rate =
+        Rule::new("rate: mean interval within 1 % of the period (absolute deadlines, no drift)");
+    if span_ticks >= 100 {
+        rate.check((mean_interval - period).abs() <= 0.01 * period, || {
+            format!(
+                "mean interval {:.3} µs over {span_ticks} ticks, period {:.3} µs: the driver drifts (sleep to absolute deadlines t0 + n·T)",
+                mean_interval * 1e6,
+                period * 1e6
+            )
+        });
+    }
+
+    // --- Commands: applied, halts, refusals, ignored markers, watchdog.
+    let by_seq = |seq: u64| {
+        states
+            .iter()
+            .find(|r| r.state.sequence == seq)
+            .map(|r| &r.state)
+    };
+    let mut applied =
+        Rule::new("velocity commands applied (the newest, or the one before after a late answer)");
+    let mut halt = Rule::new("halt obeyed: zero applied, every module HALTED");
+    let mut refusal = Rule::new("malformed command refused: halted with HALTED | ERROR");
+    let mut refused_count = Rule::new("rejected_commands: +1 per malformed command, nothing else");
+    let mut ignored = Rule::new("foreign, late and duplicate commands never applied");
+    let mut watchdog =
+        Rule::new("watchdog: halt ≤ 2 ticks after the last command, WATCHDOG_HALT while halted");
+    let mut resume = Rule::new("watchdog: the next command moves the arm at once");
+    let mut spurious = Rule::new("no WATCHDOG_HALT while commands come");
+    // The watchdog block: the only run of two or more withheld answers.
+    let block_first = (first_seq..first_seq + schedule.total)
+        .find(|&s| action(s) == Some(Action::Withhold) && action(s + 1) == Some(Action::Withhold));
+    for r in states.iter() {
+        let s = &r.state;
+        let m = s.sequence;
+        if m < first_seq + 2 {
+            continue;
+        }
+        let (Some(a1), Some(a2)) = (action(m - 1), action(m - 2)) else {
+            continue;
+        };
+        // What the checker actually sent (it answers only the newest state when it fell
+        // behind): a withheld answer was meant, any other missing one is the checker's.
+        let sent = |seq: u64, a: Action| (a == Action::Withhold) == sent_answer(seq).is_none();
+        let as_planned = sent(m - 1, a1) && sent(m - 2, a2);
+        let in_watchdog_window =
+            block_first.is_some_and(|b| m >= b && m <= b + schedule.withhold_ticks + 3);
+        let v = s.applied_commands[5];
+        let (a1, a2) = if as_planned {
+            (a1, a2)
+        } else {
+            // Judged by the marker and spurious-halt rules only.
+            (Action::Withhold, Action::Withhold)
+        };
+        ignored.check(v != MARKER_VELOCITY, || {
+            format!("state {m}: applied the marker velocity {MARKER_VELOCITY} of a foreign, late or duplicate command")
+        });
+        if s.flags & state_flags::END_OF_RUN != 0 {
+            continue;
+        }
+        // A watchdog halt after late answers is judged by the spurious-halt rule below.
+        if a1.answers_with_velocity()
+            && a2.answers_with_velocity()
+            && s.flags & state_flags::WATCHDOG_HALT == 0
+        {
+            let ok = (v == velocity_for(m - 1)[5] || v == velocity_for(m - 2)[5])
+                && s.applied_commands[..5].iter().all(|x| *x == 0.0)
+                && s.joint_status
+                    .iter()
+                    .all(|j| j & joint_status::HALTED == 0 || j & joint_status::BEYOND_LIMIT != 0);
+            applied.check(ok, || {
+                format!(
+                    "state {m}: applied {:?}, status {:?}, flags {:#x}; the commands for {} and {} were {:?} and {:?} (sent: {}, {})",
+                    s.applied_commands, s.joint_status, s.flags, m - 1, m - 2, velocity_for(m - 1)[5], velocity_for(m - 2)[5],
+                    sent_answer(m - 1).is_some(), sent_answer(m - 2).is_some()
+                )
+            });
+        }
+        if a1 == Action::Halt && a2 == Action::Halt {
+            halt.check(
+                all_halted(s, joint_status::HALTED) && s.flags & state_flags::WATCHDOG_HALT == 0,
+                || {
+                    format!(
+                        "state {m}: after two halt commands applied {:?}, status {:?}, flags {:#x}",
+                        s.applied_commands, s.joint_status, s.flags
+                    )
+                },
+            );
+        }
+        if a1 == Action::Withhold && matches!(a2, Action::BadNan | Action::BadMode) {
+            refusal.check(
+                all_halted(s, joint_status::HALTED | joint_status::ERROR) && s.flags & state_flags::WATCHDOG_HALT == 0,
+                || format!("state {m}: the newest command ({} for state {}) was malformed, yet applied {:?}, status {:?}, flags {:#x}", if a2 == Action::BadNan { "a NaN velocity" } else { "mode 7" }, m - 2, s.applied_commands, s.joint_status, s.flags),
+            );
+        }
+        if !in_watchdog_window && s.flags & state_flags::WATCHDOG_HALT != 0 {
+            // Spurious only if the answer to m − 2 had a whole period before the step
+            // from m − 1 (≈ when state m was published).
+            let in_time = sent_answer(m - 2)
+                .is_some_and(|c| c.sent_ns + (period * 1e9) as u64 <= s.publish_ns)
+                && a2.answers_with_velocity();
+            spurious.check(!in_time, || {
+                format!("state {m}: WATCHDOG_HALT although the command for state {} was sent a period before the step", m - 2)
+            });
+        } else if !in_watchdog_window {
+            spurious.check(true, String::new);
+        }
+    }
+    // Refusal count: over the whole record, exactly two more.
+    if let (Some(a), Some(b)) = (
+        states.first(),
+        states
+            .iter()
+            .rev()
+            .find(|r| r.state.flags & state_flags::END_OF_RUN == 0),
+    ) {
+        let probes_sent = record
+            .sent
+            .iter()
+            .filter(|c| {
+                c.command.mode == BAD_MODE || c.command.joint_velocities.iter().any(|v| v.is_nan())
+            })
+            .count() as u64;
+        if probes_sent > 0 {
+            let rise = b
+                .state
+                .rejected_commands
+                .saturating_sub(a.state.rejected_commands);
+            refused_count.check(rise == probes_sent, || {
+                format!("rejected_commands rose by {rise} for {probes_sent} malformed commands (count each once; foreign, late and duplicate ones are ignored, not refused)")
+            });
+        }
+    }
+    // Watchdog episode.
+    if let Some(b) = block_first {
+        let last_cmd = b - 1;
+        let end = b + schedule.withhold_ticks; // first answered again
+        let first_halted = (b..=end + 1)
+            .find(|&m| by_seq(m).is_some_and(|s| s.flags & state_flags::WATCHDOG_HALT != 0));
+        match first_halted {
+            None => watchdog.check(false, || {
+                format!(
+                    "no state carried WATCHDOG_HALT after the commands stopped at state {last_cmd}"
+                )
+            }),
+            Some(h) => {
+                let delay = h - 1 - last_cmd;
+                report.timing.watchdog_delay_ticks = Some(delay);
+                if let (Some(c), Some(s)) = (sent_answer(last_cmd), by_seq(h)) {
+                    report.timing.watchdog_delay_seconds =
+                        Some(s.publish_ns.saturating_sub(c.sent_ns) as f64 * 1e-9);
+                }
+                watchdog.check((1..=WATCHDOG_TICKS).contains(&delay), || {
+                    format!("the last command answered state {last_cmd}; the arm halted on the step from state {} ({delay} ticks later; the rule is {WATCHDOG_TICKS})", h - 1)
+                });
+                for m in h..end {
+                    if let Some(s) = by_seq(m) {
+                        watchdog.check(all_halted(s, joint_status::HALTED) && s.flags & state_flags::WATCHDOG_HALT != 0, || {
+                            format!("state {m} (no command since {last_cmd}): applied {:?}, status {:?}, flags {:#x}", s.applied_commands, s.joint_status, s.flags)
+                        });
+                    }
+                }
+            }
+        }
+        // Resumed: by the state after the second answered step at the latest.
+        if let Some(s) = by_seq(end + 2) {
+            resume.check(s.flags & state_flags::WATCHDOG_HALT == 0 && !all_halted(s, joint_status::HALTED), || {
+                format!("state {}: commands came again from state {end}, yet flags {:#x}, applied {:?}", end + 2, s.flags, s.applied_commands)
+            });
+        }
+    }
+
+    let mut end_rule = Rule::new("end of run: a last state with END_OF_RUN, nothing after it");
+    match record.end_of_run {
+        Some(came) => end_rule.check(came && record.states_after_end == 0, || {
+            if came {
+                format!(
+                    "{} states of the session came after END_OF_RUN",
+                    record.states_after_end
+                )
+            } else {
+                "no END_OF_RUN state came within the end timeout".into()
+            }
+        }),
+        None => {}
+    }
+
+    report.rules = vec![
+        sequence.result("consecutive states"),
+        time.result("states"),
+        session.result("states"),
+        period_rule.result("states"),
+        publish.result("states"),
+        values.result("states"),
+        flags.result("states"),
+        arm.result("states"),
+        rate.result("runs of ≥ 100 ticks"),
+        applied.result("steps after two velocity commands"),
+        halt.result("steps after two halt commands"),
+        refusal.result("steps after a malformed command"),
+        refused_count.result("runs with malformed commands"),
+        ignored.result("states"),
+        watchdog.result("states of the watchdog episode"),
+        resume.result("the state after the episode"),
+        spurious.result("states outside the watchdog episode"),
+        end_rule.result("--until-end"),
+    ];
+    if let Some(r) = report.rules.last_mut() {
+        if r.holds.is_none() {
+            r.detail = "not checked (run with --until-end)".into();
+        }
+    }
+    report
+}
+
+/// The command the checker sends for state `seq` under action `a` (the first of them;
+/// [`extra_commands`] the probes that follow).
+pub fn answer(a: Action, state: &PlantStateMsg, receive_ns: u64) -> Option<CommandMsg> {
+    let base = CommandMsg {
+        sequence: state.sequence,
+        time: state.time,
+        receive_ns,
+        send_ns: 0,
+        joint_velocities: velocity_for(state.sequence),
+        mode: command_mode::VELOCITY,
+        reasons: 0,
+        intent_sequence: u64::MAX,
+    };
+    match a {
+        Action::Withhold => None,
+        Action::Velocity | Action::Foreign | Action::LateAndDuplicate => Some(base),
+        Action::Halt => Some(CommandMsg {
+            joint_velocities: [0.0; 6],
+            mode: command_mode::HALT,
+            reasons: CHECKER_HALT_REASON,
+            ..base
+        }),
+        Action::BadNan => {
+            let mut c = base;
+            c.joint_velocities[5] = f64::NAN;
+            Some(c)
+        }
+        Action::BadMode => Some(CommandMsg {
+            mode: BAD_MODE,
+            ..base
+        }),
+    }
+}
+
+/// Probes sent before (`before = true`) or after the answer.
+pub fn extra_commands(a: Action, state: &PlantStateMsg, before: bool) -> Vec<CommandMsg> {
+    let mut marker = CommandMsg {
+        sequence: state.sequence,
+        time: state.time,
+        joint_velocities: [0.0, 0.0, 0.0, 0.0, 0.0, MARKER_VELOCITY],
+        mode: command_mode::VELOCITY,
+        intent_sequence: u64::MAX,
+        ..CommandMsg::default()
+    };
+    match (a, before) {
+        (Action::Foreign, true) => {
+            marker.sequence = state.sequence + 1_000_000;
+            vec![marker]
+        }
+        (Action::LateAndDuplicate, false) => {
+            let late = CommandMsg {
+                sequence: state.sequence.saturating_sub(1),
+                ..marker
+            };
+            vec![late, marker]
+        }
+        _ => Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A simulated driver that keeps every rule (or, with `defect`, breaks one), fed with
+    /// the checker's commands, every command in time.
+    fn simulate(defect: Option<&str>) -> Record {
+        let period = 0.001;
+        let schedule = Schedule::new(period, 0.0);
+        let mut rec = Record {
+            first_sequence: 0,
+            schedule: Some(schedule),
+            ..Record::default()
+        };
+        let mut newest: Option<CommandMsg> = None;
+        let mut state = PlantStateMsg {
+            period,
+            session: 5,
+            arm_id: 9,
+            tool_orientation: [0.0, 0.0, 0.0, 1.0],
+            ..PlantStateMsg::default()
+        };
+        let mut watchdog = false;
+        for n in 0..schedule.total {
+            state.sequence = n;
+            state.time = n as f64 * period;
+            state.publish_ns = 1_000_000 + n * 1_000_000;
+            state.flags = if watchdog {
+                state_flags::WATCHDOG_HALT
+            } else {
+                0
+            };
+            rec.states.push(Received {
+                state,
+                receive_ns: state.publish_ns + 10_000,
+            });
+            let a = schedule.action(n);
+            let mut cmds = extra_commands(a, &state, true);
+            cmds.extend(answer(a, &state, 0));
+            cmds.extend(extra_commands(a, &state, false));
+            for c in cmds {
+                rec.sent.push(Sent {
+                    command: c,
+                    sent_ns: state.publish_ns + 20_000,
+                });
+                if c.sequence > n || newest.is_some_and(|m| c.sequence <= m.sequence) {
+                    continue;
+                }
+                if c.mode != command_mode::HALT && !c.is_valid_velocity() {
+                    state.rejected_commands += 1;
+                }
+                newest = Some(c);
+            }
+            // The step.
+            watchdog = false;
+            state.applied_commands = [0.0; 6];
+            state.joint_status = [joint_status::HALTED; 6];
+            match newest {
+                Some(c) if c.sequence + WATCHDOG_TICKS > n || defect == Some("no-watchdog") => {
+                    if c.mode == command_mode::HALT && defect != Some("ignore-halt") {
+                    } else if c.mode == command_mode::HALT {
+                        state.joint_status = [0; 6];
+                        state.applied_commands = velocity_for(n);
+                    } else if !c.is_valid_velocity() {
+                        state.joint_status = [joint_status::HALTED | joint_status::ERROR; 6];
+                    } else {
+                        state.applied_commands = c.joint_velocities;
+                        state.joint_status = [0; 6];
+                    }
+                }
+                _ => watchdog = newest.is_some(),
+            }
+        }
+        rec
+    }
+
+    #[test]
+    fn a_driver_that_keeps_the_rules_passes_every_rule() {
+        let report = evaluate(&simulate(None));
+        assert!(report.passed(), "{}", report.text());
+        assert_eq!(report.timing.watchdog_delay_ticks, Some(2));
+        let checked = report
+            .rules
+            .iter()
+            .filter(|r| r.holds == Some(true))
+            .count();
+        assert_eq!(checked, report.rules.len() - 1, "{}", report.text()); // all but end-of-run
+    }
+
+    #[test]
+    fn a_driver_that_ignores_the_halt_fails_the_halt_rule() {
+        let report = evaluate(&simulate(Some("ignore-halt")));
+        assert!(!report.passed());
+        assert!(
+            report.broken().iter().any(|r| r.starts_with("halt obeyed")),
+            "{}",
+            report.text()
+        );
+    }
+
+    #[test]
+    fn a_driver_without_a_watchdog_fails_the_watchdog_rule() {
+        let report = evaluate(&simulate(Some("no-watchdog")));
+        assert!(
+            report
+                .broken()
+                .iter()
+                .any(|r| r.starts_with("watchdog: halt")),
+            "{}",
+            report.text()
+        );
+    }
+
+    #[test]
+    fn a_drifting_driver_fails_the_rate_rule() {
+        let mut rec = simulate(None);
+        for (i, r) in rec.states.iter_mut().enumerate() {
+            // 5 % slower than its period: a relative sleep of T after each tick's work.
+            r.state.publish_ns = 1_000_000 + i as u64 * 1_050_000;
+            r.receive_ns = r.state.publish_ns + 10_000;
+        }
+        let report = evaluate(&rec);
+        assert!(
+            report.broken().iter().any(|r| r.starts_with("rate")),
+            "{}",
+            report.text()
+        );
+    }
+
+    #[test]
+    fn the_schedule_has_every_probe() {
+        let s = Schedule::new(0.001, 0.0);
+        let actions: Vec<Action> = (0..s.total).map(|k| s.action(k)).collect();
+        for a in [
+            Action::Halt,
+            Action::BadNan,
+            Action::BadMode,
+            Action::Foreign,
+            Action::LateAndDuplicate,
+            Action::Withhold,
+        ] {
+            assert!(actions.contains(&a), "{a:?}");
+        }
+        assert_eq!(
+            actions.iter().filter(|a| **a == Action::Withhold).count() as u64,
+            2 + s.withhold_ticks
+        );
+    }
+}

@@ -1,0 +1,325 @@
+//! `check-driver` against real drivers over real iceoryx2 channels (each run its own
+//! prefix, every child killed and reaped): `plant-sim run --clock realtime`, the Rust
+//! `example-driver` and the Python example driver must pass every rule; a Python driver
+//! that ignores halts must fail, naming the rule. And the Python driver in the real loop
+//! (`controller run`, `recognizer run`): the loop closes, its watchdog halts ≤ 2 ticks
+//! after the controller is killed, SIGTERM ends it with a last END_OF_RUN state.
+
+use shm_types::messages::{state_flags, CommandMsg, PlantStateMsg};
+use shm_types::services::{self, unique_run_prefix, Inbox, ServiceNames};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Kills and reaps every child however the test ends.
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        services::cleanup_dead_nodes();
+    }
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The target dir of `check-driver`; the drivers and the loop are built there when missing.
+fn bin_dir() -> PathBuf {
+    let me = PathBuf::from(env!("CARGO_BIN_EXE_check-driver"));
+    let dir = me.parent().unwrap().to_path_buf();
+    if ["controller", "recognizer", "plant-sim", "example-driver"]
+        .iter()
+        .any(|n| !dir.join(n).exists())
+    {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.args([
+            "build",
+            "-p",
+            "controller",
+            "-p",
+            "recognizer",
+            "-p",
+            "plant-sim",
+        ])
+        .args(["-p", "example-driver"]);
+        if dir.ends_with("release") {
+            cmd.arg("--release");
+        }
+        assert!(
+            cmd.status().unwrap().success(),
+            "building the drivers failed"
+        );
+    }
+    dir
+}
+
+fn python_driver() -> PathBuf {
+    root().join("examples/python-driver/driver.py")
+}
+
+/// Runs `check-driver --until-end` against a driver started by `start` on a fresh prefix;
+/// SIGTERMs the driver when the checker says its checks are done. Returns the checker's
+/// exit code and report.
+fn check(start: impl FnOnce(&str) -> Command) -> (i32, String) {
+    let prefix = unique_run_prefix("chk");
+    let mut children = Children(Vec::new());
+    let mut driver = start(&prefix);
+    driver.stdout(Stdio::null()).stderr(Stdio::inherit());
+    children.0.push(driver.spawn().expect("the driver starts"));
+    let mut checker = Command::new(bin_dir().join("check-driver"))
+        .args([
+            "--prefix",
+            &prefix,
+            "--seconds",
+            "3",
+            "--until-end",
+            "--end-timeout",
+            "20",
+        ])
+        .arg("--arm")
+        .arg(root().join("assets/arms/powercube.json"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("check-driver starts");
+    // Watch its stderr for "checks done", then ask the driver to end.
+    let stderr = checker.stderr.take().unwrap();
+    let driver_pid = children.0[0].id() as i32;
+    let watcher = std::thread::spawn(move || {
+        use std::io::BufRead;
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            eprintln!("{line}");
+            if line.contains("checks done") {
+                // SAFETY: signalling our own child.
+                unsafe { libc::kill(driver_pid, libc::SIGTERM) };
+            }
+        }
+    });
+    let started = Instant::now();
+    let status = loop {
+        if let Some(s) = checker.try_wait().unwrap() {
+            break s;
+        }
+        if started.elapsed() > Duration::from_secs(120) {
+            let _ = checker.kill();
+            let _ = checker.wait();
+            panic!("check-driver did not finish within 120 s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut report = String::new();
+    use std::io::Read;
+    checker
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut report)
+        .unwrap();
+    let _ = watcher.join();
+    eprintln!("{report}");
+    (status.code().unwrap_or(-1), report)
+}
+
+#[test]
+fn plant_sim_keeps_every_rule() {
+    let dir = bin_dir();
+    let (code, report) = check(|prefix| {
+        let mut c = Command::new(dir.join("plant-sim"));
+        c.args([
+            "run", "--prefix", prefix, "--clock", "realtime", "--rate", "1000",
+        ])
+        .args(["--duration", "60", "--no-rt"]);
+        c
+    });
+    assert_eq!(code, 0, "{report}");
+    assert!(report.contains("PASS end of run"), "{report}");
+}
+
+#[test]
+fn the_rust_example_driver_keeps_every_rule() {
+    let dir = bin_dir();
+    let (code, report) = check(|prefix| {
+        let mut c = Command::new(dir.join("example-driver"));
+        c.args(["--run", prefix, "--rate", "1000", "--duration", "60"]);
+        c
+    });
+    assert_eq!(code, 0, "{report}");
+}
+
+#[test]
+fn the_python_example_driver_keeps_every_rule() {
+    let (code, report) = check(|prefix| {
+        let mut c = Command::new("python3");
+        c.arg(python_driver())
+            .args(["--run", prefix, "--rate", "250", "--duration", "60"]);
+        c
+    });
+    assert_eq!(code, 0, "{report}");
+}
+
+#[test]
+fn a_driver_that_ignores_halts_fails_naming_the_rule() {
+    let (code, report) = check(|prefix| {
+        let mut c = Command::new("python3");
+        c.arg(root().join("driver-check/tests/fixtures/halt_ignoring_driver.py"))
+            .args(["--run", prefix, "--rate", "250", "--duration", "60"]);
+        c
+    });
+    assert_eq!(code, 1, "{report}");
+    assert!(report.contains("FAIL halt obeyed"), "{report}");
+    assert!(
+        report.contains("PASS watchdog: halt"),
+        "only the halt rule: {report}"
+    );
+}
+
+fn run_ok(cmd: &mut Command, what: &str) {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+    assert!(
+        out.status.success(),
+        "{what}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
+    let dir = bin_dir();
+    let out = std::env::temp_dir().join(unique_run_prefix("pyloop"));
+    std::fs::create_dir_all(&out).unwrap();
+    let (data, model) = (out.join("train.csv"), out.join("model.json"));
+    run_ok(
+        Command::new(dir.join("plant-sim"))
+            .args([
+                "synth", "--task", "planar", "--runs", "3", "--seed", "1001", "--out",
+            ])
+            .arg(&data),
+        "plant-sim synth",
+    );
+    run_ok(
+        Command::new(dir.join("recognizer"))
+            .arg("train")
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&model),
+        "recognizer train",
+    );
+    let prefix = unique_run_prefix("pyloop");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = services::node("pyloop-monitor").unwrap();
+    let states: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
+    let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
+    let mut children = Children(Vec::new());
+    let quiet = || Stdio::null();
+    children.0.push(
+        Command::new(dir.join("controller"))
+            .args([
+                "run", "--prefix", &prefix, "--clock", "realtime", "--assist", "adaptive",
+            ])
+            .args(["--no-rt", "--idle-timeout", "60"])
+            .arg("--arm")
+            .arg(root().join("assets/arms/powercube.json"))
+            .stderr(quiet())
+            .spawn()
+            .unwrap(),
+    );
+    children.0.push(
+        Command::new(dir.join("recognizer"))
+            .args([
+                "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model",
+            ])
+            .arg(&model)
+            .stderr(quiet())
+            .spawn()
+            .unwrap(),
+    );
+    let driver = Command::new("python3")
+        .arg(python_driver())
+        .args(["--run", &prefix, "--rate", "250", "--duration", "60"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    children.0.push(driver);
+    let mut seen: Vec<PlantStateMsg> = Vec::new();
+    let mut last_command = None;
+    let mut answered = std::collections::HashSet::new();
+    let mut pump = |seen: &mut Vec<PlantStateMsg>, until: Duration| {
+        let t = Instant::now();
+        while t.elapsed() < until {
+            while let Some(s) = states.receive().unwrap() {
+                seen.push(s);
+            }
+            while let Some(c) = commands.receive().unwrap() {
+                answered.insert(c.sequence);
+                last_command = Some(c.sequence);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        (last_command, answered.len())
+    };
+    // The loop closes: 4 s at 250 Hz.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while seen.len() < 1000 && Instant::now() < deadline {
+        pump(&mut seen, Duration::from_millis(100));
+    }
+    let (_, n_answered) = pump(&mut seen, Duration::from_millis(100));
+    assert!(
+        seen.len() >= 1000,
+        "the driver published {} states",
+        seen.len()
+    );
+    assert!(
+        n_answered as f64 >= 0.9 * seen.len() as f64,
+        "{n_answered} of {} states answered",
+        seen.len()
+    );
+    // Kill the controller: the watchdog halts within 2 ticks of the last command.
+    children.0[0].kill().unwrap();
+    children.0[0].wait().unwrap();
+    let (last, _) = pump(&mut seen, Duration::from_millis(500));
+    let last = last.expect("commands came");
+    let halted = seen
+        .iter()
+        .find(|s| s.sequence > last && s.flags & state_flags::WATCHDOG_HALT != 0)
+        .expect("a WATCHDOG_HALT state after the controller died");
+    let delay = halted.sequence - 1 - last;
+    assert!(
+        delay <= 2,
+        "halted {delay} ticks after the last command {last}"
+    );
+    assert!(halted.applied_commands.iter().all(|v| *v == 0.0));
+    // SIGTERM: a last END_OF_RUN state, exit 0.
+    let pid = children.0[2].id() as i32;
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(pid, libc::SIGTERM) };
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = children.0[2].try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "the driver ignored SIGTERM"
+        );
+        pump(&mut seen, Duration::from_millis(20));
+    };
+    pump(&mut seen, Duration::from_millis(100));
+    assert!(status.success(), "the driver exited with {status}");
+    let end = seen.last().unwrap();
+    assert!(
+        end.flags & state_flags::END_OF_RUN != 0,
+        "last state flags {:#x}",
+        end.flags
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
