@@ -323,3 +323,93 @@ fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn a_controller_refuses_a_driver_with_another_arm_and_a_bad_arm_file() {
+    let dir = bin_dir();
+    let tmp = std::env::temp_dir().join(unique_run_prefix("arms"));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let mut arm: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(root().join("assets/arms/powercube.json")).unwrap(),
+    )
+    .unwrap();
+    arm["tool_offset"] = 0.12.into();
+    let other = tmp.join("longer-tool.json");
+    std::fs::write(&other, arm.to_string()).unwrap();
+    arm["joints"].as_array_mut().unwrap().pop();
+    let five = tmp.join("five-joints.json");
+    std::fs::write(&five, arm.to_string()).unwrap();
+
+    // A bad file: one line, exit 1, before anything opens.
+    let out = Command::new(dir.join("controller"))
+        .args(["run", "--prefix", "never", "--arm"])
+        .arg(&five)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("five-joints.json: joints: 5 given, the contract carries exactly 6"),
+        "{err}"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+
+    // The driver drives another arm: the controller sends nothing and says why.
+    let prefix = unique_run_prefix("arms");
+    let names = ServiceNames::new(&prefix).unwrap();
+    let node = services::node("arms-monitor").unwrap();
+    let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
+    let mut children = Children(Vec::new());
+    children.0.push(
+        Command::new(dir.join("controller"))
+            .args(["run", "--prefix", &prefix, "--clock", "realtime", "--no-rt"])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    children.0.push(
+        Command::new(dir.join("example-driver"))
+            .args([
+                "--run",
+                &prefix,
+                "--rate",
+                "500",
+                "--duration",
+                "20",
+                "--no-recognizer",
+            ])
+            .arg("--arm")
+            .arg(&other)
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = children.0[0].try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(30),
+            "the controller went on"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    use std::io::Read;
+    children.0[0]
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut err)
+        .unwrap();
+    assert_eq!(status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(
+            "the plant drives another arm (give both the same --arm file); no command sent"
+        ),
+        "{err}"
+    );
+    assert!(commands.receive().unwrap().is_none(), "a command was sent");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
