@@ -150,18 +150,17 @@ fn bad_commands_are_refused_and_counted_and_never_reach_a_joint() {
                         } else {
                             Kind::Fine(0.01)
                         };
+                        // Refused once per command received (DRIVER.md §7).
+                        if refused(kind) {
+                            e.rejected += 1;
+                        }
                         *newest = Some((c.sequence, kind));
                     }
                 }
                 pl.collect().unwrap();
                 pl.step();
                 let expect_halt = match *newest {
-                    Some((n, k)) if n + WATCHDOG_TICKS > seq => {
-                        if refused(k) {
-                            e.rejected += 1;
-                        }
-                        refused(k) || k == Kind::Halt
-                    }
+                    Some((n, k)) if n + WATCHDOG_TICKS > seq => refused(k) || k == Kind::Halt,
                     _ => {
                         e.watchdog_halts += 1;
                         true

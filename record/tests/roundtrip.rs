@@ -206,7 +206,7 @@ fn another_contract_version_is_refused() {
             err,
             ReadError::ContractVersion {
                 found: 1,
-                expected: 2
+                expected: 3
             }
         ),
         "{err}"
