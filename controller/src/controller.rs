@@ -212,7 +212,8 @@ impl Controller {
         task: &TaskDescription,
     ) -> Result<Self, ControllerCreateError> {
         config.validate()?;
-        arm.validate().map_err(ControllerCreateError::Arm)?;
+        arm.validate()
+            .map_err(|e| ControllerCreateError::Arm(e.to_string()))?;
         if task.states.len() > MAX_TASK_STATES {
             return Err(ControllerCreateError::TooManyStates(task.states.len()));
         }
@@ -255,6 +256,11 @@ impl Controller {
     /// The task's number of states (what a valid intent must have).
     pub fn state_count(&self) -> usize {
         self.state_count
+    }
+
+    /// The arm it controls.
+    pub fn arm(&self) -> &ArmDescription {
+        &self.arm
     }
 
     /// The last command.

@@ -140,6 +140,8 @@ pub(crate) struct StateJson {
     rejected_commands: u64,
     #[serde(with = "safe_u64")]
     session: u64,
+    #[serde(with = "safe_u64")]
+    arm_id: u64,
 }
 
 impl From<&PlantStateMsg> for StateJson {
@@ -164,6 +166,7 @@ impl From<&PlantStateMsg> for StateJson {
             filter_id: m.filter_id,
             rejected_commands: m.rejected_commands,
             session: m.session,
+            arm_id: m.arm_id,
         }
     }
 }
@@ -191,6 +194,7 @@ impl From<StateJson> for PlantStateMsg {
             _pad: [0; 3],
             rejected_commands: j.rejected_commands,
             session: j.session,
+            arm_id: j.arm_id,
         }
     }
 }
@@ -504,6 +508,7 @@ pub(crate) fn state_schema() -> String {
             ("filter_id", int("JR3 filter 0…6")),
             ("rejected_commands", u64_("commands refused since start-up")),
             ("session", u64_("the plant's session id")),
+            ("arm_id", u64_("identity of the plant's arm description")),
         ],
     )
 }
@@ -619,7 +624,7 @@ pub(crate) fn intent_schema() -> String {
 /// JSON Schema of the simulator's `truth` channel.
 pub(crate) fn truth_schema() -> String {
     object(
-        "teleop.Truth.v2",
+        "teleop.Truth.v3",
         vec![
             ("sequence", u64_("sequence of the state")),
             ("time", num("simulated time, s")),

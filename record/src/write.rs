@@ -94,7 +94,7 @@ impl<W: Write + Seek> Recorder<W> {
             (TOPIC_STATE, "teleop.PlantState.v3", json::state_schema()),
             (TOPIC_COMMAND, "teleop.Command.v3", json::command_schema()),
             (TOPIC_INTENT, "teleop.Intent.v3", json::intent_schema()),
-            (TOPIC_TRUTH, "teleop.Truth.v2", json::truth_schema()),
+            (TOPIC_TRUTH, "teleop.Truth.v3", json::truth_schema()),
         ]
         .into_iter()
         .enumerate()

@@ -27,7 +27,7 @@
 //! state.joint_status[2] = joint_status::HALTED | joint_status::BEYOND_LIMIT;
 //! let command = CommandMsg { sequence: state.sequence, mode: command_mode::HALT, ..CommandMsg::default() };
 //! assert!(!command.is_valid_velocity()); // a halt is not a velocity command
-//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 400);
+//! assert_eq!(std::mem::size_of::<PlantStateMsg>(), 408);
 //! ```
 
 use crate::arm::JOINTS;
@@ -36,6 +36,11 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message contract; part of every type name.
 pub const CONTRACT_VERSION: u32 = 3;
+
+/// Ticks after the last command at which a realtime plant halts the arm (the driver's
+/// watchdog, docs/DRIVER.md §6): the command answering state *L* drives the steps from
+/// states *L* and *L* + 1; the step from *L* + `WATCHDOG_TICKS` is a halt.
+pub const WATCHDOG_TICKS: u64 = 2;
 
 /// Joint status bits of [`PlantStateMsg::joint_status`] (PowerCube-style), the single
 /// definition used by the plant and the controller.
@@ -119,6 +124,10 @@ pub struct PlantStateMsg {
     /// sequence numbers from 0 again; within one session sequence numbers only grow, so a
     /// reader rejects a smaller or repeated one as out of order or duplicate.
     pub session: u64,
+    /// The identity of the arm the plant drives ([`crate::arm::ArmDescription::identity`]
+    /// of its description file; never 0). The controller refuses a plant whose arm is not
+    /// its own (contract v3).
+    pub arm_id: u64,
 }
 
 /// The controller's answer to one state: what it publishes on `command`.
@@ -251,7 +260,7 @@ mod tests {
     #[test]
     fn plant_state_layout_is_pinned() {
         type M = PlantStateMsg;
-        assert_eq!(size_of::<M>(), 400);
+        assert_eq!(size_of::<M>(), 408);
         assert_eq!(align_of::<M>(), 8);
         let offsets = [
             offset_of!(M, sequence),
@@ -274,12 +283,13 @@ mod tests {
             offset_of!(M, _pad),
             offset_of!(M, rejected_commands),
             offset_of!(M, session),
+            offset_of!(M, arm_id),
         ];
         assert_eq!(
             offsets,
             [
                 0, 8, 16, 24, 32, 80, 128, 176, 224, 272, 296, 328, 336, 360, 364, 368, 380, 381,
-                384, 392
+                384, 392, 400
             ]
         );
     }

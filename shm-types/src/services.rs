@@ -28,7 +28,7 @@
 //! one-publisher rule because of its dead predecessor).
 //!
 //! A peer built against another contract version opens a service with another message
-//! type name (`teleop::PlantState::v1` against `v2`); iceoryx2 refuses it and the opening
+//! type name (`teleop::PlantState::v1` against `v3`); iceoryx2 refuses it and the opening
 //! fails with [`ChannelError::ContractMismatch`], whose message says so.
 //!
 //! [`PlantStateMsg`]: crate::messages::PlantStateMsg
@@ -69,7 +69,7 @@ pub enum ChannelError {
     ContractMismatch {
         /// The service.
         service: String,
-        /// This process's iceoryx2 type name, e.g. `teleop::PlantState::v2`.
+        /// This process's iceoryx2 type name, e.g. `teleop::PlantState::v3`.
         ours: &'static str,
         /// This build's [`crate::messages::CONTRACT_VERSION`].
         contract: u32,
