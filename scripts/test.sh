@@ -19,6 +19,19 @@ fi
 cargo test --release --workspace --doc
 
 # The latency gate's short mode (docs/LATENCY.md): under a minute, against the baseline in
-# the repository; exit 1 on a regression, 2 on a bad baseline. On another machine than the
-# baseline's it says so and widens its thresholds ×2.
-cargo run --release -q -p controller -- latency --out target/latency-ci
+# the repository; exit 1 on a regression, 2 on a bad baseline, 3 when the measurement
+# failed. On another machine than the baseline's it says so and widens its thresholds ×2.
+# Its false-alarm rate is not yet within target on this shared VM (docs/LATENCY.md: 3 of 20
+# runs on unchanged code, measured under load), so here a regression verdict is reported,
+# not fatal, unless LATENCY_GATE_STRICT=1; a bad baseline or a failed measurement is fatal.
+# The binary the tests built is run directly (no second build with other features).
+bin="${CARGO_TARGET_DIR:-target}/release/controller"
+set +e
+"$bin" latency --out "${CARGO_TARGET_DIR:-target}/latency-ci"
+gate=$?
+set -e
+if [ "$gate" -eq 1 ] && [ "${LATENCY_GATE_STRICT:-0}" != "1" ]; then
+  echo "latency gate: regression reported (not fatal without LATENCY_GATE_STRICT=1; see above)"
+elif [ "$gate" -ne 0 ]; then
+  exit "$gate"
+fi

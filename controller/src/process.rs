@@ -109,6 +109,64 @@ pub struct LoopCounters {
     pub wrong_arm_states: u64,
 }
 
+/// The driver's broken contract rules, each said once on stderr with the rule and the
+/// section of docs/DRIVER.md that states it (what a driver author reads first); after that
+/// only counted (`LoopCounters`, the controller's rejection counters). Checked after each
+/// poll from counters, so the tick itself stays silent.
+#[derive(Debug, Default)]
+struct BrokenRules {
+    said: u32,
+}
+
+impl BrokenRules {
+    /// (counter now, bit, the rule, what the controller does about it)
+    fn check(&mut self, cl: &ControllerLoop) {
+        let c = cl.counters();
+        let r = cl.controller().counters();
+        let rules: [(u64, &str, &str); 6] = [
+            (
+                c.duplicates,
+                "a state repeats the last sequence number (§4: sequences increase by one per tick)",
+                "dropped unanswered, counted as duplicates",
+            ),
+            (
+                c.out_of_order,
+                "a state's sequence number went back within one session (§4)",
+                "dropped unanswered, counted as out_of_order",
+            ),
+            (
+                c.stale_sessions,
+                "a state of an older plant session arrived after a newer one (§4)",
+                "dropped unanswered, counted as stale_sessions",
+            ),
+            (
+                r.of(crate::reason::NONFINITE_JOINT_STATE),
+                "a joint position or velocity is NaN or infinite (§2: every field finite)",
+                "answered with a halt, counted by reason",
+            ),
+            (
+                r.of(crate::reason::NONFINITE_WRENCH),
+                "a force or torque component is NaN or infinite (§2)",
+                "answered with a halt, counted by reason",
+            ),
+            (
+                r.of(crate::reason::OUT_OF_ORDER),
+                "a state's time is not finite or goes back (§2, §4)",
+                "answered with a halt, counted by reason",
+            ),
+        ];
+        for (k, (count, rule, action)) in rules.iter().enumerate() {
+            let bit = 1u32 << k;
+            if *count > 0 && self.said & bit == 0 {
+                self.said |= bit;
+                eprintln!(
+                    "controller: the plant broke a contract rule: {rule} (docs/DRIVER.md); such states are {action} (said once)"
+                );
+            }
+        }
+    }
+}
+
 /// Lockstep: how long the controller waits for the intent of the previous state, ns. The
 /// plant has that intent already (it published this state only after receiving it), and
 /// iceoryx2 delivers it to this inbox microseconds later: the bound only matters when the
@@ -442,6 +500,7 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
     let mut faded = false;
     let mut sessions = 0;
     let mut refused_session = None;
+    let mut rules = BrokenRules::default();
     loop {
         if rt::shutdown_requested() {
             eprintln!(
@@ -451,6 +510,7 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
             return Ok(cl.counters());
         }
         let polled = cl.poll().map_err(|e| e.to_string())?;
+        rules.check(&cl);
         if let Some(e) = cl.rate_error() {
             let session = cl.session();
             if refused_session != session {

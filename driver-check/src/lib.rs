@@ -726,6 +726,10 @@ pub fn answer(a: Action, state: &PlantStateMsg, receive_ns: u64) -> Option<Comma
         mode: command_mode::VELOCITY,
         reasons: 0,
         intent_sequence: u64::MAX,
+        // A checker applies no fixture: plain commands.
+        fixture_weight: 0.0,
+        refused_intents: 0,
+        budget_overruns: 0,
     };
     match a {
         Action::Withhold => None,

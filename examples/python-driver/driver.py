@@ -19,6 +19,7 @@ import argparse
 import ctypes
 import os
 import signal
+import stat
 import sys
 import time
 
@@ -46,19 +47,63 @@ def sleep_until_ns(deadline: int) -> None:
         time.sleep(left * 1e-9)
 
 
+def loop_domain():
+    """The loop's own iceoryx2 domain (docs/DRIVER.md, "The iceoryx2 domain"): the same
+    root path and shared-memory prefix as `shm_types::services::local_domain()`, so that
+    this driver meets the controller; the root folder made 0700 and refused if not ours."""
+    uid = os.geteuid()
+    root = os.environ.get("TELEOP_ICEORYX2_ROOT")
+    if not root:
+        xdg = os.environ.get("XDG_RUNTIME_DIR")
+        if xdg and os.path.isdir(xdg) and os.stat(xdg).st_uid == uid:
+            root = os.path.join(xdg, "teleop-iceoryx2")
+        else:
+            root = f"/tmp/teleop-iceoryx2-{uid}"
+    root = root.rstrip("/")
+    if not os.path.lexists(root):
+        os.mkdir(root, 0o700)
+    st = os.lstat(root)
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != uid:
+        raise SystemExit(f"python-driver: {root}: not a folder of user {uid}; refusing it")
+    os.chmod(root, 0o700)
+    prefix = f"teleop_u{uid}_"
+    config = iox2.config.default()
+    config.global_cfg.root_path = iox2.Path.new(root + "/")
+    config.global_cfg.prefix = iox2.FileName.new(prefix)
+    return config, prefix
+
+
+def secure_shared_memory(prefix: str):
+    """iceoryx2 creates its global segment 0666: in this user's own domain nobody else
+    needs it. Refuses an object of the prefix that another user owns."""
+    uid = os.geteuid()
+    for name in os.listdir("/dev/shm"):
+        if name.startswith(prefix):
+            path = os.path.join("/dev/shm", name)
+            st = os.lstat(path)
+            if st.st_uid != uid:
+                raise SystemExit(f"python-driver: {path} belongs to user {st.st_uid}; refusing it")
+            os.chmod(path, 0o600)
+
+
 class Ports:
     """The driver's ends of the run's services, with the contract's exact settings."""
 
     def __init__(self, run: str):
         iox2.set_log_level(iox2.LogLevel.Error)
         names = tc.service_names(run)
+        config, prefix = loop_domain()
+        secure_shared_memory(prefix)
         self.node = (
             iox2.NodeBuilder.new()
+            .config(config)
             .name(iox2.NodeName.new("python-driver"))
             # The process handles SIGINT / SIGTERM itself.
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
             .create(iox2.ServiceType.Ipc)
         )
+        # The node made the domain's global segment (0666): make it private.
+        secure_shared_memory(prefix)
         # What dead nodes left behind (a crashed predecessor's publisher) goes first.
         self.node.try_cleanup_dead_nodes()
 

@@ -205,12 +205,13 @@ pub fn messages() -> [MessageLayout; 3] {
         }),
         layout!(CommandMsg on "command" {
             sequence, time, receive_ns, send_ns, joint_velocities, mode, reasons,
-            intent_sequence,
+            intent_sequence, fixture_weight, refused_intents, budget_overruns,
         }),
         layout!(IntentMsg on "intent" {
             sequence, time, send_ns, compute_ns, state_probs, gesteme_probs, confidence,
-            symbols, overruns, state_count, gesteme_count, most_probable, gesteme,
-            cusum_alarm, _pad, log_likelihood, cusum_statistic,
+            symbols, superseded_states, state_count, gesteme_count, most_probable, gesteme,
+            cusum_alarm, deadline_met, log_likelihood, cusum_statistic, evidence_sequence,
+            evidence_age, budget_overruns, lost_states, deferred_symbols, previous_work_ns,
         }),
     ]
 }
