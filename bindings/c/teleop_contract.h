@@ -67,7 +67,7 @@ typedef struct PlantStateMsg {
     uint64_t arm_id; /* offset 400 */
 } PlantStateMsg;
 
-/* CommandMsg on teleop/<run>/command: 96 bytes, aligned to 8; iceoryx2 type name "teleop::Command::v3". */
+/* CommandMsg on teleop/<run>/command: 120 bytes, aligned to 8; iceoryx2 type name "teleop::Command::v3". */
 typedef struct CommandMsg {
     uint64_t sequence; /* offset 0 */
     double time; /* offset 8 */
@@ -77,9 +77,12 @@ typedef struct CommandMsg {
     uint32_t mode; /* offset 80 */
     uint32_t reasons; /* offset 84 */
     uint64_t intent_sequence; /* offset 88 */
+    double fixture_weight; /* offset 96 */
+    uint64_t refused_intents; /* offset 104 */
+    uint64_t budget_overruns; /* offset 112 */
 } CommandMsg;
 
-/* IntentMsg on teleop/<run>/intent: 480 bytes, aligned to 8; iceoryx2 type name "teleop::Intent::v3". */
+/* IntentMsg on teleop/<run>/intent: 528 bytes, aligned to 8; iceoryx2 type name "teleop::Intent::v3". */
 typedef struct IntentMsg {
     uint64_t sequence; /* offset 0 */
     double time; /* offset 8 */
@@ -89,15 +92,21 @@ typedef struct IntentMsg {
     double gesteme_probs[32]; /* offset 160 */
     double confidence; /* offset 416 */
     uint64_t symbols; /* offset 424 */
-    uint64_t overruns; /* offset 432 */
+    uint64_t superseded_states; /* offset 432 */
     uint32_t state_count; /* offset 440 */
     uint32_t gesteme_count; /* offset 444 */
     uint32_t most_probable; /* offset 448 */
     uint32_t gesteme; /* offset 452 */
     uint32_t cusum_alarm; /* offset 456 */
-    uint32_t _pad; /* offset 460 */
+    uint32_t deadline_met; /* offset 460 */
     double log_likelihood; /* offset 464 */
     double cusum_statistic; /* offset 472 */
+    uint64_t evidence_sequence; /* offset 480 */
+    double evidence_age; /* offset 488 */
+    uint64_t budget_overruns; /* offset 496 */
+    uint64_t lost_states; /* offset 504 */
+    uint64_t deferred_symbols; /* offset 512 */
+    uint64_t previous_work_ns; /* offset 520 */
 } IntentMsg;
 
 #if defined(__cplusplus)
@@ -129,7 +138,7 @@ TELEOP_STATIC_ASSERT(offsetof(PlantStateMsg, _pad) == 381, "PlantStateMsg._pad o
 TELEOP_STATIC_ASSERT(offsetof(PlantStateMsg, rejected_commands) == 384, "PlantStateMsg.rejected_commands offset");
 TELEOP_STATIC_ASSERT(offsetof(PlantStateMsg, session) == 392, "PlantStateMsg.session offset");
 TELEOP_STATIC_ASSERT(offsetof(PlantStateMsg, arm_id) == 400, "PlantStateMsg.arm_id offset");
-TELEOP_STATIC_ASSERT(sizeof(CommandMsg) == 96, "CommandMsg size");
+TELEOP_STATIC_ASSERT(sizeof(CommandMsg) == 120, "CommandMsg size");
 TELEOP_STATIC_ASSERT(_Alignof(CommandMsg) == 8, "CommandMsg alignment");
 TELEOP_STATIC_ASSERT(offsetof(CommandMsg, sequence) == 0, "CommandMsg.sequence offset");
 TELEOP_STATIC_ASSERT(offsetof(CommandMsg, time) == 8, "CommandMsg.time offset");
@@ -139,7 +148,10 @@ TELEOP_STATIC_ASSERT(offsetof(CommandMsg, joint_velocities) == 32, "CommandMsg.j
 TELEOP_STATIC_ASSERT(offsetof(CommandMsg, mode) == 80, "CommandMsg.mode offset");
 TELEOP_STATIC_ASSERT(offsetof(CommandMsg, reasons) == 84, "CommandMsg.reasons offset");
 TELEOP_STATIC_ASSERT(offsetof(CommandMsg, intent_sequence) == 88, "CommandMsg.intent_sequence offset");
-TELEOP_STATIC_ASSERT(sizeof(IntentMsg) == 480, "IntentMsg size");
+TELEOP_STATIC_ASSERT(offsetof(CommandMsg, fixture_weight) == 96, "CommandMsg.fixture_weight offset");
+TELEOP_STATIC_ASSERT(offsetof(CommandMsg, refused_intents) == 104, "CommandMsg.refused_intents offset");
+TELEOP_STATIC_ASSERT(offsetof(CommandMsg, budget_overruns) == 112, "CommandMsg.budget_overruns offset");
+TELEOP_STATIC_ASSERT(sizeof(IntentMsg) == 528, "IntentMsg size");
 TELEOP_STATIC_ASSERT(_Alignof(IntentMsg) == 8, "IntentMsg alignment");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, sequence) == 0, "IntentMsg.sequence offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, time) == 8, "IntentMsg.time offset");
@@ -149,14 +161,20 @@ TELEOP_STATIC_ASSERT(offsetof(IntentMsg, state_probs) == 32, "IntentMsg.state_pr
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, gesteme_probs) == 160, "IntentMsg.gesteme_probs offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, confidence) == 416, "IntentMsg.confidence offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, symbols) == 424, "IntentMsg.symbols offset");
-TELEOP_STATIC_ASSERT(offsetof(IntentMsg, overruns) == 432, "IntentMsg.overruns offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, superseded_states) == 432, "IntentMsg.superseded_states offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, state_count) == 440, "IntentMsg.state_count offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, gesteme_count) == 444, "IntentMsg.gesteme_count offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, most_probable) == 448, "IntentMsg.most_probable offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, gesteme) == 452, "IntentMsg.gesteme offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, cusum_alarm) == 456, "IntentMsg.cusum_alarm offset");
-TELEOP_STATIC_ASSERT(offsetof(IntentMsg, _pad) == 460, "IntentMsg._pad offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, deadline_met) == 460, "IntentMsg.deadline_met offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, log_likelihood) == 464, "IntentMsg.log_likelihood offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, cusum_statistic) == 472, "IntentMsg.cusum_statistic offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, evidence_sequence) == 480, "IntentMsg.evidence_sequence offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, evidence_age) == 488, "IntentMsg.evidence_age offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, budget_overruns) == 496, "IntentMsg.budget_overruns offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, lost_states) == 504, "IntentMsg.lost_states offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, deferred_symbols) == 512, "IntentMsg.deferred_symbols offset");
+TELEOP_STATIC_ASSERT(offsetof(IntentMsg, previous_work_ns) == 520, "IntentMsg.previous_work_ns offset");
 
 #endif /* TELEOP_CONTRACT_H */

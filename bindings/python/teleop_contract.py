@@ -84,7 +84,7 @@ class PlantStateMsg(ctypes.Structure):
 
 
 class CommandMsg(ctypes.Structure):
-    """On teleop/<run>/command: 96 bytes, aligned to 8."""
+    """On teleop/<run>/command: 120 bytes, aligned to 8."""
 
     _fields_ = [
         ("sequence", ctypes.c_uint64),  # offset 0
@@ -95,6 +95,9 @@ class CommandMsg(ctypes.Structure):
         ("mode", ctypes.c_uint32),  # offset 80
         ("reasons", ctypes.c_uint32),  # offset 84
         ("intent_sequence", ctypes.c_uint64),  # offset 88
+        ("fixture_weight", ctypes.c_double),  # offset 96
+        ("refused_intents", ctypes.c_uint64),  # offset 104
+        ("budget_overruns", ctypes.c_uint64),  # offset 112
     ]
 
     @staticmethod
@@ -103,7 +106,7 @@ class CommandMsg(ctypes.Structure):
 
 
 class IntentMsg(ctypes.Structure):
-    """On teleop/<run>/intent: 480 bytes, aligned to 8."""
+    """On teleop/<run>/intent: 528 bytes, aligned to 8."""
 
     _fields_ = [
         ("sequence", ctypes.c_uint64),  # offset 0
@@ -114,15 +117,21 @@ class IntentMsg(ctypes.Structure):
         ("gesteme_probs", ctypes.c_double * 32),  # offset 160
         ("confidence", ctypes.c_double),  # offset 416
         ("symbols", ctypes.c_uint64),  # offset 424
-        ("overruns", ctypes.c_uint64),  # offset 432
+        ("superseded_states", ctypes.c_uint64),  # offset 432
         ("state_count", ctypes.c_uint32),  # offset 440
         ("gesteme_count", ctypes.c_uint32),  # offset 444
         ("most_probable", ctypes.c_uint32),  # offset 448
         ("gesteme", ctypes.c_uint32),  # offset 452
         ("cusum_alarm", ctypes.c_uint32),  # offset 456
-        ("_pad", ctypes.c_uint32),  # offset 460
+        ("deadline_met", ctypes.c_uint32),  # offset 460
         ("log_likelihood", ctypes.c_double),  # offset 464
         ("cusum_statistic", ctypes.c_double),  # offset 472
+        ("evidence_sequence", ctypes.c_uint64),  # offset 480
+        ("evidence_age", ctypes.c_double),  # offset 488
+        ("budget_overruns", ctypes.c_uint64),  # offset 496
+        ("lost_states", ctypes.c_uint64),  # offset 504
+        ("deferred_symbols", ctypes.c_uint64),  # offset 512
+        ("previous_work_ns", ctypes.c_uint64),  # offset 520
     ]
 
     @staticmethod
@@ -133,8 +142,8 @@ class IntentMsg(ctypes.Structure):
 # Every message: (class, size, alignment, [(field, offset, size), ...]) as Rust lays it out.
 LAYOUT = {
     "PlantStateMsg": (PlantStateMsg, 408, 8, [("sequence", 0, 8), ("publish_ns", 8, 8), ("time", 16, 8), ("period", 24, 8), ("joint_positions", 32, 48), ("joint_velocities", 80, 48), ("applied_commands", 128, 48), ("wrench_sensor", 176, 48), ("wrench_tool_base", 224, 48), ("tool_position", 272, 24), ("tool_orientation", 296, 32), ("sensor_age", 328, 8), ("joint_status", 336, 24), ("sensor_status", 360, 4), ("flags", 364, 4), ("raw_counts", 368, 12), ("filter_id", 380, 1), ("_pad", 381, 3), ("rejected_commands", 384, 8), ("session", 392, 8), ("arm_id", 400, 8)]),
-    "CommandMsg": (CommandMsg, 96, 8, [("sequence", 0, 8), ("time", 8, 8), ("receive_ns", 16, 8), ("send_ns", 24, 8), ("joint_velocities", 32, 48), ("mode", 80, 4), ("reasons", 84, 4), ("intent_sequence", 88, 8)]),
-    "IntentMsg": (IntentMsg, 480, 8, [("sequence", 0, 8), ("time", 8, 8), ("send_ns", 16, 8), ("compute_ns", 24, 8), ("state_probs", 32, 128), ("gesteme_probs", 160, 256), ("confidence", 416, 8), ("symbols", 424, 8), ("overruns", 432, 8), ("state_count", 440, 4), ("gesteme_count", 444, 4), ("most_probable", 448, 4), ("gesteme", 452, 4), ("cusum_alarm", 456, 4), ("_pad", 460, 4), ("log_likelihood", 464, 8), ("cusum_statistic", 472, 8)]),
+    "CommandMsg": (CommandMsg, 120, 8, [("sequence", 0, 8), ("time", 8, 8), ("receive_ns", 16, 8), ("send_ns", 24, 8), ("joint_velocities", 32, 48), ("mode", 80, 4), ("reasons", 84, 4), ("intent_sequence", 88, 8), ("fixture_weight", 96, 8), ("refused_intents", 104, 8), ("budget_overruns", 112, 8)]),
+    "IntentMsg": (IntentMsg, 528, 8, [("sequence", 0, 8), ("time", 8, 8), ("send_ns", 16, 8), ("compute_ns", 24, 8), ("state_probs", 32, 128), ("gesteme_probs", 160, 256), ("confidence", 416, 8), ("symbols", 424, 8), ("superseded_states", 432, 8), ("state_count", 440, 4), ("gesteme_count", 444, 4), ("most_probable", 448, 4), ("gesteme", 452, 4), ("cusum_alarm", 456, 4), ("deadline_met", 460, 4), ("log_likelihood", 464, 8), ("cusum_statistic", 472, 8), ("evidence_sequence", 480, 8), ("evidence_age", 488, 8), ("budget_overruns", 496, 8), ("lost_states", 504, 8), ("deferred_symbols", 512, 8), ("previous_work_ns", 520, 8)]),
 }
 
 
