@@ -512,12 +512,13 @@ pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCo
         let polled = cl.poll().map_err(|e| e.to_string())?;
         rules.check(&cl);
         if let Some(e) = cl.rate_error() {
-            let session = cl.session();
+            // Once per session (not per state: `session()` also carries the sequence).
+            let session = cl.session().map(|(s, _)| s);
             if refused_session != session {
                 refused_session = session;
                 eprintln!(
                     "controller: plant session {} refused, its states are not answered: {e}",
-                    session.map_or(0, |(s, _)| s)
+                    session.unwrap_or(0)
                 );
             }
         }

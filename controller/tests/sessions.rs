@@ -151,6 +151,9 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
             sequence: 0,
             session: forged_session,
             period: 0.001,
+            // The forgery names the right arm: what is tested is the session rule (a state
+            // of another arm is refused on its own, docs/DRIVER.md §2a).
+            arm_id: shm_types::arm::ArmDescription::powercube().identity(),
             ..PlantStateMsg::default()
         };
         rogue.send(&forged).unwrap();
@@ -254,6 +257,7 @@ fn a_period_that_the_configuration_cannot_serve_is_reported_and_does_not_stop_th
                     sequence,
                     session,
                     period,
+                    arm_id: shm_types::arm::ArmDescription::powercube().identity(),
                     ..PlantStateMsg::default()
                 })
                 .unwrap();

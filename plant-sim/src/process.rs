@@ -824,8 +824,10 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
                 // by a high-resolution timer at the deadline — never by a listener timeout,
                 // which rounds to the kernel tick (docs/DRIVER.md, "Pacing").
                 // One period after the state went out (what the miss counter and the
-                // latency histogram both measure), on the timer.
-                let deadline = pl.published_ns() + period;
+                // latency histogram both measure), on the timer — but never past the next
+                // tick's start t₀ + (n + 1)·T: a state published late must not push the
+                // schedule back (each tick's step would add its duration to the lag).
+                let deadline = (pl.published_ns() + period).min(t0 + (n + 1) * period);
                 loop {
                     let (c, _) = pl.collect()?;
                     if c || rt::monotonic_ns() >= deadline || rt::shutdown_requested() {
