@@ -230,11 +230,12 @@ fn a_damaged_file_is_refused_as_malformed() {
     // Cut in the middle: the footer and end magic are gone.
     let err = read_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
     assert!(matches!(err, ReadError::Malformed(_)), "{err}");
-    // A flipped byte inside the compressed chunk: CRC or decompression fails.
+    // Flipped bytes inside the compressed chunks: CRC or decompression fails. (Spread over
+    // the data section: log times are wall-clock, so where a chunk sits varies by run.)
     let mut flipped = bytes.clone();
-    let k = bytes.len() / 3;
-    flipped[k] ^= 0xff;
-    flipped[k + 1] ^= 0x5a;
+    for k in (bytes.len() / 8..bytes.len() / 2).step_by(61) {
+        flipped[k] ^= 0xff;
+    }
     assert!(read_bytes(&flipped).is_err());
 }
 
