@@ -119,7 +119,8 @@ struct BrokenRules {
 }
 
 impl BrokenRules {
-    /// (counter now, bit, the rule, what the controller does about it)
+    /// Says each rule whose counter first became non-zero: (count, the rule, what the
+    /// controller does about it), bit k of `said` for rule k.
     fn check(&mut self, cl: &ControllerLoop) {
         let c = cl.counters();
         let r = cl.controller().counters();

@@ -20,7 +20,7 @@
 
 use crate::figure::{colour, register_font, write_png, PlotError};
 use crate::layout::{chart_rect, legend_column, split_for_legend, Entry, Layout, Swatch};
-use crate::spatial::{draw_spatial, runs_where, Layer};
+use crate::spatial::{draw_spatial, reference_layer, runs_where, Layer};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use shm_types::task::TaskDescription;
@@ -533,13 +533,6 @@ fn tool_path(
 ) -> Result<Layout, PlotError> {
     let fail = draw_err(file);
     let (w, h) = PATH_SIZE;
-    let path = task.trained_path();
-    let reference: Vec<(f64, f64)> = (0..=800)
-        .map(|i| {
-            let p = path.point_at(path.length() * i as f64 / 800.0);
-            (p[0], p[1])
-        })
-        .collect();
     let step = stride(recording.states.len());
     // A state's truth, by index (the recorder writes one truth per state).
     let ticks: Vec<_> = recording
@@ -554,11 +547,7 @@ fn tool_path(
     let transit =
         |t: &&(&shm_types::messages::PlantStateMsg, &teleop_record::Truth)| t.1.sub_task < 0;
     let layers = vec![
-        Layer {
-            name: "reference (trained path)".into(),
-            runs: vec![reference],
-            swatch: Swatch::Line(BLACK, 2),
-        },
+        reference_layer(task, 800),
         Layer {
             name: "tool (on a sub-task)".into(),
             runs: runs_where(ticks.iter(), point, |t| !transit(t)),

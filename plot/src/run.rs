@@ -3,7 +3,7 @@
 
 use crate::figure::colour;
 use crate::layout::{chart_rect, legend_column, split_for_legend, Entry, Layout, Swatch};
-use crate::spatial::{draw_spatial, runs_where, Layer};
+use crate::spatial::{draw_spatial, reference_layer, runs_where, Layer};
 use plotters::prelude::*;
 use shm_types::task::{TaskDescription, MAX_TASK_STATES};
 use std::path::Path;
@@ -46,20 +46,9 @@ pub fn plot_run_layouts(
     ticks: &[RunTick],
 ) -> PlotResult<RunLayouts> {
     crate::figure::register_font();
-    let path = task.trained_path();
-    let reference: Vec<(f64, f64)> = (0..=1000)
-        .map(|i| {
-            let p = path.point_at(path.length() * i as f64 / 1000.0);
-            (p[0], p[1])
-        })
-        .collect();
     let point = |t: &&RunTick| (t.tool[0], t.tool[1]);
     let layers = vec![
-        Layer {
-            name: "reference (trained path)".into(),
-            runs: vec![reference],
-            swatch: Swatch::Line(BLACK, 2),
-        },
+        reference_layer(task, 1000),
         Layer {
             name: "tool (on a sub-task)".into(),
             runs: runs_where(ticks.iter(), point, |t| t.sub_task >= 0),

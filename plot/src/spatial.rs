@@ -21,6 +21,22 @@ pub struct Layer {
     pub swatch: Swatch,
 }
 
+/// The task's trained path as the black reference layer, sampled at `samples` + 1 points.
+pub fn reference_layer(task: &shm_types::task::TaskDescription, samples: usize) -> Layer {
+    let path = task.trained_path();
+    let points = (0..=samples)
+        .map(|i| {
+            let p = path.point_at(path.length() * i as f64 / samples.max(1) as f64);
+            (p[0], p[1])
+        })
+        .collect();
+    Layer {
+        name: "reference (trained path)".into(),
+        runs: vec![points],
+        swatch: Swatch::Line(BLACK, 2),
+    }
+}
+
 /// Splits a sequence of points into runs where `keep` holds (the rest is left out).
 pub fn runs_where<T>(
     items: impl IntoIterator<Item = T>,
