@@ -160,7 +160,13 @@ class Ports:
     def wait_for_command(self, timeout_ns: int) -> None:
         if timeout_ns > 0:
             # iceoryx2 takes a zero timeout as "for ever": at least 1 µs.
-            self.command_wake.timed_wait(iox2.Duration.from_micros(max(1, timeout_ns // 1000)))
+            try:
+                self.command_wake.timed_wait(iox2.Duration.from_micros(max(1, timeout_ns // 1000)))
+            except iox2.ListenerWaitError:
+                # A signal (SIGINT / SIGTERM) interrupts the wait with InterruptSignal: the
+                # tick loop sees the stop request and ends the run with END_OF_RUN. Anything
+                # else ends this wait early too; the deadline comes from the clock anyway.
+                pass
 
 
 class Robot:
