@@ -10,10 +10,12 @@
 //! already is kept for the next tick. That makes the run deterministic. In **realtime** it
 //! uses whatever is newest and never waits for the recogniser.
 //!
-//! [`ControllerLoop::poll`] is the allocation-free tick body; it does not block, except
-//! in lockstep for the previous state's intent, which the plant has already received and
-//! which is on its way to this inbox (iceoryx2 delivers to its subscribers one after the
-//! other); [`run`] adds the waiting for states.
+//! The loop is a [`shm_types::serve::Tick`]: [`ControllerLoop::poll`] runs one tick (take in
+//! the newest state → build the command → send it → count), allocation-free; it does not
+//! block, except in lockstep for the previous state's intent, which the plant has already
+//! received and which is on its way to this inbox (iceoryx2 delivers to its subscribers
+//! one after the other). [`run_with`] serves it with [`shm_types::serve::serve`]: the
+//! waiting for states, the once-per-episode log lines, the time-outs.
 //!
 //! ## Faults and bad input
 //!
@@ -37,9 +39,12 @@
 //!   once on stderr (`fixture faded out at state N …`).
 //! - A plant that drives another arm (its states' `arm_id` is not the identity of this
 //!   controller's arm description, [`shm_types::arm::ArmDescription::identity`]): the
-//!   state is refused unanswered ([`Poll::WrongArm`], [`LoopCounters::wrong_arm_states`])
-//!   and [`run`] ends with an error naming both identities — no command is ever built
-//!   from another arm's joint positions.
+//!   state is refused unanswered, before the session gate sees it (a stray local publisher
+//!   of another arm cannot take the session over): counted
+//!   ([`LoopCounters::wrong_arm_states`]), said once per publisher with its pid and both
+//!   identities, and the controller keeps waiting for a plant of its arm. [`run_with`]
+//!   ends with an error naming both identities only if no plant of its arm came within the
+//!   idle time-out — no command is ever built from another arm's joint positions.
 //! - The plant gone: no state, so the controller sends nothing; [`run`] reports the stale
 //!   state once (last sequence, session, age) and keeps waiting for a plant until the
 //!   idle timeout. A restarted plant (new session) is picked up at once.
@@ -49,27 +54,18 @@
 use crate::{reason, CommandMode, Controller, ControllerInput, Intent};
 use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
-use shm_types::services::{ChannelError, ControllerPorts, LoopNode, ServiceNames};
-use shm_types::session::SessionGate;
+use shm_types::serve::{self, ClockMode, ServeError, Spin, Tick, TickCounts, TickTime};
+use shm_types::services::{ChannelError, ControllerPorts, LoopNode, PublisherId, ServiceNames};
+use shm_types::session::{Admit, Newest, SessionGate};
 use shm_types::task::MAX_TASK_STATES;
 use std::time::Duration;
 
+/// What a call of [`ControllerLoop::poll`] did (the skeleton's one poll result:
+/// `Worked` = a state answered).
+pub use shm_types::serve::Polled as Poll;
+
 /// JR3 status bits 0–5: an axis is saturated.
 const SATURATION_BITS: u32 = 0x3F;
-
-/// What a call of [`ControllerLoop::poll`] did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Poll {
-    /// No new state.
-    Idle,
-    /// Answered a state.
-    Answered,
-    /// Answered the plant's last state.
-    EndOfRun,
-    /// Refused a state, unanswered: the plant drives another arm than this controller's
-    /// (its `arm_id` differs; [`ControllerLoop::wrong_arm`] has it).
-    WrongArm,
-}
 
 /// Counters of a controller run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -178,11 +174,17 @@ pub const LOCKSTEP_INTENT_WAIT_NS: u64 = 2_000_000;
 pub struct ControllerLoop {
     controller: Controller,
     ports: ControllerPorts,
-    lockstep: bool,
+    clock: ClockMode,
+    /// Lockstep: how long to poll for the previous state's intent before blocking.
+    spin: Spin,
     usable_intent: Option<IntentMsg>,
     pending_intent: Option<IntentMsg>,
     last_intent_sequence: Option<u64>,
     gate: SessionGate,
+    /// The state being answered (taken in by the tick's poll).
+    current: Option<PlantStateMsg>,
+    /// The command being built for it.
+    out: CommandMsg,
     last_state: Option<PlantStateMsg>,
     counters: LoopCounters,
     timer: rt::DeadlineTimer,
@@ -191,7 +193,7 @@ pub struct ControllerLoop {
     /// The controller's parameters cannot work at the tick period of the plant's session.
     rate_error: Option<crate::RateError>,
     arm_id: u64,
-    wrong_arm: Option<PlantStateMsg>,
+    wrong_arm: Option<(PlantStateMsg, PublisherId)>,
 }
 
 impl ControllerLoop {
@@ -200,7 +202,7 @@ impl ControllerLoop {
         controller: Controller,
         node: &LoopNode,
         names: &ServiceNames,
-        lockstep: bool,
+        clock: ClockMode,
     ) -> Result<ControllerLoop, ChannelError> {
         let timer = rt::DeadlineTimer::new().map_err(|e| ChannelError::Iceoryx {
             what: "the controller's timer (timerfd)".into(),
@@ -213,11 +215,14 @@ impl ControllerLoop {
             wrong_arm: None,
             controller,
             ports: ControllerPorts::open(node, names)?,
-            lockstep,
+            clock,
+            spin: Spin::for_clock(clock),
             usable_intent: None,
             pending_intent: None,
             last_intent_sequence: None,
             gate: SessionGate::default(),
+            current: None,
+            out: CommandMsg::default(),
             last_state: None,
             counters: LoopCounters::default(),
             rate_error: None,
@@ -263,8 +268,8 @@ impl ControllerLoop {
         self.arm_id
     }
 
-    /// The last state refused for another arm, if any.
-    pub fn wrong_arm(&self) -> Option<&PlantStateMsg> {
+    /// The last state refused for another arm, if any, and its publisher.
+    pub fn wrong_arm(&self) -> Option<&(PlantStateMsg, PublisherId)> {
         self.wrong_arm.as_ref()
     }
 
@@ -296,61 +301,44 @@ impl ControllerLoop {
         self.last_intent_sequence = None;
     }
 
-    /// Answers the newest waiting state, if any. Non-blocking, allocation-free.
+    /// One tick ([`serve::tick`]): answers the newest waiting state, if any. Non-blocking
+    /// (but see the lockstep intent wait above), allocation-free.
     pub fn poll(&mut self) -> Result<Poll, ChannelError> {
-        let newest = self.gate.newest(&self.ports.state)?;
-        self.counters.skipped_states += newest.superseded;
-        let Some(state) = newest.state else {
-            return Ok(Poll::Idle);
-        };
-        if state.arm_id != self.arm_id {
-            // Another arm's joint positions through this arm's Jacobian would be a wrong
-            // command: none is built.
-            self.counters.wrong_arm_states += 1;
-            self.wrong_arm = Some(state);
-            return Ok(Poll::WrongArm);
+        serve::tick(self)
+    }
+
+    /// Drains the state inbox: every state of another arm is refused before the session
+    /// gate (it must not take the session over), every other one passes the gate.
+    fn newest_state(&mut self) -> Result<Newest, ChannelError> {
+        let mut newest = Newest::default();
+        while let Some((s, publisher)) = self.ports.state.receive_from()? {
+            if s.arm_id != self.arm_id {
+                // Another arm's joint positions through this arm's Jacobian would be a
+                // wrong command: none is built.
+                self.counters.wrong_arm_states += 1;
+                self.wrong_arm = Some((s, publisher));
+                continue;
+            }
+            match self.gate.admit(publisher, s.session, s.sequence) {
+                Admit::NewSession => newest.new_session = true,
+                Admit::Next => {}
+                Admit::Duplicate | Admit::OutOfOrder | Admit::StaleSession => continue,
+            }
+            if newest.state.is_some() {
+                newest.superseded += 1;
+            }
+            newest.state = Some(s);
         }
-        if newest.new_session {
-            self.reset_session();
-            // The fade ages are resolved for the session's tick period (the state carries
-            // it); a configuration that cannot work at it answers nothing.
-            self.rate_error = self.controller.set_period(state.period).err();
-        }
-        if self.rate_error.is_some() {
-            return Ok(Poll::Idle);
-        }
-        let receive_ns = rt::monotonic_ns();
+        Ok(newest)
+    }
+
+    /// Takes in the intents that arrived for `state`; in lockstep waits (briefly: polls,
+    /// then blocks on a high-resolution timer) for the previous state's intent.
+    fn take_intents(&mut self, state: &PlantStateMsg, receive_ns: u64) -> Result<(), ChannelError> {
+        let lockstep = self.clock.is_lockstep();
         loop {
             while let Some(i) = self.ports.intent.receive()? {
-                self.counters.intents += 1;
-                if i.sequence > state.sequence.saturating_add(1) {
-                    // No recogniser can be ahead of the plant: a leftover of another
-                    // session (its time would make it look fresh).
-                    self.counters.foreign_intents += 1;
-                    continue;
-                }
-                self.last_intent_sequence = Some(i.sequence);
-                if !intent_of(&i).is_valid_for(self.controller.state_count()) {
-                    // Refused here, once: never used, never reported as used.
-                    self.counters.invalid_intents += 1;
-                    continue;
-                }
-                if i.symbols == 0 {
-                    // Before the first symbol the recogniser knows nothing yet.
-                    continue;
-                }
-                if self.lockstep && i.sequence >= state.sequence {
-                    // An intent kept from an earlier tick is due now; promote it before a
-                    // newer one takes its place.
-                    if let Some(p) = self.pending_intent.take() {
-                        if p.sequence < state.sequence {
-                            self.usable_intent = Some(p);
-                        }
-                    }
-                    self.pending_intent = Some(i);
-                } else {
-                    self.usable_intent = Some(i);
-                }
+                self.take_intent(i, state.sequence, lockstep);
             }
             // Lockstep: the plant published this state only after it had the intent of the
             // previous one, but iceoryx2 delivers to its subscribers one after the other, so
@@ -360,16 +348,18 @@ impl ControllerLoop {
                 && self
                     .last_intent_sequence
                     .is_none_or(|s| s + 1 < state.sequence);
-            if !(self.lockstep && behind) {
+            if !(lockstep && behind) {
                 break;
             }
             if rt::monotonic_ns() - receive_ns > LOCKSTEP_INTENT_WAIT_NS {
                 self.counters.intent_waits_timed_out += 1;
                 break;
             }
-            self.ports
-                .intent
-                .wait_until(&self.timer, receive_ns + LOCKSTEP_INTENT_WAIT_NS)?;
+            if !self.spin.keep_polling(receive_ns) {
+                self.ports
+                    .intent
+                    .wait_until(&self.timer, receive_ns + LOCKSTEP_INTENT_WAIT_NS)?;
+            }
         }
         if let Some(p) = self.pending_intent {
             if p.sequence < state.sequence {
@@ -377,6 +367,87 @@ impl ControllerLoop {
                 self.pending_intent = None;
             }
         }
+        Ok(())
+    }
+
+    /// Judges one intent received while answering state `sequence`.
+    fn take_intent(&mut self, i: IntentMsg, sequence: u64, lockstep: bool) {
+        self.counters.intents += 1;
+        if i.sequence > sequence.saturating_add(1) {
+            // No recogniser can be ahead of the plant: a leftover of another session (its
+            // time would make it look fresh).
+            self.counters.foreign_intents += 1;
+            return;
+        }
+        self.last_intent_sequence = Some(i.sequence);
+        if !intent_of(&i).is_valid_for(self.controller.state_count()) {
+            // Refused here, once: never used, never reported as used.
+            self.counters.invalid_intents += 1;
+            return;
+        }
+        if i.symbols == 0 {
+            // Before the first symbol the recogniser knows nothing yet.
+            return;
+        }
+        if lockstep && i.sequence >= sequence {
+            // An intent kept from an earlier tick is due now; promote it before a newer one
+            // takes its place.
+            if let Some(p) = self.pending_intent.take() {
+                if p.sequence < sequence {
+                    self.usable_intent = Some(p);
+                }
+            }
+            self.pending_intent = Some(i);
+        } else {
+            self.usable_intent = Some(i);
+        }
+    }
+}
+
+impl Tick for ControllerLoop {
+    type Counters = LoopCounters;
+
+    fn process(&self) -> &'static str {
+        "controller"
+    }
+
+    fn clock(&self) -> ClockMode {
+        self.clock
+    }
+
+    /// The newest state of the plant of this arm, through the session gate; a new session
+    /// resets the controller and resolves its fade ages for the session's period.
+    fn poll_inputs(&mut self) -> Result<bool, ChannelError> {
+        let newest = self.newest_state()?;
+        self.counters.skipped_states += newest.superseded;
+        let Some(state) = newest.state else {
+            return Ok(false);
+        };
+        if newest.new_session {
+            self.reset_session();
+            // The fade ages are resolved for the session's tick period (the state carries
+            // it); a configuration that cannot work at it answers nothing.
+            self.rate_error = self.controller.set_period(state.period).err();
+        }
+        if self.rate_error.is_some() {
+            return Ok(false);
+        }
+        self.current = Some(state);
+        Ok(true)
+    }
+
+    fn budget_ns(&self) -> Option<u64> {
+        let period = self.current.as_ref().map_or(0.0, |s| s.period);
+        (!self.clock.is_lockstep()).then(|| self.budget.ns(period))
+    }
+
+    /// The intents, then the controller's tick, then the last finiteness check.
+    fn work(&mut self, time: &TickTime) -> Result<(), ChannelError> {
+        let Some(state) = self.current else {
+            return Ok(());
+        };
+        let receive_ns = time.started_ns;
+        self.take_intents(&state, receive_ns)?;
         let intent = self.usable_intent.as_ref().map(intent_of);
         let input = ControllerInput {
             sequence: state.sequence,
@@ -421,20 +492,50 @@ impl ControllerLoop {
         if msg.mode == command_mode::HALT {
             self.counters.halts_sent += 1;
         }
+        self.out = msg;
+        Ok(())
+    }
+
+    /// Sends the command; a realtime tick over the budget is counted (and the command
+    /// carries the count).
+    fn publish(&mut self, time: &TickTime) -> Result<Poll, ChannelError> {
         shm_types::inject::busy_wait();
+        let msg = &mut self.out;
         msg.send_ns = rt::monotonic_ns();
-        if !self.lockstep && msg.send_ns - receive_ns > self.budget.ns(state.period) {
+        if time.over_budget(msg.send_ns) {
             self.counters.budget_overruns += 1;
             msg.budget_overruns = self.counters.budget_overruns;
         }
-        self.ports.command.send(&msg)?;
-        self.counters.answered += 1;
-        self.last_state = Some(state);
-        Ok(if state.flags & state_flags::END_OF_RUN != 0 {
-            Poll::EndOfRun
-        } else {
-            Poll::Answered
+        self.ports.command.send(msg)?;
+        Ok(match self.current {
+            Some(s) if s.flags & state_flags::END_OF_RUN != 0 => Poll::EndOfRun,
+            _ => Poll::Worked,
         })
+    }
+
+    fn postprocess(&mut self, _time: &TickTime) {
+        self.counters.answered += 1;
+        self.last_state = self.current.take();
+    }
+
+    fn wait(&mut self) -> Result<(), ChannelError> {
+        self.ports.state.wait(Duration::from_millis(10))?;
+        Ok(())
+    }
+
+    fn counters(&self) -> LoopCounters {
+        ControllerLoop::counters(self)
+    }
+
+    fn tick_counts(&self) -> TickCounts {
+        let c = ControllerLoop::counters(self);
+        TickCounts {
+            worked: c.answered,
+            superseded: c.skipped_states,
+            lost: 0,
+            budget_overruns: c.budget_overruns,
+            deferred: 0,
+        }
     }
 }
 
@@ -455,7 +556,8 @@ fn intent_of(i: &IntentMsg) -> Intent {
 /// How [`run`] waits and reports.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunSettings {
-    /// Give up (an error) when no state came for this long.
+    /// Give up (an error) when no state came for this long; also the start-up time-out
+    /// within which a plant of this controller's arm must appear.
     pub idle_timeout: Duration,
     /// Report the plant's state as stale (once) when none came for this long.
     pub stale_after: Duration,
@@ -480,144 +582,211 @@ pub fn run(
     cl: ControllerLoop,
     idle_timeout: Duration,
     realtime_scheduling: bool,
-) -> Result<LoopCounters, String> {
+) -> Result<LoopCounters, ServeError> {
     run_with(cl, &RunSettings::new(idle_timeout, realtime_scheduling))
+}
+
+/// The controller served: the loop and what its log has said (each episode once).
+struct Served<'a> {
+    cl: ControllerLoop,
+    settings: &'a RunSettings,
+    stale: bool,
+    had_fresh_intent: bool,
+    faded: bool,
+    sessions: u64,
+    refused_session: Option<Option<u64>>,
+    rules: BrokenRules,
+    /// The publisher of another arm last said (each once).
+    wrong_arm_said: Option<PublisherId>,
 }
 
 /// Runs the controller until the plant's last state, a shutdown request (SIGINT /
 /// SIGTERM, see [`shm_types::rt::install_shutdown_handler`]), or until no state came for
 /// `settings.idle_timeout` (an error). Reports on stderr, once per episode: the plant's
 /// state gone stale (the controller then sends nothing) and back, the fixture faded out
-/// for want of a fresh intent (plain admittance) and back.
-pub fn run_with(mut cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCounters, String> {
+/// for want of a fresh intent (plain admittance) and back, a plant of another arm
+/// refused (with its pid), each broken contract rule.
+pub fn run_with(cl: ControllerLoop, settings: &RunSettings) -> Result<LoopCounters, ServeError> {
     if settings.realtime_scheduling {
         if let Some(w) = rt::try_realtime(79).warning("controller") {
             eprintln!("{w}");
         }
     }
-    let mut last = rt::monotonic_ns();
-    let mut stale = false;
-    let mut had_fresh_intent = false;
-    let mut faded = false;
-    let mut sessions = 0;
-    let mut refused_session = None;
-    let mut rules = BrokenRules::default();
-    loop {
-        if rt::shutdown_requested() {
+    let spin = cl.spin;
+    let mut served = Served {
+        cl,
+        settings,
+        stale: false,
+        had_fresh_intent: false,
+        faded: false,
+        sessions: 0,
+        refused_session: None,
+        rules: BrokenRules::default(),
+        wrong_arm_said: None,
+    };
+    serve::serve(&mut served, spin)?;
+    Ok(served.cl.counters())
+}
+
+impl Served<'_> {
+    /// A state was answered: the plant back or new, the fixture faded or back.
+    fn report_answered(&mut self) {
+        let cl = &self.cl;
+        let state = *cl.last_state().expect("answered a state");
+        let c = cl.counters();
+        if self.stale || c.sessions != self.sessions {
             eprintln!(
-                "controller: {}: shutting down",
-                rt::signal_name(rt::shutdown_signal())
+                "controller: plant state {} of session {}{}",
+                state.sequence,
+                state.session,
+                if c.sessions != self.sessions && self.sessions > 0 {
+                    " (a new session: reset); commanding again"
+                } else if self.stale {
+                    "; commanding again"
+                } else {
+                    ""
+                }
             );
-            return Ok(cl.counters());
+            if c.sessions != self.sessions {
+                // A new session starts without an intent: nothing has faded yet.
+                self.had_fresh_intent = false;
+                self.faded = false;
+            }
+            self.stale = false;
+            self.sessions = c.sessions;
         }
-        let polled = cl.poll().map_err(|e| e.to_string())?;
-        rules.check(&cl);
-        if let Some(e) = cl.rate_error() {
+        // The fixture's intent: fresh, or aged past the fade (plain admittance).
+        let intent_age = cl
+            .usable_intent()
+            .map_or(f64::INFINITY, |i| (state.time - i.time).max(0.0));
+        if intent_age < cl.controller().config().fixture.fade_end_age {
+            if self.faded {
+                eprintln!(
+                    "controller: intent fresh again at state {} (intent {}); fixture back",
+                    state.sequence,
+                    cl.usable_intent().map_or(0, |i| i.sequence)
+                );
+            }
+            self.had_fresh_intent = true;
+            self.faded = false;
+        } else if self.had_fresh_intent && !self.faded {
+            self.faded = true;
+            eprintln!(
+                "controller: no fresh intent: fixture faded out at state {} (intent {}, \
+                 {:.1} ms old); plain admittance",
+                state.sequence,
+                cl.usable_intent().map_or(u64::MAX, |i| i.sequence),
+                intent_age * 1e3
+            );
+        }
+    }
+}
+
+impl Tick for Served<'_> {
+    type Counters = LoopCounters;
+    fn process(&self) -> &'static str {
+        "controller"
+    }
+    fn clock(&self) -> ClockMode {
+        self.cl.clock
+    }
+    fn poll_inputs(&mut self) -> Result<bool, ChannelError> {
+        self.cl.poll_inputs()
+    }
+    fn budget_ns(&self) -> Option<u64> {
+        self.cl.budget_ns()
+    }
+    fn work(&mut self, time: &TickTime) -> Result<(), ChannelError> {
+        self.cl.work(time)
+    }
+    fn publish(&mut self, time: &TickTime) -> Result<Poll, ChannelError> {
+        Tick::publish(&mut self.cl, time)
+    }
+    fn postprocess(&mut self, time: &TickTime) {
+        self.cl.postprocess(time)
+    }
+    fn wait(&mut self) -> Result<(), ChannelError> {
+        Tick::wait(&mut self.cl)
+    }
+    fn counters(&self) -> LoopCounters {
+        self.cl.counters()
+    }
+    fn tick_counts(&self) -> TickCounts {
+        self.cl.tick_counts()
+    }
+
+    fn report(&mut self, polled: Poll) -> Result<(), ServeError> {
+        self.rules.check(&self.cl);
+        if let Some(e) = self.cl.rate_error() {
             // Once per session (not per state: `session()` also carries the sequence).
-            let session = cl.session().map(|(s, _)| s);
-            if refused_session != session {
-                refused_session = session;
+            let session = self.cl.session().map(|(s, _)| s);
+            if self.refused_session != Some(session) {
+                self.refused_session = Some(session);
                 eprintln!(
                     "controller: plant session {} refused, its states are not answered: {e}",
                     session.unwrap_or(0)
                 );
             }
         }
-        if polled != Poll::Idle && polled != Poll::WrongArm {
-            last = rt::monotonic_ns();
-            let state = *cl.last_state().expect("answered a state");
-            let c = cl.counters();
-            if stale || c.sessions != sessions {
+        if let Some((s, publisher)) = self.cl.wrong_arm() {
+            if self.wrong_arm_said != Some(*publisher) {
+                self.wrong_arm_said = Some(*publisher);
                 eprintln!(
-                    "controller: plant state {} of session {}{}",
-                    state.sequence,
-                    state.session,
-                    if c.sessions != sessions && sessions > 0 {
-                        " (a new session: reset); commanding again"
-                    } else if stale {
-                        "; commanding again"
-                    } else {
-                        ""
-                    }
-                );
-                if c.sessions != sessions {
-                    // A new session starts without an intent: nothing has faded yet.
-                    had_fresh_intent = false;
-                    faded = false;
-                }
-                stale = false;
-                sessions = c.sessions;
-            }
-            // The fixture's intent: fresh, or aged past the fade (plain admittance).
-            let intent_age = cl
-                .usable_intent()
-                .map_or(f64::INFINITY, |i| (state.time - i.time).max(0.0));
-            if intent_age < cl.controller().config().fixture.fade_end_age {
-                if faded {
-                    eprintln!(
-                        "controller: intent fresh again at state {} (intent {}); fixture back",
-                        state.sequence,
-                        cl.usable_intent().map_or(0, |i| i.sequence)
-                    );
-                }
-                had_fresh_intent = true;
-                faded = false;
-            } else if had_fresh_intent && !faded {
-                faded = true;
-                eprintln!(
-                    "controller: no fresh intent: fixture faded out at state {} (intent {}, \
-                     {:.1} ms old); plain admittance",
-                    state.sequence,
-                    cl.usable_intent().map_or(u64::MAX, |i| i.sequence),
-                    intent_age * 1e3
+                    "controller: plant session {} refused (publisher pid {}): {}; waiting for \
+                     a plant of this arm (counted as wrong_arm_states; said once per publisher)",
+                    s.session,
+                    publisher.pid(),
+                    wrong_arm_message(s.arm_id, self.cl.arm_id(), s.sequence)
                 );
             }
         }
-        match polled {
-            Poll::WrongArm => {
-                let s = cl.wrong_arm().expect("refused a state");
-                return Err(wrong_arm_message(s.arm_id, cl.arm_id(), s.sequence));
-            }
-            Poll::EndOfRun => return Ok(cl.counters()),
-            Poll::Answered => {}
-            Poll::Idle => {
-                let idle = rt::monotonic_ns() - last;
-                let stale_ns = shm_types::session::stale_after_ns(
-                    settings.stale_after,
-                    cl.last_state().map_or(0.0, |s| s.period),
+        if polled != Poll::Idle {
+            self.report_answered();
+        }
+        Ok(())
+    }
+
+    fn idle(&mut self, idle_ns: u64) -> Result<(), ServeError> {
+        let settings = self.settings;
+        let cl = &self.cl;
+        let stale_ns = shm_types::session::stale_after_ns(
+            settings.stale_after,
+            cl.last_state().map_or(0.0, |s| s.period),
+        );
+        if !self.stale && idle_ns > stale_ns {
+            self.stale = true;
+            if let Some(s) = cl.last_state() {
+                eprintln!(
+                    "controller: plant state stale: last state {} of session {}, {:.0} ms \
+                     ago; sending no commands, waiting for the plant (idle timeout {:?})",
+                    s.sequence,
+                    s.session,
+                    idle_ns as f64 / 1e6,
+                    settings.idle_timeout
                 );
-                if !stale && idle > stale_ns {
-                    stale = true;
-                    match cl.last_state() {
-                        Some(s) => eprintln!(
-                            "controller: plant state stale: last state {} of session {}, \
-                             {:.0} ms ago; sending no commands, waiting for the plant (idle \
-                             timeout {:?})",
-                            s.sequence,
-                            s.session,
-                            idle as f64 / 1e6,
-                            settings.idle_timeout
-                        ),
-                        None => {
-                            // Not started yet: nothing stale to report.
-                        }
-                    }
-                }
-                if idle > settings.idle_timeout.as_nanos() as u64 {
-                    return Err(format!(
-                        "no plant state for {:?} (answered {}){}",
-                        settings.idle_timeout,
-                        cl.counters().answered,
-                        cl.rate_error().map_or(String::new(), |e| format!(
-                            "; the plant's session was refused: {e}"
-                        ))
-                    ));
-                }
-                cl.ports()
-                    .state
-                    .wait(Duration::from_millis(10))
-                    .map_err(|e| e.to_string())?;
             }
+        }
+        if idle_ns <= settings.idle_timeout.as_nanos() as u64 {
+            return Ok(());
+        }
+        let c = cl.counters();
+        match cl.wrong_arm() {
+            Some((s, publisher)) if c.answered == 0 => Err(ServeError::Refused(format!(
+                "no plant of this arm within {:?}, only refused ones (last: publisher pid {}): {}",
+                settings.idle_timeout,
+                publisher.pid(),
+                wrong_arm_message(s.arm_id, cl.arm_id(), s.sequence)
+            ))),
+            _ => Err(ServeError::NoInput {
+                timeout: settings.idle_timeout,
+                detail: format!(
+                    " (answered {}){}",
+                    c.answered,
+                    cl.rate_error().map_or(String::new(), |e| format!(
+                        "; the plant's session was refused: {e}"
+                    ))
+                ),
+            }),
         }
     }
 }

@@ -16,6 +16,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use shm_types::arm::ArmDescription;
 use shm_types::messages::{command_mode, CommandMsg, IntentMsg, PlantStateMsg};
+use shm_types::serve::ClockMode;
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use shm_types::task::TaskDescription;
 use std::cell::RefCell;
@@ -122,7 +123,7 @@ fn bad_states_and_intents_are_dropped_or_halted_and_counted_never_a_nan_command(
         &task,
     )
     .unwrap();
-    let cl = RefCell::new(ControllerLoop::new(ctl, &node, &names, false).unwrap());
+    let cl = RefCell::new(ControllerLoop::new(ctl, &node, &names, ClockMode::Realtime).unwrap());
     let state_out: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
     let intent_out: Outbox<IntentMsg> = Outbox::open(&node, &names.intent).unwrap();
     let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
@@ -258,7 +259,7 @@ fn bad_states_and_intents_are_dropped_or_halted_and_counted_never_a_nan_command(
                 }
                 if accepted {
                     exp.answered += 1;
-                    prop_assert_eq!(polled, Poll::Answered, "{:?} {:?}", order, content);
+                    prop_assert_eq!(polled, Poll::Worked, "{:?} {:?}", order, content);
                     prop_assert_eq!(answers.len(), 1);
                     let c = answers[0];
                     prop_assert_eq!(c.sequence, seq);

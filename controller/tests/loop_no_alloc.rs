@@ -12,10 +12,11 @@ use controller::process::{ControllerLoop, Poll};
 use controller::{AssistMode, Controller, ControllerConfig};
 use plant_sim::plant::PlantConfig;
 use plant_sim::process::{start_at, PlantLoop};
-use recognizer::process::{RecognizerLoop, Schedule};
+use recognizer::process::RecognizerLoop;
 use shm_types::alloc_counter::{count_allocations, CountingAllocator};
 use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg};
+use shm_types::serve::ClockMode;
 use shm_types::services::{node, unique_run_prefix, Inbox, ServiceNames};
 use shm_types::task::TaskDescription;
 
@@ -60,8 +61,8 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
         &task,
     )
     .unwrap();
-    let mut ctl = ControllerLoop::new(ctl, &node, &names, true).unwrap();
-    let mut rec = RecognizerLoop::new(&model, &node, &names, Schedule::OnState).unwrap();
+    let mut ctl = ControllerLoop::new(ctl, &node, &names, ClockMode::Lockstep).unwrap();
+    let mut rec = RecognizerLoop::new(&model, &node, &names, ClockMode::Lockstep).unwrap();
 
     let mut counted = [0u64; 4];
     for n in 0..ticks {
@@ -69,7 +70,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
         let (r, a_pub) = allocations(|| plant.publish(0));
         r.unwrap();
         let (r, a_ctl) = allocations(|| ctl.poll());
-        assert_eq!(r.unwrap(), Poll::Answered, "tick {n}");
+        assert_eq!(r.unwrap(), Poll::Worked, "tick {n}");
         let (r, a_rec) = allocations(|| rec.poll());
         r.unwrap();
         let (r, a_col) = allocations(|| {
@@ -110,7 +111,10 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     assert!(moved > 0.01, "the tool moved {moved} m");
     assert!(records.iter().any(|r| r.intent_state >= 0));
     assert_eq!(ctl.counters().answered, ticks);
-    assert_eq!(rec.counts(), (ticks, 0));
+    assert_eq!(
+        (rec.counters().processed, rec.counters().overruns),
+        (ticks, 0)
+    );
 
     // What iceoryx2 allocates when a publisher meets a new subscriber (its connection is
     // set up on the next send): a monitor subscribes to `command` and `intent`, one tick.
@@ -118,7 +122,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
         let (r, a_pub) = allocations(|| plant.publish(0));
         r.unwrap();
         let (r, a_ctl) = allocations(|| ctl.poll());
-        assert_eq!(r.unwrap(), Poll::Answered);
+        assert_eq!(r.unwrap(), Poll::Worked);
         let (r, a_rec) = allocations(|| rec.poll());
         r.unwrap();
         let (r, a_col) = allocations(|| {
@@ -161,7 +165,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     }
     assert_eq!(counted, [1999, 1999, 1999, 0], "after the session change");
     assert_eq!(ctl.counters().sessions, 2);
-    assert_eq!(rec.stats().sessions, 2);
+    assert_eq!(rec.counters().sessions, 2);
     assert_eq!(ctl.counters().out_of_order + ctl.counters().duplicates, 0);
 
     // The controller's session reset alone, after it has run.

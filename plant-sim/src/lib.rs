@@ -18,6 +18,7 @@
 //!   sphere of the 3D task; clearance, contacts, contact force.
 //! - [`process`]: the plant process of the closed loop (`plant-sim run`): the loop's clock
 //!   over iceoryx2 channels, lockstep or realtime, with per-tick records.
+//! - [`records`]: the per-tick record and the run's counters (plain data).
 //! - [`recording`]: `--record FILE.mcap`, the run in MCAP (teleop-record) off the tick path.
 //! - [`replay`]: `plant-sim replay`, a recording played back as the plant.
 //! - [`plant`]: the tick — [`plant::Plant::step`] takes a [`plant::JointCommand`] and returns
@@ -67,6 +68,7 @@ pub mod operator;
 pub mod plant;
 pub mod process;
 pub mod recording;
+pub mod records;
 pub mod replay;
 pub mod scene;
 pub mod synthetic;

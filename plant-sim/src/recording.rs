@@ -6,9 +6,25 @@
 //! lossless (the tick waits when the channel is full); in real time a full channel drops
 //! the entry, and the drops are counted and reported at the end.
 
-use crate::process::{Clock, RunError};
+use shm_types::serve::ClockMode;
 use std::path::PathBuf;
 use teleop_record::{BackgroundRecorder, Overflow, RecordingInfo, TickTap};
+
+/// Why the recording could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The recording's folder could not be created.
+    #[error("cannot write {path}: {source}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Writing the MCAP file failed.
+    #[error(transparent)]
+    Write(#[from] teleop_record::WriteError),
+}
 
 /// Where and what to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,21 +45,21 @@ pub fn capacity(rate_hz: f64) -> usize {
 /// Starts the writer thread and returns the tick's tap.
 pub fn start(
     to: &RecordTo,
-    clock: Clock,
+    clock: ClockMode,
     rate_hz: f64,
     task_json: Option<String>,
-) -> Result<TickTap, RunError> {
+) -> Result<TickTap, RecordError> {
     let mut info = RecordingInfo::new(&to.tool, clock.name(), rate_hz, &to.task_name);
     info.task_json = task_json;
     if let Some(dir) = to.path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| RunError::Write {
+        std::fs::create_dir_all(dir).map_err(|source| RecordError::Folder {
             path: dir.display().to_string(),
             source,
         })?;
     }
     let overflow = match clock {
-        Clock::Lockstep => Overflow::Block,
-        Clock::Realtime => Overflow::Drop,
+        ClockMode::Lockstep => Overflow::Block,
+        ClockMode::Realtime => Overflow::Drop,
     };
     let recorder = BackgroundRecorder::spawn(&to.path, &info, capacity(rate_hz), overflow)?;
     Ok(TickTap::new(recorder))
@@ -53,7 +69,7 @@ pub fn start(
 pub fn finish(
     tap: TickTap,
     to: Option<&RecordTo>,
-) -> Result<teleop_record::RecorderStats, RunError> {
+) -> Result<teleop_record::RecorderStats, RecordError> {
     let stats = tap.finish()?;
     let w = stats.written;
     let file = to.map_or_else(String::new, |t| t.path.display().to_string());

@@ -16,7 +16,7 @@
 //! with `mlockall`: ≈ 200 B per tick, so `--duration 1e6` asked for 200 GB and aborted,
 //! and a restart took 43 / 209 / 562 ms for 60 / 1500 / 6000 s runs.
 
-use crate::process::{phase_name, TickRecord};
+use crate::records::{phase_name, TickRecord};
 use crossbeam_channel::{bounded, Sender, TrySendError};
 use shm_types::task::MAX_TASK_STATES;
 use std::io::Write;
@@ -66,13 +66,24 @@ impl RecordWindow {
         }
     }
 
-    /// The record of state `sequence`, if still in the window (newest first).
+    /// The record of state `sequence`, if still in the window. The plant pushes one record
+    /// per tick with consecutive sequence numbers, so the record is found by its distance
+    /// from the oldest (no search on the tick path); a slot that holds another sequence
+    /// (not the plant's order) finds nothing.
     pub fn find_mut(&mut self, sequence: u64) -> Option<&mut TickRecord> {
-        let found = (0..self.len)
-            .rev()
-            .map(|i| (self.start + i) % WINDOW)
-            .find(|&i| self.ring[i].sequence == sequence)?;
-        Some(&mut self.ring[found])
+        if self.len == 0 {
+            return None;
+        }
+        let k = sequence.checked_sub(self.ring[self.start].sequence)? as usize;
+        if k >= self.len {
+            return None;
+        }
+        let i = (self.start + k) % WINDOW;
+        if self.ring[i].sequence == sequence {
+            Some(&mut self.ring[i])
+        } else {
+            None
+        }
     }
 
     /// Takes the oldest record out. Allocation-free.

@@ -117,8 +117,8 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let node = shm_types::services::node("recognizer").map_err(|e| e.to_string())?;
     let schedule = match a.clock {
-        ClockArg::Lockstep => process::Schedule::OnState,
-        ClockArg::Realtime => process::Schedule::MidTick,
+        ClockArg::Lockstep => shm_types::serve::ClockMode::Lockstep,
+        ClockArg::Realtime => shm_types::serve::ClockMode::Realtime,
     };
     let mut rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
     rl.set_budget(budget);
@@ -127,7 +127,8 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
         std::time::Duration::from_secs_f64(a.idle_timeout),
         std::time::Duration::from_secs_f64(a.stale_after),
         !a.no_rt,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     eprintln!(
         "recognizer: {} states processed, {} superseded, {} lost to the buffer's overflow, {} \
          rejected (tool position); budget {}: {} ticks over, {} intents late, {} ticks \

@@ -1,8 +1,8 @@
 //! The recogniser process of the closed loop (`recognizer run`).
 //!
 //! It reads each plant state, feeds the tool position to the [`OnlineLhmm`] and
-//! publishes the estimate as an [`IntentMsg`] for that state. When it reads is its
-//! [`Schedule`]: in lockstep it wakes on each state (the plant waits for the intent); in
+//! publishes the estimate as an [`IntentMsg`] for that state. When it reads follows the
+//! loop's [`ClockMode`]: in lockstep it wakes on each state (the plant waits for the intent); in
 //! realtime it reads each state half a period after it was due, when the controller has
 //! long answered it, so that on a machine with few cores the two never compete between a
 //! state and its command (the intent is for the next tick's command anyway: the
@@ -11,8 +11,10 @@
 //! counts the others as *overruns*; the controller meanwhile keeps using the newest intent
 //! it has, which ages.
 //!
-//! [`RecognizerLoop::poll`] is the non-blocking, allocation-free tick body; [`run`] adds the
-//! waiting.
+//! The loop is a [`shm_types::serve::Tick`]: [`RecognizerLoop::poll`] runs one tick (take
+//! in the newest state → update the LHMM within the budget → publish the intent → the
+//! warm-up if the budget has room), non-blocking and allocation-free; [`run_with`] serves it
+//! with [`shm_types::serve::serve`] (the waiting, the log lines, the time-outs).
 //!
 //! ## Faults and bad input
 //!
@@ -32,6 +34,7 @@ use crate::lhmm::{Lhmm, OnlineLhmm, WarmUp};
 use shm_types::budget::Budget;
 use shm_types::messages::{state_flags, IntentMsg, PlantStateMsg};
 use shm_types::rt;
+use shm_types::serve::{self, ClockMode, ServeError, Spin, Tick, TickCounts, TickTime};
 use shm_types::services::{ChannelError, LoopNode, RecognizerPorts, ServiceNames};
 use shm_types::session::SessionGate;
 use shm_types::task::{MAX_GESTEMES, MAX_TASK_STATES};
@@ -48,28 +51,9 @@ pub enum ProcessError {
     Channel(#[from] ChannelError),
 }
 
-/// What a call of [`RecognizerLoop::poll`] did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Poll {
-    /// No new state.
-    Idle,
-    /// Processed a state and published its intent.
-    Published,
-    /// Processed the plant's last state.
-    EndOfRun,
-}
-
-/// When the recogniser reads the plant's states.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Schedule {
-    /// Woken by the plant after each state (lockstep: the plant steps only once it has the
-    /// intent, so every microsecond of waiting is the run's).
-    OnState,
-    /// Not woken: reads each state half a period after it was due (the last state's
-    /// `publish_ns` plus 1.5 periods), then every eighth of a period while the plant is
-    /// late. Off the state → command path (realtime).
-    MidTick,
-}
+/// What a call of [`RecognizerLoop::poll`] did (the skeleton's one poll result:
+/// `Worked` = an intent published).
+pub use shm_types::serve::Polled as Poll;
 
 /// A tool position farther than this from the base (any coordinate, m) is refused as
 /// implausible: no arm reaches it, and such values would only feed the front-end overflow.
@@ -131,6 +115,14 @@ pub struct RecognizerLoop {
     warm_up_ns: u64,
     /// The newest state fully taken in, and its time.
     evidence: Option<(u64, f64)>,
+    /// The state being worked (taken in by the tick's poll), and whether it started a
+    /// session, and how many states it superseded.
+    current: Option<(PlantStateMsg, bool, u64)>,
+    /// The tick's state had a plausible tool position (fed to the LHMM).
+    plausible: bool,
+    /// The tick's estimate was finite.
+    finite: bool,
+    clock: ClockMode,
 }
 
 impl RecognizerLoop {
@@ -139,7 +131,7 @@ impl RecognizerLoop {
         model: &Lhmm,
         node: &LoopNode,
         names: &ServiceNames,
-        schedule: Schedule,
+        clock: ClockMode,
     ) -> Result<RecognizerLoop, ProcessError> {
         let k = model.bank.len();
         let s = model.task.as_ref().map_or(0, |t| t.hmm.start().len());
@@ -167,7 +159,7 @@ impl RecognizerLoop {
             ..IntentMsg::default()
         };
         let mut engine = OnlineLhmm::new(model);
-        let realtime = schedule == Schedule::MidTick;
+        let realtime = !clock.is_lockstep();
         // Realtime: a CUSUM restart's replay is spread over the ticks' budgets.
         engine.set_deferred_replay(realtime);
         let e = engine.estimate();
@@ -176,9 +168,11 @@ impl RecognizerLoop {
         Ok(RecognizerLoop {
             warm_up: WarmUp::new(model),
             engine,
-            ports: match schedule {
-                Schedule::OnState => RecognizerPorts::open(node, names)?,
-                Schedule::MidTick => RecognizerPorts::open_unwoken(node, names)?,
+            // Realtime: not woken by the plant (reads on a timer of its own, off the
+            // state → command path).
+            ports: match clock {
+                ClockMode::Lockstep => RecognizerPorts::open(node, names)?,
+                ClockMode::Realtime => RecognizerPorts::open_unwoken(node, names)?,
             },
             message,
             initial: message,
@@ -190,6 +184,10 @@ impl RecognizerLoop {
             previous_work_ns: 0,
             warm_up_ns: 0,
             evidence: None,
+            current: None,
+            plausible: false,
+            finite: true,
+            clock,
         })
     }
 
@@ -199,7 +197,7 @@ impl RecognizerLoop {
     }
 
     /// Everything counted so far.
-    pub fn stats(&self) -> RecognizerCounts {
+    pub fn counters(&self) -> RecognizerCounts {
         let g = self.gate.counts();
         RecognizerCounts {
             duplicates: g.duplicates,
@@ -229,7 +227,7 @@ impl RecognizerLoop {
     }
 
     /// Waits for the next state: on the plant's wake-up (at most 10 ms), or, without
-    /// wake-ups ([`Schedule::MidTick`]), until half a period after the next state is due
+    /// wake-ups ([`ClockMode::Realtime`]), until half a period after the next state is due
     /// (an eighth of a period once that has passed: the plant is late; 1 ms before the
     /// first state). The sleep is bounded by two periods from now whatever `publish_ns`
     /// says (a driver that leaves it 0, or a clock of its own).
@@ -265,56 +263,24 @@ impl RecognizerLoop {
         }
     }
 
-    /// States processed, and states skipped as overruns.
-    pub fn counts(&self) -> (u64, u64) {
-        (self.counts.processed, self.counts.overruns)
+    /// One tick ([`serve::tick`]): processes the newest waiting state, if any.
+    /// Non-blocking, allocation-free.
+    pub fn poll(&mut self) -> Result<Poll, ChannelError> {
+        serve::tick(self)
     }
 
-    /// Processes the newest waiting state, if any. Non-blocking, allocation-free.
-    pub fn poll(&mut self) -> Result<Poll, ChannelError> {
-        let newest = self.gate.newest(&self.ports.state)?;
-        self.counts.overruns += newest.superseded;
-        let Some(state) = newest.state else {
-            return Ok(Poll::Idle);
-        };
-        let started = rt::monotonic_ns();
-        if newest.new_session {
-            self.reset_stream();
-        } else if let Some(last) = &self.last_state {
-            // Every state between the last processed and this one was either read and
-            // superseded, or never read: lost to the buffer's overflow.
-            let gap = state.sequence.saturating_sub(last.sequence + 1);
-            self.counts.lost_states += gap.saturating_sub(newest.superseded);
-        }
-        let budget_end = if self.realtime {
-            started + self.budget.ns(state.period)
-        } else {
-            u64::MAX
-        };
-        // Deferred work of earlier ticks first, within the budget, one symbol at a time.
-        self.continue_deferred(budget_end);
-        let plausible = state
-            .tool_position
-            .iter()
-            .all(|v| v.is_finite() && v.abs() <= MAX_TOOL_POSITION_M);
-        let forced_before = self.engine.bank().forced_replays();
-        if plausible {
-            self.engine.push_sample(&state.tool_position);
-        } else {
-            self.counts.rejected_states += 1;
-        }
-        self.counts.forced_replays += self.engine.bank().forced_replays() - forced_before;
-        // A replay this sample started: as much of it as fits.
-        self.continue_deferred(budget_end);
+    /// The new estimate into the message (a rejected state or a non-finite estimate keeps
+    /// the previous one, or the prior).
+    fn take_estimate(&mut self) {
         let e = self.engine.estimate();
-        let finite = e.confidence.is_finite()
+        self.finite = e.confidence.is_finite()
             && e.state_probs.iter().all(|p| p.is_finite())
             && e.gesteme_probs.iter().all(|p| p.is_finite());
-        if !finite {
+        if !self.finite {
             // Never a NaN on the channel: start the stream over and publish the prior.
             self.counts.nonfinite_estimates += 1;
             self.reset_stream();
-        } else if plausible {
+        } else if self.plausible {
             let m = &mut self.message;
             if e.symbols > m.symbols && e.confidence > 0.0 {
                 // A new symbol: its c_t joins the running log-likelihood.
@@ -331,12 +297,72 @@ impl RecognizerLoop {
             m.most_probable = e.state.unwrap_or(0) as u32;
             m.cusum_alarm = e.alarm as u32;
         }
+    }
+}
+
+impl Tick for RecognizerLoop {
+    type Counters = RecognizerCounts;
+
+    fn process(&self) -> &'static str {
+        "recognizer"
+    }
+
+    fn clock(&self) -> ClockMode {
+        self.clock
+    }
+
+    /// The newest state through the session gate; the states it superseded are overruns.
+    fn poll_inputs(&mut self) -> Result<bool, ChannelError> {
+        let newest = self.gate.newest(&self.ports.state)?;
+        self.counts.overruns += newest.superseded;
+        self.current = newest
+            .state
+            .map(|s| (s, newest.new_session, newest.superseded));
+        Ok(self.current.is_some())
+    }
+
+    fn budget_ns(&self) -> Option<u64> {
+        let period = self.current.as_ref().map_or(0.0, |(s, _, _)| s.period);
+        self.realtime.then(|| self.budget.ns(period))
+    }
+
+    /// Deferred replay work first, then the sample, then as much of a replay it started
+    /// as fits, then the estimate and the evidence it rests on.
+    fn work(&mut self, time: &TickTime) -> Result<(), ChannelError> {
+        let Some((state, new_session, superseded)) = self.current else {
+            return Ok(());
+        };
+        if new_session {
+            self.reset_stream();
+        } else if let Some(last) = &self.last_state {
+            // Every state between the last processed and this one was either read and
+            // superseded, or never read: lost to the buffer's overflow.
+            let gap = state.sequence.saturating_sub(last.sequence + 1);
+            self.counts.lost_states += gap.saturating_sub(superseded);
+        }
+        let budget_end = time.budget_end_ns;
+        // Deferred work of earlier ticks first, within the budget, one symbol at a time.
+        self.continue_deferred(budget_end);
+        self.plausible = state
+            .tool_position
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_TOOL_POSITION_M);
+        let forced_before = self.engine.bank().forced_replays();
+        if self.plausible {
+            self.engine.push_sample(&state.tool_position);
+        } else {
+            self.counts.rejected_states += 1;
+        }
+        self.counts.forced_replays += self.engine.bank().forced_replays() - forced_before;
+        // A replay this sample started: as much of it as fits.
+        self.continue_deferred(budget_end);
+        self.take_estimate();
         let m = &mut self.message;
         m.sequence = state.sequence;
         m.time = state.time;
         m.superseded_states = self.counts.overruns;
         let deferred = self.engine.deferred_symbols();
-        if deferred == 0 && plausible && finite {
+        if deferred == 0 && self.plausible && self.finite {
             self.evidence = Some((state.sequence, state.time));
         } else if deferred > 0 {
             self.counts.deferred_ticks += 1;
@@ -349,22 +375,36 @@ impl RecognizerLoop {
         } else {
             0.0
         };
+        Ok(())
+    }
+
+    /// Sends the intent: whether it met the budget, what the tick cost so far, and what
+    /// the previous tick cost in all.
+    fn publish(&mut self, time: &TickTime) -> Result<Poll, ChannelError> {
+        let m = &mut self.message;
         m.previous_work_ns = self.previous_work_ns;
         shm_types::inject::busy_wait();
         let now = rt::monotonic_ns();
-        m.deadline_met = (now <= budget_end) as u32;
+        m.deadline_met = (!time.over_budget(now)) as u32;
         if m.deadline_met == 0 {
             self.counts.deadline_misses += 1;
         }
-        m.compute_ns = now - started;
+        m.compute_ns = now - time.started_ns;
         m.send_ns = now;
         m.budget_overruns = self.counts.budget_overruns;
         m.lost_states = self.counts.lost_states;
         self.ports.intent.send(m)?;
-        // The intent is out: now the warm-up, inside the tick's accounting, when the budget
-        // has room for it (it only keeps the next symbol step fast).
+        Ok(match self.current {
+            Some((s, _, _)) if s.flags & state_flags::END_OF_RUN != 0 => Poll::EndOfRun,
+            _ => Poll::Worked,
+        })
+    }
+
+    /// The intent is out: now the warm-up, inside the tick's accounting, when the budget
+    /// has room for it (it only keeps the next symbol step fast).
+    fn postprocess(&mut self, time: &TickTime) {
         let now = rt::monotonic_ns();
-        if now.saturating_add(self.warm_up_ns) <= budget_end {
+        if now.saturating_add(self.warm_up_ns) <= time.budget_end_ns {
             self.warm_up.run(&self.engine);
             let after = rt::monotonic_ns();
             self.warm_up_ns = after - now;
@@ -372,34 +412,56 @@ impl RecognizerLoop {
             self.counts.warmups_skipped += 1;
         }
         let end = rt::monotonic_ns();
-        self.previous_work_ns = end - started;
-        if end > budget_end {
+        self.previous_work_ns = end - time.started_ns;
+        if time.over_budget(end) {
             self.counts.budget_overruns += 1;
         }
         self.counts.processed += 1;
-        self.last_state = Some(state);
-        Ok(if state.flags & state_flags::END_OF_RUN != 0 {
-            Poll::EndOfRun
-        } else {
-            Poll::Published
-        })
+        self.last_state = self.current.take().map(|(s, _, _)| s);
+    }
+
+    fn wait(&mut self) -> Result<(), ChannelError> {
+        self.wait_for_state()
+    }
+
+    fn counters(&self) -> RecognizerCounts {
+        RecognizerLoop::counters(self)
+    }
+
+    fn tick_counts(&self) -> TickCounts {
+        let c = RecognizerLoop::counters(self);
+        TickCounts {
+            worked: c.processed,
+            superseded: c.overruns,
+            lost: c.lost_states,
+            budget_overruns: c.budget_overruns,
+            deferred: c.deferred_ticks,
+        }
     }
 }
 
 /// Runs until the plant's last state, or until no state came for `idle_timeout` (an
-/// error). Returns (processed, overruns).
+/// error).
 pub fn run(
     rl: RecognizerLoop,
     idle_timeout: Duration,
     realtime_scheduling: bool,
-) -> Result<(u64, u64), String> {
-    let c = run_with(
+) -> Result<RecognizerCounts, ServeError> {
+    run_with(
         rl,
         idle_timeout,
         Duration::from_millis(50),
         realtime_scheduling,
-    )?;
-    Ok((c.processed, c.overruns))
+    )
+}
+
+/// The recogniser served: the loop and what its log has said.
+struct Served {
+    rl: RecognizerLoop,
+    idle_timeout: Duration,
+    stale_after: Duration,
+    stale: bool,
+    sessions: u64,
 }
 
 /// Runs until the plant's last state, a shutdown request (SIGINT / SIGTERM, see
@@ -407,11 +469,11 @@ pub fn run(
 /// (an error). Reports the plant's state stale (once, after `stale_after` without one) and
 /// back on stderr.
 pub fn run_with(
-    mut rl: RecognizerLoop,
+    rl: RecognizerLoop,
     idle_timeout: Duration,
     stale_after: Duration,
     realtime_scheduling: bool,
-) -> Result<RecognizerCounts, String> {
+) -> Result<RecognizerCounts, ServeError> {
     if realtime_scheduling {
         if let Some(w) = rt::try_realtime(78).warning("recognizer") {
             eprintln!("{w}");
@@ -425,64 +487,98 @@ pub fn run_with(
             );
         }
     }
-    let mut last = rt::monotonic_ns();
-    let mut stale = false;
-    let mut sessions = 0;
-    loop {
-        if rt::shutdown_requested() {
-            eprintln!(
-                "recognizer: {}: shutting down",
-                rt::signal_name(rt::shutdown_signal())
-            );
-            return Ok(rl.stats());
+    let spin = Spin::for_clock(rl.clock);
+    let mut served = Served {
+        rl,
+        idle_timeout,
+        stale_after,
+        stale: false,
+        sessions: 0,
+    };
+    serve::serve(&mut served, spin)?;
+    Ok(served.rl.counters())
+}
+
+impl Tick for Served {
+    type Counters = RecognizerCounts;
+    fn process(&self) -> &'static str {
+        "recognizer"
+    }
+    fn clock(&self) -> ClockMode {
+        self.rl.clock
+    }
+    fn poll_inputs(&mut self) -> Result<bool, ChannelError> {
+        self.rl.poll_inputs()
+    }
+    fn budget_ns(&self) -> Option<u64> {
+        self.rl.budget_ns()
+    }
+    fn work(&mut self, time: &TickTime) -> Result<(), ChannelError> {
+        self.rl.work(time)
+    }
+    fn publish(&mut self, time: &TickTime) -> Result<Poll, ChannelError> {
+        self.rl.publish(time)
+    }
+    fn postprocess(&mut self, time: &TickTime) {
+        self.rl.postprocess(time)
+    }
+    fn wait(&mut self) -> Result<(), ChannelError> {
+        self.rl.wait_for_state()
+    }
+    fn counters(&self) -> RecognizerCounts {
+        self.rl.counters()
+    }
+    fn tick_counts(&self) -> TickCounts {
+        self.rl.tick_counts()
+    }
+
+    fn report(&mut self, polled: Poll) -> Result<(), ServeError> {
+        if polled == Poll::Idle {
+            return Ok(());
         }
-        let polled = rl.poll().map_err(|e| e.to_string())?;
-        if polled != Poll::Idle {
-            last = rt::monotonic_ns();
-            let c = rl.stats();
-            if stale || c.sessions != sessions {
-                let s = rl.last_state().expect("processed a state");
+        let c = self.rl.counters();
+        if self.stale || c.sessions != self.sessions {
+            let s = self.rl.last_state().expect("processed a state");
+            eprintln!(
+                "recognizer: plant state {} of session {}{}",
+                s.sequence,
+                s.session,
+                if c.sessions != self.sessions && self.sessions > 0 {
+                    " (a new session: LHMM reset)"
+                } else {
+                    ""
+                }
+            );
+            self.stale = false;
+            self.sessions = c.sessions;
+        }
+        Ok(())
+    }
+
+    fn idle(&mut self, idle_ns: u64) -> Result<(), ServeError> {
+        let stale_ns = shm_types::session::stale_after_ns(
+            self.stale_after,
+            self.rl.last_state().map_or(0.0, |s| s.period),
+        );
+        if !self.stale && idle_ns > stale_ns {
+            if let Some(s) = self.rl.last_state() {
+                self.stale = true;
                 eprintln!(
-                    "recognizer: plant state {} of session {}{}",
+                    "recognizer: plant state stale: last state {} of session {}, {:.0} ms \
+                     ago; waiting for the plant (idle timeout {:?})",
                     s.sequence,
                     s.session,
-                    if c.sessions != sessions && sessions > 0 {
-                        " (a new session: LHMM reset)"
-                    } else {
-                        ""
-                    }
+                    idle_ns as f64 / 1e6,
+                    self.idle_timeout
                 );
-                stale = false;
-                sessions = c.sessions;
             }
         }
-        match polled {
-            Poll::EndOfRun => return Ok(rl.stats()),
-            Poll::Published => {}
-            Poll::Idle => {
-                let idle = rt::monotonic_ns() - last;
-                let stale_ns = shm_types::session::stale_after_ns(
-                    stale_after,
-                    rl.last_state().map_or(0.0, |s| s.period),
-                );
-                if !stale && idle > stale_ns {
-                    if let Some(s) = rl.last_state() {
-                        stale = true;
-                        eprintln!(
-                            "recognizer: plant state stale: last state {} of session {}, \
-                             {:.0} ms ago; waiting for the plant (idle timeout {:?})",
-                            s.sequence,
-                            s.session,
-                            idle as f64 / 1e6,
-                            idle_timeout
-                        );
-                    }
-                }
-                if idle > idle_timeout.as_nanos() as u64 {
-                    return Err(format!("no plant state for {idle_timeout:?}"));
-                }
-                rl.wait_for_state().map_err(|e| e.to_string())?;
-            }
+        if idle_ns > self.idle_timeout.as_nanos() as u64 {
+            return Err(ServeError::NoInput {
+                timeout: self.idle_timeout,
+                detail: String::new(),
+            });
         }
+        Ok(())
     }
 }

@@ -15,8 +15,9 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::pipeline::{self, TrainConfig};
-use recognizer::process::{Poll, RecognizerLoop, Schedule, MAX_TOOL_POSITION_M};
+use recognizer::process::{Poll, RecognizerLoop, MAX_TOOL_POSITION_M};
 use shm_types::messages::{IntentMsg, PlantStateMsg};
+use shm_types::serve::ClockMode;
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use shm_types::task::TaskDescription;
 use std::cell::RefCell;
@@ -92,7 +93,7 @@ fn bad_states_are_dropped_or_refused_and_counted_never_a_nan_probability() {
 
     let names = ServiceNames::new(&unique_run_prefix("recbad")).unwrap();
     let node = node("recognizer-bad-input").unwrap();
-    let rl = RefCell::new(RecognizerLoop::new(&model, &node, &names, Schedule::OnState).unwrap());
+    let rl = RefCell::new(RecognizerLoop::new(&model, &node, &names, ClockMode::Lockstep).unwrap());
     let state_out: Outbox<PlantStateMsg> = Outbox::open(&node, &names.state).unwrap();
     let intents: Inbox<IntentMsg> = Inbox::open(&node, &names.intent).unwrap();
     let session = RefCell::new(1_000u64);
@@ -173,7 +174,7 @@ fn bad_states_are_dropped_or_refused_and_counted_never_a_nan_probability() {
                         .all(|p| (0.0..=1.0 + 1e-9).contains(p)));
                 }
                 if accepted {
-                    prop_assert_eq!(polled, Poll::Published, "{:?} {:?}", order, tool);
+                    prop_assert_eq!(polled, Poll::Worked, "{:?} {:?}", order, tool);
                     prop_assert_eq!(got.len(), 1);
                     prop_assert_eq!(got[0].sequence, seq);
                     if matches!(order, Order::NewerSession) {
@@ -187,7 +188,7 @@ fn bad_states_are_dropped_or_refused_and_counted_never_a_nan_probability() {
                     prop_assert!(got.is_empty());
                 }
             }
-            let c = rl.stats();
+            let c = rl.counters();
             prop_assert_eq!(
                 (
                     c.duplicates,
@@ -203,7 +204,7 @@ fn bad_states_are_dropped_or_refused_and_counted_never_a_nan_probability() {
             Ok(())
         })
         .unwrap();
-    let c = rl.borrow().stats();
+    let c = rl.borrow().counters();
     let (dup, ooo, stale, sessions, rejected, processed) = (
         c.duplicates,
         c.out_of_order,

@@ -23,6 +23,9 @@
 //! - [`rt`]: one monotonic clock for all processes, absolute sleeps, `mlockall` and
 //!   `SCHED_FIFO`, precise timers, `SCHED_IDLE` for background work, CPU pinning, the
 //!   SIGINT / SIGTERM shutdown flag.
+//! - [`serve`]: the one process skeleton of the three processes — the [`serve::Tick`]
+//!   trait (poll → work → publish → postprocess, with the budget), [`serve::serve`] with its
+//!   typed [`serve::ServeError`], the one clock type [`serve::ClockMode`], the lockstep spin.
 //! - [`session`]: the rule by which a reader of the state channel accepts, drops or
 //!   restarts on a state (plant sessions, duplicate and out-of-order sequence numbers).
 //!
@@ -38,6 +41,7 @@ pub mod kinematics;
 pub mod layout;
 pub mod messages;
 pub mod rt;
+pub mod serve;
 pub mod services;
 pub mod session;
 pub mod task;

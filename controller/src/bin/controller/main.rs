@@ -200,15 +200,18 @@ fn run(a: &RunArgs) -> Result<(), String> {
     let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
     let ctl = Controller::new(config, arm, &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
-    let mut cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
-        .map_err(|e| e.to_string())?;
+    let clock = match a.clock {
+        ClockArg::Lockstep => shm_types::serve::ClockMode::Lockstep,
+        ClockArg::Realtime => shm_types::serve::ClockMode::Realtime,
+    };
+    let mut cl = ControllerLoop::new(ctl, &node, &names, clock).map_err(|e| e.to_string())?;
     cl.set_budget(budget);
     let settings = process::RunSettings {
         idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout),
         stale_after: std::time::Duration::from_secs_f64(a.stale_after),
         realtime_scheduling: !a.no_rt,
     };
-    let c = process::run_with(cl, &settings)?;
+    let c = process::run_with(cl, &settings).map_err(|e| e.to_string())?;
     eprintln!(
         "controller: {} states answered, {} skipped, {} intents, {} halts sent; dropped: {} \
          duplicate, {} out-of-order, {} stale-session states, {} foreign and {} invalid \
