@@ -362,7 +362,16 @@ fn a_controller_refuses_a_driver_with_another_arm_and_a_bad_arm_file() {
     let mut children = Children(Vec::new());
     children.0.push(
         Command::new(dir.join("controller"))
-            .args(["run", "--prefix", &prefix, "--clock", "realtime", "--no-rt"])
+            .args([
+                "run",
+                "--prefix",
+                &prefix,
+                "--clock",
+                "realtime",
+                "--no-rt",
+                "--idle-timeout",
+                "3",
+            ])
             .stderr(Stdio::piped())
             .spawn()
             .unwrap(),

@@ -15,12 +15,18 @@
 //!
 //! **Lockstep speed.** A lockstep tick is a chain of hand-overs (state → intent and
 //! command → next state), each a wake-up of a blocked process — tens of µs on a loaded
-//! VM while the work is a few µs. In lockstep only, [`serve`] therefore polls again for a
-//! bounded time before it blocks ([`Spin`]: busy polling, then polling with
+//! VM while the work is a few µs. [`serve`] can therefore poll again for a bounded time
+//! before it blocks, in lockstep only ([`Spin`]: busy polling, then polling with
 //! `sched_yield`, then the blocking wait). It changes when a process looks, never what it
-//! computes: a lockstep run stays bit-identical. Realtime pacing never spins.
-//! `TELEOP_LOCKSTEP_SPIN=BUSY_US,YIELD_US` overrides the default (read once at
-//! start-up; `0,0` blocks at once) — for the speed benchmark.
+//! computes: a lockstep run stays bit-identical (checked for every setting below).
+//! Realtime pacing never spins. Measured with `controller demo` (lockstep, 60 s, seed 1,
+//! loop wall time; a 2-vCPU shared VM loaded by five parallel builds, load ≈ 7; two rounds,
+//! interleaved): block at once 6.6–7.1 s; busy 3 / 10 / 20 / 50 µs 7.9 / 7.5–7.8 / 7.3 /
+//! 8.9 s; yield 200 µs 13.9–14.2 s; busy 20 + yield 200 µs 15.3–15.6 s. On two loaded
+//! cores a spinning process takes the CPU from the peer it waits for, so the default is
+//! **no spin** ([`Spin::LOCKSTEP`]). `TELEOP_LOCKSTEP_SPIN=BUSY_US,YIELD_US` sets it
+//! (read once at start-up, inherited by the processes `controller demo` starts) — for
+//! the comparison on a machine with idle cores.
 //!
 //! ```
 //! use shm_types::serve::{ClockMode, Spin};
@@ -212,11 +218,9 @@ impl Spin {
         busy_ns: 0,
         yield_ns: 0,
     };
-    /// The lockstep default (chosen with `controller demo` seed 1, see the crate README).
-    pub const LOCKSTEP: Spin = Spin {
-        busy_ns: 0,
-        yield_ns: 200_000,
-    };
+    /// The lockstep default: no spin — every spin tried lost on the loaded 2-core VM
+    /// (see the module documentation).
+    pub const LOCKSTEP: Spin = Spin::NONE;
 
     /// `BUSY_US,YIELD_US` (microseconds), as `TELEOP_LOCKSTEP_SPIN` takes it.
     pub fn parse(text: &str) -> Result<Spin, String> {
