@@ -49,6 +49,21 @@ pub struct TickRecord {
     /// Largest |applied joint velocity| of this state (what the previous step applied),
     /// rad/s.
     pub applied_max: f64,
+    /// The controller's budget overruns so far, from this state's command (0: none, or
+    /// lockstep).
+    pub controller_overruns: u64,
+    /// From the intent recorded: the recogniser's budget overruns so far.
+    pub recognizer_overruns: u64,
+    /// From the intent recorded: states the recogniser skipped because a newer one waited.
+    pub recognizer_superseded: u64,
+    /// From the intent recorded: states lost to the recogniser's buffer overflow.
+    pub recognizer_lost: u64,
+    /// From the intent recorded: CUSUM replay symbols left for later ticks.
+    pub recognizer_deferred: u64,
+    /// All work of the recogniser's tick before the intent recorded (update, deferred
+    /// replay, warm-up), ns, each intent's once (`u64::MAX`: none) — the figure for a
+    /// histogram of all work per tick (`recognizer_ns` stops at the send).
+    pub recognizer_work_ns: u64,
 }
 
 /// Counters of a plant run.

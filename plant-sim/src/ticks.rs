@@ -158,6 +158,11 @@ pub fn csv_header() -> String {
     }
     // Added by the fault handling; last, so that the columns before keep their places.
     text.push_str(",watchdog,halted,applied_max");
+    // Added by the per-tick budget (issue 13), last again.
+    text.push_str(
+        ",controller_overruns,recognizer_overruns,recognizer_superseded,recognizer_lost,\
+         recognizer_deferred,recognizer_work_ns",
+    );
     text
 }
 
@@ -197,6 +202,15 @@ pub fn csv_row(r: &TickRecord) -> String {
     line.push_str(&format!(
         ",{},{},{}",
         r.watchdog as u8, r.halted as u8, r.applied_max
+    ));
+    line.push_str(&format!(
+        ",{},{},{},{},{},{}",
+        r.controller_overruns,
+        r.recognizer_overruns,
+        r.recognizer_superseded,
+        r.recognizer_lost,
+        r.recognizer_deferred,
+        opt(r.recognizer_work_ns)
     ));
     line
 }

@@ -248,6 +248,12 @@ impl PlantLoop {
             watchdog: false,
             halted: false,
             applied_max: s.applied_commands.iter().fold(0.0, |a, v| a.max(v.abs())),
+            controller_overruns: 0,
+            recognizer_overruns: 0,
+            recognizer_superseded: 0,
+            recognizer_lost: 0,
+            recognizer_deferred: 0,
+            recognizer_work_ns: u64::MAX,
         };
         self.got_command = false;
         self.got_intent = false;
@@ -348,6 +354,7 @@ impl PlantLoop {
             self.current.controller_ns = c.send_ns.saturating_sub(c.receive_ns);
             self.current.reasons = c.reasons;
             self.current.command_intent_sequence = c.intent_sequence;
+            self.current.controller_overruns = c.budget_overruns;
         } else {
             // The answer to a state whose tick is over: late; its latency was long.
             self.counters.late_commands += 1;
@@ -405,7 +412,12 @@ impl PlantLoop {
         if self.recorded_intent != Some(i.sequence) {
             self.recorded_intent = Some(i.sequence);
             self.current.recognizer_ns = i.compute_ns;
+            self.current.recognizer_work_ns = i.previous_work_ns;
         }
+        self.current.recognizer_overruns = i.budget_overruns;
+        self.current.recognizer_superseded = i.superseded_states;
+        self.current.recognizer_lost = i.lost_states;
+        self.current.recognizer_deferred = i.deferred_symbols;
         if i.symbols > 0 && (i.most_probable as usize) < self.state_count {
             self.current.intent_state = i.most_probable as i32;
         }
