@@ -223,12 +223,12 @@ fn every_process_has_help_and_refuses_bad_options_with_a_message() {
         (
             "plant-sim",
             &["run", "--prefix", "x", "--rate", "10"][..],
-            "--rate 10: must be within 100 … 8000 Hz",
+            "--rate 10: must divide the JR3's 8000 Hz by a whole number, within 100 … 8000 Hz",
         ),
         (
             "controller",
             &["demo", "--rate", "NaN", "--no-build"][..],
-            "--rate NaN: must be within 100 … 8000 Hz",
+            "--rate NaN: must divide the JR3's 8000 Hz by a whole number, within 100 … 8000 Hz",
         ),
         (
             "controller",

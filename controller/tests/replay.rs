@@ -72,7 +72,7 @@ fn a_lockstep_replay_reproduces_the_recorded_commands_bit_for_bit() {
         Command::new(bins.join("plant-sim"))
             .arg("replay")
             .arg(out.join("run.mcap"))
-            .args(["--run", &prefix, "--clock", "lockstep", "--out"])
+            .args(["--prefix", &prefix, "--clock", "lockstep", "--out"])
             .arg(&replay_dir)
             .arg("--record")
             .arg(replay_dir.join("rerun.mcap"))

@@ -23,7 +23,7 @@ use std::time::Duration;
     name = "check-driver",
     version,
     after_help = "Example (the driver first, on its own prefix; nothing else on that prefix):\n  \
-        example-driver --run mydrv --duration 60 &\n  \
+        example-driver --prefix mydrv --duration 60 &\n  \
         check-driver --prefix mydrv --seconds 5\n\n\
         The commands move joint 6 at most 16 mrad/s, alternating in sign."
 )]
@@ -53,31 +53,35 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
     match run(&cli) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::from(1),
         Err(e) => {
-            eprintln!("check-driver: error: {e}");
+            eprintln!(
+                "check-driver: error: {}",
+                teleop_cli::one_line("check-driver", &e)
+            );
             ExitCode::from(2)
         }
     }
 }
 
 fn run(cli: &Cli) -> Result<bool, String> {
-    if !(cli.seconds.is_finite() && cli.seconds > 0.0) {
-        return Err(format!("--seconds {} must be positive", cli.seconds));
-    }
+    let option = |e: teleop_cli::OptionError| e.to_string();
+    teleop_cli::seconds("--seconds", cli.seconds).map_err(option)?;
+    teleop_cli::seconds("--attach-timeout", cli.attach_timeout).map_err(option)?;
+    teleop_cli::seconds("--end-timeout", cli.end_timeout).map_err(option)?;
     let expected_arm = match &cli.arm {
         Some(p) => Some(
             ArmDescription::load(p)
-                .map_err(|e| e.to_string())?
+                .map_err(|e| format!("--arm: {e}"))?
                 .identity(),
         ),
         None => None,
     };
+    let names = ServiceNames::new(&cli.prefix).map_err(|e| format!("--prefix: {e}"))?;
     rt::install_shutdown_handler().map_err(|e| format!("signal handler: {e}"))?;
-    let names = ServiceNames::new(&cli.prefix).map_err(|e| e.to_string())?;
     let node = services::node("check-driver").map_err(|e| e.to_string())?;
     let e = |e: services::ChannelError| e.to_string();
     // The controller's ends …

@@ -149,7 +149,7 @@ fn the_rust_example_driver_keeps_every_rule() {
     let dir = bin_dir();
     let (code, report) = check(|prefix| {
         let mut c = Command::new(dir.join("example-driver"));
-        c.args(["--run", prefix, "--rate", "1000", "--duration", "60"]);
+        c.args(["--prefix", prefix, "--rate", "1000", "--duration", "60"]);
         c
     });
     assert_eq!(code, 0, "{report}");
@@ -160,7 +160,7 @@ fn the_python_example_driver_keeps_every_rule() {
     let (code, report) = check(|prefix| {
         let mut c = Command::new("python3");
         c.arg(python_driver())
-            .args(["--run", prefix, "--rate", "250", "--duration", "60"]);
+            .args(["--prefix", prefix, "--rate", "250", "--duration", "60"]);
         c
     });
     assert_eq!(code, 0, "{report}");
@@ -171,7 +171,7 @@ fn a_driver_that_ignores_halts_fails_naming_the_rule() {
     let (code, report) = check(|prefix| {
         let mut c = Command::new("python3");
         c.arg(root().join("driver-check/tests/fixtures/halt_ignoring_driver.py"))
-            .args(["--run", prefix, "--rate", "250", "--duration", "60"]);
+            .args(["--prefix", prefix, "--rate", "250", "--duration", "60"]);
         c
     });
     assert_eq!(code, 1, "{report}");
@@ -245,7 +245,7 @@ fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
     );
     let driver = Command::new("python3")
         .arg(python_driver())
-        .args(["--run", &prefix, "--rate", "250", "--duration", "60"])
+        .args(["--prefix", &prefix, "--rate", "250", "--duration", "60"])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -370,7 +370,7 @@ fn a_controller_refuses_a_driver_with_another_arm_and_a_bad_arm_file() {
     children.0.push(
         Command::new(dir.join("example-driver"))
             .args([
-                "--run",
+                "--prefix",
                 &prefix,
                 "--rate",
                 "500",

@@ -82,7 +82,7 @@ enum Command {
             controller demo --duration 5 --out out/loop   # records out/loop/run.mcap\n  \
             recognizer run --prefix rp --model out/loop/model.json &\n  \
             controller run --prefix rp --clock lockstep &\n  \
-            plant-sim replay out/loop/run.mcap --run rp --out out/replay"
+            plant-sim replay out/loop/run.mcap --prefix rp --out out/replay"
     )]
     Replay(ReplayArgs),
 }
@@ -92,9 +92,9 @@ struct ReplayArgs {
     /// The recording (MCAP, from `plant-sim run --record` or `controller demo`).
     file: PathBuf,
     /// Run prefix of the iceoryx2 services (teleop/<prefix>/...) [default: a fresh one,
-    /// printed].
-    #[arg(long, value_name = "PREFIX")]
-    run: Option<String>,
+    /// printed]. (`--run` is the old name.)
+    #[arg(long, value_name = "PREFIX", alias = "run")]
+    prefix: Option<String>,
     /// Pacing: lockstep (deterministic) or realtime (the recording's rate).
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
@@ -123,7 +123,8 @@ struct RunArgs {
     /// Pacing: lockstep (deterministic) or realtime (wall clock).
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
-    /// Tick rate, Hz (100 … 8000; the period must be a whole number of 125 µs).
+    /// Tick rate, Hz: 8000 (the JR3's sample rate) divided by a whole number, 100 … 8000
+    /// (8000, 4000, 2000, 1600, 1000, 800, 500, 400, 320, 250, 200, 160, 125, 100).
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Simulated seconds to run (the operator's script repeats).
@@ -171,6 +172,10 @@ struct RunArgs {
     /// every tick's publish (after the state's publication time is taken).
     #[arg(long, hide = true, default_value_t = 0)]
     inject_busy_ns: u64,
+    /// Check every option (task, arm, deviation, rate, folders) and exit without running
+    /// (`controller demo` does this before it trains anything).
+    #[arg(long)]
+    check: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -194,7 +199,7 @@ struct SynthArgs {
     /// Dimension of random gestemes: 2 (xy plane) or 3.
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
     dim: u8,
-    /// Number of gestemes in the random set (1–100).
+    /// Number of gestemes in the random set (1 … 100).
     #[arg(long, default_value_t = 5)]
     gestemes: usize,
     /// Performances (sequences) per gesteme.
@@ -269,29 +274,52 @@ enum SynthCommandError {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
     let result = match cli.command {
         Command::Synth(args) => synth(&args),
         Command::Run(args) => run(&args),
         Command::Replay(args) => replay(&args),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("plant-sim: error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    teleop_cli::finish("plant-sim", result)
 }
 
-fn load_task(name: &str) -> Result<TaskDescription, TaskError> {
-    match name {
-        "planar" | "five_state" | "object3d" => TaskDescription::builtin(name),
-        file => TaskDescription::load(Path::new(file)),
+/// The builtin tasks (`--task NAME`); anything else names a task file.
+const BUILTIN_TASKS: [&str; 3] = ["planar", "five_state", "object3d"];
+
+fn load_task(name: &str) -> Result<TaskDescription, SynthCommandError> {
+    if BUILTIN_TASKS.contains(&name) {
+        return Ok(TaskDescription::builtin(name)?);
     }
+    if !Path::new(name).exists() {
+        return Err(SynthCommandError::Usage(format!(
+            "--task {name}: neither a builtin task ({}) nor a task file",
+            BUILTIN_TASKS.join(", ")
+        )));
+    }
+    Ok(TaskDescription::load(Path::new(name))?)
+}
+
+fn option(e: teleop_cli::OptionError) -> SynthCommandError {
+    SynthCommandError::Usage(e.to_string())
 }
 
 fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
+    // Every option before any work: a count of zero would write an empty file.
+    teleop_cli::count("--samples", args.samples).map_err(option)?;
+    teleop_cli::count("--runs", args.runs).map_err(option)?;
+    teleop_cli::count("--gestemes", args.gestemes).map_err(option)?;
+    teleop_cli::non_negative("--noise", args.noise).map_err(option)?;
+    if let Some(step) = args.step {
+        teleop_cli::positive("--step", step).map_err(option)?;
+    }
+    if let Some(xi) = args.lookahead {
+        teleop_cli::positive("--lookahead", xi).map_err(option)?;
+    }
+    teleop_cli::positive("--compliance", args.compliance).map_err(option)?;
+    teleop_cli::out_file("--out", &args.out).map_err(option)?;
+    if let Some(p) = &args.set_out {
+        teleop_cli::out_file("--set-out", p).map_err(option)?;
+    }
     let hand = args.operator == OperatorArg::Hand;
     if hand && args.task.is_none() {
         return Err(SynthCommandError::Usage(
@@ -427,23 +455,21 @@ fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
 }
 
 fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
-    shm_types::inject::set_busy_wait_ns(args.inject_busy_ns);
     let usage = SynthCommandError::Usage;
-    if let Some(list) = &args.cpu {
+    if let (Some(list), false) = (&args.cpu, args.check) {
         // First, so that the recorder thread started later shares the pinning.
         shm_types::rt::pin_process("plant-sim", list).map_err(usage)?;
     }
     let task = load_task(&args.task)?;
-    let names = ServiceNames::new(&args.prefix).map_err(|e| usage(e.to_string()))?;
-    shm_types::budget::check_rate("--rate", args.rate).map_err(|e| usage(e.to_string()))?;
-    if !(args.duration.is_finite() && args.duration > 0.0) {
-        return Err(usage(format!(
-            "--duration {} must be positive",
-            args.duration
-        )));
+    let names = ServiceNames::new(&args.prefix).map_err(|e| usage(format!("--prefix: {e}")))?;
+    teleop_cli::sim_tick_rate("--rate", args.rate).map_err(option)?;
+    teleop_cli::seconds("--duration", args.duration).map_err(option)?;
+    let peer_timeout = teleop_cli::seconds("--peer-timeout", args.peer_timeout).map_err(option)?;
+    if let Some(out) = &args.out {
+        teleop_cli::out_dir("--out", out).map_err(option)?;
     }
-    if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
-        return Err(usage("--peer-timeout must be positive".into()));
+    if let Some(file) = &args.record {
+        teleop_cli::out_file("--record", file).map_err(option)?;
     }
     let mut script = Script::trained(&task);
     for d in &args.deviation {
@@ -472,6 +498,10 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     config.script = script;
     config.seed = args.seed;
     config.step_seconds = 1.0 / args.rate;
+    if args.check {
+        return Ok(());
+    }
+    shm_types::inject::set_busy_wait_ns(args.inject_busy_ns);
     let ticks = (args.duration * args.rate).round() as u64;
     let options = RunOptions {
         names,
@@ -480,7 +510,7 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
             ClockArg::Realtime => Clock::Realtime,
         },
         ticks,
-        peer_timeout: std::time::Duration::from_secs_f64(args.peer_timeout),
+        peer_timeout,
         out: args.out.clone(),
         realtime_scheduling: !args.no_rt,
         record: args
@@ -515,17 +545,21 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
 
 fn replay(args: &ReplayArgs) -> Result<(), SynthCommandError> {
     let usage = SynthCommandError::Usage;
-    let recording = teleop_record::read(&args.file)
-        .map_err(|e| usage(format!("{}: {e}", args.file.display())))?;
+    let peer_timeout = teleop_cli::seconds("--peer-timeout", args.peer_timeout).map_err(option)?;
+    if let Some(out) = &args.out {
+        teleop_cli::out_dir("--out", out).map_err(option)?;
+    }
+    if let Some(file) = &args.record {
+        teleop_cli::out_file("--record", file).map_err(option)?;
+    }
     let prefix = args
-        .run
+        .prefix
         .clone()
         .unwrap_or_else(|| shm_types::services::unique_run_prefix("replay"));
-    let names = ServiceNames::new(&prefix).map_err(|e| usage(e.to_string()))?;
-    if !(args.peer_timeout.is_finite() && args.peer_timeout > 0.0) {
-        return Err(usage("--peer-timeout must be positive".into()));
-    }
-    if args.run.is_none() {
+    let names = ServiceNames::new(&prefix).map_err(|e| usage(format!("--prefix: {e}")))?;
+    let recording = teleop_record::read(&args.file)
+        .map_err(|e| usage(format!("{}: {e}", args.file.display())))?;
+    if args.prefix.is_none() {
         eprintln!(
             "plant-sim replay: run prefix {prefix} (start `controller run --prefix {prefix}` and \
              `recognizer run --prefix {prefix}`)"
@@ -537,7 +571,7 @@ fn replay(args: &ReplayArgs) -> Result<(), SynthCommandError> {
             ClockArg::Lockstep => Clock::Lockstep,
             ClockArg::Realtime => Clock::Realtime,
         },
-        peer_timeout: std::time::Duration::from_secs_f64(args.peer_timeout),
+        peer_timeout,
         out: args.out.clone(),
         record: args
             .record

@@ -26,6 +26,6 @@ fn replay_refuses_a_file_that_is_not_a_recording() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
     let help = plant_sim().args(["replay", "--help"]).output().unwrap();
     let help = String::from_utf8_lossy(&help.stdout);
-    assert!(help.contains("--clock") && help.contains("--record") && help.contains("--run"));
+    assert!(help.contains("--clock") && help.contains("--record") && help.contains("--prefix"));
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -38,17 +38,14 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    match run(&Cli::parse()) {
+    match run(&teleop_cli::parse::<Cli>()) {
         Ok(files) => {
             for f in files {
                 println!("{}", f.display());
             }
             ExitCode::SUCCESS
         }
-        Err(e) => {
-            eprintln!("teleop-plot: error: {e}");
-            ExitCode::FAILURE
-        }
+        Err(e) => teleop_cli::finish("teleop-plot", Err(e)),
     }
 }
 
@@ -63,9 +60,23 @@ fn run(cli: &Cli) -> Result<Vec<PathBuf>, String> {
             .map_or_else(|| PathBuf::from("."), PathBuf::from);
         (cli.input.clone(), dir)
     };
+    // Every option before the recording is read (it may be large).
+    let cusum_given = cli
+        .cusum_threshold
+        .map(|h| teleop_cli::positive("--cusum-threshold", h))
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    if let Some(m) = &cli.model {
+        teleop_cli::in_file("--model", m).map_err(|e| e.to_string())?;
+    }
+    if let Some(t) = &cli.task {
+        teleop_cli::in_file("--task", t).map_err(|e| e.to_string())?;
+    }
+    let out = cli.out.clone().unwrap_or(default_out);
+    teleop_cli::out_dir("--out", &out).map_err(|e| e.to_string())?;
     let recording = teleop_record::read(&file).map_err(|e| format!("{}: {e}", file.display()))?;
     let task = match &cli.task {
-        Some(p) => shm_types::task::TaskDescription::load(p).map_err(|e| e.to_string())?,
+        Some(p) => shm_types::task::TaskDescription::load(p).map_err(|e| format!("--task: {e}"))?,
         None => recording.info.task().map_err(|e| {
             format!(
                 "the recording's task {:?}: {e} (give it with --task FILE)",
@@ -73,13 +84,8 @@ fn run(cli: &Cli) -> Result<Vec<PathBuf>, String> {
             )
         })?,
     };
-    let cusum_threshold = match (cli.cusum_threshold, &cli.model) {
-        (Some(h), _) if h.is_finite() && h > 0.0 => Some(h),
-        (Some(h), _) => {
-            return Err(format!(
-                "--cusum-threshold {h}: must be a finite number > 0"
-            ))
-        }
+    let cusum_threshold = match (cusum_given, &cli.model) {
+        (Some(h), _) => Some(h),
         (None, Some(model)) => Some(
             teleop_plot::recording::cusum_threshold_of_model(model).ok_or_else(|| {
                 format!(
@@ -93,7 +99,6 @@ fn run(cli: &Cli) -> Result<Vec<PathBuf>, String> {
         }
         (None, None) => None,
     };
-    let out = cli.out.clone().unwrap_or(default_out);
     let options = teleop_plot::recording::PlotOptions { cusum_threshold };
     teleop_plot::recording::plot_recording_with(&recording, &task, &out, &options)
         .map(|p| p.files)

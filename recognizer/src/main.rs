@@ -14,6 +14,7 @@ use recognizer::task::{TaskConfig, TaskInput};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use teleop_cli::Level;
 
 #[derive(Parser)]
 #[command(
@@ -27,6 +28,8 @@ numeric channels (x, y[, z]). Model files are versioned JSON. See the README for
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    verbosity: teleop_cli::Verbosity,
 }
 
 #[derive(Subcommand)]
@@ -86,6 +89,10 @@ struct RunArgs {
     /// every tick's compute (inside its measured compute time).
     #[arg(long, hide = true, default_value_t = 0)]
     inject_busy_ns: u64,
+    /// Check every option (the model above all) and exit without running (`controller
+    /// demo` does this before it starts anything).
+    #[arg(long)]
+    check: bool,
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -98,21 +105,23 @@ enum ClockArg {
 }
 
 fn run_process(a: &RunArgs) -> Result<(), String> {
-    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     use recognizer::process::{self, RecognizerLoop};
-    if let Some(list) = &a.cpu {
+    if let (Some(list), false) = (&a.cpu, a.check) {
         shm_types::rt::pin_process("recognizer", list)?;
     }
     let budget = shm_types::budget::Budget::from_fraction("--budget", a.budget)
         .map_err(|e| e.to_string())?;
-    let model = model::load_lhmm(&a.model).map_err(|e| e.to_string())?;
-    let names = shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
-    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
-        return Err("--idle-timeout must be positive".into());
+    let idle_timeout =
+        teleop_cli::seconds("--idle-timeout", a.idle_timeout).map_err(|e| e.to_string())?;
+    let stale_after =
+        teleop_cli::seconds("--stale-after", a.stale_after).map_err(|e| e.to_string())?;
+    let model = model::load_lhmm(&a.model).map_err(|e| format!("--model: {e}"))?;
+    let names =
+        shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| format!("--prefix: {e}"))?;
+    if a.check {
+        return Ok(());
     }
-    if !(a.stale_after.is_finite() && a.stale_after > 0.0) {
-        return Err("--stale-after must be positive".into());
-    }
+    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
     let node = shm_types::services::node("recognizer").map_err(|e| e.to_string())?;
@@ -122,12 +131,7 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
     };
     let mut rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
     rl.set_budget(budget);
-    let c = process::run_with(
-        rl,
-        std::time::Duration::from_secs_f64(a.idle_timeout),
-        std::time::Duration::from_secs_f64(a.stale_after),
-        !a.no_rt,
-    )?;
+    let c = process::run_with(rl, idle_timeout, stale_after, !a.no_rt)?;
     eprintln!(
         "recognizer: {} states processed, {} superseded, {} lost to the buffer's overflow, {} \
          rejected (tool position); budget {}: {} ticks over, {} intents late, {} ticks \
@@ -239,6 +243,28 @@ enum PresetArg {
     Task,
 }
 
+/// `--task-input` (the library's `TaskInput`, described for the command line).
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TaskInputArg {
+    /// The index of the winning gesteme (the paper's winner-takes-all).
+    Winner,
+    /// The bank's normalised distribution over gestemes.
+    Soft,
+    /// Composed inference (the default): the task states expanded into their gesteme
+    /// models' states and filtered jointly as one flat HMM on the symbols.
+    Composed,
+}
+
+impl From<TaskInputArg> for TaskInput {
+    fn from(a: TaskInputArg) -> TaskInput {
+        match a {
+            TaskInputArg::Winner => TaskInput::Winner,
+            TaskInputArg::Soft => TaskInput::Soft,
+            TaskInputArg::Composed => TaskInput::Composed,
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum SelectArg {
     /// Cross-validation for the `gestemes` and `task` presets, none for `paper`.
@@ -311,7 +337,7 @@ struct ModelOptions {
     cusum_threshold: f64,
     /// How the bank feeds the task HMM (preset: paper winner, gestemes and task composed).
     #[arg(long, value_enum)]
-    task_input: Option<TaskInput>,
+    task_input: Option<TaskInputArg>,
     /// Floor of the task HMM's counted emission probabilities.
     #[arg(long, default_value_t = TaskConfig::default().emission_floor)]
     task_emission_floor: f64,
@@ -426,7 +452,7 @@ impl ModelOptions {
             iterations: self.task_iterations,
         };
         if let Some(input) = self.task_input {
-            c.task_input = input;
+            c.task_input = input.into();
         }
         let cv = match self.select {
             SelectArg::Auto => preset != Preset::Paper,
@@ -510,22 +536,17 @@ struct DemoArgs {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
+    let level = cli.verbosity.level();
     let result = match cli.command {
         Command::Hmm(a) => run_hmm(&a),
-        Command::Train(a) => run_train(&a),
+        Command::Train(a) => run_train(&a, level),
         Command::Eval(a) => run_eval(&a),
-        Command::Demo(a) => run_demo(&a),
+        Command::Demo(a) => run_demo(&a, level),
         Command::Run(a) => run_process(&a),
         Command::Trace(a) => run_trace(&a),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("recognizer: {message}");
-            ExitCode::FAILURE
-        }
-    }
+    teleop_cli::finish("recognizer", result)
 }
 
 fn print_json(value: &serde_json::Value) -> Result<(), String> {
@@ -616,8 +637,10 @@ fn train_to_file(
     data_path: &Path,
     out: &Path,
     options: &ModelOptions,
-    quiet: bool,
+    level: Level,
 ) -> Result<recognizer::lhmm::Lhmm, String> {
+    options.check()?;
+    teleop_cli::out_file("--out", out).map_err(|e| e.to_string())?;
     let data = Dataset::load(data_path).map_err(|e| e.to_string())?;
     if data.labels.len() < 2 {
         return Err(format!(
@@ -628,11 +651,14 @@ fn train_to_file(
         ));
     }
     let start = std::time::Instant::now();
-    let say = |msg: &str| {
-        if !quiet {
+    // A line per stage at the normal level; every candidate and Baum-Welch step with -v.
+    let say_at = |at: Level, msg: &str| {
+        if level >= at {
             eprintln!("[{:6.2} s] {msg}", start.elapsed().as_secs_f64());
         }
     };
+    let say = |msg: &str| say_at(Level::Normal, msg);
+    let detail = |msg: &str| say_at(Level::Verbose, msg);
     let resolved = options.resolve(&data)?;
     let mut config = resolved.config;
     say(&format!(
@@ -659,7 +685,7 @@ fn train_to_file(
                     options.folds,
                     workers,
                     |done, total, c| {
-                        say(&format!(
+                        detail(&format!(
                             "  candidate {done}/{total}: {} → {:.1} %",
                             describe(&c.config),
                             100.0 * c.score
@@ -674,7 +700,7 @@ fn train_to_file(
                     100.0 * sel.best.score,
                     sel.folds
                 ));
-                if !quiet {
+                if level > Level::Quiet {
                     println!(
                         "selected: {} ({} {:.1} %)",
                         describe(&sel.best.config),
@@ -698,7 +724,7 @@ fn train_to_file(
             }
         }
     }
-    let model = pipeline::train(&data, &config, |step| say(&format!("training {step}")))
+    let model = pipeline::train(&data, &config, |step| detail(&format!("training {step}")))
         .map_err(|e| e.to_string())?;
     let provenance = json!({
         "data": data_path.display().to_string(),
@@ -715,7 +741,7 @@ fn train_to_file(
     }
     std::fs::write(out, model::lhmm_to_json(&model, Some(provenance)))
         .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
-    if !quiet {
+    if level >= Level::Normal {
         eprintln!(
             "[{:6.2} s] wrote {} ({} gestemes{}) to {}",
             start.elapsed().as_secs_f64(),
@@ -735,8 +761,8 @@ fn train_to_file(
     Ok(model)
 }
 
-fn run_train(a: &TrainArgs) -> Result<(), String> {
-    train_to_file(&a.data, &a.out, &a.options, false).map(|_| ())
+fn run_train(a: &TrainArgs, level: Level) -> Result<(), String> {
+    train_to_file(&a.data, &a.out, &a.options, level).map(|_| ())
 }
 
 fn print_report(report: &EvalReport) {
@@ -805,7 +831,8 @@ fn run_eval(a: &EvalArgs) -> Result<(), String> {
 const DEMO_TRAIN: &str = include_str!("../data/five_state_train.csv");
 const DEMO_TEST: &str = include_str!("../data/five_state_test.csv");
 
-fn run_demo(a: &DemoArgs) -> Result<(), String> {
+fn run_demo(a: &DemoArgs, level: Level) -> Result<(), String> {
+    teleop_cli::out_dir("--out", &a.out).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("{}: cannot create: {e}", a.out.display()))?;
     let train_path = a.out.join("train.csv");
@@ -815,13 +842,14 @@ fn run_demo(a: &DemoArgs) -> Result<(), String> {
     }
     let options = ModelOptions::parse_defaults();
     let model_path = a.out.join("model.json");
-    if !a.json {
+    if !a.json && level >= Level::Normal {
         eprintln!(
             "demo: training an LHMM on {} (the paper's five-state task, 3 runs)",
             train_path.display()
         );
     }
-    let model = train_to_file(&train_path, &model_path, &options, a.json)?;
+    let level = if a.json { Level::Quiet } else { level };
+    let model = train_to_file(&train_path, &model_path, &options, level)?;
     let data = Dataset::load(&test_path).map_err(|e| e.to_string())?;
     let report = pipeline::evaluate(&model, &data).map_err(|e| e.to_string())?;
     let report_path = a.out.join("report.json");
@@ -845,6 +873,21 @@ fn run_demo(a: &DemoArgs) -> Result<(), String> {
 }
 
 impl ModelOptions {
+    /// The options that need no data, checked before the data are read.
+    fn check(&self) -> Result<(), String> {
+        let e = |e: teleop_cli::OptionError| e.to_string();
+        teleop_cli::count("--folds", self.folds).map_err(e)?;
+        if let Some(j) = self.jobs {
+            teleop_cli::count("--jobs", j).map_err(e)?;
+        }
+        if let Some(step) = self.resample {
+            teleop_cli::positive("--resample", step).map_err(e)?;
+        }
+        teleop_cli::finite("--cusum-drift", self.cusum_drift).map_err(e)?;
+        teleop_cli::finite("--cusum-threshold", self.cusum_threshold).map_err(e)?;
+        Ok(())
+    }
+
     /// The defaults of `recognizer train`, as parsed from an empty command line.
     fn parse_defaults() -> ModelOptions {
         #[derive(Parser)]

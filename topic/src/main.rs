@@ -70,30 +70,18 @@ enum Command {
 enum TopicError {
     #[error("{0}")]
     Channel(#[from] ChannelError),
-    #[error("--{option} {value}: {why}")]
-    Option {
-        option: &'static str,
-        value: f64,
-        why: &'static str,
-    },
+    #[error("{0}")]
+    Option(#[from] teleop_cli::OptionError),
     #[error("no message on {0} for {1} s (is the loop still running?)")]
     Silent(String, f64),
 }
 
 fn positive(option: &'static str, value: f64) -> Result<Duration, TopicError> {
-    if value.is_finite() && value > 0.0 && value < 1e9 {
-        Ok(Duration::from_secs_f64(value))
-    } else {
-        Err(TopicError::Option {
-            option,
-            value,
-            why: "must be a finite number of seconds > 0",
-        })
-    }
+    Ok(teleop_cli::seconds(&format!("--{option}"), value)?)
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
     shm_types::rt::install_shutdown_handler().ok();
     let result = match cli.command {
         Command::List => list(),
@@ -104,6 +92,9 @@ fn main() -> ExitCode {
             count,
             timeout,
         } => positive("timeout", timeout).and_then(|timeout| {
+            if let Some(n) = count {
+                teleop_cli::count("--count", n as usize)?;
+            }
             let limit = if once { Some(1) } else { count };
             with_channel(&prefix, channel, |r| echo(r, limit, timeout))
         }),
@@ -120,13 +111,7 @@ fn main() -> ExitCode {
             with_channel(&prefix, channel, |r| hz(r, window, seconds, timeout))
         })(),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("teleop-topic: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    teleop_cli::finish("teleop-topic", result)
 }
 
 fn list() -> Result<(), TopicError> {

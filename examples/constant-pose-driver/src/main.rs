@@ -14,7 +14,7 @@ use std::time::Duration;
 
 /// A constant-pose PowerCube with a scripted wrench, standing in for the plant of the loop
 /// on the shm-types contract alone: it publishes its state every tick on
-/// teleop/<run>/state, applies the controller's newest command (holding its pose: the
+/// teleop/<prefix>/state, applies the controller's newest command (holding its pose: the
 /// commanded velocities are reported, not integrated), halts when commands stop
 /// (watchdog, 2 ticks) and refuses non-finite or unknown-mode commands.
 #[derive(Parser)]
@@ -24,15 +24,15 @@ use std::time::Duration;
     after_help = "Example (start the controller and the recogniser on the same prefix):\n  \
         controller run --prefix myrun --clock realtime --assist off &\n  \
         recognizer run --prefix myrun --model model.json &\n  \
-        example-driver --run myrun --rate 1000 --duration 10\n\n\
+        example-driver --prefix myrun --rate 1000 --duration 10\n\n\
         SIGINT and SIGTERM end the run cleanly: the motors halt and the next state, the \
         last, carries END_OF_RUN."
 )]
 struct Cli {
     /// Run prefix of the loop's iceoryx2 services (teleop/<PREFIX>/…): the controller's
-    /// and the recogniser's --prefix.
-    #[arg(long = "run", value_name = "PREFIX")]
-    run: String,
+    /// and the recogniser's --prefix. (`--run` is the old name.)
+    #[arg(long, value_name = "PREFIX", alias = "run")]
+    prefix: String,
     /// Tick rate, Hz (1 … 8000): the driver is the loop's clock.
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
@@ -90,24 +90,17 @@ fn parse_wrench(text: &str) -> Result<[f64; 6], String> {
 }
 
 fn run(cli: &Cli) -> Result<(), String> {
-    if !(cli.rate.is_finite() && (1.0..=8000.0).contains(&cli.rate)) {
-        return Err(format!("--rate {} must be within 1 … 8000 Hz", cli.rate));
-    }
-    if !(cli.duration.is_finite() && cli.duration > 0.0) {
-        return Err(format!("--duration {} must be positive", cli.duration));
-    }
-    if !(cli.peer_timeout.is_finite() && cli.peer_timeout > 0.0) {
-        return Err(format!(
-            "--peer-timeout {} must be positive",
-            cli.peer_timeout
-        ));
-    }
+    let option = |e: teleop_cli::OptionError| e.to_string();
+    // A real driver is not tied to the simulated JR3's 8 kHz: any rate up to it.
+    teleop_cli::within("--rate", cli.rate, 1.0, 8000.0).map_err(option)?;
+    teleop_cli::seconds("--duration", cli.duration).map_err(option)?;
+    teleop_cli::seconds("--peer-timeout", cli.peer_timeout).map_err(option)?;
     let wrench = parse_wrench(&cli.wrench)?;
     let arm = match &cli.arm {
-        Some(path) => ArmDescription::load(path).map_err(|e| e.to_string())?,
+        Some(path) => ArmDescription::load(path).map_err(|e| format!("--arm: {e}"))?,
         None => ArmDescription::powercube(),
     };
-    let names = ServiceNames::new(&cli.run).map_err(|e| format!("--run: {e}"))?;
+    let names = ServiceNames::new(&cli.prefix).map_err(|e| format!("--prefix: {e}"))?;
     let period_ns = (1e9 / cli.rate).round() as u64;
     let ticks = (cli.duration * cli.rate).round() as u64;
 
@@ -133,7 +126,7 @@ fn run(cli: &Cli) -> Result<(), String> {
                 } else {
                     " and the recogniser"
                 },
-                cli.run,
+                cli.prefix,
                 cli.peer_timeout
             ));
         }
@@ -293,12 +286,6 @@ fn print_report(cli: &Cli, robot: &ConstantPoseRobot, r: &Report, ticks: u64) {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("example-driver: error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    let cli: Cli = teleop_cli::parse();
+    teleop_cli::finish("example-driver", run(&cli))
 }

@@ -132,7 +132,7 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
     children.0.push(
         Command::new(dir.join("example-driver"))
             .args([
-                "--run",
+                "--run", // the old name of --prefix, kept as an alias
                 &prefix,
                 "--rate",
                 "1000",
@@ -249,15 +249,15 @@ fn the_driver_has_help_and_refuses_bad_options_with_a_message() {
     let help = Command::new(&exe).arg("--help").output().unwrap();
     assert!(help.status.success());
     let text = String::from_utf8_lossy(&help.stdout);
-    for option in ["--run", "--rate", "--duration", "--wrench"] {
+    for option in ["--prefix", "--rate", "--duration", "--wrench"] {
         assert!(text.contains(option), "{option}: {text}");
     }
     for (args, needle) in [
-        (&["--run", "a/b"][..], "prefix"),
-        (&["--run", "x", "--rate", "0"][..], "--rate"),
-        (&["--run", "x", "--duration", "nan"][..], "--duration"),
-        (&["--run", "x", "--wrench", "1,2,3"][..], "six"),
-        (&["--run", "x", "--wrench", "1,2,3,4,5,inf"][..], "inf"),
+        (&["--prefix", "a/b"][..], "prefix"),
+        (&["--prefix", "x", "--rate", "0"][..], "--rate"),
+        (&["--prefix", "x", "--duration", "nan"][..], "--duration"),
+        (&["--prefix", "x", "--wrench", "1,2,3"][..], "six"),
+        (&["--prefix", "x", "--wrench", "1,2,3,4,5,inf"][..], "inf"),
     ] {
         let out = Command::new(&exe).args(args).output().unwrap();
         assert_eq!(out.status.code(), Some(1), "{args:?}");
@@ -289,7 +289,7 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
     );
     children.0.push(
         Command::new(dir.join("example-driver"))
-            .args(["--run", &prefix, "--duration", "60", "--no-recognizer"])
+            .args(["--prefix", &prefix, "--duration", "60", "--no-recognizer"])
             .args(["--peer-timeout", "20", "--json"])
             .stdout(Stdio::piped())
             .stderr(log("driver.log"))

@@ -18,7 +18,7 @@ struct Cli {
     /// Seeded trials per point (mean ± std).
     #[arg(long, global = true, default_value_t = 10)]
     trials: usize,
-    /// Fewer trials and points: the whole suite in under a minute.
+    /// Fewer points and at most 2 trials per point: a smoke run of every figure.
     #[arg(long, global = true)]
     quick: bool,
     /// Base seed of all trials.
@@ -27,6 +27,8 @@ struct Cli {
     /// Worker threads [default: all cores].
     #[arg(long, global = true)]
     jobs: Option<usize>,
+    #[command(flatten)]
+    verbosity: teleop_cli::Verbosity,
 }
 
 #[derive(Subcommand, Clone, Copy)]
@@ -53,15 +55,30 @@ enum Figure {
     All,
 }
 
-fn run(cli: &Cli) -> Result<(), ExperimentError> {
+/// What went wrong: a bad option, or the experiment.
+#[derive(Debug, thiserror::Error)]
+enum Error {
+    #[error("{0}")]
+    Option(#[from] teleop_cli::OptionError),
+    #[error("{0}")]
+    Experiment(#[from] ExperimentError),
+}
+
+fn run(cli: &Cli) -> Result<(), Error> {
+    teleop_cli::count("--trials", cli.trials)?;
+    if let Some(j) = cli.jobs {
+        teleop_cli::count("--jobs", j)?;
+    }
+    teleop_cli::out_dir("--out", &cli.out)?;
     let mut opts = Options::new(&cli.out);
+    opts.progress = cli.verbosity.level() > teleop_cli::Level::Quiet;
     opts.trials = cli.trials;
     opts.quick = cli.quick;
     opts.seed = cli.seed;
     if let Some(j) = cli.jobs {
         opts.workers = j.max(1);
     }
-    match cli.figure {
+    Ok(match cli.figure {
         Figure::Gestemes => experiments::fig_gestemes(&opts),
         Figure::Samples => experiments::fig_samples(&opts),
         Figure::Noise => experiments::fig_noise(&opts),
@@ -72,24 +89,19 @@ fn run(cli: &Cli) -> Result<(), ExperimentError> {
         Figure::Orders => experiments::fig_orders(&opts),
         Figure::Restarts => experiments::fig_restarts(&opts),
         Figure::All => experiments::run_all(&opts),
-    }
+    }?)
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
     let start = Instant::now();
-    match run(&cli) {
-        Ok(()) => {
-            eprintln!(
-                "done in {:.1} s; results in {}",
-                start.elapsed().as_secs_f64(),
-                cli.out.display()
-            );
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            eprintln!("experiments: {e}");
-            ExitCode::FAILURE
-        }
+    let result = run(&cli);
+    if result.is_ok() && cli.verbosity.level() > teleop_cli::Level::Quiet {
+        eprintln!(
+            "done in {:.1} s; results in {}",
+            start.elapsed().as_secs_f64(),
+            cli.out.display()
+        );
     }
+    teleop_cli::finish("experiments", result)
 }

@@ -603,7 +603,7 @@ pub fn fig_targets(opts: &Options) -> Result<(), ExperimentError> {
                 f(sd),
                 n.to_string(),
             ]);
-            opts.say(&format!(
+            opts.result(&format!(
                 "  target 25 mixed 2D κ={x}: {} {}: {m:.1} ± {sd:.1} %",
                 kind_label(kind),
                 variant.label()

@@ -422,7 +422,7 @@ fn summary_rows(
                 f(s),
                 vals.len().to_string(),
             ]);
-            opts.say(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
+            opts.result(&format!("  {name} {}: {metric} {m:.3} ± {s:.3}", v.label()));
         }
         for (li, lag) in SMOOTHING_LAGS.iter().enumerate() {
             let vals: Vec<f64> = trials
@@ -442,7 +442,7 @@ fn summary_rows(
                 f(s),
                 vals.len().to_string(),
             ]);
-            opts.say(&format!(
+            opts.result(&format!(
                 "  {name} {}: {metric} {m:.3} ± {s:.3} (fixed-lag smoother, {} symbols late)",
                 v.label(),
                 if *lag >= OFFLINE_LAG {
@@ -465,7 +465,7 @@ fn summary_rows(
             String::new(),
             all.to_string(),
         ]);
-        opts.say(&format!("  {name} {}: {share:.0} % of the {all} wrong samples lie within 4 samples after a change", v.label()));
+        opts.result(&format!("  {name} {}: {share:.0} % of the {all} wrong samples lie within 4 samples after a change", v.label()));
         let med = median(&delays);
         rows.push(vec![
             v.label().into(),
@@ -481,7 +481,7 @@ fn summary_rows(
             String::new(),
             delays.len().to_string(),
         ]);
-        opts.say(&format!(
+        opts.result(&format!(
             "  {name} {}: median delay {med:.1} samples over {} changes, {missed} missed",
             v.label(),
             delays.len()

@@ -64,7 +64,7 @@ pub struct Options {
     pub out: PathBuf,
     /// Trials per point.
     pub trials: usize,
-    /// Fewer points and trials: the whole suite in well under a minute.
+    /// Fewer points and at most 2 trials per point (a smoke run of every figure).
     pub quick: bool,
     /// Base seed of every trial.
     pub seed: u64,
@@ -104,6 +104,12 @@ impl Options {
         if self.progress {
             eprintln!("{msg}");
         }
+    }
+
+    /// A figure's result line: on stdout, whatever the progress setting (the CSV and PNG
+    /// files hold the same figures).
+    pub(crate) fn result(&self, msg: &str) {
+        println!("{msg}");
     }
 
     /// A progress callback for [`crate::parallel::map`] that prints every ~10 %.

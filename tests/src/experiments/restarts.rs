@@ -130,7 +130,7 @@ pub fn fig_restarts(opts: &Options) -> Result<(), ExperimentError> {
     let mut push = |scheme: &str, metric: &str, v: &[f64]| {
         let (m, s) = mean_std(v);
         let med = median(v);
-        opts.say(&format!(
+        opts.result(&format!(
             "  restarts {scheme}: {metric} mean {m:.2} ± {s:.2}, median {med:.1} (n = {})",
             v.len()
         ));

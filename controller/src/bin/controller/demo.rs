@@ -17,9 +17,10 @@
 use crate::summary::{self, Summary};
 use crate::ClockArg;
 use clap::Args;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
+use teleop_cli::Level;
 
 #[derive(Args, Debug, Clone)]
 pub struct DemoArgs {
@@ -30,7 +31,8 @@ pub struct DemoArgs {
     /// Pacing: lockstep (deterministic, as fast as possible) or realtime.
     #[arg(long, value_enum, default_value = "lockstep")]
     clock: ClockArg,
-    /// Tick rate, Hz (100 … 8000).
+    /// Tick rate, Hz: 8000 divided by a whole number, 100 … 8000 (8000, 4000, 2000, 1600,
+    /// 1000, 800, 500, 400, 320, 250, 200, 160, 125, 100).
     #[arg(long, default_value_t = 1000.0)]
     rate: f64,
     /// Assist: off, hard or adaptive.
@@ -155,7 +157,7 @@ fn exe_name(name: &str) -> String {
 }
 
 /// The directory of the sibling binaries, built first when run under cargo.
-fn sibling_dir(a: &DemoArgs) -> Result<PathBuf, String> {
+fn sibling_dir(a: &DemoArgs, level: Level) -> Result<PathBuf, String> {
     if let Some(d) = &a.bin_dir {
         return Ok(d.clone());
     }
@@ -172,10 +174,12 @@ fn sibling_dir(a: &DemoArgs) -> Result<PathBuf, String> {
     };
     if let (Ok(cargo), false) = (std::env::var("CARGO"), a.no_build) {
         let release = dir.file_name().is_some_and(|n| n == "release");
-        eprintln!(
+        if level >= Level::Normal {
+            eprintln!(
             "controller demo: building the sibling processes (plant-sim, recognizer) with cargo{}…",
             if release { " --release" } else { "" }
-        );
+            );
+        }
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "-p", "plant-sim", "-p", "recognizer"]);
         if release {
@@ -202,6 +206,18 @@ fn sibling_dir(a: &DemoArgs) -> Result<PathBuf, String> {
     Ok(dir)
 }
 
+/// The one-line error a child process left in its log (its last `<exe>: error: …` line,
+/// else its last line), without the child's own prefix.
+fn child_error(exe: &str, log: &str) -> String {
+    let line = log
+        .lines()
+        .rev()
+        .find(|l| l.contains("error:"))
+        .or_else(|| log.lines().rev().find(|l| !l.trim().is_empty()))
+        .unwrap_or("exited without a message");
+    teleop_cli::one_line(exe, line)
+}
+
 fn run_to_end(mut cmd: Command, what: &str) -> Result<(), String> {
     let out = cmd
         .stdout(Stdio::null())
@@ -209,209 +225,316 @@ fn run_to_end(mut cmd: Command, what: &str) -> Result<(), String> {
         .output()
         .map_err(|e| format!("cannot start {what}: {e}"))?;
     if !out.status.success() {
+        let exe = what.split(' ').next().unwrap_or(what);
         return Err(format!(
             "{what} failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
+            child_error(exe, &String::from_utf8_lossy(&out.stderr))
         ));
     }
     Ok(())
 }
 
-pub fn demo(a: &DemoArgs) -> Result<(), String> {
-    if !(a.duration.is_finite() && a.duration > 0.0) {
-        return Err(format!("--duration {} must be positive", a.duration));
-    }
-    shm_types::budget::check_rate("--rate", a.rate).map_err(|e| e.to_string())?;
+/// What the options resolved to, every one checked.
+struct Plan {
+    /// `--task` as the child processes take it (a builtin name or a file).
+    task_arg: String,
+    task: shm_types::task::TaskDescription,
+    timeout: Duration,
+    /// The MCAP file, unless `--no-record`.
+    record: Option<PathBuf>,
+}
+
+/// Every option of the demo, checked before anything is built, trained or written: the
+/// demo's own, and the controller's configuration at the rate (the same code as
+/// `controller run`).
+fn check_options(a: &DemoArgs) -> Result<Plan, String> {
+    let e = |e: teleop_cli::OptionError| e.to_string();
+    let duration = teleop_cli::seconds("--duration", a.duration).map_err(e)?;
+    teleop_cli::sim_tick_rate("--rate", a.rate).map_err(e)?;
     let mode: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
-    // Before anything starts: the controller's parameters must work at this rate.
     crate::load_config(a.config.as_deref(), mode, Some(a.rate))?;
     let task_arg = a
         .task
         .as_ref()
         .map_or_else(|| "planar".to_string(), |p| p.display().to_string());
     let task = crate::load_task(&task_arg)?;
-    // Checked here too: a bad arm file is one line before any process starts.
-    crate::load_arm(a.arm.as_deref())?;
-    let dir = sibling_dir(a)?;
-    let plant_exe = dir.join(exe_name("plant-sim"));
-    let recognizer_exe = dir.join(exe_name("recognizer"));
-    let me = std::env::current_exe().map_err(|e| e.to_string())?;
-    let me = if me.parent().is_some_and(|p| p.ends_with("deps")) {
-        dir.join(exe_name("controller"))
-    } else {
-        me
+    crate::load_arm(a.arm.as_deref()).map_err(|err| format!("--arm: {err}"))?;
+    if let Some(m) = &a.model {
+        teleop_cli::in_file("--model", m).map_err(e)?;
+    }
+    teleop_cli::out_dir("--out", &a.out).map_err(e)?;
+    let record = (!a.no_record).then(|| a.record.clone().unwrap_or_else(|| a.out.join("run.mcap")));
+    if let Some(r) = &record {
+        teleop_cli::out_file("--record", r).map_err(e)?;
+    }
+    let timeout = match a.timeout {
+        Some(t) => teleop_cli::seconds("--timeout", t).map_err(e)?,
+        // Generous: the realtime run's own length, or lockstep at a third of realtime speed
+        // per kHz, plus the processes' start.
+        None => Duration::from_secs_f64(match a.clock {
+            ClockArg::Realtime => duration.as_secs_f64() * 2.0 + 60.0,
+            ClockArg::Lockstep => duration.as_secs_f64() * a.rate / 1000.0 * 3.0 + 120.0,
+        }),
     };
-    std::fs::create_dir_all(&a.out)
-        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
-    let out = &a.out;
+    Ok(Plan {
+        task_arg,
+        task,
+        timeout,
+        record,
+    })
+}
 
-    // The recogniser's model.
-    let model = match &a.model {
-        Some(m) => m.clone(),
-        None => {
-            let train = out.join("train.csv");
-            let model = out.join("model.json");
-            if !a.json {
-                eprintln!(
-                    "controller demo: training the recogniser on three demonstrations of the task (the scripted hand, assist off)"
-                );
-            }
-            let mut synth = Command::new(&plant_exe);
-            // Demonstrations as the loop makes them: the scripted hand pulling an
-            // admittance-controlled tool (assist off), not the paper's synthetic walk.
-            synth.args([
-                "synth",
-                "--task",
-                &task_arg,
-                "--runs",
-                "3",
-                "--operator",
-                "hand",
-                "--seed",
-            ]);
-            synth
-                .arg((a.seed + 1000).to_string())
-                .arg("--out")
-                .arg(&train);
-            run_to_end(synth, "plant-sim synth")?;
-            let mut tr = Command::new(&recognizer_exe);
-            tr.arg("train")
-                .arg("--data")
-                .arg(&train)
-                .arg("--out")
-                .arg(&model);
-            // Composed inference with 10-state strictly left-right gestemes (each gesteme
-            // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
-            // small transition floor: the loop's operator keeps the trained order; other
-            // orders stay reachable, only slower. Directions of 5 mm chords (the
-            // demonstrations are sampled every 10 ms, far denser than the motion's scale),
-            // 40 of them, each state's emissions spread over neighbouring directions (three
-            // demonstrations cannot show every direction a state plausibly emits). Chosen
-            // on loop runs of seeds 1–6 (README, "Figures"). The task preset with these
-            // flags held and no cross-validation: the loop's figures were measured with
-            // exactly this model.
-            tr.args([
-                "--preset",
-                "task",
-                "--select",
-                "off",
-                "--states",
-                "10",
-                "--max-jump",
-                "1",
-                "--task-transition-floor",
-                "1e-7",
-                "--resample",
-                "0.005",
-                "--symbols",
-                "40",
-                "--emission-kernel",
-                "0.2",
-            ]);
-            tr.args(["--seed", &a.seed.to_string()]);
-            run_to_end(tr, "recognizer train")?;
-            model
+/// The three processes' command lines.
+struct Loop<'a> {
+    a: &'a DemoArgs,
+    plan: &'a Plan,
+    bins: &'a Bins,
+    prefix: String,
+    layout: Option<(String, String)>,
+}
+
+/// The sibling executables.
+struct Bins {
+    plant: PathBuf,
+    recognizer: PathBuf,
+    controller: PathBuf,
+}
+
+impl Bins {
+    fn find(a: &DemoArgs, level: Level) -> Result<Bins, String> {
+        let dir = sibling_dir(a, level)?;
+        let me = std::env::current_exe().map_err(|e| e.to_string())?;
+        let controller = if me.parent().is_some_and(|p| p.ends_with("deps")) {
+            dir.join(exe_name("controller"))
+        } else {
+            me
+        };
+        Ok(Bins {
+            plant: dir.join(exe_name("plant-sim")),
+            recognizer: dir.join(exe_name("recognizer")),
+            controller,
+        })
+    }
+}
+
+impl Loop<'_> {
+    fn rt_flags(&self) -> Vec<String> {
+        if self.a.no_rt {
+            vec!["--no-rt".into()]
+        } else {
+            vec![]
         }
-    };
-
-    let prefix = shm_types::services::unique_run_prefix("demo");
-    let clock = a.clock.name();
-    let rt_flag: &[&str] = if a.no_rt { &["--no-rt"] } else { &[] };
-    let layout = cpu_layout(a.cpus, a.clock == ClockArg::Realtime);
-    let (loop_cpu, recognizer_cpu): (Vec<&str>, Vec<&str>) = match &layout {
-        Some((l, r)) => (vec!["--cpu", l], vec!["--cpu", r]),
-        None => (vec![], vec![]),
-    };
-    let inject = |stage: latency_gate::InjectStage| -> Vec<String> {
-        match a.inject {
+    }
+    fn cpu(&self, recognizer: bool) -> Vec<String> {
+        match &self.layout {
+            Some((l, r)) => vec!["--cpu".into(), if recognizer { r } else { l }.clone()],
+            None => vec![],
+        }
+    }
+    fn inject(&self, stage: latency_gate::InjectStage) -> Vec<String> {
+        match self.a.inject {
             Some(i) if i.stage == stage => vec!["--inject-busy-ns".into(), i.nanos().to_string()],
             _ => vec![],
         }
-    };
+    }
+
+    fn recognizer(&self, model: &Path) -> Command {
+        let mut rec = Command::new(&self.bins.recognizer);
+        rec.args([
+            "run",
+            "--prefix",
+            &self.prefix,
+            "--clock",
+            self.a.clock.name(),
+        ])
+        .arg("--model")
+        .arg(model)
+        .args(self.rt_flags())
+        .args(self.cpu(true))
+        .args(self.inject(latency_gate::InjectStage::RecognizerCompute));
+        rec
+    }
+
+    fn controller(&self) -> Command {
+        let a = self.a;
+        let mut ctl = Command::new(&self.bins.controller);
+        ctl.args([
+            "run",
+            "--prefix",
+            &self.prefix,
+            "--clock",
+            a.clock.name(),
+            "--assist",
+            &a.assist,
+            "--task",
+            &self.plan.task_arg,
+        ]);
+        ctl.arg("--rate").arg(a.rate.to_string());
+        ctl.args(self.rt_flags())
+            .args(self.cpu(false))
+            .args(self.inject(latency_gate::InjectStage::ControllerCompute));
+        if let Some(c) = &a.config {
+            ctl.arg("--config").arg(c);
+        }
+        if let Some(arm) = &a.arm {
+            ctl.arg("--arm").arg(arm);
+        }
+        ctl
+    }
+
+    fn plant(&self) -> Command {
+        let a = self.a;
+        let mut plant = Command::new(&self.bins.plant);
+        plant.args([
+            "run",
+            "--prefix",
+            &self.prefix,
+            "--clock",
+            a.clock.name(),
+            "--task",
+            &self.plan.task_arg,
+        ]);
+        plant.arg("--rate").arg(a.rate.to_string());
+        plant.arg("--duration").arg(a.duration.to_string());
+        plant.arg("--seed").arg(a.seed.to_string());
+        if let Some(arm) = &a.arm {
+            plant.arg("--arm").arg(arm);
+        }
+        if a.deviation != "none" {
+            plant.arg("--deviation").arg(&a.deviation);
+        }
+        plant
+            .arg("--out")
+            .arg(&a.out)
+            .args(self.rt_flags())
+            .args(self.cpu(false))
+            .args(self.inject(latency_gate::InjectStage::PlantPublish));
+        if let Some(file) = &self.plan.record {
+            plant.arg("--record").arg(file);
+        }
+        plant
+    }
+}
+
+/// The plant's and the recogniser's own checks of the options the demo passes them
+/// (`run --check`: the deviation, the arm, a given model), before anything is trained
+/// or written.
+fn check_children(lp: &Loop) -> Result<(), String> {
+    let mut plant = lp.plant();
+    plant.arg("--check");
+    run_to_end(plant, "plant-sim run")?;
+    if let Some(model) = &lp.a.model {
+        let mut rec = lp.recognizer(model);
+        rec.arg("--check");
+        run_to_end(rec, "recognizer run")?;
+    }
+    Ok(())
+}
+
+/// Trains the recogniser on the spot: three demonstrations by the scripted hand, then
+/// `recognizer train` with the loop's settings. Returns the model file.
+fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
+    let a = lp.a;
+    let train = a.out.join("train.csv");
+    let model = a.out.join("model.json");
+    if !a.json && level >= Level::Normal {
+        eprintln!(
+            "controller demo: training the recogniser on three demonstrations of the task (the scripted hand, assist off)"
+        );
+    }
+    let mut synth = Command::new(&lp.bins.plant);
+    // Demonstrations as the loop makes them: the scripted hand pulling an
+    // admittance-controlled tool (assist off), not the paper's synthetic walk.
+    synth.args([
+        "synth",
+        "--task",
+        &lp.plan.task_arg,
+        "--runs",
+        "3",
+        "--operator",
+        "hand",
+        "--seed",
+    ]);
+    synth
+        .arg((a.seed + 1000).to_string())
+        .arg("--out")
+        .arg(&train);
+    run_to_end(synth, "plant-sim synth")?;
+    let mut tr = Command::new(&lp.bins.recognizer);
+    tr.arg("train")
+        .arg("--data")
+        .arg(&train)
+        .arg("--out")
+        .arg(&model);
+    // Composed inference with 10-state strictly left-right gestemes (each gesteme
+    // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
+    // small transition floor: the loop's operator keeps the trained order; other
+    // orders stay reachable, only slower. Directions of 5 mm chords (the
+    // demonstrations are sampled every 10 ms, far denser than the motion's scale),
+    // 40 of them, each state's emissions spread over neighbouring directions (three
+    // demonstrations cannot show every direction a state plausibly emits). Chosen
+    // on loop runs of seeds 1–6 (README, "Figures"). The task preset with these
+    // flags held and no cross-validation: the loop's figures were measured with
+    // exactly this model.
+    tr.args([
+        "--preset",
+        "task",
+        "--select",
+        "off",
+        "--states",
+        "10",
+        "--max-jump",
+        "1",
+        "--task-transition-floor",
+        "1e-7",
+        "--resample",
+        "0.005",
+        "--symbols",
+        "40",
+        "--emission-kernel",
+        "0.2",
+    ]);
+    tr.args(["--seed", &a.seed.to_string()]);
+    run_to_end(tr, "recognizer train")?;
+    Ok(model)
+}
+
+/// Starts the three processes under the watchdog and waits for all of them; returns the
+/// wall time of the run, s. A process that fails ends the run with its own error line.
+fn run_loop(lp: &Loop, model: &Path) -> Result<f64, String> {
+    let a = lp.a;
+    let out = &a.out;
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
             .map_err(|e| format!("cannot create log: {e}"))?;
         Ok(Stdio::from(f))
     };
-    let mut rec = Command::new(&recognizer_exe);
-    rec.args(["run", "--prefix", &prefix, "--clock", clock, "--model"])
-        .arg(&model)
-        .args(rt_flag)
-        .args(&recognizer_cpu)
-        .args(inject(latency_gate::InjectStage::RecognizerCompute));
-    rec.stdout(Stdio::null()).stderr(logs("recognizer")?);
-    children.0.push((
-        "recognizer".into(),
-        rec.spawn()
-            .map_err(|e| format!("cannot start recognizer: {e}"))?,
-    ));
-    let mut ctl = Command::new(&me);
-    ctl.args([
-        "run", "--prefix", &prefix, "--clock", clock, "--assist", &a.assist, "--task", &task_arg,
-    ]);
-    ctl.arg("--rate").arg(a.rate.to_string());
-    ctl.args(rt_flag)
-        .args(&loop_cpu)
-        .args(inject(latency_gate::InjectStage::ControllerCompute));
-    if let Some(c) = &a.config {
-        ctl.arg("--config").arg(c);
-    }
-    if let Some(arm) = &a.arm {
-        ctl.arg("--arm").arg(arm);
-    }
-    ctl.stdout(Stdio::null()).stderr(logs("controller")?);
-    children.0.push((
-        "controller".into(),
-        ctl.spawn()
-            .map_err(|e| format!("cannot start controller: {e}"))?,
-    ));
-    let mut plant = Command::new(&plant_exe);
-    plant.args([
-        "run", "--prefix", &prefix, "--clock", clock, "--task", &task_arg,
-    ]);
-    plant.arg("--rate").arg(a.rate.to_string());
-    plant.arg("--duration").arg(a.duration.to_string());
-    plant.arg("--seed").arg(a.seed.to_string());
-    if let Some(arm) = &a.arm {
-        plant.arg("--arm").arg(arm);
-    }
-    if a.deviation != "none" {
-        plant.arg("--deviation").arg(&a.deviation);
-    }
-    plant
-        .arg("--out")
-        .arg(out)
-        .args(rt_flag)
-        .args(&loop_cpu)
-        .args(inject(latency_gate::InjectStage::PlantPublish));
-    if !a.no_record {
-        let file = a.record.clone().unwrap_or_else(|| out.join("run.mcap"));
-        plant.arg("--record").arg(file);
-    }
-    plant.stdout(Stdio::null()).stderr(logs("plant")?);
-    let started = Instant::now();
-    children.0.push((
-        "plant".into(),
-        plant
+    let mut started = Instant::now();
+    for (name, exe, mut cmd) in [
+        ("recognizer", "recognizer", lp.recognizer(model)),
+        ("controller", "controller", lp.controller()),
+        ("plant", "plant-sim", lp.plant()),
+    ] {
+        cmd.stdout(Stdio::null()).stderr(logs(name)?);
+        started = Instant::now();
+        let child = cmd
             .spawn()
-            .map_err(|e| format!("cannot start plant-sim: {e}"))?,
-    ));
-
+            .map_err(|e| format!("cannot start {exe}: {e}"))?;
+        children.0.push((name.into(), child));
+    }
     // Realtime: say where the loop runs, and a one-line status each second (a read-only
     // monitor on its own thread, at the lowest scheduling priority: it never delays the loop).
     let _status = if a.clock == ClockArg::Realtime {
         eprintln!(
-            "controller demo: the loop runs on run prefix {prefix} (watch it: teleop-topic hz --prefix {prefix} state)"
+            "controller demo: the loop runs on run prefix {} (watch it: teleop-topic hz --prefix {} state)",
+            lp.prefix, lp.prefix
         );
-        Some(StatusMonitor::start(&prefix, &task))
+        Some(StatusMonitor::start(&lp.prefix, &lp.plan.task))
     } else {
         None
     };
-    let limit = Duration::from_secs_f64(a.timeout.unwrap_or(match a.clock {
-        ClockArg::Realtime => a.duration * 2.0 + 60.0,
-        ClockArg::Lockstep => a.duration * a.rate / 1000.0 * 3.0 + 120.0,
-    }));
+    let limit = lp.plan.timeout;
     let mut failed = Vec::new();
     let mut running: Vec<bool> = vec![true; children.0.len()];
     while running.iter().any(|r| *r) {
@@ -432,25 +555,38 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             }
         }
         if !failed.is_empty() {
-            let log =
-                |n: &str| std::fs::read_to_string(out.join(format!("{n}.log"))).unwrap_or_default();
             let detail: Vec<String> = failed
                 .iter()
-                .map(|n| format!("{n}: {}", log(n).trim()))
+                .map(|n| {
+                    let log = out.join(format!("{n}.log"));
+                    let text = std::fs::read_to_string(&log).unwrap_or_default();
+                    let exe = if n == "plant" {
+                        "plant-sim"
+                    } else {
+                        n.as_str()
+                    };
+                    format!(
+                        "the {n} process failed: {} (log: {})",
+                        child_error(exe, &text),
+                        log.display()
+                    )
+                })
                 .collect();
-            return Err(format!(
-                "a process of the loop failed: {}",
-                detail.join(" | ")
-            ));
+            return Err(detail.join(" | "));
         }
         std::thread::sleep(Duration::from_millis(5));
     }
     let wall = started.elapsed().as_secs_f64();
     drop(children);
+    Ok(wall)
+}
 
-    let mut s: Summary = summary::summarise(out, &task, &a.assist, wall)?;
+/// The run folder's summary, histogram logs and plots, and the summary on stdout.
+fn report(lp: &Loop, model: &Path, wall: f64) -> Result<(), String> {
+    let (a, out) = (lp.a, &lp.a.out);
+    let mut s: Summary = summary::summarise(out, &lp.plan.task, &a.assist, wall)?;
     s.model = Some(model.display().to_string());
-    s.cpus = layout;
+    s.cpus = lp.layout.clone();
     summary::write_run_folder(out, &s)?;
     if !a.no_plots {
         let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
@@ -462,7 +598,8 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
                 probs: t.probs,
             })
             .collect();
-        teleop_plot::run::plot_run(out, &task, &ticks).map_err(|e| format!("plots: {e}"))?;
+        teleop_plot::run::plot_run(out, &lp.plan.task, &ticks)
+            .map_err(|e| format!("plots: {e}"))?;
     }
     if a.json {
         println!(
@@ -473,6 +610,30 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         summary::print_human(&s, out);
     }
     Ok(())
+}
+
+/// `controller demo`: check every option (the demo's and, through `run --check`, the
+/// plant's and the recogniser's), train a model unless one is given, run the loop,
+/// write the run folder.
+pub fn demo(a: &DemoArgs, level: Level) -> Result<(), String> {
+    let plan = check_options(a)?;
+    let bins = Bins::find(a, level)?;
+    let lp = Loop {
+        a,
+        plan: &plan,
+        bins: &bins,
+        prefix: shm_types::services::unique_run_prefix("demo"),
+        layout: cpu_layout(a.cpus, a.clock == ClockArg::Realtime),
+    };
+    check_children(&lp)?;
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("--out {}: cannot create: {e}", a.out.display()))?;
+    let model = match &a.model {
+        Some(m) => m.clone(),
+        None => train(&lp, level)?,
+    };
+    let wall = run_loop(&lp, &model)?;
+    report(&lp, &model, wall)
 }
 
 /// The realtime demo's status line: a thread that attaches read-only to the run's channels

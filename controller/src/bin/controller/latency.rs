@@ -68,7 +68,7 @@ pub const GATED: [Percentile; 2] = [Percentile::P50, Percentile::P99];
 /// `--mode`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Mode {
-    /// CI, every submission: 5 blocks of 1.5 s per rate (under a minute in all).
+    /// CI, every submission: 5 blocks of 1.5 s per rate.
     Short,
     /// Releases and baselines: 24 blocks of 1.5 s per rate (the same blocks as the short
     /// mode, so that their percentiles compare; about 3½ minutes).
@@ -104,7 +104,7 @@ pub enum OtherMachine {
 
 #[derive(Args, Debug, Clone)]
 pub struct LatencyArgs {
-    /// short: the CI gate (5 blocks of 1.5 s per rate, under a minute); long: releases
+    /// short: the CI gate (5 blocks of 1.5 s per rate); long: releases
     /// and baselines (24 blocks of 1.5 s per rate).
     #[arg(long, value_enum, default_value = "short")]
     mode: Mode,
@@ -118,7 +118,7 @@ pub struct LatencyArgs {
     /// second holds 500 ticks even at 1 kHz).
     #[arg(long, default_value_t = 0.5)]
     reference_seconds: f64,
-    /// Tick rates, Hz, comma-separated (each up to 8000, a whole number of 125 µs).
+    /// Tick rates, Hz, comma-separated (each 8000 divided by a whole number, 100 … 8000).
     #[arg(long, value_delimiter = ',', default_value = "1000,8000")]
     rates: Vec<f64>,
     /// The baseline to compare with (or to write with --update-baseline).
@@ -971,6 +971,18 @@ fn draw_plots(
 }
 
 pub fn latency(a: &LatencyArgs) -> Result<(), Failure> {
+    for r in &a.rates {
+        teleop_cli::sim_tick_rate("--rates", *r).map_err(bad)?;
+    }
+    if let Some(n) = a.blocks {
+        teleop_cli::count("--blocks", n).map_err(bad)?;
+    }
+    if let Some(s) = a.block_seconds {
+        teleop_cli::seconds("--block-seconds", s).map_err(bad)?;
+    }
+    teleop_cli::seconds("--reference-seconds", a.reference_seconds).map_err(bad)?;
+    teleop_cli::within("--block-quantile", a.block_quantile, 0.0, 1.0).map_err(bad)?;
+    teleop_cli::out_dir("--out", &a.out).map_err(bad)?;
     if let Some(n) = &a.noise {
         if n.len() != 3 || !n.iter().all(|t| t.is_finite() && *t >= 0.0) {
             return Err(bad(format!(

@@ -21,6 +21,8 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    #[command(flatten)]
+    verbosity: teleop_cli::Verbosity,
 }
 
 #[derive(Subcommand)]
@@ -74,8 +76,12 @@ impl ClockArg {
 #[derive(Args)]
 struct RunArgs {
     /// Run prefix of the iceoryx2 services (teleop/<prefix>/...).
+    #[arg(long, required_unless_present = "print_config")]
+    prefix: Option<String>,
+    /// Print the configuration this run would use (the defaults, or --config with
+    /// --assist applied) as JSON on stdout and exit: valid input to --config.
     #[arg(long)]
-    prefix: String,
+    print_config: bool,
     /// The plant's pacing (in lockstep the controller uses the intent of the previous
     /// state exactly, so runs repeat).
     #[arg(long, value_enum, default_value = "lockstep")]
@@ -127,8 +133,8 @@ struct RunArgs {
 
 /// The controller's configuration for `controller run`: the `--config` file (or the
 /// defaults) with the assist mode; without a file the halting mask suits the simulated
-/// PowerCube. Checked with [`ControllerConfig::validate`] and, when the rate is known, at
-/// its period ([`ControllerConfig::at_period`]).
+/// PowerCube. Checked with `ControllerConfig::validate` and, when the rate is known, at
+/// its period (`ControllerConfig::at_period`).
 pub fn load_config(
     file: Option<&Path>,
     mode: AssistMode,
@@ -137,9 +143,9 @@ pub fn load_config(
     let mut config = match file {
         Some(p) => {
             let text = std::fs::read_to_string(p)
-                .map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+                .map_err(|e| format!("--config {}: cannot read: {e}", p.display()))?;
             serde_json::from_str::<ControllerConfig>(&text)
-                .map_err(|e| format!("{}: {e}", p.display()))?
+                .map_err(|e| format!("--config {}: {e}", p.display()))?
         }
         None => ControllerConfig::default(),
     };
@@ -150,12 +156,15 @@ pub fn load_config(
         // them would latch the loop in a halt; only a module error halts here.
         config.safety.halted_status_mask = controller::joint_status::ERROR;
     }
-    config.validate().map_err(|e| e.to_string())?;
+    let from = file.map_or("the default configuration".to_string(), |p| {
+        format!("--config {}", p.display())
+    });
+    config.validate().map_err(|e| format!("{from}: {e}"))?;
     if let Some(rate) = rate_hz {
-        if !(rate.is_finite() && rate > 0.0) {
-            return Err(format!("--rate {rate} must be a positive number of Hz"));
-        }
-        config.at_period(1.0 / rate).map_err(|e| e.to_string())?;
+        teleop_cli::positive("--rate", rate).map_err(|e| e.to_string())?;
+        config
+            .at_period(1.0 / rate)
+            .map_err(|e| format!("{from} at --rate {rate}: {e}"))?;
     }
     Ok(config)
 }
@@ -168,44 +177,56 @@ pub fn load_arm(file: Option<&Path>) -> Result<ArmDescription, String> {
     }
 }
 
-/// A builtin task name or a task file.
+/// The builtin tasks (`--task NAME`); anything else names a task file.
+pub const BUILTIN_TASKS: [&str; 3] = ["planar", "five_state", "object3d"];
+
+/// A builtin task name or a task file; a name that is neither lists the builtin tasks.
 pub fn load_task(name: &str) -> Result<TaskDescription, String> {
-    match name {
-        "planar" | "five_state" | "object3d" => {
-            TaskDescription::builtin(name).map_err(|e| e.to_string())
-        }
-        file => TaskDescription::load(Path::new(file)).map_err(|e| e.to_string()),
+    if BUILTIN_TASKS.contains(&name) {
+        return TaskDescription::builtin(name).map_err(|e| e.to_string());
     }
+    let path = Path::new(name);
+    if !path.exists() {
+        return Err(format!(
+            "--task {name}: neither a builtin task ({}) nor a task file",
+            BUILTIN_TASKS.join(", ")
+        ));
+    }
+    TaskDescription::load(path).map_err(|e| format!("--task {name}: {e}"))
 }
 
 fn run(a: &RunArgs) -> Result<(), String> {
-    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
-    if let Some(list) = &a.cpu {
-        shm_types::rt::pin_process("controller", list)?;
+    let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
+    let config = load_config(a.config.as_deref(), mode, a.rate)?;
+    if a.print_config {
+        let json = serde_json::to_string_pretty(&config).map_err(|e| e.to_string())?;
+        println!("{json}");
+        return Ok(());
     }
+    let prefix = a.prefix.as_deref().ok_or("--prefix is required")?;
     let budget = shm_types::budget::Budget::from_fraction("--budget", a.budget)
         .map_err(|e| e.to_string())?;
     let task = load_task(&a.task)?;
     let arm = load_arm(a.arm.as_deref())?;
-    let mode: AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
-    let config = load_config(a.config.as_deref(), mode, a.rate)?;
-    if !(a.idle_timeout.is_finite() && a.idle_timeout > 0.0) {
-        return Err("--idle-timeout must be positive".into());
-    }
-    if !(a.stale_after.is_finite() && a.stale_after > 0.0) {
-        return Err("--stale-after must be positive".into());
+    let idle_timeout =
+        teleop_cli::seconds("--idle-timeout", a.idle_timeout).map_err(|e| e.to_string())?;
+    let stale_after =
+        teleop_cli::seconds("--stale-after", a.stale_after).map_err(|e| e.to_string())?;
+    let names = ServiceNames::new(prefix).map_err(|e| format!("--prefix: {e}"))?;
+    shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
+    if let Some(list) = &a.cpu {
+        shm_types::rt::pin_process("controller", list)?;
     }
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
-    let names = ServiceNames::new(&a.prefix).map_err(|e| e.to_string())?;
     let ctl = Controller::new(config, arm, &task).map_err(|e| e.to_string())?;
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
     let mut cl = ControllerLoop::new(ctl, &node, &names, a.clock == ClockArg::Lockstep)
         .map_err(|e| e.to_string())?;
     cl.set_budget(budget);
     let settings = process::RunSettings {
-        idle_timeout: std::time::Duration::from_secs_f64(a.idle_timeout),
-        stale_after: std::time::Duration::from_secs_f64(a.stale_after),
+        idle_timeout,
+        stale_after,
         realtime_scheduling: !a.no_rt,
     };
     let c = process::run_with(cl, &settings)?;
@@ -229,27 +250,24 @@ fn run(a: &RunArgs) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli: Cli = teleop_cli::parse();
     let result = match cli.command {
         Command::Run(a) => run(&a),
-        Command::Demo(a) => demo::demo(&a),
+        Command::Demo(a) => demo::demo(&a, cli.verbosity.level()),
         Command::Latency(a) => {
             // Its own exit statuses: 1 a regression, 2 bad input, 3 a failed measurement.
             return match latency::latency(&a) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
-                    eprintln!("controller: error: {e}");
+                    eprintln!(
+                        "controller: error: {}",
+                        teleop_cli::one_line("controller", &e.to_string())
+                    );
                     ExitCode::from(e.code())
                 }
             };
         }
         Command::LatencyEcho(a) => latency::echo(&a),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("controller: error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    teleop_cli::finish("controller", result)
 }
