@@ -12,6 +12,13 @@
 //! Timestamps are `{sec, nsec}` on the wall clock, like the log times. The 3D scene is
 //! thinned to what a screen shows (60 Hz); the loop's own channels stay at full rate for
 //! plots.
+//!
+//! One code path for the recording and the live view (`teleop-view`): both feed the loop's
+//! messages to a [`Scene`] and write what it returns on the topics of [`schemas`]. A
+//! recording thins on simulated time ([`Scene::on_state`]); the live view on its own clock
+//! ([`Scene::on_state_at`]: a lockstep loop runs faster than real time, a screen does not),
+//! at a rate it is given ([`Scene::with_rates`]), and re-sends the still parts of the
+//! scene for a client that connected later ([`Scene::refresh`]).
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde_json::{json, Value};
@@ -27,10 +34,10 @@ pub const TOPIC_TOOL_POSE: &str = "/tool_pose";
 /// Topic of the scene entities.
 pub const TOPIC_SCENE: &str = "/scene";
 
-/// The 3D scene's rate, per simulated second.
-const SCENE_HZ: f64 = 60.0;
-/// The fixture entity's fastest rate, per simulated second.
-const FIXTURE_HZ: f64 = 20.0;
+/// The 3D scene's rate in a recording, per simulated second.
+pub const SCENE_HZ: f64 = 60.0;
+/// The fixture entity's fastest rate in a recording, per simulated second.
+pub const FIXTURE_HZ: f64 = 20.0;
 /// Newtons per metre of the force arrow.
 const ARROW_M_PER_N: f64 = 0.01;
 
@@ -44,7 +51,7 @@ fn pose(p: &Isometry3<f64>) -> Value {
     json!({"position": vec3(&p.translation.vector), "orientation": quat(&p.rotation)})
 }
 /// A wall-clock stamp in ns as Foxglove's `Time`.
-pub(crate) fn time(wall_ns: u64) -> Value {
+pub fn time(wall_ns: u64) -> Value {
     json!({"sec": wall_ns / 1_000_000_000, "nsec": wall_ns % 1_000_000_000})
 }
 fn colour(r: f64, g: f64, b: f64, a: f64) -> Value {
@@ -93,8 +100,10 @@ fn entity(stamp: &Value, id: &str, primitives: Value) -> Value {
 }
 
 /// Builds the 3D topics' messages from the loop's, thinned to the screen's rates.
-pub(crate) struct Scene {
+pub struct Scene {
     arm: ArmDescription,
+    scene_hz: f64,
+    fixture_hz: f64,
     /// Points along each task state's primitive on the trained path.
     state_paths: Vec<Vec<[f64; 3]>>,
     reference: Vec<[f64; 3]>,
@@ -105,7 +114,21 @@ pub(crate) struct Scene {
 }
 
 impl Scene {
-    pub(crate) fn new(arm: ArmDescription, task: Option<&TaskDescription>) -> Scene {
+    /// The scene of `arm` doing `task` (none: no reference path, no fixture), at the
+    /// recording's rates ([`SCENE_HZ`], [`FIXTURE_HZ`]).
+    pub fn new(arm: ArmDescription, task: Option<&TaskDescription>) -> Scene {
+        Scene::with_rates(arm, task, SCENE_HZ, FIXTURE_HZ)
+    }
+
+    /// The scene at `scene_hz` frames (arm, tool, force) and at most `fixture_hz` fixture
+    /// updates per second of the clock given to [`Scene::on_state_at`] /
+    /// [`Scene::on_intent_at`] (a rate that is not finite and positive: every message).
+    pub fn with_rates(
+        arm: ArmDescription,
+        task: Option<&TaskDescription>,
+        scene_hz: f64,
+        fixture_hz: f64,
+    ) -> Scene {
         let (reference, state_paths) = match task {
             Some(task) => {
                 let path = task.trained_path();
@@ -128,6 +151,8 @@ impl Scene {
         };
         Scene {
             arm,
+            scene_hz,
+            fixture_hz,
             state_paths,
             reference,
             next_frame: f64::NEG_INFINITY,
@@ -137,11 +162,26 @@ impl Scene {
         }
     }
 
-    /// The messages a state adds (topic, JSON), none between two frames of the scene.
-    pub(crate) fn on_state(
+    /// The still parts (the reference path, the fixture) go out again with the next
+    /// messages: for a viewer that joined after they were sent.
+    pub fn refresh(&mut self) {
+        self.reference_sent = false;
+        self.last_fixture = None;
+        self.next_fixture = f64::NEG_INFINITY;
+    }
+
+    /// The messages a state adds (topic, JSON), none between two frames of the scene;
+    /// thinned on the state's simulated time.
+    pub fn on_state(&mut self, s: &PlantStateMsg, wall_ns: u64) -> Vec<(&'static str, Value)> {
+        self.on_state_at(s, wall_ns, s.time)
+    }
+
+    /// [`Scene::on_state`], thinned on `clock_s` (seconds of any clock that moves forward).
+    pub fn on_state_at(
         &mut self,
         s: &PlantStateMsg,
         wall_ns: u64,
+        clock_s: f64,
     ) -> Vec<(&'static str, Value)> {
         let mut out = Vec::new();
         let stamp = time(wall_ns);
@@ -152,10 +192,10 @@ impl Scene {
             ));
             self.reference_sent = true;
         }
-        if !(s.time.is_finite() && s.time >= self.next_frame) {
+        if !(clock_s.is_finite() && clock_s >= self.next_frame) {
             return out;
         }
-        self.next_frame = s.time + 1.0 / SCENE_HZ;
+        self.next_frame = next_at(clock_s, self.scene_hz);
         if s.joint_positions.iter().all(|q| q.is_finite()) {
             let frames = link_frames(&self.arm, &s.joint_positions);
             let mut transforms = Vec::with_capacity(8);
@@ -222,21 +262,28 @@ impl Scene {
         out
     }
 
-    /// The fixture entity an intent brings (on a change of state or probability, ≤ 20 Hz).
-    pub(crate) fn on_intent(
+    /// The fixture entity an intent brings (on a change of state or probability, ≤ 20 Hz
+    /// of simulated time).
+    pub fn on_intent(&mut self, i: &IntentMsg, wall_ns: u64) -> Option<(&'static str, Value)> {
+        self.on_intent_at(i, wall_ns, i.time)
+    }
+
+    /// [`Scene::on_intent`], thinned on `clock_s`.
+    pub fn on_intent_at(
         &mut self,
         i: &IntentMsg,
         wall_ns: u64,
+        clock_s: f64,
     ) -> Option<(&'static str, Value)> {
         let k = i.most_probable as usize;
         let p = i.state_probs.get(k).copied().filter(|p| p.is_finite())?;
         let key = (i.most_probable, (p * 20.0).round() as u32);
-        if self.last_fixture == Some(key) || !(i.time >= self.next_fixture) {
+        if self.last_fixture == Some(key) || !(clock_s >= self.next_fixture) {
             return None;
         }
         let points = self.state_paths.get(k).filter(|v| !v.is_empty())?;
         self.last_fixture = Some(key);
-        self.next_fixture = i.time + 1.0 / FIXTURE_HZ;
+        self.next_fixture = next_at(clock_s, self.fixture_hz);
         let stamp = time(wall_ns);
         Some((
             TOPIC_SCENE,
@@ -246,9 +293,19 @@ impl Scene {
     }
 }
 
-/// The JSON Schemas of the three topics (the fields written; Foxglove knows the schemas by
-/// name).
-pub(crate) fn schemas() -> [(&'static str, &'static str, String); 3] {
+/// When the next frame is due at `hz` after one at `now` (not a finite positive rate: at
+/// once).
+fn next_at(now: f64, hz: f64) -> f64 {
+    if hz.is_finite() && hz > 0.0 {
+        now + 1.0 / hz
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// The JSON Schemas of the three topics as (topic, schema name, schema) (the fields
+/// written; Foxglove knows the schemas by name).
+pub fn schemas() -> [(&'static str, &'static str, String); 3] {
     let t = json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}, "required": ["sec", "nsec"]});
     let v3 = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}, "required": ["x", "y", "z"]});
     let q = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}, "required": ["x", "y", "z", "w"]});

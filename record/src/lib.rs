@@ -55,7 +55,7 @@ mod write;
 
 pub use background::{BackgroundRecorder, Entry, Overflow, RecorderStats, TickTap};
 pub use read::{read, read_bytes, ReadError, Recording};
-pub use write::{RecordCounts, Recorder, WriteError};
+pub use write::{wall_clock_offset_ns, RecordCounts, Recorder, WriteError};
 
 pub use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
 
@@ -82,6 +82,32 @@ impl JsonLine for IntentMsg {
     fn json_line(&self) -> String {
         serde_json::to_string(&json::IntentJson::from(self)).unwrap_or_default()
     }
+}
+
+/// The loop's four topics as (topic, schema name, JSON Schema): what a recording and the
+/// live view (`teleop-view`) advertise for them (the live view has no ground truth).
+pub fn loop_schemas() -> [(&'static str, &'static str, String); 4] {
+    [
+        (TOPIC_STATE, "teleop.PlantState.v3", json::state_schema()),
+        (TOPIC_COMMAND, "teleop.Command.v3", json::command_schema()),
+        (TOPIC_INTENT, "teleop.Intent.v3", json::intent_schema()),
+        (TOPIC_TRUTH, "teleop.Truth.v3", json::truth_schema()),
+    ]
+}
+
+/// Writes an intent's JSON to `w` as a recording has it: with the names of its most
+/// probable state and its winning gesteme (from `state_names` / `gesteme_names`; an index
+/// beyond them: no name).
+pub fn write_intent_json(
+    w: &mut Vec<u8>,
+    m: &IntentMsg,
+    state_names: &[String],
+    gesteme_names: &[String],
+) -> Result<(), serde_json::Error> {
+    let mut j = json::IntentJson::from(m);
+    j.most_probable_name = state_names.get(m.most_probable as usize).cloned();
+    j.gesteme_name = gesteme_names.get(m.gesteme as usize).cloned();
+    serde_json::to_writer(w, &j)
 }
 
 /// Topic of the plant state channel.

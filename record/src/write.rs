@@ -1,8 +1,7 @@
 //! Writing a recording: [`Recorder`].
 
-use crate::json::{self, CommandJson, IntentJson, StateJson, TruthJson};
+use crate::json::{CommandJson, StateJson, TruthJson};
 use crate::{sim_ns, RecordingInfo, Truth, METADATA_NAME, PROFILE};
-use crate::{TOPIC_COMMAND, TOPIC_INTENT, TOPIC_STATE, TOPIC_TRUTH};
 use mcap::records::{MessageHeader, Metadata};
 use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
@@ -90,15 +89,7 @@ impl<W: Write + Seek> Recorder<W> {
         let mut writer = options.create(w)?;
         let empty = BTreeMap::new();
         let mut channels = [0u16; 7];
-        for (i, (topic, name, schema)) in [
-            (TOPIC_STATE, "teleop.PlantState.v3", json::state_schema()),
-            (TOPIC_COMMAND, "teleop.Command.v3", json::command_schema()),
-            (TOPIC_INTENT, "teleop.Intent.v3", json::intent_schema()),
-            (TOPIC_TRUTH, "teleop.Truth.v3", json::truth_schema()),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        for (i, (topic, name, schema)) in crate::loop_schemas().into_iter().enumerate() {
             let schema_id = writer.add_schema(name, "jsonschema", schema.as_bytes())?;
             channels[i] = writer.add_channel(schema_id, topic, "json", &empty)?;
         }
@@ -247,10 +238,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// Records an intent.
     pub fn intent(&mut self, m: &IntentMsg) -> Result<(), WriteError> {
         self.buffer.clear();
-        let mut j = IntentJson::from(m);
-        j.most_probable_name = self.state_names.get(m.most_probable as usize).cloned();
-        j.gesteme_name = self.gesteme_names.get(m.gesteme as usize).cloned();
-        serde_json::to_writer(&mut self.buffer, &j)?;
+        crate::write_intent_json(&mut self.buffer, m, &self.state_names, &self.gesteme_names)?;
         self.put(2, m.send_ns, sim_ns(m.time))?;
         let wall = self.wall(m.send_ns);
         if let Some((topic, message)) = self.scene.on_intent(m, wall) {

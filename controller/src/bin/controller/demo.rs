@@ -94,6 +94,10 @@ pub struct DemoArgs {
     /// controller_compute, recognizer_compute or plant_publish.
     #[arg(long, hide = true, value_name = "STAGE:MICROS")]
     inject: Option<latency_gate::Injection>,
+    /// Serve the loop live to Foxglove over WebSocket at this address (`teleop-view`, its
+    /// own process, read-only on the channels) [default: 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    view: Option<String>,
 }
 
 /// `controller demo --cpus`.
@@ -328,6 +332,19 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             _ => vec![],
         }
     };
+    let _view = (a.view.as_deref())
+        .map(|addr| {
+            crate::view::start(
+                addr,
+                !a.no_build,
+                &dir,
+                &prefix,
+                &task_arg,
+                a.arm.as_deref(),
+                out,
+            )
+        })
+        .transpose()?;
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
