@@ -1,11 +1,17 @@
 //! # teleop-view — the running loop, live, in Foxglove
 //!
 //! `teleop-view --prefix RUN [--listen 127.0.0.1:8765]` attaches to a running loop and
-//! serves it over the Foxglove WebSocket protocol (subprotocol `foxglove.websocket.v1`),
-//! with the official `foxglove` SDK's server (only its `live_visualization` feature: no
-//! TLS, no remote access). In Foxglove: *Open connection → Foxglove WebSocket →
-//! `ws://127.0.0.1:8765`*, then the shipped layout `assets/foxglove/teleop-layout.json`.
-//! `controller demo --view [ADDR]` starts it beside the loop.
+//! serves it over the Foxglove WebSocket protocol, with the official `foxglove` SDK's server
+//! (0.30, only its `live_visualization` feature: no TLS, no remote access, no derive). In
+//! Foxglove: *Open connection → Foxglove WebSocket → `ws://127.0.0.1:8765`*, then the
+//! shipped layout `assets/foxglove/teleop-layout.json`. `controller demo --view [ADDR]`
+//! starts it beside the loop.
+//!
+//! The SDK's server negotiates the subprotocols `foxglove.sdk.v1` (the protocol formerly
+//! named `foxglove.websocket.v1`, unchanged: inline schemas in `advertise`) and
+//! `foxglove.sdk.v1.1` (a schema table); the Foxglove app offers them. A client that
+//! offers only the old name `foxglove.websocket.v1` (older Lichtblick, ws-protocol's
+//! TypeScript client) is refused with HTTP 400 by the SDK's handshake.
 //!
 //! | topic | schema | what | rate |
 //! |---|---|---|---|
