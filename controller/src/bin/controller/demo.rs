@@ -96,6 +96,10 @@ pub struct DemoArgs {
     /// controller_compute, recognizer_compute or plant_publish.
     #[arg(long, hide = true, value_name = "STAGE:MICROS")]
     inject: Option<latency_gate::Injection>,
+    /// Serve the loop live to Foxglove over WebSocket at this address (`teleop-view`, its
+    /// own process, read-only on the channels) [default: 127.0.0.1:8765].
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
+    view: Option<String>,
 }
 
 /// `controller demo --cpus`.
@@ -504,6 +508,22 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
 fn run_loop(lp: &Loop, model: &Path) -> Result<f64, String> {
     let a = lp.a;
     let out = &a.out;
+    // The live view binds its address before any process of the loop starts (an address
+    // in use is one line and no loop).
+    let bin_dir = lp.bins.plant.parent().unwrap_or(Path::new("."));
+    let _view = (a.view.as_deref())
+        .map(|addr| {
+            crate::view::start(
+                addr,
+                !a.no_build,
+                bin_dir,
+                &lp.prefix,
+                &lp.plan.task_arg,
+                a.arm.as_deref(),
+                out,
+            )
+        })
+        .transpose()?;
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))
