@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# Every file the README and docs/ name exists (relative links, backticked repo paths).
+python3 scripts/check_docs.py
+
 # The cross-check against hmmlearn and the Python example driver (iceoryx2) need Python
 # packages; install them if missing.
 if ! python3 -c 'import hmmlearn, numpy, iceoryx2' 2>/dev/null; then
@@ -17,6 +20,11 @@ else
   cargo test --release --workspace --no-fail-fast
 fi
 cargo test --release --workspace --doc
+
+# One build serves every command the docs show: after the build above, `cargo run --release
+# -p P` of any documented package compiles nothing (the workspace-hack crate unifies features).
+python3 scripts/check_one_build.py controller plant-sim recognizer teleop-plot teleop-topic \
+  teleop-view teleop-tests driver-check example-driver
 
 # The latency gate's short mode (docs/LATENCY.md): under a minute, against the baseline in
 # the repository; exit 1 on a regression, 2 on a bad baseline, 3 when the measurement

@@ -281,6 +281,23 @@ pub fn parse<T: clap::Parser>() -> T {
     parse_from(std::env::args_os())
 }
 
+/// Lets a command whose results are piped into a reader that stops early
+/// (`recognizer eval --json | head`) end quietly, as Unix tools do, instead of panicking in
+/// `println!` ("failed printing to stdout: Broken pipe").
+///
+/// Rust's runtime ignores SIGPIPE so that a write to a closed socket returns `EPIPE`; this
+/// restores the default action (the process ends on SIGPIPE). Safe for the loop's commands:
+/// iceoryx2 signals over datagram sockets (no SIGPIPE) and sends on its socket pairs with
+/// `MSG_NOSIGNAL`. A process that serves TCP (`teleop-view`, `teleop-bridge`) must not call
+/// it: a client that disconnects would end the process.
+pub fn end_quietly_on_closed_stdout() {
+    // SAFETY: signal(2) with SIG_DFL installs no handler; called at the start of `main`,
+    // before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 /// [`parse`] of an explicit argument list (its first item is the program name).
 pub fn parse_from<T, I, A>(args: I) -> T
 where

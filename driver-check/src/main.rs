@@ -53,6 +53,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     let cli: Cli = teleop_cli::parse();
     match run(&cli) {
         Ok(true) => ExitCode::SUCCESS,

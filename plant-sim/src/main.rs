@@ -274,6 +274,7 @@ enum SynthCommandError {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     let cli: Cli = teleop_cli::parse();
     let result = match cli.command {
         Command::Synth(args) => synth(&args),

@@ -38,6 +38,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     match run(&teleop_cli::parse::<Cli>()) {
         Ok(files) => {
             for f in files {

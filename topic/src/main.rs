@@ -81,6 +81,7 @@ fn positive(option: &'static str, value: f64) -> Result<Duration, TopicError> {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     let cli: Cli = teleop_cli::parse();
     shm_types::rt::install_shutdown_handler().ok();
     let result = match cli.command {

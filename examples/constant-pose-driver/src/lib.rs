@@ -56,12 +56,12 @@ use shm_types::messages::{command_mode, joint_status, state_flags, CommandMsg, P
 #[doc = include_str!("../../../docs/DRIVER.md")]
 pub mod contract {}
 
-/// Ticks after its last command at which the robot's watchdog halts it: the command
+/// Ticks after its last command at which the robot's watchdog halts it: the contract's
+/// number (docs/DRIVER.md §6), the same for every driver and for `plant-sim`. The command
 /// answering state *L* drives the motors on the steps from states *L* and *L* + 1 (one
 /// late command is a deadline miss, not a fault); the step from *L* + `WATCHDOG_TICKS` is a
-/// halt unless a newer command came. The same rule as `plant-sim`'s
-/// (`plant_sim::process::WATCHDOG_TICKS`).
-pub const WATCHDOG_TICKS: u64 = 2;
+/// halt unless a newer command came.
+pub use shm_types::messages::WATCHDOG_TICKS;
 
 /// The JR3's full scale per axis (Fx Fy Fz in N, Mx My Mz in N·m): ±16384 counts.
 pub const FULL_SCALE: [f64; 6] = [100.0, 100.0, 200.0, 5.0, 5.0, 5.0];

@@ -286,6 +286,7 @@ fn print_report(cli: &Cli, robot: &ConstantPoseRobot, r: &Report, ticks: u64) {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     let cli: Cli = teleop_cli::parse();
     teleop_cli::finish("example-driver", run(&cli))
 }

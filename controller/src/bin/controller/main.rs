@@ -254,6 +254,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    teleop_cli::end_quietly_on_closed_stdout();
     let cli: Cli = teleop_cli::parse();
     let result = match cli.command {
         Command::Run(a) => run(&a),
