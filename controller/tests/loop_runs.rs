@@ -7,6 +7,17 @@ use loop_common::*;
 use serde_json::Value;
 use std::time::Duration;
 
+/// The values of one column of `<out>/ticks.csv`.
+fn column(out: &std::path::Path, name: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(out.join("ticks.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().to_string())
+        .collect()
+}
+
 fn check_histogram_against_records(summary: &Value, out: &std::path::Path) {
     let lat = latencies(out);
     let ticks = summary["ticks"].as_u64().unwrap();
@@ -17,15 +28,24 @@ fn check_histogram_against_records(summary: &Value, out: &std::path::Path) {
         // No deadlines in lockstep: no misses reported, only round trips.
         assert!(summary["deadline_misses"].is_null() && summary["deadline_us"].is_null());
     } else {
+        // A miss is a step taken without the tick's command. Every command later than the
+        // period (and every missing one) is a miss; a miss can also have a latency within
+        // the period, when its state went out late: the step comes at the tick's absolute
+        // end, the latency counts from the state's publication.
         let period_ns = (summary["deadline_us"].as_f64().unwrap() * 1000.0).round() as u64;
         let above = lat
             .iter()
             .filter(|l| l.is_some_and(|v| v > period_ns))
             .count() as u64;
+        let marked = column(out, "missed").iter().filter(|m| *m == "1").count() as u64;
+        let misses = summary["deadline_misses"].as_u64().unwrap();
         assert_eq!(
-            summary["deadline_misses"].as_u64().unwrap(),
-            above + missing,
-            "the miss counter equals the histogram's count above the deadline (+ missing)"
+            misses, marked,
+            "the miss counter equals the ticks marked missed"
+        );
+        assert!(
+            above + missing <= misses,
+            "every late or missing command is a miss: {above} late + {missing} missing, {misses} misses"
         );
     }
     let recorded = summary["latency_us"]["sensor_to_command"]["count"]
@@ -112,15 +132,23 @@ fn same_seed_gives_the_same_lockstep_numbers() {
     assert_eq!(without_wall_clock(&a), without_wall_clock(&b));
     assert!(a["deadline_misses"].is_null(), "{}", a["deadline_misses"]);
     assert!(a["tracking_rms_mm"].as_f64().unwrap() > 0.0);
-    // The trajectories and the recognised states are identical tick by tick (columns
-    // sequence … sub_task, intent_state and the probabilities; not the timings).
+    // The trajectories, the recognised states, the commands' intents and reasons and the
+    // lossless counts are identical tick by tick: every column but the wall-clock timings
+    // (named `…_ns`) and the ticks over budget (`…_overruns`, judged on the wall clock).
     let cols = |dir: &std::path::Path| -> Vec<String> {
-        std::fs::read_to_string(dir.join("ticks.csv"))
-            .unwrap()
-            .lines()
+        let text = std::fs::read_to_string(dir.join("ticks.csv")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let kept: Vec<usize> = (0..header.len())
+            .filter(|&i| {
+                let h = header[i];
+                !h.ends_with("_ns") && !h.ends_with("_overruns")
+            })
+            .collect();
+        assert!(kept.len() >= 30, "{header:?}");
+        text.lines()
             .map(|l| {
                 let f: Vec<&str> = l.split(',').collect();
-                format!("{}|{}|{}", f[..10].join(","), f[14], f[18..].join(","))
+                kept.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
             })
             .collect()
     };

@@ -8,7 +8,7 @@ controller's newest command (reporting it; the pose stays), halts when commands 
 (the watchdog, WATCHDOG_TICKS ticks), refuses malformed commands, ignores foreign, late and
 duplicate ones, and ends with a last END_OF_RUN state — also on SIGINT / SIGTERM.
 
-    python3 examples/python-driver/driver.py --run myrun --rate 500 --duration 10
+    python3 examples/python-driver/driver.py --prefix myrun --rate 500 --duration 10
 
 The robot's I/O is three methods of `Robot` (read, command, halt): replace them for real
 hardware. The tool pose is that of the arm file's home pose, computed once by the caller
@@ -262,7 +262,8 @@ class Driver:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--run", required=True, help="run prefix (teleop/<run>/...)")
+    p.add_argument("--prefix", "--run", dest="prefix", required=True,
+                   help="run prefix (teleop/<prefix>/...); --run is the old name")
     p.add_argument("--rate", type=float, default=500.0, help="tick rate, Hz (1 ... 8000)")
     p.add_argument("--duration", type=float, default=10.0, help="seconds, then END_OF_RUN")
     p.add_argument("--arm", default=os.path.join(HERE, "..", "..", "assets", "arms", "powercube.json"),
@@ -296,7 +297,7 @@ def main() -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
-    ports = Ports(a.run)
+    ports = Ports(a.prefix)
     waited = now_ns()
     while not (ports.state_service.dynamic_config.number_of_subscribers >= (1 if a.no_recognizer else 2)
                and ports.command_service.dynamic_config.number_of_publishers >= 1
@@ -304,7 +305,7 @@ def main() -> int:
         if stop["signal"] is not None:
             return 0
         if now_ns() - waited > a.peer_timeout * 1e9:
-            print(f"python-driver: error: the peers did not connect to teleop/{a.run}/ within {a.peer_timeout} s", file=sys.stderr)
+            print(f"python-driver: error: the peers did not connect to teleop/{a.prefix}/ within {a.peer_timeout} s", file=sys.stderr)
             return 1
         time.sleep(0.002)
 

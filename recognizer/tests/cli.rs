@@ -201,6 +201,7 @@ fn train_and_eval_round_trip_and_bad_csv_names_file_and_line() {
         model,
         "--resample",
         "0.01",
+        "-v",
     ]);
     assert!(
         out.status.success(),
@@ -209,7 +210,7 @@ fn train_and_eval_round_trip_and_bad_csv_names_file_and_line() {
     );
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("gesteme 1/4"),
-        "progress is shown"
+        "-v shows every step"
     );
     let v = ok_json(&["eval", "--model", model, "--data", test, "--json"]);
     for key in [

@@ -263,6 +263,12 @@ fn check_options(a: &DemoArgs) -> Result<Plan, String> {
         .map_or_else(|| "planar".to_string(), |p| p.display().to_string());
     let task = crate::load_task(&task_arg)?;
     crate::load_arm(a.arm.as_deref()).map_err(|err| format!("--arm: {err}"))?;
+    if let Some(addr) = &a.view {
+        // The view binds it later; an address in use or not this machine's is refused
+        // now, before anything is trained or started.
+        std::net::TcpListener::bind(addr.as_str())
+            .map_err(|err| format!("--view {addr}: cannot serve the live view there: {err}"))?;
+    }
     if let Some(m) = &a.model {
         teleop_cli::in_file("--model", m).map_err(e)?;
     }
