@@ -2,8 +2,9 @@
 
 use crate::admittance::{limit_speed, WrenchFilter};
 use crate::config::{ConfigError, ControllerConfig, RateError};
-use crate::fixture::{Fixture, FixtureGeometry, FixtureOutput, IntentView};
+use crate::fixture::{Fixture, FixtureGeometry, FixtureOutput};
 use crate::ik::{self, IkSolution};
+use crate::intent::Intent;
 use crate::keep_out::{Clearance, KeepOut};
 use crate::safety::{reason, RejectionCounters};
 use nalgebra::{Vector3, Vector6};
@@ -11,54 +12,7 @@ use shm_types::arm::{ArmDescription, JOINTS};
 use shm_types::kinematics;
 use shm_types::task::{TaskDescription, MAX_TASK_STATES};
 
-/// The recogniser's newest estimate of what the operator is doing.
-///
-/// A plain struct for now; the iceoryx2 message of `shm-types` will carry the same fields.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Intent {
-    /// Sequence number of the plant state this intent was computed from.
-    pub sequence: u64,
-    /// Time stamp (the same monotonic clock as [`ControllerInput::time`]), s.
-    pub time: f64,
-    /// Probability of each task state; entries at and beyond `state_count` are ignored.
-    pub probabilities: [f64; MAX_TASK_STATES],
-    /// How many task states the recogniser's model has (must equal the task's).
-    pub state_count: usize,
-    /// Index of the most probable task state.
-    pub most_probable: usize,
-    /// The task HMM's unnormalised likelihood (log), a confidence; reported, not used by
-    /// the fixture.
-    pub confidence: f64,
-}
-
-impl Intent {
-    /// An intent certain of one state (for scripts and tests).
-    pub fn certain(state: usize, state_count: usize, time: f64) -> Self {
-        let mut probabilities = [0.0; MAX_TASK_STATES];
-        if state < MAX_TASK_STATES {
-            probabilities[state] = 1.0;
-        }
-        Intent {
-            sequence: 0,
-            time,
-            probabilities,
-            state_count,
-            most_probable: state,
-            confidence: 0.0,
-        }
-    }
-
-    /// Whether the fields are consistent with a task of `states` states (finite
-    /// probabilities in 0…1, the model's state count, a most probable state in range).
-    pub fn is_valid_for(&self, states: usize) -> bool {
-        self.state_count == states
-            && self.most_probable < states
-            && self.time.is_finite()
-            && self.probabilities[..states]
-                .iter()
-                .all(|p| p.is_finite() && (-1e-9..=1.0 + 1e-9).contains(p))
-    }
-}
+pub use shm_types::command::{CommandMode, JointCommand};
 
 /// What the controller reads on each tick: the plant's state and the newest intent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,33 +56,6 @@ impl ControllerInput {
             intent: None,
         }
     }
-}
-
-/// How the plant is to treat a command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CommandMode {
-    /// Follow the joint velocities.
-    Velocity,
-    /// Stop: the joint velocities are zero and `reasons` says why.
-    Halt,
-}
-
-/// The controller's answer to one state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointCommand {
-    /// Sequence number of the state this answers.
-    pub sequence: u64,
-    /// Time of that state, s.
-    pub time: f64,
-    /// Velocity or halt.
-    pub mode: CommandMode,
-    /// Joint velocities, rad/s (all zero in `Halt`); always finite.
-    pub joint_velocities: [f64; JOINTS],
-    /// Why the command is a halt ([`crate::reason`] bits); 0 for a velocity command.
-    pub reasons: u32,
-    /// The fixture's weight in this command as applied, 0…1 ([`FixtureOutput::weight`];
-    /// 0 on a halt).
-    pub fixture_weight: f64,
 }
 
 /// What happened inside the last accepted tick (for logs and plots; not needed to control).
@@ -430,14 +357,13 @@ impl Controller {
         let intent_age = self
             .intent
             .map_or(f64::INFINITY, |i| (input.time - i.time).max(0.0));
-        let view = self.intent.as_ref().map(|i| IntentView {
-            probabilities: &i.probabilities[..self.state_count],
-            most_probable: i.most_probable,
-            age: intent_age,
-        });
-        let fixture = self
-            .fixture
-            .update(&tool, &force, a.translational_compliance, view, dt);
+        let fixture = self.fixture.update(
+            &tool,
+            &force,
+            a.translational_compliance,
+            self.intent.as_ref().map(|i| (i, intent_age)),
+            dt,
+        );
 
         let mut linear = limit_speed(fixture.velocity, a.max_linear_speed);
         let angular = limit_speed(torque * a.rotational_compliance, a.max_angular_speed);

@@ -40,6 +40,7 @@
 //! continuous in time.
 
 use crate::config::{AssistMode, FixtureConfig};
+use crate::intent::Intent;
 use nalgebra::{Matrix3, Vector3};
 use parry3d::query::PointQueryWithLocation;
 use parry3d::shape::{Polyline, SegmentPointLocation};
@@ -333,17 +334,8 @@ pub struct FixtureOutput {
     pub weight: f64,
 }
 
-/// The intent the fixture needs: which sub-task is most probable, its probabilities, and
-/// how old the newest intent is.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct IntentView<'a> {
-    /// Per-state probabilities (one per task state).
-    pub probabilities: &'a [f64],
-    /// The most probable state.
-    pub most_probable: usize,
-    /// Age of the intent, s.
-    pub age: f64,
-}
+/// The newest intent and its age, s: what the adaptive fixture follows.
+pub type AgedIntent<'a> = (&'a Intent, f64);
 
 /// The fixture's state across ticks: the sub-task being followed, and the one it is
 /// blending away from during a switch.
@@ -412,13 +404,14 @@ impl Fixture {
 
     /// One tick: tracks the closest points, follows the sub-task the mode asks for, and
     /// returns v = c(\[D\] + c_τ⟨D⟩)f blended over a switch. `force` is the filtered,
-    /// dead-banded operator force (N), `compliance` c in (m/s)/N.
+    /// dead-banded operator force (N), `compliance` c in (m/s)/N, `intent` the newest
+    /// intent with its age (s). Allocation-free; each step below is one named method.
     pub fn update(
         &mut self,
         tool: &Vector3<f64>,
         force: &Vector3<f64>,
         compliance: f64,
-        intent: Option<IntentView<'_>>,
+        intent: Option<AgedIntent<'_>>,
         dt: f64,
     ) -> FixtureOutput {
         if self.config.mode == AssistMode::Off {
@@ -432,8 +425,26 @@ impl Fixture {
                 weight: 0.0,
             };
         }
+        let current = self.track(tool, intent, dt);
+        self.low_pass_push(force, dt);
+        self.across = self.across_share(&current, tool);
+        if let Some(state) = self.wanted_state(&current, tool, force, intent) {
+            self.request(state, tool);
+        }
+        self.advance_blend(tool, dt);
+        self.settle(tool, intent, dt);
+        self.output(tool, force, compliance)
+    }
+
+    /// Tracks the closest point of the followed slot (or, on the first tick, picks the
+    /// nearest sub-task) and of the one being blended away from.
+    fn track(
+        &mut self,
+        tool: &Vector3<f64>,
+        intent: Option<AgedIntent<'_>>,
+        dt: f64,
+    ) -> FixtureSlot {
         let window = self.config.search_window;
-        // Track the closest points of the slots that exist.
         let current = match self.current {
             Some(mut slot) => {
                 slot.closest =
@@ -463,13 +474,15 @@ impl Fixture {
             prev.since_switch += dt.max(0.0);
         }
         self.current = Some(current);
+        current
+    }
 
-        // How much the operator pushes across the fixture: a persistent push across it
-        // means the operator is leaving the path (or turning into the next sub-task) —
-        // deviating, which softens the adaptive fixture at once, before the recogniser can
-        // see it in the motion (which a stiff fixture would hold back).
-        // The force is low-passed as a vector first, so that a tremor across the path
-        // (zero mean) cancels and only a persistent push counts.
+    /// Low-passes the operator's force as a vector: a persistent push across the fixture
+    /// means the operator is leaving the path (or turning into the next sub-task), which
+    /// softens the adaptive fixture at once, before the recogniser can see it in the motion
+    /// (which a stiff fixture would hold back); a tremor across the path (zero mean)
+    /// cancels.
+    fn low_pass_push(&mut self, force: &Vector3<f64>, dt: f64) {
         let tau = self.config.deviation_time_constant;
         let k = if tau > 0.0 {
             1.0 - (-dt.max(0.0) / tau).exp()
@@ -479,38 +492,48 @@ impl Fixture {
         if force.iter().all(|v| v.is_finite()) {
             self.push += (force - self.push) * k;
         }
-        self.across = self.across_share(&current, tool);
+    }
 
-        // Which sub-task should the fixture follow?
-        let wanted = match self.config.mode {
+    /// The sub-task the fixture should follow: the recogniser's most probable one while its
+    /// intent is fresh enough to act (adaptive), the geometric successor (hard), none (off).
+    fn wanted_state(
+        &self,
+        current: &FixtureSlot,
+        tool: &Vector3<f64>,
+        force: &Vector3<f64>,
+        intent: Option<AgedIntent<'_>>,
+    ) -> Option<usize> {
+        match self.config.mode {
             AssistMode::Adaptive => intent
-                .filter(|i| age_gain(&self.config, i.age) > 0.0)
-                .map(|i| i.most_probable)
+                .filter(|(_, age)| age_gain(&self.config, *age) > 0.0)
+                .map(|(i, _)| i.most_probable)
                 .filter(|&s| s < self.geometry.len()),
-            AssistMode::Hard => self.geometric_successor(&current, tool, force),
+            AssistMode::Hard => self.geometric_successor(current, tool, force),
             AssistMode::Off => None,
-        };
-        if let Some(state) = wanted {
-            self.request(state, tool);
         }
+    }
 
-        // Advance the running blend.
-        if self.previous.is_some() {
-            self.progress = if self.config.switch_time > 0.0 {
-                (self.progress + dt.max(0.0) / self.config.switch_time).min(1.0)
-            } else {
-                1.0
-            };
-            if self.progress >= 1.0 {
-                self.previous = None;
-                if let Some(state) = self.pending.take() {
-                    self.request(state, tool);
-                }
+    /// Advances the running blend; when it ends, starts the switch that waited for it.
+    fn advance_blend(&mut self, tool: &Vector3<f64>, dt: f64) {
+        if self.previous.is_none() {
+            return;
+        }
+        self.progress = if self.config.switch_time > 0.0 {
+            (self.progress + dt.max(0.0) / self.config.switch_time).min(1.0)
+        } else {
+            1.0
+        };
+        if self.progress >= 1.0 {
+            self.previous = None;
+            if let Some(state) = self.pending.take() {
+                self.request(state, tool);
             }
         }
+    }
 
-        // Rate-limit each slot's stiffness towards its target, then apply the (continuous)
-        // fades with distance and intent age.
+    /// Rate-limits each slot's stiffness towards its target, then applies the (continuous)
+    /// fades with distance and intent age.
+    fn settle(&mut self, tool: &Vector3<f64>, intent: Option<AgedIntent<'_>>, dt: f64) {
         let max_step = self.config.c_tau_rate * dt.max(0.0);
         let settle = |slot: Option<FixtureSlot>| {
             slot.map(|mut slot| {
@@ -523,8 +546,11 @@ impl Fixture {
             })
         };
         (self.current, self.previous) = (settle(self.current), settle(self.previous));
-        let current = self.current.expect("set above");
+    }
 
+    /// The velocity of the blended fixture matrices, and what the tick did.
+    fn output(&self, tool: &Vector3<f64>, force: &Vector3<f64>, compliance: f64) -> FixtureOutput {
+        let current = self.current.expect("tracked above");
         let w = if self.previous.is_some() {
             smoothstep(self.progress)
         } else {
@@ -621,14 +647,18 @@ impl Fixture {
     /// The c_τ the mode asks for before the fades: `hard_c_tau`, or the adaptive schedule
     /// of the probability of the slot's sub-task (unchanged while there is no intent:
     /// the age fade then makes the fixture `off` anyway).
-    fn stiffness_target(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>) -> f64 {
+    fn stiffness_target(&self, slot: &FixtureSlot, intent: Option<AgedIntent<'_>>) -> f64 {
         match self.config.mode {
             AssistMode::Off => 1.0,
             AssistMode::Hard => self.config.hard_c_tau,
             AssistMode::Adaptive => match intent {
                 None => slot.stiffness,
-                Some(i) => {
-                    let p = i.probabilities.get(slot.state).copied().unwrap_or(0.0);
+                Some((i, _)) => {
+                    let p = i
+                        .state_probabilities()
+                        .get(slot.state)
+                        .copied()
+                        .unwrap_or(0.0);
                     adaptive_c_tau(&self.config, p)
                 }
             },
@@ -637,13 +667,13 @@ impl Fixture {
 
     /// How much of the stiffness acts: the distance fade, and in the adaptive mode the
     /// intent-age fade (a missing intent is `off`).
-    fn gain(&self, slot: &FixtureSlot, intent: Option<IntentView<'_>>, across: f64) -> f64 {
+    fn gain(&self, slot: &FixtureSlot, intent: Option<AgedIntent<'_>>, across: f64) -> f64 {
         let distance = distance_gain(&self.config, slot.closest.distance);
         match self.config.mode {
             AssistMode::Off => 0.0,
             AssistMode::Hard => distance,
             AssistMode::Adaptive => {
-                intent.map_or(0.0, |i| age_gain(&self.config, i.age))
+                intent.map_or(0.0, |(_, age)| age_gain(&self.config, age))
                     * distance
                     * self.end_gain(slot)
                     * self.deviation_gain(across)
@@ -857,6 +887,13 @@ mod tests {
     }
 
     /// The fixture's velocity on each of 400 ticks in which the most probable state goes
+    /// An intent of these probabilities (one per task state), `most_probable` first.
+    fn intent_with(probabilities: &[f64], most_probable: usize) -> Intent {
+        let mut intent = Intent::certain(most_probable, probabilities.len(), 0.0);
+        intent.probabilities[..probabilities.len()].copy_from_slice(probabilities);
+        intent
+    }
+
     /// 0 → 1 at tick 100 and → 2 at tick 140, with the tool at the junction of S1 and S2.
     fn three_state_run(config: FixtureConfig) -> (Vec<usize>, f64) {
         let task = TaskDescription::builtin("planar").unwrap();
@@ -875,12 +912,8 @@ mod tests {
                 100..=139 => 1,
                 _ => 2, // asked for while the blend 0 → 1 runs
             };
-            let view = IntentView {
-                probabilities: &probabilities,
-                most_probable,
-                age: 0.0,
-            };
-            let out = fixture.update(&tool, &f, 0.01, Some(view), 0.001);
+            let intent = intent_with(&probabilities, most_probable);
+            let out = fixture.update(&tool, &f, 0.01, Some((&intent, 0.0)), 0.001);
             states.push(out.state.unwrap());
             if let Some(v) = last {
                 largest = largest.max((out.velocity - v).norm());
@@ -926,14 +959,10 @@ mod tests {
         let p = path.segments()[0].primitive.point_at(ahead);
         let tool = Vector3::new(p[0], p[1], p[2]) + side;
         let probabilities = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-        let view = IntentView {
-            probabilities: &probabilities,
-            most_probable: 0,
-            age: 0.0,
-        };
+        let intent = intent_with(&probabilities, 0);
         let mut out = FixtureOutput::default();
         for tick in 0..ticks {
-            out = fixture.update(&tool, &force(tick), 0.01, Some(view), 0.001);
+            out = fixture.update(&tool, &force(tick), 0.01, Some((&intent, 0.0)), 0.001);
         }
         out
     }

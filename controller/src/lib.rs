@@ -65,6 +65,7 @@ pub mod config;
 mod controller;
 pub mod fixture;
 pub mod ik;
+mod intent;
 pub mod keep_out;
 pub mod process;
 pub mod safety;
@@ -73,7 +74,7 @@ pub use crate::config::{
     AssistMode, ConfigError, ControllerConfig, ParseAssistModeError, RateError,
 };
 pub use crate::controller::{
-    CommandMode, Controller, ControllerCreateError, ControllerInput, Intent, JointCommand,
-    TickReport,
+    CommandMode, Controller, ControllerCreateError, ControllerInput, JointCommand, TickReport,
 };
+pub use crate::intent::Intent;
 pub use crate::safety::{joint_status, reason, RejectionCounters};

@@ -51,21 +51,17 @@
 //! - SIGINT / SIGTERM ([`shm_types::rt::install_shutdown_handler`]): [`run`] returns its
 //!   counters between two ticks, the ports are dropped, the process exits with status 0.
 
-use crate::{reason, CommandMode, Controller, ControllerInput, Intent};
+use crate::{reason, Controller, ControllerInput, Intent};
 use shm_types::messages::{command_mode, state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::serve::{self, ClockMode, ServeError, Spin, Tick, TickCounts, TickTime};
 use shm_types::services::{ChannelError, ControllerPorts, LoopNode, PublisherId, ServiceNames};
 use shm_types::session::{Admit, Newest, SessionGate};
-use shm_types::task::MAX_TASK_STATES;
 use std::time::Duration;
 
 /// What a call of [`ControllerLoop::poll`] did (the skeleton's one poll result:
 /// `Worked` = a state answered).
 pub use shm_types::serve::Polled as Poll;
-
-/// JR3 status bits 0–5: an axis is saturated.
-const SATURATION_BITS: u32 = 0x3F;
 
 /// Counters of a controller run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -380,7 +376,7 @@ impl ControllerLoop {
             return;
         }
         self.last_intent_sequence = Some(i.sequence);
-        if !intent_of(&i).is_valid_for(self.controller.state_count()) {
+        if !Intent::from_msg(&i).is_valid_for(self.controller.state_count()) {
             // Refused here, once: never used, never reported as used.
             self.counters.invalid_intents += 1;
             return;
@@ -448,7 +444,7 @@ impl Tick for ControllerLoop {
         };
         let receive_ns = time.started_ns;
         self.take_intents(&state, receive_ns)?;
-        let intent = self.usable_intent.as_ref().map(intent_of);
+        let intent = self.usable_intent.as_ref().map(Intent::from_msg);
         let input = ControllerInput {
             sequence: state.sequence,
             time: state.time,
@@ -456,7 +452,7 @@ impl Tick for ControllerLoop {
             joint_velocities: state.joint_velocities,
             joint_status: state.joint_status,
             wrench: state.wrench_tool_base,
-            wrench_saturated: state.sensor_status & SATURATION_BITS != 0,
+            wrench_saturated: state.wrench_saturated(),
             sensor_age: state.sensor_age,
             emergency_stop: state.flags & state_flags::EMERGENCY_STOP != 0,
             intent,
@@ -468,10 +464,7 @@ impl Tick for ControllerLoop {
             receive_ns,
             send_ns: 0,
             joint_velocities: command.joint_velocities,
-            mode: match command.mode {
-                CommandMode::Velocity => command_mode::VELOCITY,
-                CommandMode::Halt => command_mode::HALT,
-            },
+            mode: command.mode.wire(),
             reasons: command.reasons,
             // The intent the controller holds, i.e. accepted (a refused one never is).
             intent_sequence: self.controller.intent().map_or(u64::MAX, |i| i.sequence),
@@ -536,20 +529,6 @@ impl Tick for ControllerLoop {
             budget_overruns: c.budget_overruns,
             deferred: 0,
         }
-    }
-}
-
-/// The controller's view of an intent message.
-fn intent_of(i: &IntentMsg) -> Intent {
-    let mut probabilities = [0.0; MAX_TASK_STATES];
-    probabilities.copy_from_slice(&i.state_probs);
-    Intent {
-        sequence: i.sequence,
-        time: i.time,
-        probabilities,
-        state_count: i.state_count as usize,
-        most_probable: i.most_probable as usize,
-        confidence: i.confidence,
     }
 }
 

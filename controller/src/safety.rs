@@ -6,47 +6,9 @@
 //! [`RejectionCounters`], so a tick with two reasons counts once under each and once in
 //! `rejected_ticks`.
 
-/// Reason bits of a zero-velocity command (bitflags-style `u32` constants).
-pub mod reason {
-    /// A force or torque component is NaN or infinite.
-    pub const NONFINITE_WRENCH: u32 = 1 << 0;
-    /// The sensor reports saturation, or the wrench exceeds the configured maxima.
-    pub const SATURATED_WRENCH: u32 = 1 << 1;
-    /// The sensor data are older than the configured limit (or the age is not finite).
-    pub const STALE_SENSOR: u32 = 1 << 2;
-    /// A joint reports a status bit of the halted mask (by default halted, error, beyond limit).
-    pub const JOINT_HALTED: u32 = 1 << 3;
-    /// The emergency stop is pressed.
-    pub const EMERGENCY_STOP: u32 = 1 << 4;
-    /// A joint position or velocity is NaN or infinite.
-    pub const NONFINITE_JOINT_STATE: u32 = 1 << 5;
-    /// The state's sequence number does not increase, or its time is not finite or goes back.
-    pub const OUT_OF_ORDER: u32 = 1 << 6;
-    /// The computed command was not finite (a defect caught by the last check; never sent).
-    pub const NONFINITE_COMMAND: u32 = 1 << 7;
-
-    /// Every reason, in bit order, with its name (for reports and logs).
-    pub const ALL: [(u32, &str); COUNT] = [
-        (NONFINITE_WRENCH, "nonfinite_wrench"),
-        (SATURATED_WRENCH, "saturated_wrench"),
-        (STALE_SENSOR, "stale_sensor"),
-        (JOINT_HALTED, "joint_halted"),
-        (EMERGENCY_STOP, "emergency_stop"),
-        (NONFINITE_JOINT_STATE, "nonfinite_joint_state"),
-        (OUT_OF_ORDER, "out_of_order"),
-        (NONFINITE_COMMAND, "nonfinite_command"),
-    ];
-
-    /// The number of reasons.
-    pub const COUNT: usize = 8;
-
-    /// The names of the bits set in `reasons`, lowest bit first.
-    pub fn names(reasons: u32) -> impl Iterator<Item = &'static str> {
-        ALL.iter()
-            .filter(move |(bit, _)| reasons & bit != 0)
-            .map(|(_, name)| *name)
-    }
-}
+/// Reason bits of a zero-velocity command: the contract's definition
+/// (`shm_types::command::reason`, typed as `shm_types::command::Reasons`), re-exported.
+pub use shm_types::command::reason;
 
 /// Joint status bits the controller reads: the single definition of the loop's contract
 /// (`shm_types::messages::joint_status`), re-exported.

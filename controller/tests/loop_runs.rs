@@ -113,14 +113,20 @@ fn same_seed_gives_the_same_lockstep_numbers() {
     assert!(a["deadline_misses"].is_null(), "{}", a["deadline_misses"]);
     assert!(a["tracking_rms_mm"].as_f64().unwrap() > 0.0);
     // The trajectories and the recognised states are identical tick by tick (columns
-    // sequence … sub_task, intent_state and the probabilities; not the timings).
+    // sequence … sub_task, intent_state, the probabilities, the fault and budget columns;
+    // not the timings — the last column, recognizer_work_ns, is one).
     let cols = |dir: &std::path::Path| -> Vec<String> {
         std::fs::read_to_string(dir.join("ticks.csv"))
             .unwrap()
             .lines()
             .map(|l| {
                 let f: Vec<&str> = l.split(',').collect();
-                format!("{}|{}|{}", f[..10].join(","), f[14], f[18..].join(","))
+                format!(
+                    "{}|{}|{}",
+                    f[..10].join(","),
+                    f[14],
+                    f[18..f.len() - 1].join(",")
+                )
             })
             .collect()
     };

@@ -40,6 +40,7 @@ use nalgebra::{Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
+use shm_types::messages::sensor_status;
 
 /// Internal sampling rate, Hz.
 pub const SAMPLE_RATE_HZ: f64 = 8000.0;
@@ -104,22 +105,23 @@ pub enum Jr3ConfigError {
     Filter(usize),
 }
 
-/// Status bits of the sensor: per axis saturated (bits 0–5) and near saturation (8–13).
+/// Status bits of the sensor: per axis saturated (bits 0–5) and near saturation (8–13), as
+/// the contract defines them ([`sensor_status`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct SensorStatus(pub u32);
 
 impl SensorStatus {
     /// Bit of axis `axis` (0–5) being saturated.
     pub const fn saturated(axis: usize) -> u32 {
-        1 << axis
+        sensor_status::saturated(axis)
     }
     /// Bit of axis `axis` (0–5) being near saturation.
     pub const fn near_saturation(axis: usize) -> u32 {
-        1 << (8 + axis)
+        sensor_status::near_saturation(axis)
     }
     /// Any axis saturated.
     pub fn any_saturated(self) -> bool {
-        self.0 & 0x3f != 0
+        self.0 & sensor_status::SATURATED != 0
     }
 }
 

@@ -96,53 +96,8 @@ pub enum PlantError {
     Scene(&'static str),
 }
 
-/// What the plant is told each tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[repr(u8)]
-pub enum CommandMode {
-    /// Run the joints at `velocities`.
-    #[default]
-    Velocity = 0,
-    /// Stop every joint now.
-    Halt = 1,
-    /// The command was refused before it reached the plant (an unknown mode, a velocity
-    /// that is not finite): every joint stops and reports `ERROR` (docs/DRIVER.md §7). The
-    /// refusal is counted by whoever refused it.
-    Refused = 2,
-}
-
-/// One tick's command.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct JointCommand {
-    /// Velocity or halt.
-    pub mode: CommandMode,
-    /// Joint velocities, rad/s (ignored on halt).
-    pub velocities: [f64; JOINTS],
-}
-
-impl JointCommand {
-    /// A velocity command.
-    pub fn velocity(velocities: [f64; JOINTS]) -> JointCommand {
-        JointCommand {
-            mode: CommandMode::Velocity,
-            velocities,
-        }
-    }
-    /// A halt.
-    pub fn halt() -> JointCommand {
-        JointCommand {
-            mode: CommandMode::Halt,
-            velocities: [0.0; JOINTS],
-        }
-    }
-    /// A refused command: a halt whose joints report `ERROR`.
-    pub fn refused() -> JointCommand {
-        JointCommand {
-            mode: CommandMode::Refused,
-            velocities: [0.0; JOINTS],
-        }
-    }
-}
+/// What the plant is told each tick: the contract's command vocabulary, re-exported.
+pub use shm_types::command::{CommandMode, JointCommand};
 
 /// What the simulation knows and a real plant would not: the operator's intention and the
 /// scene's contacts.
@@ -349,16 +304,16 @@ impl Plant {
     /// and returns the new state. Allocation-free.
     pub fn step(&mut self, command: &JointCommand) -> &PlantState {
         let mut modules = [ModuleCommand::Halt; JOINTS];
-        let finite = command.velocities.iter().all(|v| v.is_finite());
+        let finite = command.joint_velocities.iter().all(|v| v.is_finite());
         match command.mode {
             CommandMode::Velocity if finite => {
-                for (m, v) in modules.iter_mut().zip(&command.velocities) {
+                for (m, v) in modules.iter_mut().zip(&command.joint_velocities) {
                     *m = ModuleCommand::Velocity(*v);
                 }
             }
             CommandMode::Velocity => {
                 self.state.rejected_commands += 1;
-                for (m, v) in modules.iter_mut().zip(&command.velocities) {
+                for (m, v) in modules.iter_mut().zip(&command.joint_velocities) {
                     // The bad joints report an error; every joint halts.
                     if !v.is_finite() {
                         *m = ModuleCommand::Velocity(*v);

@@ -47,7 +47,7 @@ fn plant_steps_allocate_nothing() {
             for tick in 0..25_000 {
                 let mut cmd = admittance(&plant);
                 if tick % 5000 == 17 {
-                    cmd.velocities[1] = f64::NAN; // refused and counted, still no allocation
+                    cmd.joint_velocities[1] = f64::NAN; // refused and counted, still no allocation
                 }
                 let s = plant.step(&cmd);
                 phases[s.truth.phase as usize] = true;

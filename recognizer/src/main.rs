@@ -131,8 +131,8 @@ fn run_process(a: &RunArgs) -> Result<(), String> {
     };
     let mut rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
     rl.set_budget(budget);
-    let c = process::run_with(rl, idle_timeout, stale_after, !a.no_rt)
-        .map_err(|e| e.to_string())?;
+    let c =
+        process::run_with(rl, idle_timeout, stale_after, !a.no_rt).map_err(|e| e.to_string())?;
     eprintln!(
         "recognizer: {} states processed, {} superseded, {} lost to the buffer's overflow, {} \
          rejected (tool position); budget {}: {} ticks over, {} intents late, {} ticks \

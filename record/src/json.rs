@@ -1,311 +1,27 @@
-//! The JSON form of each channel's message and its JSON Schema (what Foxglove decodes).
+//! What the recording adds to the messages' JSON, and the JSON Schema of each channel (what
+//! Foxglove decodes).
 //!
-//! The loop's messages are `#[repr(C)]` shared-memory structs without serde; each has a
-//! mirror here with the same field names (the explicit padding left out). Floats are written
-//! with serde_json's `float_roundtrip`, so a value read back is bit-identical. JSON has no
-//! NaN or ∞: a non-finite float is written as `null` and read back as NaN (a recording of a
-//! faulty driver stays readable; the kind of non-finite value is lost); the schemas say
-//! so (`"type": ["number", "null"]`).
-//!
-//! No integer beyond 2⁵³ is written as a JSON number (JavaScript readers such as Foxglove
-//! would round it): an unsigned field above 2⁵³ — a `CLOCK_MONOTONIC` stamp after 104 days
-//! of uptime, a session id — is written as a decimal string, and `intent_sequence`'s
-//! "none" (2⁶⁴ − 1) as `null`. Every schema lists all its fields as `required`.
+//! The messages serialise themselves (`shm-types`' `serde` feature, by the rules of
+//! `shm_types::json_rules`: floats bit-identical through serde_json's `float_roundtrip`, a
+//! non-finite float as `null` read back as NaN — the kind of non-finite value is lost — no
+//! integer beyond 2⁵³ as a JSON number but as a decimal string, a "none" sequence as
+//! `null`). This module adds the intent's state and gesteme names, the ground truth's JSON,
+//! and the schemas, which say the same (`"type": ["number", "null"]`, every field
+//! `required`).
 
 use crate::Truth;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
-use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
+use shm_types::json_rules::{nullable, nullable_array, safe_u64};
+use shm_types::messages::IntentMsg;
 
-/// `f64` that reads `null` as NaN (serde_json writes a non-finite float as `null`).
-mod nullable {
-    use serde::{Deserialize, Deserializer, Serializer};
-    pub fn serialize<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_f64(*v)
-    }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
-    }
-}
-
-/// `u64` written as a JSON number up to 2⁵³ (exact in every JSON reader) and as a decimal
-/// string above; both forms are read back.
-mod safe_u64 {
-    use serde::{de::Error, Deserialize, Deserializer, Serializer};
-    /// The largest integer a JSON reader with IEEE doubles holds exactly.
-    pub const MAX_EXACT: u64 = 1 << 53;
-    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
-        if *v <= MAX_EXACT {
-            s.serialize_u64(*v)
-        } else {
-            s.collect_str(v)
-        }
-    }
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Either {
-        Number(u64),
-        Text(String),
-    }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
-        match Either::deserialize(d)? {
-            Either::Number(v) => Ok(v),
-            Either::Text(t) => t
-                .parse()
-                .map_err(|_| D::Error::custom(format!("{t:?} is not a u64"))),
-        }
-    }
-}
-
-/// A sequence number whose "none" (`u64::MAX`) is written as `null`.
-mod none_sequence {
-    use serde::{Deserialize, Deserializer, Serializer};
-    pub fn serialize<S: Serializer>(v: &u64, s: S) -> Result<S::Ok, S::Error> {
-        if *v == u64::MAX {
-            s.serialize_none()
-        } else {
-            super::safe_u64::serialize(v, s)
-        }
-    }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
-        #[derive(Deserialize)]
-        struct Wrap(#[serde(with = "super::safe_u64")] u64);
-        Ok(Option::<Wrap>::deserialize(d)?.map_or(u64::MAX, |w| w.0))
-    }
-}
-
-/// `[f64; N]` that reads `null` entries as NaN.
-mod nullable_array {
-    use serde::ser::SerializeTuple;
-    use serde::{de::Error, Deserialize, Deserializer, Serializer};
-    pub fn serialize<S: Serializer, const N: usize>(v: &[f64; N], s: S) -> Result<S::Ok, S::Error> {
-        let mut t = s.serialize_tuple(N)?;
-        for x in v {
-            t.serialize_element(x)?;
-        }
-        t.end()
-    }
-    pub fn deserialize<'de, D: Deserializer<'de>, const N: usize>(
-        d: D,
-    ) -> Result<[f64; N], D::Error> {
-        let v = Vec::<Option<f64>>::deserialize(d)?;
-        if v.len() != N {
-            return Err(D::Error::invalid_length(
-                v.len(),
-                &"the field's fixed length",
-            ));
-        }
-        let mut out = [0.0; N];
-        for (o, x) in out.iter_mut().zip(v) {
-            *o = x.unwrap_or(f64::NAN);
-        }
-        Ok(out)
-    }
-}
-
-/// [`PlantStateMsg`] as JSON.
+/// [`IntentMsg`] as the recording writes it: the message, then the names of its most
+/// probable state and winning gesteme (a recording knows the task; `echo` does not).
 #[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct StateJson {
-    #[serde(with = "safe_u64")]
-    sequence: u64,
-    #[serde(with = "safe_u64")]
-    publish_ns: u64,
-    #[serde(with = "nullable")]
-    time: f64,
-    #[serde(with = "nullable")]
-    period: f64,
-    #[serde(with = "nullable_array")]
-    joint_positions: [f64; 6],
-    #[serde(with = "nullable_array")]
-    joint_velocities: [f64; 6],
-    #[serde(with = "nullable_array")]
-    applied_commands: [f64; 6],
-    #[serde(with = "nullable_array")]
-    wrench_sensor: [f64; 6],
-    #[serde(with = "nullable_array")]
-    wrench_tool_base: [f64; 6],
-    #[serde(with = "nullable_array")]
-    tool_position: [f64; 3],
-    #[serde(with = "nullable_array")]
-    tool_orientation: [f64; 4],
-    #[serde(with = "nullable")]
-    sensor_age: f64,
-    joint_status: [u32; 6],
-    sensor_status: u32,
-    flags: u32,
-    raw_counts: [i16; 6],
-    filter_id: u8,
-    #[serde(with = "safe_u64")]
-    rejected_commands: u64,
-    #[serde(with = "safe_u64")]
-    session: u64,
-    #[serde(with = "safe_u64")]
-    arm_id: u64,
-}
-
-impl From<&PlantStateMsg> for StateJson {
-    fn from(m: &PlantStateMsg) -> Self {
-        StateJson {
-            sequence: m.sequence,
-            publish_ns: m.publish_ns,
-            time: m.time,
-            period: m.period,
-            joint_positions: m.joint_positions,
-            joint_velocities: m.joint_velocities,
-            applied_commands: m.applied_commands,
-            wrench_sensor: m.wrench_sensor,
-            wrench_tool_base: m.wrench_tool_base,
-            tool_position: m.tool_position,
-            tool_orientation: m.tool_orientation,
-            sensor_age: m.sensor_age,
-            joint_status: m.joint_status,
-            sensor_status: m.sensor_status,
-            flags: m.flags,
-            raw_counts: m.raw_counts,
-            filter_id: m.filter_id,
-            rejected_commands: m.rejected_commands,
-            session: m.session,
-            arm_id: m.arm_id,
-        }
-    }
-}
-
-impl From<StateJson> for PlantStateMsg {
-    fn from(j: StateJson) -> Self {
-        PlantStateMsg {
-            sequence: j.sequence,
-            publish_ns: j.publish_ns,
-            time: j.time,
-            period: j.period,
-            joint_positions: j.joint_positions,
-            joint_velocities: j.joint_velocities,
-            applied_commands: j.applied_commands,
-            wrench_sensor: j.wrench_sensor,
-            wrench_tool_base: j.wrench_tool_base,
-            tool_position: j.tool_position,
-            tool_orientation: j.tool_orientation,
-            sensor_age: j.sensor_age,
-            joint_status: j.joint_status,
-            sensor_status: j.sensor_status,
-            flags: j.flags,
-            raw_counts: j.raw_counts,
-            filter_id: j.filter_id,
-            _pad: [0; 3],
-            rejected_commands: j.rejected_commands,
-            session: j.session,
-            arm_id: j.arm_id,
-        }
-    }
-}
-
-/// [`CommandMsg`] as JSON.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub(crate) struct CommandJson {
-    #[serde(with = "safe_u64")]
-    sequence: u64,
-    #[serde(with = "nullable")]
-    time: f64,
-    #[serde(with = "safe_u64")]
-    receive_ns: u64,
-    #[serde(with = "safe_u64")]
-    send_ns: u64,
-    #[serde(with = "nullable_array")]
-    joint_velocities: [f64; 6],
-    mode: u32,
-    reasons: u32,
-    #[serde(with = "none_sequence")]
-    intent_sequence: u64,
-    #[serde(with = "nullable")]
-    fixture_weight: f64,
-    #[serde(with = "safe_u64")]
-    refused_intents: u64,
-    #[serde(with = "safe_u64")]
-    budget_overruns: u64,
-}
-
-impl From<&CommandMsg> for CommandJson {
-    fn from(m: &CommandMsg) -> Self {
-        CommandJson {
-            sequence: m.sequence,
-            time: m.time,
-            receive_ns: m.receive_ns,
-            send_ns: m.send_ns,
-            joint_velocities: m.joint_velocities,
-            mode: m.mode,
-            reasons: m.reasons,
-            intent_sequence: m.intent_sequence,
-            fixture_weight: m.fixture_weight,
-            refused_intents: m.refused_intents,
-            budget_overruns: m.budget_overruns,
-        }
-    }
-}
-
-impl From<CommandJson> for CommandMsg {
-    fn from(j: CommandJson) -> Self {
-        CommandMsg {
-            sequence: j.sequence,
-            time: j.time,
-            receive_ns: j.receive_ns,
-            send_ns: j.send_ns,
-            joint_velocities: j.joint_velocities,
-            mode: j.mode,
-            reasons: j.reasons,
-            intent_sequence: j.intent_sequence,
-            fixture_weight: j.fixture_weight,
-            refused_intents: j.refused_intents,
-            budget_overruns: j.budget_overruns,
-        }
-    }
-}
-
-/// [`IntentMsg`] as JSON.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub(crate) struct IntentJson {
-    #[serde(with = "safe_u64")]
-    sequence: u64,
-    #[serde(with = "nullable")]
-    time: f64,
-    #[serde(with = "safe_u64")]
-    send_ns: u64,
-    #[serde(with = "safe_u64")]
-    compute_ns: u64,
-    #[serde(with = "nullable_array")]
-    state_probs: [f64; 16],
-    #[serde(with = "nullable_array")]
-    gesteme_probs: [f64; 32],
-    #[serde(with = "nullable")]
-    confidence: f64,
-    #[serde(with = "safe_u64")]
-    symbols: u64,
-    #[serde(with = "safe_u64")]
-    superseded_states: u64,
-    state_count: u32,
-    gesteme_count: u32,
-    most_probable: u32,
-    gesteme: u32,
-    cusum_alarm: u32,
-    deadline_met: u32,
-    #[serde(with = "nullable")]
-    log_likelihood: f64,
-    #[serde(with = "nullable")]
-    cusum_statistic: f64,
-    #[serde(with = "none_sequence")]
-    evidence_sequence: u64,
-    #[serde(with = "nullable")]
-    evidence_age: f64,
-    #[serde(with = "safe_u64")]
-    budget_overruns: u64,
-    #[serde(with = "safe_u64")]
-    lost_states: u64,
-    #[serde(with = "safe_u64")]
-    deferred_symbols: u64,
-    #[serde(with = "safe_u64")]
-    previous_work_ns: u64,
-    /// The most probable task state's name (a recording knows the task; `echo` does not).
+    #[serde(flatten)]
+    pub(crate) msg: IntentMsg,
+    /// The most probable task state's name.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(crate) most_probable_name: Option<String>,
     /// The winning gesteme's name.
@@ -316,29 +32,7 @@ pub(crate) struct IntentJson {
 impl From<&IntentMsg> for IntentJson {
     fn from(m: &IntentMsg) -> Self {
         IntentJson {
-            sequence: m.sequence,
-            time: m.time,
-            send_ns: m.send_ns,
-            compute_ns: m.compute_ns,
-            state_probs: m.state_probs,
-            gesteme_probs: m.gesteme_probs,
-            confidence: m.confidence,
-            symbols: m.symbols,
-            superseded_states: m.superseded_states,
-            state_count: m.state_count,
-            gesteme_count: m.gesteme_count,
-            most_probable: m.most_probable,
-            gesteme: m.gesteme,
-            cusum_alarm: m.cusum_alarm,
-            deadline_met: m.deadline_met,
-            log_likelihood: m.log_likelihood,
-            cusum_statistic: m.cusum_statistic,
-            evidence_sequence: m.evidence_sequence,
-            evidence_age: m.evidence_age,
-            budget_overruns: m.budget_overruns,
-            lost_states: m.lost_states,
-            deferred_symbols: m.deferred_symbols,
-            previous_work_ns: m.previous_work_ns,
+            msg: *m,
             most_probable_name: None,
             gesteme_name: None,
         }
@@ -347,31 +41,7 @@ impl From<&IntentMsg> for IntentJson {
 
 impl From<IntentJson> for IntentMsg {
     fn from(j: IntentJson) -> Self {
-        IntentMsg {
-            sequence: j.sequence,
-            time: j.time,
-            send_ns: j.send_ns,
-            compute_ns: j.compute_ns,
-            state_probs: j.state_probs,
-            gesteme_probs: j.gesteme_probs,
-            confidence: j.confidence,
-            symbols: j.symbols,
-            superseded_states: j.superseded_states,
-            state_count: j.state_count,
-            gesteme_count: j.gesteme_count,
-            most_probable: j.most_probable,
-            gesteme: j.gesteme,
-            cusum_alarm: j.cusum_alarm,
-            deadline_met: j.deadline_met,
-            log_likelihood: j.log_likelihood,
-            cusum_statistic: j.cusum_statistic,
-            evidence_sequence: j.evidence_sequence,
-            evidence_age: j.evidence_age,
-            budget_overruns: j.budget_overruns,
-            lost_states: j.lost_states,
-            deferred_symbols: j.deferred_symbols,
-            previous_work_ns: j.previous_work_ns,
-        }
+        j.msg
     }
 }
 

@@ -68,13 +68,13 @@ pub trait JsonLine {
 
 impl JsonLine for PlantStateMsg {
     fn json_line(&self) -> String {
-        serde_json::to_string(&json::StateJson::from(self)).unwrap_or_default()
+        serde_json::to_string(self).unwrap_or_default()
     }
 }
 
 impl JsonLine for CommandMsg {
     fn json_line(&self) -> String {
-        serde_json::to_string(&json::CommandJson::from(self)).unwrap_or_default()
+        serde_json::to_string(self).unwrap_or_default()
     }
 }
 

@@ -1,6 +1,6 @@
 //! Reading a recording: [`read`] and [`read_bytes`].
 
-use crate::json::{CommandJson, IntentJson, StateJson, TruthJson};
+use crate::json::{IntentJson, TruthJson};
 use crate::{RecordingInfo, Truth, CONTRACT_VERSION, METADATA_NAME};
 use crate::{TOPIC_COMMAND, TOPIC_INTENT, TOPIC_STATE, TOPIC_TRUTH};
 use mcap::records::Record;
@@ -144,8 +144,8 @@ pub fn read_bytes(bytes: &[u8]) -> Result<Recording, ReadError> {
         let m = message.map_err(malformed)?;
         let t = m.log_time;
         match m.channel.topic.as_str() {
-            TOPIC_STATE => decode::<StateJson, _>(&m.data, TOPIC_STATE, t, &mut states)?,
-            TOPIC_COMMAND => decode::<CommandJson, _>(&m.data, TOPIC_COMMAND, t, &mut commands)?,
+            TOPIC_STATE => decode::<PlantStateMsg, _>(&m.data, TOPIC_STATE, t, &mut states)?,
+            TOPIC_COMMAND => decode::<CommandMsg, _>(&m.data, TOPIC_COMMAND, t, &mut commands)?,
             TOPIC_INTENT => decode::<IntentJson, _>(&m.data, TOPIC_INTENT, t, &mut intents)?,
             TOPIC_TRUTH => decode::<TruthJson, _>(&m.data, TOPIC_TRUTH, t, &mut truth)?,
             // Other topics (a later tool's additions) are not ours to judge.

@@ -1,6 +1,6 @@
 //! Writing a recording: [`Recorder`].
 
-use crate::json::{CommandJson, StateJson, TruthJson};
+use crate::json::TruthJson;
 use crate::{sim_ns, RecordingInfo, Truth, METADATA_NAME, PROFILE};
 use mcap::records::{MessageHeader, Metadata};
 use shm_types::arm::ArmDescription;
@@ -201,7 +201,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// Records a plant state.
     pub fn state(&mut self, m: &PlantStateMsg) -> Result<(), WriteError> {
         self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, &StateJson::from(m))?;
+        serde_json::to_writer(&mut self.buffer, m)?;
         self.put(0, m.publish_ns, sim_ns(m.time))?;
         let wall = self.wall(m.publish_ns);
         for (topic, message) in self.scene.on_state(m, wall) {
@@ -231,7 +231,7 @@ impl<W: Write + Seek> Recorder<W> {
     /// Records a command.
     pub fn command(&mut self, m: &CommandMsg) -> Result<(), WriteError> {
         self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, &CommandJson::from(m))?;
+        serde_json::to_writer(&mut self.buffer, m)?;
         self.put(1, m.send_ns, sim_ns(m.time))
     }
 

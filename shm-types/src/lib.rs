@@ -15,6 +15,10 @@
 //! - [`messages`]: the zero-copy `#[repr(C)]` messages of the closed loop's iceoryx2
 //!   channels (plant state, command, intent), versioned by their type names, and the joint
 //!   status bits.
+//! - [`command`]: the command vocabulary — [`command::CommandMode`],
+//!   [`command::JointCommand`], the halt [`command::Reasons`] — and the typed accessors of
+//!   [`messages::CommandMsg`].
+//! - [`clock`]: how the plant paces the loop ([`clock::ClockMode`], lockstep or realtime).
 //! - [`layout`]: the messages' layout and the contract's constants as data, from which the
 //!   C header, the Python module and docs/DRIVER.md's layout tables are generated.
 //! - [`services`]: the service names under a per-run prefix and the channel ends
@@ -29,6 +33,9 @@
 //! - [`session`]: the rule by which a reader of the state channel accepts, drops or
 //!   restarts on a state (plant sessions, duplicate and out-of-order sequence numbers).
 //!
+//! With the `serde` feature, the messages and the vocabulary types derive `Serialize` and
+//! `Deserialize` (the recording's JSON is built on them), by the rules of [`json_rules`].
+//!
 //! Units are SI (metres, radians, newtons, seconds) and the frame is the robot's base frame
 //! unless a field says otherwise.
 #![warn(missing_docs)]
@@ -36,7 +43,11 @@
 pub mod alloc_counter;
 pub mod arm;
 pub mod budget;
+pub mod clock;
+pub mod command;
 pub mod inject;
+#[cfg(feature = "serde")]
+pub mod json_rules;
 pub mod kinematics;
 pub mod layout;
 pub mod messages;

@@ -55,6 +55,25 @@ pub mod joint_status {
     pub const ERROR: u32 = 1 << 3;
 }
 
+/// Bits of [`PlantStateMsg::sensor_status`] (JR3-style): per axis Fx Fy Fz Mx My Mz, bit
+/// *a* saturated, bit 8 + *a* near saturation.
+pub mod sensor_status {
+    /// Every axis's saturated bit (bits 0–5): the reading is clipped, the wrench unusable.
+    pub const SATURATED: u32 = 0x3F;
+    /// Every axis's near-saturation bit (bits 8–13).
+    pub const NEAR_SATURATION: u32 = 0x3F << 8;
+
+    /// The saturated bit of axis `axis` (0–5).
+    pub const fn saturated(axis: usize) -> u32 {
+        1 << axis
+    }
+
+    /// The near-saturation bit of axis `axis` (0–5).
+    pub const fn near_saturation(axis: usize) -> u32 {
+        1 << (8 + axis)
+    }
+}
+
 /// Bits of [`PlantStateMsg::flags`].
 pub mod state_flags {
     /// The last state of the run: the plant stops after it (subscribers may exit).
@@ -75,39 +94,53 @@ pub mod command_mode {
 
 /// The plant's state after one tick: what the plant publishes on `state`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 #[type_name("teleop::PlantState::v3")]
 #[repr(C)]
 pub struct PlantStateMsg {
     /// Tick number, counting from 0 (the start-up state); +1 per tick.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub sequence: u64,
     /// `CLOCK_MONOTONIC` when the state was published, ns.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub publish_ns: u64,
     /// Simulated (plant) time of the state, s: `sequence · period`. The controller's and
     /// recogniser's time base.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub time: f64,
     /// The plant's tick period, s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub period: f64,
     /// Joint positions, rad.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub joint_positions: [f64; JOINTS],
     /// Joint velocities, rad/s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub joint_velocities: [f64; JOINTS],
     /// The velocity each module was commanded after clamping, rad/s (0 when halted).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub applied_commands: [f64; JOINTS],
     /// The force-torque reading of the output filter: force N then torque N·m, in the
     /// **sensor frame**, about the sensor's measuring point.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub wrench_sensor: [f64; 6],
     /// The same wrench moved to the tool point, in the **base frame**: N, N·m.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub wrench_tool_base: [f64; 6],
     /// Tool point position, base frame, m.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub tool_position: [f64; 3],
     /// Tool orientation (that of the flange), unit quaternion `[x, y, z, w]`, base frame.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub tool_orientation: [f64; 4],
     /// Age of the sensor reading at publication, s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub sensor_age: f64,
     /// Joint status bits per module ([`joint_status`]).
     pub joint_status: [u32; JOINTS],
-    /// The sensor's status bits (JR3: bit *a* saturated axis *a*, bit 8 + *a* near
-    /// saturation, axes Fx Fy Fz Mx My Mz).
+    /// The sensor's status bits ([`sensor_status`]: bit *a* saturated axis *a*, bit 8 + *a*
+    /// near saturation, axes Fx Fy Fz Mx My Mz).
     pub sensor_status: u32,
     /// [`state_flags`] bits.
     pub flags: u32,
@@ -116,79 +149,107 @@ pub struct PlantStateMsg {
     /// Which filter the reading is (JR3 filter 0…6).
     pub filter_id: u8,
     /// Explicit padding (zero).
+    #[cfg_attr(feature = "serde", serde(skip))]
     pub _pad: [u8; 3],
     /// Commands the plant refused (non-finite, or in an unknown mode) since start-up.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub rejected_commands: u64,
     /// Identifies the plant's session: `CLOCK_MONOTONIC` ns when the plant (simulator or
     /// driver) started publishing. A restarted plant has a new session and counts its
     /// sequence numbers from 0 again; within one session sequence numbers only grow, so a
     /// reader rejects a smaller or repeated one as out of order or duplicate.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub session: u64,
     /// The identity of the arm the plant drives ([`crate::arm::ArmDescription::identity`]
     /// of its description file; never 0). The controller refuses a plant whose arm is not
     /// its own (contract v3).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub arm_id: u64,
 }
 
 /// The controller's answer to one state: what it publishes on `command`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 #[type_name("teleop::Command::v3")]
 #[repr(C)]
 pub struct CommandMsg {
     /// Sequence number of the state this command answers.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub sequence: u64,
     /// Simulated time of that state, s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub time: f64,
     /// `CLOCK_MONOTONIC` when the controller received that state, ns.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub receive_ns: u64,
     /// `CLOCK_MONOTONIC` when the command was sent, ns.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub send_ns: u64,
     /// Joint velocities, rad/s; all zero in [`command_mode::HALT`]; always finite.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub joint_velocities: [f64; JOINTS],
-    /// [`command_mode`] value.
+    /// [`command_mode`] value ([`CommandMsg::mode`] reads it as a
+    /// [`crate::command::CommandMode`]).
     pub mode: u32,
-    /// Why the command is a halt (the controller's reason bits); 0 for a velocity command.
+    /// Why the command is a halt ([`crate::command::reason`] bits; [`CommandMsg::reasons`]
+    /// reads them as [`crate::command::Reasons`]); 0 for a velocity command.
     pub reasons: u32,
     /// Sequence number of the intent the controller used (`u64::MAX` = none). A refused
     /// intent is never used (see [`CommandMsg::refused_intents`]).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::none_sequence"))]
     pub intent_sequence: u64,
     /// The weight of the virtual fixture in this command as the controller applied it,
     /// 0…1: 0 is plain admittance (no fixture, or its intent faded out), 1 the full
     /// fixture. What a test observes instead of recomputing the fade.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub fixture_weight: f64,
     /// Intents the controller refused (non-finite or out-of-range probabilities, another
     /// session's, contract-violating counts) since start-up.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub refused_intents: u64,
     /// The controller's ticks whose work went past its per-tick budget, since start-up.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub budget_overruns: u64,
 }
 
 /// The recogniser's estimate after one state: what it publishes on `intent`.
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 #[type_name("teleop::Intent::v3")]
 #[repr(C)]
 pub struct IntentMsg {
     /// Sequence number of the state this estimate was computed from.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub sequence: u64,
     /// Simulated time of that state, s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub time: f64,
     /// `CLOCK_MONOTONIC` when the intent was sent, ns.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub send_ns: u64,
     /// Work done for this sample before it was sent, ns: the LHMM update and any deferred
     /// work (a CUSUM replay's share) done in this tick. The work after the send (the
     /// warm-up) is in the next intent's [`IntentMsg::previous_work_ns`].
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub compute_ns: u64,
     /// Probability of each task state; entries at and beyond `state_count` are zero.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub state_probs: [f64; MAX_TASK_STATES],
     /// Normalised probability of each gesteme; entries at and beyond `gesteme_count` are 0.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
     pub gesteme_probs: [f64; MAX_GESTEMES],
     /// The task HMM's c_t, the unnormalised likelihood of the newest symbol (1 before the
     /// first symbol).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub confidence: f64,
     /// Symbols processed since the stream started.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub symbols: u64,
     /// States superseded, since start-up: skipped because a newer one was already waiting
     /// when the recogniser read (it fell behind).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub superseded_states: u64,
     /// Number of task states of the model.
     pub state_count: u32,
@@ -206,28 +267,36 @@ pub struct IntentMsg {
     /// ln P(O₁…O_t), the task layer's log-likelihood of every symbol so far (Σ ln c_t; 0
     /// before the first symbol). With [`IntentMsg::state_probs`] it gives each state's
     /// unnormalised log-likelihood ln P(O₁…O_t, q_t = i) (the paper's Fig. 13, top).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub log_likelihood: f64,
     /// The CUSUM detector's statistic g_t ≥ 0, the summed drops of ln c_t below its running
     /// mean (0 when the recogniser restarts gestemes by another scheme); an alarm fires, and
     /// g restarts at 0, when it exceeds the threshold h.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub cusum_statistic: f64,
     /// The newest state whose sample the estimate has fully taken in: `sequence` unless
     /// work was deferred (a CUSUM replay spread over ticks), or a rejected state repeats an
     /// older estimate. `u64::MAX` before any.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::none_sequence"))]
     pub evidence_sequence: u64,
     /// How old the estimate's evidence is: the simulated time of `sequence` minus that of
     /// `evidence_sequence`, s (0 when up to date).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
     pub evidence_age: f64,
     /// Ticks whose work went past the per-tick budget, since start-up (each one's intent
     /// has `deadline_met` 0).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub budget_overruns: u64,
     /// States the recogniser never saw, since start-up: lost to the subscriber buffer's
     /// overflow (gaps in the sequence numbers that no superseded state explains).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub lost_states: u64,
     /// Buffered symbols still waiting to be replayed (deferred work) when this intent left.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub deferred_symbols: u64,
     /// All work of the previous processed tick, ns: its update, deferred work and the
     /// warm-up after its send — what the per-tick budget accounts.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
     pub previous_work_ns: u64,
 }
 
@@ -248,6 +317,44 @@ impl CommandMsg {
     /// Whether this is a velocity command whose velocities are all finite.
     pub fn is_valid_velocity(&self) -> bool {
         self.mode == command_mode::VELOCITY && self.joint_velocities.iter().all(|v| v.is_finite())
+    }
+}
+
+impl PlantStateMsg {
+    /// The sensor reports a saturated axis ([`sensor_status::SATURATED`]).
+    pub fn wrench_saturated(&self) -> bool {
+        self.sensor_status & sensor_status::SATURATED != 0
+    }
+
+    /// A [`state_flags`] bit (or any of several) is set.
+    pub fn has_flag(&self, flag: u32) -> bool {
+        self.flags & flag != 0
+    }
+}
+
+impl IntentMsg {
+    /// The task states' probabilities: the first `state_count` entries (all of
+    /// [`IntentMsg::state_probs`] if the count is out of range — a reader checks the count
+    /// against its task before trusting these).
+    pub fn probabilities(&self) -> &[f64] {
+        let n = self.state_count as usize;
+        &self.state_probs[..if n <= MAX_TASK_STATES {
+            n
+        } else {
+            MAX_TASK_STATES
+        }]
+    }
+
+    /// The gestemes' probabilities: the first `gesteme_count` entries (all of
+    /// [`IntentMsg::gesteme_probs`] if the count is out of range).
+    pub fn gesteme_probabilities(&self) -> &[f64] {
+        let n = self.gesteme_count as usize;
+        &self.gesteme_probs[..if n <= MAX_GESTEMES { n } else { MAX_GESTEMES }]
+    }
+
+    /// Whether a CUSUM alarm (a gesteme restart) fired on this state.
+    pub fn cusum_alarmed(&self) -> bool {
+        self.cusum_alarm != 0
     }
 }
 
@@ -379,6 +486,28 @@ mod tests {
             joint_status::ERROR,
         ];
         assert_eq!(bits.iter().fold(0, |a, b| a | b), 0b1111);
+    }
+
+    #[test]
+    fn accessors_read_the_counted_entries_and_the_bits() {
+        let mut i = IntentMsg {
+            state_count: 3,
+            gesteme_count: 2,
+            ..IntentMsg::default()
+        };
+        i.state_probs[..4].copy_from_slice(&[0.2, 0.3, 0.5, 9.0]);
+        assert_eq!(i.probabilities(), [0.2, 0.3, 0.5]);
+        assert_eq!(i.gesteme_probabilities().len(), 2);
+        i.state_count = u32::MAX; // out of range: clamped, never a panic
+        assert_eq!(i.probabilities().len(), MAX_TASK_STATES);
+        let mut s = PlantStateMsg::default();
+        assert!(!s.wrench_saturated());
+        s.sensor_status = sensor_status::near_saturation(2);
+        assert!(!s.wrench_saturated());
+        s.sensor_status |= sensor_status::saturated(5);
+        assert!(s.wrench_saturated());
+        s.flags = state_flags::EMERGENCY_STOP;
+        assert!(s.has_flag(state_flags::EMERGENCY_STOP) && !s.has_flag(state_flags::END_OF_RUN));
     }
 
     #[test]

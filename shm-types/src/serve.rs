@@ -39,30 +39,9 @@ use crate::rt;
 use crate::services::ChannelError;
 use std::time::Duration;
 
-/// How the loop is paced: the one clock type of the three processes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ClockMode {
-    /// The plant steps when the tick's command and intent arrived: no deadline, as fast
-    /// as the three can go, deterministic.
-    Lockstep,
-    /// Wall clock: the plant keeps absolute deadlines; every process keeps its budget.
-    Realtime,
-}
-
-impl ClockMode {
-    /// `lockstep` or `realtime`.
-    pub fn name(self) -> &'static str {
-        match self {
-            ClockMode::Lockstep => "lockstep",
-            ClockMode::Realtime => "realtime",
-        }
-    }
-
-    /// Whether this is [`ClockMode::Lockstep`].
-    pub fn is_lockstep(self) -> bool {
-        self == ClockMode::Lockstep
-    }
-}
+/// How the loop is paced: the one clock type of the three processes (defined with the
+/// contract's vocabulary, in [`crate::clock`]).
+pub use crate::clock::ClockMode;
 
 /// What one [`tick`] did: the one poll result of the three processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -91,7 +91,7 @@ fn serving_a_process_allocates_nothing_of_its_own() {
     let (ready, ready_rx) = std::sync::mpsc::channel::<()>();
     let sender_names = names.clone();
     let sender = std::thread::spawn(move || {
-        let node = node("serve-alloc-sender").unwrap();
+        let node = shm_types::services::node("serve-alloc-sender").unwrap();
         let out: Outbox<PlantStateMsg> = Outbox::open(&node, &sender_names.state).unwrap();
         ready.send(()).unwrap();
         for round in 0..rounds {

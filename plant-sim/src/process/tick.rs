@@ -443,10 +443,7 @@ impl PlantLoop {
                 if c.mode == command_mode::HALT {
                     JointCommand::halt()
                 } else if c.is_valid_velocity() {
-                    JointCommand {
-                        mode: CommandMode::Velocity,
-                        velocities: c.joint_velocities,
-                    }
+                    JointCommand::velocity(c.joint_velocities)
                 } else {
                     // Refused (docs/DRIVER.md §7): halted, every joint reports ERROR (counted
                     // once per command received, in `take_command`).
