@@ -454,7 +454,7 @@ impl Tick for ControllerLoop {
             wrench: state.wrench_tool_base,
             wrench_saturated: state.wrench_saturated(),
             sensor_age: state.sensor_age,
-            emergency_stop: state.flags & state_flags::EMERGENCY_STOP != 0,
+            emergency_stop: state.has_flag(state_flags::EMERGENCY_STOP),
             intent,
         };
         let command = *self.controller.tick(&input);
@@ -501,7 +501,7 @@ impl Tick for ControllerLoop {
         }
         self.ports.command.send(msg)?;
         Ok(match self.current {
-            Some(s) if s.flags & state_flags::END_OF_RUN != 0 => Poll::EndOfRun,
+            Some(s) if s.has_flag(state_flags::END_OF_RUN) => Poll::EndOfRun,
             _ => Poll::Worked,
         })
     }

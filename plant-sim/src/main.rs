@@ -458,7 +458,7 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     let usage = SynthCommandError::Usage;
     if let (Some(list), false) = (&args.cpu, args.check) {
         // First, so that the recorder thread started later shares the pinning.
-        shm_types::rt::pin_process("plant-sim", list).map_err(usage)?;
+        shm_types::rt::pin_process("plant-sim", list).map_err(|e| usage(e.to_string()))?;
     }
     let task = load_task(&args.task)?;
     let names = ServiceNames::new(&args.prefix).map_err(|e| usage(format!("--prefix: {e}")))?;

@@ -48,23 +48,30 @@ impl Default for CusumConfig {
     }
 }
 
+/// A [`CusumConfig`] number that makes no detector: the field, its value and the rule.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("cusum {field} must be {rule}, not {value}")]
+pub struct CusumConfigError {
+    /// `threshold`, `drift` or `lowpass`.
+    pub field: &'static str,
+    /// The value given.
+    pub value: f64,
+    /// What it must be.
+    pub rule: &'static str,
+}
+
 impl CusumConfig {
     /// Checks that the numbers make a detector.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), CusumConfigError> {
+        let bad = |field, value, rule| Err(CusumConfigError { field, value, rule });
         if !(self.threshold.is_finite() && self.threshold > 0.0) {
-            return Err(format!(
-                "cusum threshold must be > 0, not {}",
-                self.threshold
-            ));
+            return bad("threshold", self.threshold, "> 0");
         }
         if !(self.drift.is_finite() && self.drift >= 0.0) {
-            return Err(format!("cusum drift must be ≥ 0, not {}", self.drift));
+            return bad("drift", self.drift, "≥ 0");
         }
         if !(0.0..1.0).contains(&self.lowpass) {
-            return Err(format!(
-                "cusum lowpass must be in [0, 1), not {}",
-                self.lowpass
-            ));
+            return bad("lowpass", self.lowpass, "in [0, 1)");
         }
         Ok(())
     }
@@ -243,11 +250,13 @@ mod tests {
         }
         .validate()
         .is_err());
-        assert!(CusumConfig {
+        let err = CusumConfig {
             lowpass: 1.0,
             ..Default::default()
         }
         .validate()
-        .is_err());
+        .unwrap_err();
+        assert_eq!((err.field, err.value), ("lowpass", 1.0));
+        assert_eq!(err.to_string(), "cusum lowpass must be in [0, 1), not 1");
     }
 }

@@ -107,7 +107,7 @@ enum ClockArg {
 fn run_process(a: &RunArgs) -> Result<(), String> {
     use recognizer::process::{self, RecognizerLoop};
     if let (Some(list), false) = (&a.cpu, a.check) {
-        shm_types::rt::pin_process("recognizer", list)?;
+        shm_types::rt::pin_process("recognizer", list).map_err(|e| e.to_string())?;
     }
     let budget = shm_types::budget::Budget::from_fraction("--budget", a.budget)
         .map_err(|e| e.to_string())?;
@@ -391,7 +391,7 @@ impl ModelOptions {
             threshold: self.cusum_threshold,
             ..CusumConfig::default()
         };
-        cusum.validate()?;
+        cusum.validate().map_err(|e| e.to_string())?;
         for (name, v) in [
             ("--task-emission-floor", self.task_emission_floor),
             ("--task-transition-floor", self.task_transition_floor),

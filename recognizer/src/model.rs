@@ -31,7 +31,7 @@
 
 use crate::bank::{GestemeBank, RestartMode};
 use crate::features::FrontEnd;
-use crate::hmm::Hmm;
+use crate::hmm::{Hmm, HmmError};
 use crate::lhmm::Lhmm;
 use crate::task::{TaskHmm, TaskInput};
 use serde::{Deserialize, Serialize};
@@ -50,6 +50,46 @@ pub struct ModelError {
     pub origin: String,
     /// What is wrong (JSON position, field, value).
     pub message: String,
+}
+
+/// Why an [`HmmJson`] is no HMM; each names the model (`what`: "model", "task",
+/// "gestemes[2] (reach)").
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HmmJsonError {
+    /// A `version` this build does not read.
+    #[error("{what}: version {version} is not supported (this build reads {MODEL_VERSION})")]
+    Version {
+        /// The model.
+        what: String,
+        /// The version given.
+        version: u32,
+    },
+    /// Neither `emit` nor `emit_dims`.
+    #[error("{what}: missing key `emit` (or `emit_dims`)")]
+    NoEmission {
+        /// The model.
+        what: String,
+    },
+    /// Both `emit` and `emit_dims`.
+    #[error("{what}: give `emit` or `emit_dims`, not both")]
+    BothEmissions {
+        /// The model.
+        what: String,
+    },
+    /// An emission matrix without rows.
+    #[error("{what}: an emission matrix has no rows")]
+    EmptyEmission {
+        /// The model.
+        what: String,
+    },
+    /// The matrices make no HMM (sizes, rows that do not sum to 1, …).
+    #[error("{what}: {source}")]
+    Hmm {
+        /// The model.
+        what: String,
+        /// Why not.
+        source: HmmError,
+    },
 }
 
 /// The JSON form of one HMM.
@@ -85,26 +125,29 @@ impl HmmJson {
     }
 
     /// Builds and checks the model; `what` prefixes messages.
-    pub fn to_hmm(&self, what: &str) -> Result<Hmm, String> {
-        if let Some(v) = self.version {
-            if v != MODEL_VERSION {
-                return Err(format!(
-                    "{what}: version {v} is not supported (this build reads {MODEL_VERSION})"
-                ));
+    pub fn to_hmm(&self, what: &str) -> Result<Hmm, HmmJsonError> {
+        let what = || what.to_string();
+        if let Some(version) = self.version {
+            if version != MODEL_VERSION {
+                return Err(HmmJsonError::Version {
+                    what: what(),
+                    version,
+                });
             }
         }
         let emit = match (&self.emit, &self.emit_dims) {
             (Some(e), None) => vec![e.clone()],
             (None, Some(d)) => d.clone(),
-            (None, None) => return Err(format!("{what}: missing key `emit` (or `emit_dims`)")),
-            (Some(_), Some(_)) => {
-                return Err(format!("{what}: give `emit` or `emit_dims`, not both"))
-            }
+            (None, None) => return Err(HmmJsonError::NoEmission { what: what() }),
+            (Some(_), Some(_)) => return Err(HmmJsonError::BothEmissions { what: what() }),
         };
         if emit.iter().any(|b| b.is_empty()) {
-            return Err(format!("{what}: an emission matrix has no rows"));
+            return Err(HmmJsonError::EmptyEmission { what: what() });
         }
-        Hmm::new(self.start.clone(), self.trans.clone(), emit).map_err(|e| format!("{what}: {e}"))
+        Hmm::new(self.start.clone(), self.trans.clone(), emit).map_err(|source| HmmJsonError::Hmm {
+            what: what(),
+            source,
+        })
     }
 }
 
@@ -128,8 +171,10 @@ pub fn read_text(path: &Path) -> Result<String, ModelError> {
 pub fn load_hmm(path: &Path) -> Result<Hmm, ModelError> {
     let origin = path.display().to_string();
     let json: HmmJson = parse_json(&read_text(path)?, &origin)?;
-    json.to_hmm("model")
-        .map_err(|message| ModelError { origin, message })
+    json.to_hmm("model").map_err(|e| ModelError {
+        origin,
+        message: e.to_string(),
+    })
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -235,7 +280,7 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
         let hmm = g
             .hmm
             .to_hmm(&format!("gestemes[{i}] ({})", g.label))
-            .map_err(fail)?;
+            .map_err(|e| fail(e.to_string()))?;
         if hmm.symbols() != symbols {
             return Err(fail(format!(
                 "gestemes[{i}] ({}): emits {:?} symbols per dimension, the front-end makes {:?}",
@@ -248,7 +293,7 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
         models.push(hmm);
     }
     if let RestartMode::Cusum { config, buffer } = json.restart {
-        config.validate().map_err(fail)?;
+        config.validate().map_err(|e| fail(e.to_string()))?;
         if buffer == 0 {
             return Err(fail("restart buffer must be at least 1".into()));
         }
@@ -260,7 +305,7 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
         }
         (None, ModelKind::Lhmm) => return Err(fail("kind \"lhmm\" needs a task".into())),
         (Some(t), ModelKind::Lhmm) => {
-            let hmm = t.hmm.to_hmm("task").map_err(fail)?;
+            let hmm = t.hmm.to_hmm("task").map_err(|e| fail(e.to_string()))?;
             if hmm.dims() != 1 || hmm.symbols()[0] != models.len() {
                 return Err(fail(format!(
                     "task: emits {:?} symbols, there are {} gestemes",

@@ -51,6 +51,9 @@ pub enum PipelineError {
     /// The data do not fit the model or the request.
     #[error("{0}")]
     Data(String),
+    /// Cross-validation cannot run on the data.
+    #[error("{0}")]
+    Folds(#[from] crate::select::FoldError),
 }
 
 /// One sequence encoded: observations, and per observation its label and state.

@@ -480,7 +480,7 @@ pub fn run_with(
         }
     }
     if rl.ports().state_wake_ups.is_none() {
-        if let Err(errno) = rt::precise_timers() {
+        if let Err(rt::OsError { errno, .. }) = rt::precise_timers() {
             eprintln!(
                 "recognizer: timer slack not reduced (errno {errno}): reads may come up to \
                  50 µs late"

@@ -244,12 +244,34 @@ pub struct Selection {
     pub metric: &'static str,
 }
 
+/// Why cross-validation cannot run on a data set.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FoldError {
+    /// Fewer than 2 folds asked for.
+    #[error("cross-validation needs at least 2 folds, not {0}")]
+    TooFewFolds(usize),
+    /// Gesteme data: some gesteme is performed fewer than twice.
+    #[error("{origin}: a gesteme has {fewest} performance(s); cross-validation needs at least 2 of each")]
+    TooFewPerformances {
+        /// The data set.
+        origin: String,
+        /// The fewest performances of a gesteme.
+        fewest: usize,
+    },
+    /// Task data: fewer than 2 sequences.
+    #[error("{origin}: {sequences} task sequence(s); cross-validation needs at least 2")]
+    TooFewSequences {
+        /// The data set.
+        origin: String,
+        /// Its sequences.
+        sequences: usize,
+    },
+}
+
 /// The fold of every sequence, or why cross-validation cannot run on these data.
-pub fn fold_assignment(data: &Dataset, folds: usize) -> Result<(Vec<usize>, usize), String> {
+pub fn fold_assignment(data: &Dataset, folds: usize) -> Result<(Vec<usize>, usize), FoldError> {
     if folds < 2 {
-        return Err(format!(
-            "cross-validation needs at least 2 folds, not {folds}"
-        ));
+        return Err(FoldError::TooFewFolds(folds));
     }
     if data.states.is_empty() {
         // Stratified: the i-th performance of each gesteme (by its first label) → fold i mod k.
@@ -262,20 +284,20 @@ pub fn fold_assignment(data: &Dataset, folds: usize) -> Result<(Vec<usize>, usiz
         }
         let fewest = seen.iter().copied().min().unwrap_or(0);
         if fewest < 2 {
-            return Err(format!(
-                "{}: a gesteme has {fewest} performance(s); cross-validation needs at least 2 of each",
-                data.origin
-            ));
+            return Err(FoldError::TooFewPerformances {
+                origin: data.origin.clone(),
+                fewest,
+            });
         }
         let k = folds.min(fewest);
         Ok((fold.into_iter().map(|i| i % k).collect(), k))
     } else {
         let n = data.sequences.len();
         if n < 2 {
-            return Err(format!(
-                "{}: {n} task sequence(s); cross-validation needs at least 2",
-                data.origin
-            ));
+            return Err(FoldError::TooFewSequences {
+                origin: data.origin.clone(),
+                sequences: n,
+            });
         }
         let k = folds.min(n);
         Ok(((0..n).map(|i| i % k).collect(), k))
@@ -345,7 +367,7 @@ pub fn select(
     workers: usize,
     progress: impl Fn(usize, usize, &Candidate) + Sync,
 ) -> Result<Selection, PipelineError> {
-    let (fold, k) = fold_assignment(data, folds).map_err(PipelineError::Data)?;
+    let (fold, k) = fold_assignment(data, folds)?;
     let prepared: Vec<(Dataset, Dataset)> = (0..k)
         .map(|f| {
             (

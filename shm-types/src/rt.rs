@@ -111,6 +111,74 @@ pub fn sleep_until_ns(deadline_ns: u64) {
     }
 }
 
+/// A system call of this module failed: which call, and the kernel's `errno`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OsError {
+    /// The call that failed (`mlockall`, `sched_setaffinity`, …).
+    pub call: &'static str,
+    /// Its `errno`.
+    pub errno: i32,
+}
+
+impl OsError {
+    /// The `errno` the calling thread has now, for `call`.
+    fn last(call: &'static str) -> OsError {
+        OsError {
+            call,
+            errno: errno(),
+        }
+    }
+}
+
+impl core::fmt::Display for OsError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{} failed: {}",
+            self.call,
+            std::io::Error::from_raw_os_error(self.errno)
+        )
+    }
+}
+
+impl std::error::Error for OsError {}
+
+/// A CPU list that `taskset -c` would not take either: the list and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("CPU list {list:?}: {why} (e.g. 1, 0,2 or 0-3)")]
+pub struct CpuListError {
+    /// The list as given.
+    pub list: String,
+    /// What is wrong with it.
+    pub why: &'static str,
+}
+
+/// Why [`pin_process`] could not pin the process.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum PinError {
+    /// The list does not parse.
+    #[error("--cpu: {0}")]
+    List(#[from] CpuListError),
+    /// The kernel refused the CPUs (none exists or none is allowed).
+    #[error(
+        "--cpu {list}: {process} cannot be pinned to CPU(s) {cpus:?} ({}); this process may \
+         run on {allowed:?}",
+        std::io::Error::from_raw_os_error(.source.errno)
+    )]
+    Refused {
+        /// The list as given.
+        list: String,
+        /// The process being pinned.
+        process: String,
+        /// The CPUs asked for.
+        cpus: Vec<usize>,
+        /// The kernel's refusal.
+        source: OsError,
+        /// The CPUs this process may run on.
+        allowed: Vec<usize>,
+    },
+}
+
 /// What ended a [`DeadlineTimer::wait_readable_until`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -161,9 +229,9 @@ impl DeadlineTimer {
 
     /// Waits until `fd` is readable or `CLOCK_MONOTONIC` reaches `deadline_ns`
     /// (returns [`Wake::Deadline`] at once if it has passed). Readiness wins a tie. The
-    /// caller consumes what made `fd` readable. An error is the errno of `timerfd_settime`
-    /// or `poll`.
-    pub fn wait_readable_until(&self, fd: i32, deadline_ns: u64) -> Result<Wake, i32> {
+    /// caller consumes what made `fd` readable. An error names `timerfd_settime` or `poll`
+    /// with its errno.
+    pub fn wait_readable_until(&self, fd: i32, deadline_ns: u64) -> Result<Wake, OsError> {
         use std::os::fd::AsRawFd;
         let timer = self.fd.as_raw_fd();
         if monotonic_ns() >= deadline_ns {
@@ -185,7 +253,7 @@ impl DeadlineTimer {
             libc::timerfd_settime(timer, libc::TFD_TIMER_ABSTIME, &spec, std::ptr::null_mut())
         } != 0
         {
-            return Err(errno());
+            return Err(OsError::last("timerfd_settime"));
         }
         let mut fds = [
             libc::pollfd {
@@ -202,8 +270,8 @@ impl DeadlineTimer {
         // SAFETY: `fds` is a valid array of two pollfd; no timeout (the timer is the clock).
         let rc = unsafe { libc::poll(fds.as_mut_ptr(), 2, -1) };
         if rc < 0 {
-            let e = errno();
-            return if e == libc::EINTR {
+            let e = OsError::last("poll");
+            return if e.errno == libc::EINTR {
                 Ok(Wake::Interrupted)
             } else {
                 Err(e)
@@ -231,10 +299,10 @@ impl DeadlineTimer {
 /// What [`try_realtime`] achieved.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RealtimeReport {
-    /// `mlockall(MCL_CURRENT)` succeeded (else the errno).
-    pub memory_locked: Result<(), i32>,
-    /// `SCHED_FIFO` at the asked priority succeeded (else the errno).
-    pub fifo: Result<(), i32>,
+    /// `mlockall(MCL_CURRENT)` succeeded (else why not).
+    pub memory_locked: Result<(), OsError>,
+    /// `SCHED_FIFO` at the asked priority succeeded (else why not).
+    pub fifo: Result<(), OsError>,
 }
 
 impl RealtimeReport {
@@ -244,13 +312,13 @@ impl RealtimeReport {
         if let Err(e) = self.memory_locked {
             parts.push(format!(
                 "mlockall not permitted ({})",
-                std::io::Error::from_raw_os_error(e)
+                std::io::Error::from_raw_os_error(e.errno)
             ));
         }
         if let Err(e) = self.fifo {
             parts.push(format!(
                 "SCHED_FIFO not permitted ({})",
-                std::io::Error::from_raw_os_error(e)
+                std::io::Error::from_raw_os_error(e.errno)
             ));
         }
         (!parts.is_empty()).then(|| format!("{process}: {}; carrying on without", parts.join(", ")))
@@ -266,7 +334,7 @@ pub fn try_realtime(priority: i32) -> RealtimeReport {
     let memory_locked = if unsafe { libc::mlockall(libc::MCL_CURRENT) } == 0 {
         Ok(())
     } else {
-        Err(errno())
+        Err(OsError::last("mlockall"))
     };
     let param = libc::sched_param {
         sched_priority: priority,
@@ -275,7 +343,7 @@ pub fn try_realtime(priority: i32) -> RealtimeReport {
     let fifo = if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
         Ok(())
     } else {
-        Err(errno())
+        Err(OsError::last("sched_setscheduler(SCHED_FIFO)"))
     };
     RealtimeReport {
         memory_locked,
@@ -288,14 +356,13 @@ pub fn try_realtime(priority: i32) -> RealtimeReport {
 /// thread end up to 50 µs late by default so that wake-ups can be grouped — 40 % of an
 /// 8 kHz period. A thread that keeps a clock (the plant) or reads at a time of its own
 /// choosing (the realtime recogniser) asks for this whether or not it may run
-/// `SCHED_FIFO` (whose threads have no slack anyway). No privilege needed; an error is
-/// the errno.
-pub fn precise_timers() -> Result<(), i32> {
+/// `SCHED_FIFO` (whose threads have no slack anyway). No privilege needed.
+pub fn precise_timers() -> Result<(), OsError> {
     // SAFETY: PR_SET_TIMERSLACK takes one integer argument; no pointers.
     if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong, 0, 0, 0) } == 0 {
         Ok(())
     } else {
-        Err(errno())
+        Err(OsError::last("prctl(PR_SET_TIMERSLACK)"))
     }
 }
 
@@ -316,29 +383,35 @@ pub fn allowed_cpus() -> Vec<usize> {
 
 /// Pins the calling thread — and so every thread it starts afterwards — to `cpus`
 /// (`sched_setaffinity`). Called first thing in a process, it pins the process. An error
-/// is the errno (`EINVAL`: none of the CPUs exists or is allowed).
-pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), i32> {
+/// carries the errno (`EINVAL`: none of the CPUs exists or is allowed).
+pub fn pin_to_cpus(cpus: &[usize]) -> Result<(), OsError> {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET is bounded by the check.
     unsafe {
         let mut set: libc::cpu_set_t = core::mem::zeroed();
         for &c in cpus {
             if c >= libc::CPU_SETSIZE as usize {
-                return Err(libc::EINVAL);
+                return Err(OsError {
+                    call: "sched_setaffinity",
+                    errno: libc::EINVAL,
+                });
             }
             libc::CPU_SET(c, &mut set);
         }
         if libc::sched_setaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
             Ok(())
         } else {
-            Err(errno())
+            Err(OsError::last("sched_setaffinity"))
         }
     }
 }
 
 /// Parses a CPU list as `taskset -c` and Linux's `cpuset` files write it: `3`, `0,2`,
 /// `0-3,6`. Each CPU once, in increasing order.
-pub fn parse_cpu_list(text: &str) -> Result<Vec<usize>, String> {
-    let bad = |why: &str| format!("CPU list {text:?}: {why} (e.g. 1, 0,2 or 0-3)");
+pub fn parse_cpu_list(text: &str) -> Result<Vec<usize>, CpuListError> {
+    let bad = |why: &'static str| CpuListError {
+        list: text.to_string(),
+        why,
+    };
     let mut cpus = Vec::new();
     for part in text.split(',') {
         let part = part.trim();
@@ -364,15 +437,14 @@ pub fn parse_cpu_list(text: &str) -> Result<Vec<usize>, String> {
 /// `--cpu LIST` of the loop's processes: parses the list and pins the calling thread (so,
 /// called before any thread is started, the process) to it; the error names the process
 /// and says what was wrong.
-pub fn pin_process(process: &str, list: &str) -> Result<(), String> {
-    let cpus = parse_cpu_list(list).map_err(|e| format!("--cpu: {e}"))?;
-    pin_to_cpus(&cpus).map_err(|errno| {
-        format!(
-            "--cpu {list}: {process} cannot be pinned to CPU(s) {cpus:?} ({}); this process \
-             may run on {:?}",
-            std::io::Error::from_raw_os_error(errno),
-            allowed_cpus()
-        )
+pub fn pin_process(process: &str, list: &str) -> Result<(), PinError> {
+    let cpus = parse_cpu_list(list)?;
+    pin_to_cpus(&cpus).map_err(|source| PinError::Refused {
+        list: list.to_string(),
+        process: process.to_string(),
+        cpus: cpus.clone(),
+        source,
+        allowed: allowed_cpus(),
     })
 }
 
@@ -380,14 +452,14 @@ pub fn pin_process(process: &str, list: &str) -> Result<(), String> {
 /// thread wants, and yields at once to any that wakes. For work beside the loop that may
 /// fall behind (a real-time run's recording writer drops what it cannot keep up with),
 /// so that it never delays the loop on a machine with few cores. Any thread may lower
-/// itself (no privilege needed); an error is the errno.
-pub fn lower_to_idle() -> Result<(), i32> {
+/// itself (no privilege needed).
+pub fn lower_to_idle() -> Result<(), OsError> {
     let param = libc::sched_param { sched_priority: 0 };
     // SAFETY: `param` is a valid sched_param; pid 0 = the calling thread.
     if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } == 0 {
         Ok(())
     } else {
-        Err(errno())
+        Err(OsError::last("sched_setscheduler(SCHED_IDLE)"))
     }
 }
 
@@ -427,7 +499,8 @@ mod tests {
         assert_eq!(parse_cpu_list("0-3,6, 2").unwrap(), vec![0, 1, 2, 3, 6]);
         for bad in ["", "x", "3-1", "1,,2", "-1", "5000"] {
             let e = parse_cpu_list(bad).unwrap_err();
-            assert!(e.contains("CPU list"), "{bad:?}: {e}");
+            assert_eq!(e.list, bad);
+            assert!(e.to_string().starts_with("CPU list"), "{bad:?}: {e}");
         }
     }
 
@@ -444,7 +517,17 @@ mod tests {
         .join()
         .unwrap();
         assert_eq!(seen, vec![last]);
-        assert_eq!(pin_to_cpus(&[1023]).unwrap_err(), libc::EINVAL);
+        assert_eq!(pin_to_cpus(&[1023]).unwrap_err().errno, libc::EINVAL);
+        let refused = pin_process("test", "1023").unwrap_err();
+        assert!(matches!(refused, PinError::Refused { ref cpus, .. } if cpus == &[1023]));
+        assert!(refused
+            .to_string()
+            .starts_with("--cpu 1023: test cannot be pinned"));
+        let bad = pin_process("test", "3-1").unwrap_err();
+        assert_eq!(
+            bad.to_string(),
+            "--cpu: CPU list \"3-1\": a range runs backwards (e.g. 1, 0,2 or 0-3)"
+        );
     }
 
     #[test]

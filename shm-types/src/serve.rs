@@ -32,7 +32,7 @@
 //! use shm_types::serve::{ClockMode, Spin};
 //! assert_eq!(ClockMode::Lockstep.name(), "lockstep");
 //! assert_eq!(Spin::parse("20,200").unwrap(), Spin { busy_ns: 20_000, yield_ns: 200_000 });
-//! assert!(Spin::parse("x").unwrap_err().contains("TELEOP_LOCKSTEP_SPIN"));
+//! assert!(Spin::parse("x").unwrap_err().to_string().contains("TELEOP_LOCKSTEP_SPIN"));
 //! ```
 
 use crate::rt;
@@ -42,6 +42,11 @@ use std::time::Duration;
 /// How the loop is paced: the one clock type of the three processes (defined with the
 /// contract's vocabulary, in [`crate::clock`]).
 pub use crate::clock::ClockMode;
+
+/// A `TELEOP_LOCKSTEP_SPIN` value that is not `BUSY_US,YIELD_US` (each 0…1 000 000).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("TELEOP_LOCKSTEP_SPIN {0:?}: must be BUSY_US,YIELD_US (e.g. 0,200)")]
+pub struct SpinParseError(pub String);
 
 /// What one [`tick`] did: the one poll result of the three processes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -201,10 +206,10 @@ impl Spin {
     /// (see the module documentation).
     pub const LOCKSTEP: Spin = Spin::NONE;
 
-    /// `BUSY_US,YIELD_US` (microseconds), as `TELEOP_LOCKSTEP_SPIN` takes it.
-    pub fn parse(text: &str) -> Result<Spin, String> {
-        let bad =
-            || format!("TELEOP_LOCKSTEP_SPIN {text:?}: must be BUSY_US,YIELD_US (e.g. 0,200)");
+    /// `BUSY_US,YIELD_US` (microseconds, each at most 1 s), as `TELEOP_LOCKSTEP_SPIN`
+    /// takes it.
+    pub fn parse(text: &str) -> Result<Spin, SpinParseError> {
+        let bad = || SpinParseError(text.to_string());
         let (a, b) = text.split_once(',').ok_or_else(bad)?;
         let us = |s: &str| s.trim().parse::<u64>().ok().filter(|v| *v <= 1_000_000);
         Ok(Spin {

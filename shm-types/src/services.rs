@@ -695,9 +695,9 @@ impl WakeUps {
                 Ok(woke)
             }
             Ok(_) => Ok(false),
-            Err(_) => Err(ChannelError::Iceoryx {
+            Err(e) => Err(ChannelError::Iceoryx {
                 what: "wait for a wake-up".into(),
-                detail: "poll or timerfd_settime failed".into(),
+                detail: e.to_string(),
             }),
         }
     }

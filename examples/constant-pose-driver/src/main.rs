@@ -137,7 +137,7 @@ fn run(cli: &Cli) -> Result<(), String> {
     let mut robot = ConstantPoseRobot::new(arm, wrench, period_ns as f64 * 1e-9, session);
     let mut report = Report::default();
     let timer = rt::DeadlineTimer::new().map_err(|e| format!("the tick timer (timerfd): {e}"))?;
-    if let Err(errno) = rt::precise_timers() {
+    if let Err(rt::OsError { errno, .. }) = rt::precise_timers() {
         eprintln!("example-driver: timer slack not reduced (errno {errno}): ticks may start up to 50 µs late");
     }
     let t0 = rt::monotonic_ns() + 5_000_000;

@@ -84,7 +84,7 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
         }
     }
     if options.clock == Clock::Realtime {
-        if let Err(errno) = rt::precise_timers() {
+        if let Err(rt::OsError { errno, .. }) = rt::precise_timers() {
             eprintln!(
                 "plant-sim: timer slack not reduced (errno {errno}): ticks may start up to \
                  50 µs late"

@@ -339,7 +339,7 @@ fn references(
         // The recogniser CPU's kernel, paced at the rate until the round trip is done.
         let other = s.spawn(|| -> Result<Vec<u64>, String> {
             if let Some((_, list)) = layout {
-                rt::pin_process("controller latency", list)?;
+                rt::pin_process("controller latency", list).map_err(|e| e.to_string())?;
             }
             let _ = rt::precise_timers();
             let period = (1e9 / rate_hz).round() as u64;
@@ -358,7 +358,7 @@ fn references(
         let round_trip = s
             .spawn(|| {
                 if let Some((list, _)) = layout {
-                    rt::pin_process("controller latency", list)?;
+                    rt::pin_process("controller latency", list).map_err(|e| e.to_string())?;
                 }
                 // The plant's pacing, exactly (see `plant-sim run`).
                 let _ = rt::precise_timers();

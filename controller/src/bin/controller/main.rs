@@ -216,7 +216,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
     let names = ServiceNames::new(prefix).map_err(|e| format!("--prefix: {e}"))?;
     shm_types::inject::set_busy_wait_ns(a.inject_busy_ns);
     if let Some(list) = &a.cpu {
-        shm_types::rt::pin_process("controller", list)?;
+        shm_types::rt::pin_process("controller", list).map_err(|e| e.to_string())?;
     }
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
