@@ -4,9 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# The cross-check against hmmlearn and the Python example driver (iceoryx2) need Python
-# packages; install them if missing.
-if ! python3 -c 'import hmmlearn, numpy, iceoryx2' 2>/dev/null; then
+# The cross-check against hmmlearn, the Python example driver (iceoryx2) and the bridge's
+# Zenoh client test (eclipse-zenoh) need Python packages; install them if missing.
+if ! python3 -c 'import hmmlearn, numpy, iceoryx2, zenoh' 2>/dev/null; then
   echo "installing the Python reference packages (scripts/python-requirements.txt)…"
   python3 -m pip install --quiet --disable-pip-version-check -r scripts/python-requirements.txt
 fi

@@ -94,6 +94,10 @@ pub struct DemoArgs {
     /// controller_compute, recognizer_compute or plant_publish.
     #[arg(long, hide = true, value_name = "STAGE:MICROS")]
     inject: Option<latency_gate::Injection>,
+    /// Also put the run's channels on Zenoh: a teleop-bridge listening on ENDPOINT (e.g.
+    /// tcp/127.0.0.1:7447; docs/DISTRIBUTED.md).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Option<String>,
 }
 
 /// `controller demo --cpus`.
@@ -328,6 +332,7 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             _ => vec![],
         }
     };
+    let _bridge = crate::zenoh::start(a.zenoh.as_deref(), &dir, &prefix, &task_arg, out)?;
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))

@@ -4,6 +4,7 @@
 mod demo;
 mod latency;
 mod summary;
+mod zenoh;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::process::{self, ControllerLoop};

@@ -1,0 +1,504 @@
+//! The bridge against real loops: real processes over real iceoryx2 channels and real
+//! Zenoh over loopback TCP, each test with its own run prefixes and ports, a watchdog on
+//! every child, children always reaped ([`Proc`] kills and reaps on drop).
+
+use serde_json::Value;
+use shm_types::messages::PlantStateMsg;
+use shm_types::services::{node, unique_run_prefix, Reader, ServiceNames};
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::{Duration, Instant};
+use teleop_bridge::harness::{bin_dir, free_port, train_planar_model, LoopCommands, Proc};
+
+fn bridge_exe() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_teleop-bridge"))
+}
+
+fn bins() -> PathBuf {
+    bin_dir(&bridge_exe()).expect("the loop's binaries")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = bins()
+        .join("bridge-tests")
+        .join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn client_script() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/zenoh_client.py")
+}
+
+fn bridge(args: &[&str]) -> Command {
+    let mut c = Command::new(bridge_exe());
+    c.args(args);
+    c
+}
+
+/// The JSON of a bridge's `summary` line.
+fn summary(p: &Proc) -> Value {
+    let text = p.stderr();
+    let line = text
+        .lines()
+        .rev()
+        .find_map(|l| l.strip_prefix("teleop-bridge: summary "))
+        .unwrap_or_else(|| panic!("{}: no summary line in\n{text}", p.name));
+    serde_json::from_str(line).unwrap()
+}
+
+#[test]
+fn a_bad_or_taken_endpoint_is_one_line_and_a_failed_exit() {
+    let run = |args: &[&str]| {
+        let out = bridge(args).output().unwrap();
+        (
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim().to_string(),
+        )
+    };
+    let (status, err) = run(&["--prefix", "x", "--listen", "127.0.0.1:7447"]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--listen \"127.0.0.1:7447\": not a Zenoh endpoint"),
+        "{err}"
+    );
+
+    let (status, err) = run(&["--prefix", "x", "--connect", "quic/127.0.0.1:1"]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert!(err.contains("transport \"quic\" is not built in"), "{err}");
+
+    // A port someone holds cannot be bound: said before anything else starts.
+    let holder = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = format!("tcp/127.0.0.1:{}", holder.local_addr().unwrap().port());
+    let (status, err) = run(&["--prefix", "x", "--listen", &taken]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("cannot open the Zenoh session"), "{err}");
+
+    let (status, err) = run(&["--prefix", "x", "--inbound", "command"]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert!(err.contains("--allow-commands"), "{err}");
+}
+
+/// A hand-written CDR reader from the ROS 2 IDL layout (not the bridge's encoder).
+struct Cdr<'a> {
+    b: &'a [u8],
+    o: usize,
+}
+
+impl<'a> Cdr<'a> {
+    fn new(data: &'a [u8]) -> Cdr<'a> {
+        assert_eq!(&data[..4], &[0, 1, 0, 0], "CDR little-endian encapsulation");
+        Cdr {
+            b: &data[4..],
+            o: 0,
+        }
+    }
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        self.o += (N - self.o % N) % N;
+        let v: [u8; N] = self.b[self.o..self.o + N].try_into().unwrap();
+        self.o += N;
+        v
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    fn i32(&mut self) -> i32 {
+        i32::from_le_bytes(self.take())
+    }
+    fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take())
+    }
+    fn string(&mut self) -> String {
+        let n = self.u32() as usize;
+        let s = &self.b[self.o..self.o + n];
+        self.o += n;
+        assert_eq!(s[n - 1], 0, "NUL-terminated");
+        String::from_utf8(s[..n - 1].to_vec()).unwrap()
+    }
+    fn f64s(&mut self, n: usize) -> Vec<f64> {
+        (0..n).map(|_| self.f64()).collect()
+    }
+    fn seq_f64(&mut self) -> Vec<f64> {
+        let n = self.u32() as usize;
+        self.f64s(n)
+    }
+    fn done(&self) {
+        assert_eq!(self.o, self.b.len(), "bytes left over");
+    }
+}
+
+/// `builtin_interfaces/Time` of a state's time, computed here from its definition.
+fn stamp_of(time: f64) -> (i32, u32) {
+    let sec = time.floor();
+    (sec as i32, ((time - sec) * 1e9).round() as u32)
+}
+
+#[test]
+fn ros_messages_decode_by_hand_and_from_the_python_client() {
+    let bins = bins();
+    let out = out_dir("ros");
+    let prefix = unique_run_prefix("bridge-ros");
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let ns = "teleop/cell_ros";
+    let lc = LoopCommands {
+        bins: &bins,
+        prefix: &prefix,
+    };
+    let plant = Proc::spawn("plant", lc.plant(8.0, 3, &out)).unwrap();
+    let _controller = Proc::spawn("controller", lc.controller()).unwrap();
+    let mut bridge = Proc::spawn(
+        "bridge",
+        bridge(&[
+            "--prefix",
+            &prefix,
+            "--namespace",
+            ns,
+            "--listen",
+            &endpoint,
+        ]),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    assert!(
+        bridge
+            .wait_line("attached to the loop", t0, Duration::from_secs(30))
+            .is_some(),
+        "{}",
+        bridge.stderr()
+    );
+
+    // The loop's own states, read from iceoryx2 by this test, by stamp.
+    let names = ServiceNames::new(&prefix).unwrap();
+    let n = node(&format!("bridge-test-{}", std::process::id())).unwrap();
+    let reader = Reader::<PlantStateMsg>::attach(&n, &names.state).unwrap();
+
+    // The Python client and a Rust Zenoh subscriber, both decoding by hand.
+    let mut py = std::process::Command::new("python3");
+    py.arg(client_script())
+        .args(["listen", &endpoint, ns, "40"])
+        .stdout(std::process::Stdio::piped());
+    let py = py.spawn().expect("python3 runs");
+
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"peer\"").unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"{endpoint}\"]"))
+        .unwrap();
+    config.insert_json5("listen/endpoints", "[]").unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    use zenoh::Wait;
+    let session = zenoh::open(config).wait().unwrap();
+    let subs: Vec<_> = ["joint_states", "wrench", "tool_pose"]
+        .iter()
+        .map(|t| {
+            (
+                *t,
+                session
+                    .declare_subscriber(format!("{ns}/{t}"))
+                    .with(zenoh::handlers::RingChannel::new(4096))
+                    .wait()
+                    .unwrap(),
+            )
+        })
+        .collect();
+
+    let mut states: HashMap<(i32, u32), PlantStateMsg> = HashMap::new();
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        while let Some(s) = reader.receive().unwrap() {
+            states.insert(stamp_of(s.time), s);
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let py_out = py.wait_with_output().unwrap();
+    // Keep reading states while the subscribers' buffers are checked.
+    while let Some(s) = reader.receive().unwrap() {
+        states.insert(stamp_of(s.time), s);
+    }
+
+    let mut checked = 0;
+    let mut unmatched = 0;
+    for (topic, sub) in &subs {
+        while let Ok(Some(sample)) = sub.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            let mut r = Cdr::new(&bytes);
+            let stamp = (r.i32(), r.u32());
+            let frame = r.string();
+            let Some(s) = states.get(&stamp) else {
+                unmatched += 1;
+                continue;
+            };
+            match *topic {
+                "joint_states" => {
+                    assert_eq!(frame, "");
+                    let count = r.u32();
+                    let names: Vec<String> = (0..count).map(|_| r.string()).collect();
+                    assert_eq!(
+                        names,
+                        ["joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6"]
+                    );
+                    assert_eq!(r.seq_f64(), s.joint_positions);
+                    assert_eq!(r.seq_f64(), s.joint_velocities);
+                    assert!(r.seq_f64().is_empty(), "no effort");
+                }
+                "wrench" => {
+                    assert_eq!(frame, "base");
+                    assert_eq!(r.f64s(6), s.wrench_tool_base);
+                }
+                _ => {
+                    assert_eq!(frame, "base");
+                    assert_eq!(r.f64s(3), s.tool_position);
+                    assert_eq!(r.f64s(4), s.tool_orientation);
+                }
+            }
+            r.done();
+            checked += 1;
+        }
+    }
+    assert!(
+        checked > 300 && unmatched * 10 < checked,
+        "Rust decoder: {checked} messages checked, {unmatched} without their state"
+    );
+
+    assert!(
+        py_out.status.success(),
+        "python client failed ({:?}); bridge: {}",
+        py_out.status,
+        bridge.stderr()
+    );
+    let (mut py_checked, mut py_unmatched) = (0, 0);
+    for line in String::from_utf8_lossy(&py_out.stdout).lines() {
+        let m: Value = serde_json::from_str(line).unwrap();
+        let stamp = (
+            m["sec"].as_i64().unwrap() as i32,
+            m["nanosec"].as_u64().unwrap() as u32,
+        );
+        let Some(s) = states.get(&stamp) else {
+            py_unmatched += 1;
+            continue;
+        };
+        let f = |v: &Value| -> Vec<f64> {
+            v.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        };
+        match m["topic"].as_str().unwrap() {
+            "joint_states" => {
+                assert_eq!(f(&m["position"]), s.joint_positions);
+                assert_eq!(f(&m["velocity"]), s.joint_velocities);
+                assert_eq!(m["name"][5], "joint_6");
+            }
+            "wrench" => {
+                assert_eq!(m["frame_id"], "base");
+                assert_eq!(
+                    [f(&m["force"]), f(&m["torque"])].concat(),
+                    s.wrench_tool_base
+                );
+            }
+            _ => {
+                assert_eq!(f(&m["position"]), s.tool_position);
+                assert_eq!(f(&m["orientation"]), s.tool_orientation);
+            }
+        }
+        py_checked += 1;
+    }
+    assert!(
+        py_checked >= 100 && py_unmatched * 10 < py_checked,
+        "python: {py_checked} checked, {py_unmatched} without their state"
+    );
+    drop(subs);
+    drop(session);
+    drop(plant);
+    bridge.signal(libc::SIGTERM);
+    assert!(bridge.wait(Duration::from_secs(10)).is_some());
+    let s = summary(&bridge);
+    assert!(s["sent"]["state"].as_u64().unwrap() > 1000, "{s}");
+    assert_eq!(s["received"]["intent"], 0, "nothing inbound: {s}");
+}
+
+/// The remote recogniser, its failures, and garbage from the network:
+/// loop L (plant, controller) ← bridge A (L, --inbound intent, listens) ⇄ loopback TCP ⇄
+/// bridge B (R, --inbound state, connects) → recogniser on R.
+#[test]
+fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
+    let bins = bins();
+    let out = out_dir("remote");
+    let model = train_planar_model(&bins, &out).unwrap();
+    let local = unique_run_prefix("bridge-l");
+    let remote = unique_run_prefix("bridge-r");
+    let ns = format!("teleop/{local}");
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let lc = LoopCommands {
+        bins: &bins,
+        prefix: &local,
+    };
+    let rc = LoopCommands {
+        bins: &bins,
+        prefix: &remote,
+    };
+    let a_args = [
+        "--prefix",
+        &local,
+        "--inbound",
+        "intent",
+        "--listen",
+        &endpoint,
+    ];
+    let b_args = [
+        "--prefix",
+        &remote,
+        "--namespace",
+        &ns,
+        "--inbound",
+        "state",
+        "--connect",
+        &endpoint,
+    ];
+    let seconds = 16.0;
+    let mut plant = Proc::spawn("plant", lc.plant(seconds, 1, &out)).unwrap();
+    let _controller = Proc::spawn("controller", lc.controller()).unwrap();
+    let a = Proc::spawn("bridge A", bridge(&a_args)).unwrap();
+    let b = Proc::spawn("bridge B", bridge(&b_args)).unwrap();
+    let _recognizer = Proc::spawn("recognizer", rc.recognizer(&model)).unwrap();
+    let t0 = Instant::now();
+    let flowing = a.wait_line("attached to the loop", t0, Duration::from_secs(30));
+    assert!(flowing.is_some(), "A: {}", a.stderr());
+    std::thread::sleep(Duration::from_secs(3));
+
+    // 1. The remote side dies: A says so (the intents stop; B's token goes).
+    let killed = Instant::now();
+    b.signal(libc::SIGKILL);
+    let quiet = a.wait_line("no intent from the network", killed, Duration::from_secs(5));
+    let gone = a.wait_line("gone", killed, Duration::from_secs(5));
+    let (quiet, gone) = (
+        quiet.expect("A says the intents stopped"),
+        gone.expect("A says B left"),
+    );
+    let said_ms = |t: Instant| t.duration_since(killed).as_secs_f64() * 1e3;
+    eprintln!(
+        "remote side killed: A said 'no intent' after {:.1} ms, 'peer gone' after {:.1} ms",
+        said_ms(quiet.0),
+        said_ms(gone.0)
+    );
+    // Generous for a loaded 2-core machine; the figure above is what docs report.
+    assert!(said_ms(quiet.0) < 1000.0 && said_ms(gone.0) < 1000.0);
+    drop(b);
+    std::thread::sleep(Duration::from_millis(700));
+    let b2 = Proc::spawn("bridge B again", bridge(&b_args)).unwrap();
+    let again = a.wait_line(
+        "intent from the network again",
+        killed,
+        Duration::from_secs(10),
+    );
+    assert!(again.is_some(), "A: {}\nB: {}", a.stderr(), b2.stderr());
+
+    // 2. The loop's side dies: B says so, and finds the restarted A by itself.
+    std::thread::sleep(Duration::from_secs(1));
+    let killed = Instant::now();
+    a.signal(libc::SIGKILL);
+    let quiet = b2.wait_line("no state from the network", killed, Duration::from_secs(5));
+    let quiet = quiet.unwrap_or_else(|| panic!("B: {}", b2.stderr()));
+    eprintln!(
+        "loop side killed: B said 'no state' after {:.1} ms",
+        said_ms(quiet.0)
+    );
+    assert!(said_ms(quiet.0) < 1000.0);
+    drop(a);
+    std::thread::sleep(Duration::from_millis(500));
+    let mut a2 = Proc::spawn("bridge A again", bridge(&a_args)).unwrap();
+    let back = b2.wait_line(
+        "state from the network again",
+        killed,
+        Duration::from_secs(10),
+    );
+    assert!(
+        back.is_some(),
+        "B did not reconnect: {}\nA: {}",
+        b2.stderr(),
+        a2.stderr()
+    );
+    let reconnected_ms = said_ms(back.unwrap().0);
+    eprintln!(
+        "B had states again {reconnected_ms:.0} ms after A was killed (A restarted after ~500 ms)"
+    );
+
+    // 3. Garbage on the native intent key: counted and dropped, the loop unaffected.
+    let garbage = std::process::Command::new("python3")
+        .arg(client_script())
+        .args([
+            "garbage",
+            &endpoint,
+            &teleop_bridge::native::key(&ns, "intent"),
+            "20",
+        ])
+        .status()
+        .unwrap();
+    assert!(garbage.success());
+
+    // The plant ends the run; the bridges follow.
+    let status = plant
+        .wait(Duration::from_secs_f64(seconds + 30.0))
+        .expect("the plant ends");
+    assert!(status.success(), "plant: {}", plant.stderr());
+    assert!(
+        a2.wait(Duration::from_secs(10)).is_some(),
+        "A2 ends after the run"
+    );
+    let s = summary(&a2);
+    eprintln!("bridge A (restarted) summary: {s}");
+    assert_eq!(s["malformed"], 20, "{s}");
+    assert!(s["received"]["intent"].as_u64().unwrap() > 1000, "{s}");
+    assert!(s["round_trip"]["count"].as_u64().unwrap() > 1000, "{s}");
+
+    // The loop: every tick ran; its misses and latency, and how the fixture used the
+    // remote intents (ticks.csv: command_intent_sequence is the intent the command used).
+    let plant_json: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
+    let ticks = plant_json["ticks"].as_u64().unwrap();
+    let misses = plant_json["deadline_misses"].as_u64().unwrap();
+    let csv = std::fs::read_to_string(out.join("ticks.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let (seq, lat, used) = (
+        col("sequence"),
+        col("latency_ns"),
+        col("command_intent_sequence"),
+    );
+    let mut latencies = Vec::new();
+    let (mut with_intent, mut late) = (0u64, 0u64);
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        if let Ok(ns) = f[lat].parse::<u64>() {
+            latencies.push(ns);
+        }
+        if let (Ok(s), Ok(i)) = (f[seq].parse::<u64>(), f[used].parse::<u64>()) {
+            with_intent += 1;
+            // Fade start at 1 kHz: max(3 ms, 3 periods) = 3 ticks.
+            late += u64::from(s.saturating_sub(i) >= 3);
+        }
+    }
+    latencies.sort_unstable();
+    let p99 = latencies[latencies.len() * 99 / 100] as f64 * 1e-3;
+    eprintln!(
+        "loop with a remote recogniser and two bridge failures: {ticks} ticks, {misses} deadline misses, \
+         sensor-to-command p99 {p99:.0} us; {with_intent} commands used an intent, {late} of them 3 or more ticks old"
+    );
+    assert!(ticks as f64 >= seconds * 1000.0 * 0.99, "{plant_json}");
+    assert!(
+        with_intent as f64 > ticks as f64 * 0.5,
+        "the remote intents reached the controller"
+    );
+    // Generous: the loop does not wait for the network (a shared 2-core VM misses some).
+    assert!((misses as f64) < ticks as f64 * 0.05, "{plant_json}");
+}
