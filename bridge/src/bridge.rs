@@ -164,6 +164,12 @@ struct In<T: Native + std::fmt::Debug + ZeroCopySend> {
     said_quiet: bool,
 }
 
+/// How often a missing outbound channel is looked for.
+const ATTACH_EVERY_NS: u64 = 50_000_000;
+
+/// A poll period this much longer than asked is a stall.
+const STALL_NS: u64 = 10_000_000;
+
 /// States whose publish time the bridge remembers, to time the intents that answer them.
 const RING: usize = 4096;
 
@@ -368,7 +374,10 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
     let poll_ns = o.poll.as_nanos() as u64;
     let mut end_of_run_at: Option<u64> = None;
     let linger_ns = 300_000_000;
-    let mut attached_said = false;
+    let mut next_attach = started;
+    // Poll periods that overran by more than STALL_NS (the bridge was not scheduled, or a
+    // call blocked): counted, and the longest kept, for the summary.
+    let (mut stalls, mut longest_ns) = (0u64, 0u64);
 
     loop {
         let now = rt::monotonic_ns();
@@ -379,30 +388,44 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
         {
             break;
         }
-        // Outbound: attach once the channels exist, then drain.
-        let all_attached = (state_out.is_none() || states.try_attach(&node, &names)?)
-            & (command_out.is_none() || commands.try_attach(&node, &names)?)
-            & (intent_out.is_none() || intents.try_attach(&node, &names)?);
-        if !all_attached && now - started > o.wait_for_loop.as_nanos() as u64 {
-            let channel = if state_out.is_some() && states.reader.is_none() {
-                "state"
-            } else if command_out.is_some() && commands.reader.is_none() {
-                "command"
-            } else {
-                "intent"
-            };
-            return Err(BridgeError::NoLoop {
-                prefix: o.prefix.clone(),
-                channel,
-                seconds: o.wait_for_loop.as_secs_f64(),
-            });
-        }
-        if all_attached && !attached_said {
-            attached_said = true;
-            eprintln!(
-                "teleop-bridge: attached to the loop's outbound channels (run prefix {})",
-                o.prefix
-            );
+        // Outbound: attach once the channels exist (looked for every 50 ms: a channel that
+        // never comes, e.g. the command on a recogniser's host, costs nothing), then drain.
+        if now >= next_attach {
+            next_attach = now + ATTACH_EVERY_NS;
+            let found = [
+                state_out.is_some()
+                    && states.reader.is_none()
+                    && states.try_attach(&node, &names)?,
+                command_out.is_some()
+                    && commands.reader.is_none()
+                    && commands.try_attach(&node, &names)?,
+                intent_out.is_some()
+                    && intents.reader.is_none()
+                    && intents.try_attach(&node, &names)?,
+            ];
+            for (channel, found) in Channel::ALL.iter().zip(found) {
+                if found {
+                    eprintln!(
+                        "teleop-bridge: attached to the loop's {} channel (run prefix {})",
+                        channel.name(),
+                        o.prefix
+                    );
+                }
+            }
+            let any_attached = states.reader.is_some()
+                || commands.reader.is_some()
+                || intents.reader.is_some()
+                || (state_out.is_none() && command_out.is_none() && intent_out.is_none());
+            if !any_attached && now - started > o.wait_for_loop.as_nanos() as u64 {
+                return Err(BridgeError::NoLoop {
+                    prefix: o.prefix.clone(),
+                    channel: Channel::ALL
+                        .iter()
+                        .find(|c| !inbound(**c))
+                        .map_or("state", |c| c.name()),
+                    seconds: o.wait_for_loop.as_secs_f64(),
+                });
+            }
         }
         if let (Some(out), Some(r)) = (&state_out, &states.reader) {
             while let Some(s) = r.receive()? {
@@ -548,6 +571,9 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
 
         next += poll_ns;
         let now = rt::monotonic_ns();
+        let late_ns = now.saturating_sub(next);
+        longest_ns = longest_ns.max(late_ns);
+        stalls += u64::from(late_ns > STALL_NS);
         if next < now {
             next = now + poll_ns;
         }
@@ -574,6 +600,8 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
         "peers_joined": c.peers_joined,
         "peers_left": c.peers_left,
         "put_errors": c.put_errors,
+        "stalls": stalls,
+        "longest_overrun_ms": longest_ns as f64 * 1e-6,
         "round_trip": latency,
     });
     eprintln!("teleop-bridge: summary {summary}");

@@ -149,8 +149,11 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         bins: &bins,
         prefix: &prefix,
     };
+    // A whole loop: the plant starts only once a controller and a recogniser are there.
+    let model = train_planar_model(&bins, &out).unwrap();
     let plant = Proc::spawn("plant", lc.plant(8.0, 3, &out)).unwrap();
     let _controller = Proc::spawn("controller", lc.controller()).unwrap();
+    let _recognizer = Proc::spawn("recognizer", lc.recognizer(&model)).unwrap();
     let mut bridge = Proc::spawn(
         "bridge",
         bridge(&[
@@ -264,7 +267,8 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
     }
     assert!(
         checked > 300 && unmatched * 10 < checked,
-        "Rust decoder: {checked} messages checked, {unmatched} without their state"
+        "Rust decoder: {checked} messages checked, {unmatched} without their state; bridge: {}",
+        bridge.stderr()
     );
 
     assert!(
@@ -325,6 +329,35 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
     assert_eq!(s["received"]["intent"], 0, "nothing inbound: {s}");
 }
 
+fn ms_since(t0: Instant, t: Instant) -> f64 {
+    t.saturating_duration_since(t0).as_secs_f64() * 1e3
+}
+
+/// When `p` said, after `killed`, that its peer bridge left and that `channel` stopped
+/// (ms): the first within 100 ms (issue 18), the other within 1 s (generous for a loaded
+/// 2-core machine; the quiet notice comes at --quiet-ms, 50 ms).
+fn said_lost(p: &Proc, channel: &str, killed: Instant) -> (f64, f64) {
+    let at = |pattern: &str| {
+        p.wait_line(pattern, killed, Duration::from_secs(5))
+            .map(|(t, _)| ms_since(killed, t))
+    };
+    let (gone, quiet) = (at("gone"), at(&format!("no {channel} from the network")));
+    let (Some(gone), Some(quiet)) = (gone, quiet) else {
+        panic!(
+            "{}: gone {gone:?}, quiet {quiet:?}:\n{}",
+            p.name,
+            p.stderr()
+        );
+    };
+    assert!(
+        gone.min(quiet) < 100.0 && gone.max(quiet) < 1000.0,
+        "{}: gone after {gone:.1} ms, quiet after {quiet:.1} ms:\n{}",
+        p.name,
+        p.stderr()
+    );
+    (gone, quiet)
+}
+
 /// The remote recogniser, its failures, and garbage from the network:
 /// loop L (plant, controller) ← bridge A (L, --inbound intent, listens) ⇄ loopback TCP ⇄
 /// bridge B (R, --inbound state, connects) → recogniser on R.
@@ -375,23 +408,13 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     assert!(flowing.is_some(), "A: {}", a.stderr());
     std::thread::sleep(Duration::from_secs(3));
 
-    // 1. The remote side dies: A says so (the intents stop; B's token goes).
+    // 1. The remote side dies: A says so (B's token goes at once, the intents stop).
     let killed = Instant::now();
     b.signal(libc::SIGKILL);
-    let quiet = a.wait_line("no intent from the network", killed, Duration::from_secs(5));
-    let gone = a.wait_line("gone", killed, Duration::from_secs(5));
-    let (quiet, gone) = (
-        quiet.expect("A says the intents stopped"),
-        gone.expect("A says B left"),
-    );
-    let said_ms = |t: Instant| t.duration_since(killed).as_secs_f64() * 1e3;
+    let (gone, quiet) = said_lost(&a, "intent", killed);
     eprintln!(
-        "remote side killed: A said 'no intent' after {:.1} ms, 'peer gone' after {:.1} ms",
-        said_ms(quiet.0),
-        said_ms(gone.0)
+        "remote side killed: A said 'peer gone' after {gone:.1} ms, 'no intent' after {quiet:.1} ms"
     );
-    // Generous for a loaded 2-core machine; the figure above is what docs report.
-    assert!(said_ms(quiet.0) < 1000.0 && said_ms(gone.0) < 1000.0);
     drop(b);
     std::thread::sleep(Duration::from_millis(700));
     let b2 = Proc::spawn("bridge B again", bridge(&b_args)).unwrap();
@@ -406,13 +429,10 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     std::thread::sleep(Duration::from_secs(1));
     let killed = Instant::now();
     a.signal(libc::SIGKILL);
-    let quiet = b2.wait_line("no state from the network", killed, Duration::from_secs(5));
-    let quiet = quiet.unwrap_or_else(|| panic!("B: {}", b2.stderr()));
+    let (gone, quiet) = said_lost(&b2, "state", killed);
     eprintln!(
-        "loop side killed: B said 'no state' after {:.1} ms",
-        said_ms(quiet.0)
+        "loop side killed: B said 'peer gone' after {gone:.1} ms, 'no state' after {quiet:.1} ms"
     );
-    assert!(said_ms(quiet.0) < 1000.0);
     drop(a);
     std::thread::sleep(Duration::from_millis(500));
     let mut a2 = Proc::spawn("bridge A again", bridge(&a_args)).unwrap();
@@ -421,15 +441,11 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
         killed,
         Duration::from_secs(10),
     );
-    assert!(
-        back.is_some(),
-        "B did not reconnect: {}\nA: {}",
-        b2.stderr(),
-        a2.stderr()
-    );
-    let reconnected_ms = said_ms(back.unwrap().0);
+    let back =
+        back.unwrap_or_else(|| panic!("B did not reconnect: {}\nA: {}", b2.stderr(), a2.stderr()));
     eprintln!(
-        "B had states again {reconnected_ms:.0} ms after A was killed (A restarted after ~500 ms)"
+        "B had states again {:.0} ms after A was killed (A restarted after ~500 ms)",
+        ms_since(killed, back.0)
     );
 
     // 3. Garbage on the native intent key: counted and dropped, the loop unaffected.
@@ -501,4 +517,146 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     );
     // Generous: the loop does not wait for the network (a shared 2-core VM misses some).
     assert!((misses as f64) < ticks as f64 * 0.05, "{plant_json}");
+}
+
+/// A Zenoh peer of this test connecting to `endpoint`, retried until the other side listens.
+fn test_session(endpoint: &str) -> zenoh::Session {
+    use zenoh::Wait;
+    let mut config = zenoh::Config::default();
+    for (key, value) in [
+        ("mode", "\"peer\"".to_string()),
+        ("connect/endpoints", format!("[\"{endpoint}\"]")),
+        ("connect/exit_on_failure", "false".into()),
+        ("connect/timeout_ms", "-1".into()),
+        (
+            "connect/retry",
+            "{period_init_ms: 50, period_max_ms: 200, period_increase_factor: 2}".into(),
+        ),
+        ("listen/endpoints", "[]".into()),
+        ("scouting/multicast/enabled", "false".into()),
+    ] {
+        config.insert_json5(key, &value).unwrap();
+    }
+    zenoh::open(config).wait().unwrap()
+}
+
+#[test]
+fn controller_demo_zenoh_refuses_a_bad_or_taken_endpoint_in_one_line_before_anything_runs() {
+    let bins = bins();
+    let holder = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = format!("tcp/127.0.0.1:{}", holder.local_addr().unwrap().port());
+    for (endpoint, why) in [
+        ("127.0.0.1:7447", "not a Zenoh endpoint"),
+        ("udp/127.0.0.1:7447", "is not built in"),
+        (taken.as_str(), "cannot open the Zenoh session"),
+    ] {
+        let out = out_dir("demo-bad");
+        let t = Instant::now();
+        let o = Command::new(bins.join("controller"))
+            .args([
+                "demo",
+                "--clock",
+                "realtime",
+                "--duration",
+                "2",
+                "--no-rt",
+                "--no-build",
+            ])
+            .args(["--no-record", "--no-plots", "--zenoh", endpoint, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).trim().to_string();
+        assert!(!o.status.success(), "{endpoint}: {err}");
+        assert_eq!(err.lines().count(), 1, "{endpoint}: {err}");
+        assert!(err.contains(&format!("--zenoh {endpoint}: ")), "{err}");
+        assert!(err.contains(why), "{endpoint}: {err}");
+        assert!(
+            !err.contains("--listen"),
+            "the demo's flag is named, not the bridge's: {err}"
+        );
+        // Before the model's training and the loop: no demonstrations, no loop records.
+        for f in ["train.csv", "plant.log", "ticks.csv"] {
+            assert!(!out.join(f).exists(), "{endpoint}: {f} written");
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(10),
+            "{endpoint}: {:?}",
+            t.elapsed()
+        );
+    }
+    drop(holder);
+}
+
+#[test]
+fn controller_demo_zenoh_puts_the_run_on_zenoh() {
+    use zenoh::Wait;
+    let bins = bins();
+    let out = out_dir("demo");
+    let model = train_planar_model(&bins, &out.join("model")).unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let session = test_session(&endpoint);
+    let joints = session
+        .declare_subscriber("teleop/*/joint_states")
+        .with(zenoh::handlers::RingChannel::new(8192))
+        .wait()
+        .unwrap();
+    let intents = session
+        .declare_subscriber("teleop/*/intent")
+        .with(zenoh::handlers::RingChannel::new(8192))
+        .wait()
+        .unwrap();
+    let o = Command::new(bins.join("controller"))
+        .args([
+            "demo",
+            "--clock",
+            "realtime",
+            "--duration",
+            "3",
+            "--no-rt",
+            "--no-build",
+        ])
+        .args(["--no-record", "--no-plots", "--zenoh", &endpoint, "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("the run's channels are on Zenoh at {endpoint}")),
+        "{err}"
+    );
+    let log = std::fs::read_to_string(out.join("bridge.log")).unwrap();
+    let line = log
+        .lines()
+        .find_map(|l| l.strip_prefix("teleop-bridge: summary "))
+        .unwrap_or_else(|| panic!("no summary in bridge.log:\n{log}"));
+    let s: Value = serde_json::from_str(line).unwrap();
+    // 3 s at 1 kHz: the bridge read (nearly) every state, command and intent.
+    for c in ["state", "command", "intent"] {
+        assert!(s["sent"][c].as_u64().unwrap() > 2500, "{c}: {s}");
+    }
+    let (mut n_joints, mut n_intents) = (0, 0);
+    while let Ok(Some(sample)) = joints.try_recv() {
+        assert_eq!(&sample.payload().to_bytes()[..4], &[0, 1, 0, 0]);
+        n_joints += 1;
+    }
+    while let Ok(Some(sample)) = intents.try_recv() {
+        let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        // Named from the planar task (l1, l2, c1, …), not state_<i>.
+        let states = v["states"].as_array().unwrap();
+        assert!(!states.is_empty(), "{v}");
+        for st in states {
+            let name = st["name"].as_str().unwrap();
+            assert!(!name.starts_with("state_"), "{v}");
+            assert!(st["probability"].is_number(), "{v}");
+        }
+        n_intents += 1;
+    }
+    assert!(
+        n_joints > 2000 && n_intents > 2000,
+        "received {n_joints} joint states, {n_intents} intents"
+    );
 }

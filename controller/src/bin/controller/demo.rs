@@ -248,6 +248,9 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
     let out = &a.out;
+    let prefix = shm_types::services::unique_run_prefix("demo");
+    // --zenoh: the bridge first, so a bad or taken endpoint fails before any training or loop.
+    let _bridge = crate::zenoh::start(a.zenoh.as_deref(), &dir, &prefix, &task_arg, out)?;
 
     // The recogniser's model.
     let model = match &a.model {
@@ -318,7 +321,6 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
         }
     };
 
-    let prefix = shm_types::services::unique_run_prefix("demo");
     let clock = a.clock.name();
     let rt_flag: &[&str] = if a.no_rt { &["--no-rt"] } else { &[] };
     let layout = cpu_layout(a.cpus, a.clock == ClockArg::Realtime);
@@ -332,7 +334,6 @@ pub fn demo(a: &DemoArgs) -> Result<(), String> {
             _ => vec![],
         }
     };
-    let _bridge = crate::zenoh::start(a.zenoh.as_deref(), &dir, &prefix, &task_arg, out)?;
     let mut children = Children(Vec::new());
     let logs = |name: &str| -> Result<Stdio, String> {
         let f = std::fs::File::create(out.join(format!("{name}.log")))

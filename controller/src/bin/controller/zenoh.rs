@@ -65,6 +65,9 @@ pub fn start(
         .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
     let mut child = Command::new(&exe)
         .args(["--prefix", prefix, "--listen", endpoint, "--task", task])
+        // The demo trains its model after the bridge has started: the loop's channels may
+        // take a while to appear. The bridge ends with the run, or is killed with the demo.
+        .args(["--wait", "3600"])
         .stdout(Stdio::null())
         .stderr(log)
         .spawn()
@@ -73,12 +76,18 @@ pub fn start(
     loop {
         let text = std::fs::read_to_string(&log_path).unwrap_or_default();
         if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+            // The bridge's one line names its own flag: say it as the demo's.
             let line = text
                 .lines()
                 .last()
                 .unwrap_or("")
                 .trim_start_matches("teleop-bridge: ");
-            return Err(format!("--zenoh {endpoint}: {line} ({status})"));
+            let line = line
+                .strip_prefix(&format!("--listen {endpoint:?}: "))
+                .unwrap_or(line);
+            return Err(format!(
+                "--zenoh {endpoint}: {line} (teleop-bridge {status})"
+            ));
         }
         if text.contains("teleop-bridge: zenoh ") {
             eprintln!("controller demo: the run's channels are on Zenoh at {endpoint} (namespace teleop/{prefix})");
