@@ -137,6 +137,11 @@ impl Proc {
         }
     }
 
+    /// Its exit status if it has exited (not waiting, not killing).
+    pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
+        self.child.try_wait().ok().flatten()
+    }
+
     /// Waits up to `timeout` for the exit; None if it is still running (then killed).
     pub fn wait(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
         let until = Instant::now() + timeout;

@@ -117,7 +117,10 @@ fn run(bins: &Path, model: &Path, out: &Path, bridged: bool, cli: &Cli) -> Resul
                 let _ = latency.record((i.send_ns - at).max(1));
             }
         }
-        if plant.wait(Duration::ZERO).is_some() {
+        if let Some(status) = plant.exited() {
+            if !status.success() {
+                return Err(format!("the plant failed ({status}): {}", plant.stderr()));
+            }
             break;
         }
         if Instant::now() > limit {
