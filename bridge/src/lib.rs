@@ -50,7 +50,8 @@
 //! let state = PlantStateMsg { time: 1.5, ..Default::default() };
 //! let bytes = ros::wrench_stamped(&mut w, &state);
 //! assert_eq!(&bytes[..4], &[0, 1, 0, 0]); // CDR little endian
-//! assert_eq!(bytes.len(), 4 + 8 + 8 + 48); // stamp, "base", padding, six float64
+//! // header, stamp, "base" (length, 4 bytes, NUL), padding to 8, six float64
+//! assert_eq!(bytes.len(), 4 + 8 + 9 + 7 + 48);
 //! ```
 
 #![warn(missing_docs)]
