@@ -100,6 +100,10 @@ pub struct DemoArgs {
     /// own process, read-only on the channels) [default: 127.0.0.1:8765].
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8765")]
     view: Option<String>,
+    /// Also put the run's channels on Zenoh: a teleop-bridge listening on ENDPOINT (e.g.
+    /// tcp/127.0.0.1:7447; docs/DISTRIBUTED.md).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh: Option<String>,
 }
 
 /// `controller demo --cpus`.
@@ -654,6 +658,9 @@ pub fn demo(a: &DemoArgs, level: Level) -> Result<(), String> {
     check_children(&lp)?;
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("--out {}: cannot create: {e}", a.out.display()))?;
+    // --zenoh: the bridge first, so a bad or taken endpoint fails before any training or loop.
+    let bin_dir = bins.plant.parent().unwrap_or(Path::new("."));
+    let _bridge = crate::zenoh::start(a.zenoh.as_deref(), bin_dir, &lp.prefix, &plan.task_arg, &a.out)?;
     let model = match &a.model {
         Some(m) => m.clone(),
         None => train(&lp, level)?,

@@ -5,6 +5,7 @@ mod demo;
 mod latency;
 mod summary;
 mod view;
+mod zenoh;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use controller::process::{self, ControllerLoop};
