@@ -24,7 +24,7 @@ cargo test --release --workspace --doc
 # One build serves every command the docs show: after the build above, `cargo run --release
 # -p P` of any documented package compiles nothing (the workspace-hack crate unifies features).
 python3 scripts/check_one_build.py controller plant-sim recognizer teleop-plot teleop-topic \
-  teleop-view teleop-tests driver-check example-driver
+  teleop-view teleop-tests driver-check example-driver teleop-bridge
 
 # The latency gate's short mode (docs/LATENCY.md): under a minute, against the baseline in
 # the repository; exit 1 on a regression, 2 on a bad baseline, 3 when the measurement

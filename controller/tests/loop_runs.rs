@@ -168,13 +168,30 @@ fn same_seed_gives_the_same_lockstep_numbers() {
 fn realtime_counts_misses_as_the_histogram_does() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let out = out_dir("realtime");
-    let s = demo(
+    let (s, said) = demo_with_stderr(
         &out,
-        &["--duration", "2", "--clock", "realtime"],
+        &["--duration", "3", "--clock", "realtime"],
         Duration::from_secs(240),
     );
-    assert_eq!(s["ticks"], 2000);
+    assert_eq!(s["ticks"], 3000);
     assert_eq!(s["clock"], "realtime");
+    // The realtime demo says where its loop runs and a status line each second (from a
+    // read-only monitor of the loop's channels): the rate, the late commands, the
+    // recognised state and the fixture's weight.
+    assert!(
+        said.contains("the loop runs on run prefix demo-"),
+        "no prefix line: {said}"
+    );
+    let status: Vec<&str> = said.lines().filter(|l| l.starts_with("t ")).collect();
+    assert!(!status.is_empty(), "no status line: {said}");
+    for l in &status {
+        for part in [" Hz", "late commands ", "fixture weight "] {
+            assert!(
+                l.contains(part),
+                "{part:?} missing in the status line {l:?}"
+            );
+        }
+    }
     // --cpus auto: the plant and the controller share a CPU, the recogniser runs elsewhere.
     if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
         let c = &s["cpus"];
@@ -197,8 +214,8 @@ fn realtime_counts_misses_as_the_histogram_does() {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no count in the recogniser's last line: {last:?}"));
     assert!(
-        processed >= 1800,
-        "the recogniser read {processed} of 2000 states: {last}"
+        processed >= 2700,
+        "the recogniser read {processed} of 3000 states: {last}"
     );
 }
 

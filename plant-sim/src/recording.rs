@@ -48,9 +48,11 @@ pub fn start(
     clock: ClockMode,
     rate_hz: f64,
     task_json: Option<String>,
+    arm_json: Option<String>,
 ) -> Result<TickTap, RecordError> {
     let mut info = RecordingInfo::new(&to.tool, clock.name(), rate_hz, &to.task_name);
     info.task_json = task_json;
+    info.arm_json = arm_json;
     if let Some(dir) = to.path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| RecordError::Folder {
             path: dir.display().to_string(),

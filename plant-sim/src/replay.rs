@@ -193,6 +193,7 @@ pub fn replay(recording: &Recording, options: &ReplayOptions) -> Result<ReplayRe
                 options.clock,
                 rate,
                 recording.info.task_json.clone(),
+                recording.info.arm_json.clone(),
             )?)
         }
         None => None,

@@ -57,6 +57,7 @@ pub use background::{BackgroundRecorder, Entry, Overflow, RecorderStats, TickTap
 pub use read::{read, read_bytes, ReadError, Recording};
 pub use write::{wall_clock_offset_ns, RecordCounts, Recorder, WriteError};
 
+use shm_types::arm::ArmDescription;
 pub use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
 
 /// One message as one line of JSON, in the recording's encoding (the same field names; a
@@ -165,6 +166,8 @@ pub struct RecordingInfo {
     pub task_name: String,
     /// The task description's JSON (none: only the name is known).
     pub task_json: Option<String>,
+    /// The arm description's JSON (`--arm FILE`; none: the builtin PowerCube).
+    pub arm_json: Option<String>,
     /// The tool that wrote the file, e.g. `plant-sim run`.
     pub tool: String,
     /// That tool's version.
@@ -180,6 +183,7 @@ impl RecordingInfo {
             clock: clock.to_string(),
             task_name: task_name.to_string(),
             task_json: None,
+            arm_json: None,
             tool: tool.to_string(),
             tool_version: env!("CARGO_PKG_VERSION").to_string(),
         }
@@ -190,6 +194,15 @@ impl RecordingInfo {
         match &self.task_json {
             Some(j) => shm_types::task::TaskDescription::from_json_str(j, "the recording"),
             None => shm_types::task::TaskDescription::builtin(&self.task_name),
+        }
+    }
+
+    /// The arm the recording was made with: its description from the metadata, or the
+    /// builtin PowerCube when none was given.
+    pub fn arm(&self) -> Result<ArmDescription, shm_types::arm::ArmDescriptionError> {
+        match &self.arm_json {
+            Some(j) => ArmDescription::from_json(j),
+            None => Ok(ArmDescription::powercube()),
         }
     }
 }

@@ -101,6 +101,7 @@ fn info_from(map: &std::collections::BTreeMap<String, String>) -> Result<Recordi
         clock: get("clock")?,
         task_name: get("task_name")?,
         task_json: map.get("task_json").cloned(),
+        arm_json: map.get("arm_json").cloned(),
         tool: get("tool")?,
         tool_version: get("tool_version")?,
     })

@@ -3,7 +3,6 @@
 use crate::json::TruthJson;
 use crate::{sim_ns, RecordingInfo, Truth, METADATA_NAME, PROFILE};
 use mcap::records::{MessageHeader, Metadata};
-use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -25,6 +24,9 @@ pub enum WriteError {
     /// A message could not be serialised.
     #[error("serialising a message: {0}")]
     Json(#[from] serde_json::Error),
+    /// The recording's arm description is not valid.
+    #[error("the arm description: {0}")]
+    Arm(String),
     /// The writer thread panicked or went away.
     #[error("the recording's writer thread failed")]
     Thread,
@@ -80,6 +82,9 @@ pub fn wall_clock_offset_ns() -> i128 {
 impl<W: Write + Seek> Recorder<W> {
     /// Starts a recording on `w`: header, schemas, channels, the metadata record.
     pub fn new(w: W, info: &RecordingInfo) -> Result<Recorder<W>, WriteError> {
+        // The 3D scene draws the arm the loop drove (`--arm`), not always the PowerCube;
+        // checked before the first byte is written.
+        let arm = info.arm().map_err(|e| WriteError::Arm(e.to_string()))?;
         let options = mcap::WriteOptions::new()
             .profile(PROFILE)
             .compression(Some(mcap::Compression::Zstd))
@@ -108,8 +113,11 @@ impl<W: Write + Seek> Recorder<W> {
         if let Some(j) = &info.task_json {
             metadata.insert("task_json".to_string(), j.clone());
         }
+        if let Some(j) = &info.arm_json {
+            metadata.insert("arm_json".to_string(), j.clone());
+        }
         let task = info.task().ok();
-        let scene = crate::foxglove::Scene::new(ArmDescription::powercube(), task.as_ref());
+        let scene = crate::foxglove::Scene::new(arm, task.as_ref());
         let (state_names, gesteme_names) = match task {
             Some(task) => (
                 task.states
@@ -271,6 +279,7 @@ impl<W: Write + Seek> Recorder<W> {
 impl Recorder<std::io::BufWriter<std::fs::File>> {
     /// Starts a recording in a new file at `path`.
     pub fn create(path: &std::path::Path, info: &RecordingInfo) -> Result<Self, WriteError> {
+        info.arm().map_err(|e| WriteError::Arm(e.to_string()))?;
         let file = std::fs::File::create(path).map_err(|source| WriteError::Create {
             path: path.display().to_string(),
             source,

@@ -293,3 +293,34 @@ fn the_background_recorder_is_lossless_when_blocking_and_counts_drops_otherwise(
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_arm_driven_is_kept_and_a_bad_one_refused() {
+    // Without --arm: no arm in the metadata, the builtin PowerCube.
+    let plain = read_bytes(&record(3)).unwrap();
+    assert_eq!(plain.info.arm_json, None);
+    assert_eq!(
+        plain.info.arm().unwrap(),
+        shm_types::arm::ArmDescription::powercube()
+    );
+    // Another arm (a longer tool): in the metadata, read back equal.
+    let mut arm = shm_types::arm::ArmDescription::powercube();
+    arm.tool_offset += 0.05;
+    let mut with_arm = info();
+    with_arm.arm_json = Some(serde_json::to_string(&arm).unwrap());
+    let mut file = std::io::Cursor::new(Vec::new());
+    Recorder::new(&mut file, &with_arm)
+        .unwrap()
+        .finish()
+        .unwrap();
+    let r = read_bytes(file.get_ref()).unwrap();
+    assert_eq!(r.info, with_arm);
+    assert_eq!(r.info.arm().unwrap(), arm);
+    // An arm that is not valid is refused before anything is written.
+    let mut bad = info();
+    bad.arm_json = Some("{\"joints\": []}".into());
+    let mut file = std::io::Cursor::new(Vec::new());
+    let err = Recorder::new(&mut file, &bad).err().expect("refused");
+    assert!(err.to_string().starts_with("the arm description:"), "{err}");
+    assert!(file.get_ref().is_empty(), "nothing written");
+}

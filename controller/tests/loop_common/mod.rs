@@ -66,6 +66,11 @@ pub fn iceoryx_files() -> usize {
 /// under a watchdog of `limit`; the child is killed and reaped if it overruns. Returns the
 /// summary JSON.
 pub fn demo(out: &Path, args: &[&str], limit: Duration) -> Value {
+    demo_with_stderr(out, args, limit).0
+}
+
+/// [`demo`], and what the demo said on stderr.
+pub fn demo_with_stderr(out: &Path, args: &[&str], limit: Duration) -> (Value, String) {
     let dir = bin_dir();
     let mut child = Command::new(dir.join("controller"))
         .arg("demo")
@@ -97,7 +102,10 @@ pub fn demo(out: &Path, args: &[&str], limit: Duration) -> Value {
         "controller demo {args:?} failed: {}",
         String::from_utf8_lossy(&output.stderr)
     );
-    serde_json::from_slice(&output.stdout).expect("summary JSON on stdout")
+    (
+        serde_json::from_slice(&output.stdout).expect("summary JSON on stdout"),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
 }
 
 /// The `latency_ns` column of a run's ticks.csv (None = no command).

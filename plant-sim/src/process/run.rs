@@ -59,6 +59,12 @@ impl RunEnd {
 pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, RunError> {
     let node = shm_types::services::node("plant")?;
     let task_json = options.record.as_ref().map(|_| config.task.to_json());
+    // The arm in the recording's metadata: its 3D scene and a replay use the arm driven.
+    let arm_json = options
+        .record
+        .as_ref()
+        .filter(|_| config.arm != shm_types::arm::ArmDescription::powercube())
+        .and_then(|_| serde_json::to_string(&config.arm).ok());
     let rate_hz = 1.0 / config.step_seconds;
     let mut pl = PlantLoop::new(config, &node, &options.names, 0)?;
     pl.set_clock(options.clock);
@@ -72,7 +78,7 @@ pub fn run(config: PlantConfig, options: &RunOptions) -> Result<PlantCounters, R
     }
     if let Some(to) = &options.record {
         // Before SCHED_FIFO: the writer thread must not inherit it.
-        let tap = crate::recording::start(to, options.clock, rate_hz, task_json)?;
+        let tap = crate::recording::start(to, options.clock, rate_hz, task_json, arm_json)?;
         pl.set_recorder(tap);
     }
     if !wait_for_peers(&pl, options)? {

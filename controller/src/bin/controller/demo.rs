@@ -660,7 +660,13 @@ pub fn demo(a: &DemoArgs, level: Level) -> Result<(), String> {
         .map_err(|e| format!("--out {}: cannot create: {e}", a.out.display()))?;
     // --zenoh: the bridge first, so a bad or taken endpoint fails before any training or loop.
     let bin_dir = bins.plant.parent().unwrap_or(Path::new("."));
-    let _bridge = crate::zenoh::start(a.zenoh.as_deref(), bin_dir, &lp.prefix, &plan.task_arg, &a.out)?;
+    let _bridge = crate::zenoh::start(
+        a.zenoh.as_deref(),
+        bin_dir,
+        &lp.prefix,
+        &plan.task_arg,
+        &a.out,
+    )?;
     let model = match &a.model {
         Some(m) => m.clone(),
         None => train(&lp, level)?,
