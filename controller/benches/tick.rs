@@ -1,5 +1,5 @@
 //! One controller tick: criterion's estimate, then p50/p99/p99.9/max over individually
-//! timed ticks of a closed-loop run (the figure the README reports; target p99 ≤ 20 µs).
+//! timed ticks of a closed-loop run (the figure docs/CONTROLLER.md reports; target p99 ≤ 20 µs).
 //!
 //! The scenario exercises the expensive path: the adaptive fixture on a three-state path
 //! with switches, an obstacle inside the keep-out margin, and a varying push.

@@ -2,7 +2,7 @@
 //!
 //! Every number has a unit in its name's doc and a default chosen for the simulated
 //! PowerCube arm of `shm_types::arm::ArmDescription::powercube` and a human operator
-//! pushing with a few newtons. The defaults are listed in the crate's README section.
+//! pushing with a few newtons. The defaults are listed in docs/CONTROLLER.md.
 
 use serde::{Deserialize, Serialize};
 

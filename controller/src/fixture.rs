@@ -1,7 +1,7 @@
 //! The virtual fixture: a preferred direction along the active sub-task's primitive, and how
 //! stiffly motion across it is resisted.
 //!
-//! With one preferred direction D (a 3-vector here; SPEC §4 allows a 3×k matrix),
+//! With one preferred direction D (a 3-vector here; the fixture law allows a 3×k matrix),
 //!
 //! ```text
 //! [D] = D (DᵀD)⁺ Dᵀ,   ⟨D⟩ = I − [D],   v = c ( [D] + c_τ ⟨D⟩ ) f

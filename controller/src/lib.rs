@@ -1,6 +1,6 @@
 //! # controller — admittance control with a probability-weighted virtual fixture
 //!
-//! The control law of the assistive teleoperation loop (SPEC §4). The operator pushes the
+//! The control law of the assistive teleoperation loop (docs/CONTROLLER.md). The operator pushes the
 //! tool; the [`Controller`] turns the measured wrench into joint velocities, one plant state
 //! at a time:
 //!

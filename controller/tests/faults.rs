@@ -851,7 +851,7 @@ fn kill_restart_cycles_each_recover_within_a_second() {
     wait_states(&monitor, 300);
 
     // Each process twice, in a seeded random order; `FAULT_CYCLES=N` (a multiple of 3)
-    // runs N cycles instead — the measurement of README / docs/FAULTS.md used 100 (99).
+    // runs N cycles instead — the measurement in docs/FAULTS.md used 100 (99).
     let cycles_wanted: usize = std::env::var("FAULT_CYCLES")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -1,4 +1,4 @@
-//! The JR3 6-axis force-torque sensor, modelled as its manual describes it (SPEC §3).
+//! The JR3 6-axis force-torque sensor, modelled as its manual describes it (the paper §5.3; the sensor's numbers are in docs/PLANT.md).
 //!
 //! Per 8 kHz sample:
 //!

@@ -1,4 +1,4 @@
-//! The paper's synthetic operator (SPEC §2, paper §4) and random gesteme sets.
+//! The paper's synthetic operator (the paper §4; docs/EXPERIMENTS.md) and random gesteme sets.
 //!
 //! **The motion rule.** At the current position `q` the operator picks a target point `p` on
 //! the reference path that is farther than ξ from `q`, searching forward from its progress

@@ -23,7 +23,7 @@ use teleop_cli::Level;
     about = "Layered HMM motion-intention recogniser: train, evaluate and inspect models",
     long_about = "Layered HMM motion-intention recogniser (gesteme HMM bank + task HMM + CUSUM \
 restarts).\n\nData files are CSV with columns `sequence`, `label`, optional `state`, then \
-numeric channels (x, y[, z]). Model files are versioned JSON. See the README for formats."
+numeric channels (x, y[, z]). Model files are versioned JSON. Formats: docs/RECOGNIZER.md."
 )]
 struct Cli {
     #[command(subcommand)]

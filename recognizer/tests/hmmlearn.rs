@@ -1,6 +1,6 @@
 //! Cross-check against an independent implementation: hmmlearn's CategoricalHMM.
 //!
-//! `reference/hmmlearn_reference.py` (run with the machine's python3; the README's test
+//! `reference/hmmlearn_reference.py` (run with the machine's python3; the project's test
 //! command installs hmmlearn) draws random models and sequences with a fixed seed and
 //! prints what hmmlearn computes; every figure must match ours.
 

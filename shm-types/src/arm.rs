@@ -75,7 +75,7 @@ pub struct ArmDescription {
 }
 
 impl ArmDescription {
-    /// A plausible PowerCube arm (SPEC §3): the a5 offset makes the wrist non-spherical.
+    /// A plausible PowerCube arm (the paper §5.3; docs/DRIVER.md, "The arm description file"): the a5 offset makes the wrist non-spherical.
     /// Limits from KTH's PowerCube arm: ≈0.7 rad/s and 2.7 rad/s².
     pub fn powercube() -> Self {
         use std::f64::consts::{FRAC_PI_2, PI};
@@ -107,7 +107,7 @@ impl ArmDescription {
             // joint at least 49 % of its half-range from its limit, smallest singular value of
             // the tool Jacobian 0.21. The work area lies on the base's −x side: there the
             // elbow-up configuration with q1 ≈ 0 reaches down; on +x the same poses need
-            // q1 = ±π (see plant-sim's README section).
+            // q1 = ±π (docs/PLANT.md).
             home: [0.0, -0.2534, -0.3148, 0.0, -1.0025, 0.0],
         }
     }

@@ -1,10 +1,10 @@
 //! # teleop-tests — workspace-level tests and the paper's evaluation
 //!
 //! This crate holds what needs more than one workspace crate at once. Today that is the
-//! **experiment suite** ([`experiments`]): the paper's synthetic evaluation (§4–5, SPEC
-//! §2) reproduced with [`plant_sim::synthetic`] as the operator and the `recognizer`
-//! library as the system under test, one figure per subcommand of the `experiments`
-//! binary. The closed loop's integration tests will join it later; the real-time
+//! **experiment suite** ([`experiments`]): the paper's synthetic evaluation (its §4–5;
+//! docs/EXPERIMENTS.md) reproduced with [`plant_sim::synthetic`] as the operator and the
+//! `recognizer` library as the system under test, one figure per subcommand of the
+//! `experiments` binary. The closed loop's integration tests are in controller/tests; the real-time
 //! recogniser never links this crate, so it never links the simulator.
 //!
 //! - [`synth`] — synthetic data as recognizer datasets (train and held-out test seeds);

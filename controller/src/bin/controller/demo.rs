@@ -487,7 +487,7 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
     // demonstrations are sampled every 10 ms, far denser than the motion's scale),
     // 40 of them, each state's emissions spread over neighbouring directions (three
     // demonstrations cannot show every direction a state plausibly emits). Chosen
-    // on loop runs of seeds 1–6 (README, "Figures"). The task preset with these
+    // on loop runs of seeds 1–6 (docs/LOOP.md). The task preset with these
     // flags held and no cross-validation: the loop's figures were measured with
     // exactly this model.
     tr.args([
