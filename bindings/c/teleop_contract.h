@@ -30,6 +30,12 @@
 #define TELEOP_STATE_FLAGS_EMERGENCY_STOP 2u
 #define TELEOP_STATE_FLAGS_WATCHDOG_HALT 4u
 
+/* truth_phase: values of GroundTruthMsg.phase */
+#define TELEOP_TRUTH_PHASE_FOLLOWING 0u
+#define TELEOP_TRUTH_PHASE_DEVIATING 1u
+#define TELEOP_TRUTH_PHASE_RETURNING 2u
+#define TELEOP_TRUTH_PHASE_DONE 3u
+
 /* command_mode: values of CommandMsg.mode */
 #define TELEOP_COMMAND_MODE_VELOCITY 0u
 #define TELEOP_COMMAND_MODE_HALT 1u
@@ -41,6 +47,8 @@
 #define TELEOP_TYPE_NAME_COMMAND "teleop::Command::v3"
 #define TELEOP_CHANNEL_INTENT "intent"
 #define TELEOP_TYPE_NAME_INTENT "teleop::Intent::v3"
+#define TELEOP_CHANNEL_TRUTH "truth"
+#define TELEOP_TYPE_NAME_TRUTH "teleop::GroundTruth::v3"
 
 /* PlantStateMsg on teleop/<run>/state: 408 bytes, aligned to 8; iceoryx2 type name "teleop::PlantState::v3". */
 typedef struct PlantStateMsg {
@@ -109,6 +117,26 @@ typedef struct IntentMsg {
     uint64_t previous_work_ns; /* offset 520 */
 } IntentMsg;
 
+/* GroundTruthMsg on teleop/<run>/truth: 192 bytes, aligned to 8; iceoryx2 type name "teleop::GroundTruth::v3". OPTIONAL: published by plant-sim only; a real driver need not publish it and nothing in the loop reads it (tools score the loop with it). */
+typedef struct GroundTruthMsg {
+    uint64_t sequence; /* offset 0 */
+    uint64_t session; /* offset 8 */
+    double time; /* offset 16 */
+    double hand_force[3]; /* offset 24 */
+    double intent_point[3]; /* offset 48 */
+    double true_wrench[6]; /* offset 72 */
+    double contact_force[3]; /* offset 120 */
+    double clearance; /* offset 144 */
+    uint64_t contact_ticks; /* offset 152 */
+    uint64_t contact_events; /* offset 160 */
+    int32_t sub_task; /* offset 168 */
+    int32_t gesteme; /* offset 172 */
+    int32_t script_entry; /* offset 176 */
+    uint32_t phase; /* offset 180 */
+    uint32_t contacts; /* offset 184 */
+    uint8_t _pad[4]; /* offset 188 */
+} GroundTruthMsg;
+
 #if defined(__cplusplus)
 #define TELEOP_STATIC_ASSERT static_assert
 #else
@@ -176,5 +204,23 @@ TELEOP_STATIC_ASSERT(offsetof(IntentMsg, budget_overruns) == 496, "IntentMsg.bud
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, lost_states) == 504, "IntentMsg.lost_states offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, deferred_symbols) == 512, "IntentMsg.deferred_symbols offset");
 TELEOP_STATIC_ASSERT(offsetof(IntentMsg, previous_work_ns) == 520, "IntentMsg.previous_work_ns offset");
+TELEOP_STATIC_ASSERT(sizeof(GroundTruthMsg) == 192, "GroundTruthMsg size");
+TELEOP_STATIC_ASSERT(_Alignof(GroundTruthMsg) == 8, "GroundTruthMsg alignment");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, sequence) == 0, "GroundTruthMsg.sequence offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, session) == 8, "GroundTruthMsg.session offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, time) == 16, "GroundTruthMsg.time offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, hand_force) == 24, "GroundTruthMsg.hand_force offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, intent_point) == 48, "GroundTruthMsg.intent_point offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, true_wrench) == 72, "GroundTruthMsg.true_wrench offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, contact_force) == 120, "GroundTruthMsg.contact_force offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, clearance) == 144, "GroundTruthMsg.clearance offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, contact_ticks) == 152, "GroundTruthMsg.contact_ticks offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, contact_events) == 160, "GroundTruthMsg.contact_events offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, sub_task) == 168, "GroundTruthMsg.sub_task offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, gesteme) == 172, "GroundTruthMsg.gesteme offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, script_entry) == 176, "GroundTruthMsg.script_entry offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, phase) == 180, "GroundTruthMsg.phase offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, contacts) == 184, "GroundTruthMsg.contacts offset");
+TELEOP_STATIC_ASSERT(offsetof(GroundTruthMsg, _pad) == 188, "GroundTruthMsg._pad offset");
 
 #endif /* TELEOP_CONTRACT_H */

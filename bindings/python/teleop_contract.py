@@ -44,6 +44,15 @@ class StateFlags:
     WATCHDOG_HALT = 4
 
 
+class TruthPhase:
+    """Values of GroundTruthMsg.phase."""
+
+    FOLLOWING = 0
+    DEVIATING = 1
+    RETURNING = 2
+    DONE = 3
+
+
 class CommandMode:
     """Values of CommandMsg.mode."""
 
@@ -139,21 +148,50 @@ class IntentMsg(ctypes.Structure):
         return "teleop::Intent::v3"
 
 
+class GroundTruthMsg(ctypes.Structure):
+    """On teleop/<run>/truth: 192 bytes, aligned to 8. OPTIONAL: published by plant-sim only; a real driver need not publish it and nothing in the loop reads it (tools score the loop with it)."""
+
+    _fields_ = [
+        ("sequence", ctypes.c_uint64),  # offset 0
+        ("session", ctypes.c_uint64),  # offset 8
+        ("time", ctypes.c_double),  # offset 16
+        ("hand_force", ctypes.c_double * 3),  # offset 24
+        ("intent_point", ctypes.c_double * 3),  # offset 48
+        ("true_wrench", ctypes.c_double * 6),  # offset 72
+        ("contact_force", ctypes.c_double * 3),  # offset 120
+        ("clearance", ctypes.c_double),  # offset 144
+        ("contact_ticks", ctypes.c_uint64),  # offset 152
+        ("contact_events", ctypes.c_uint64),  # offset 160
+        ("sub_task", ctypes.c_int32),  # offset 168
+        ("gesteme", ctypes.c_int32),  # offset 172
+        ("script_entry", ctypes.c_int32),  # offset 176
+        ("phase", ctypes.c_uint32),  # offset 180
+        ("contacts", ctypes.c_uint32),  # offset 184
+        ("_pad", ctypes.c_uint8 * 4),  # offset 188
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        return "teleop::GroundTruth::v3"
+
+
 # Every message: (class, size, alignment, [(field, offset, size), ...]) as Rust lays it out.
 LAYOUT = {
     "PlantStateMsg": (PlantStateMsg, 408, 8, [("sequence", 0, 8), ("publish_ns", 8, 8), ("time", 16, 8), ("period", 24, 8), ("joint_positions", 32, 48), ("joint_velocities", 80, 48), ("applied_commands", 128, 48), ("wrench_sensor", 176, 48), ("wrench_tool_base", 224, 48), ("tool_position", 272, 24), ("tool_orientation", 296, 32), ("sensor_age", 328, 8), ("joint_status", 336, 24), ("sensor_status", 360, 4), ("flags", 364, 4), ("raw_counts", 368, 12), ("filter_id", 380, 1), ("_pad", 381, 3), ("rejected_commands", 384, 8), ("session", 392, 8), ("arm_id", 400, 8)]),
     "CommandMsg": (CommandMsg, 120, 8, [("sequence", 0, 8), ("time", 8, 8), ("receive_ns", 16, 8), ("send_ns", 24, 8), ("joint_velocities", 32, 48), ("mode", 80, 4), ("reasons", 84, 4), ("intent_sequence", 88, 8), ("fixture_weight", 96, 8), ("refused_intents", 104, 8), ("budget_overruns", 112, 8)]),
     "IntentMsg": (IntentMsg, 528, 8, [("sequence", 0, 8), ("time", 8, 8), ("send_ns", 16, 8), ("compute_ns", 24, 8), ("state_probs", 32, 128), ("gesteme_probs", 160, 256), ("confidence", 416, 8), ("symbols", 424, 8), ("superseded_states", 432, 8), ("state_count", 440, 4), ("gesteme_count", 444, 4), ("most_probable", 448, 4), ("gesteme", 452, 4), ("cusum_alarm", 456, 4), ("deadline_met", 460, 4), ("log_likelihood", 464, 8), ("cusum_statistic", 472, 8), ("evidence_sequence", 480, 8), ("evidence_age", 488, 8), ("budget_overruns", 496, 8), ("lost_states", 504, 8), ("deferred_symbols", 512, 8), ("previous_work_ns", 520, 8)]),
+    "GroundTruthMsg": (GroundTruthMsg, 192, 8, [("sequence", 0, 8), ("session", 8, 8), ("time", 16, 8), ("hand_force", 24, 24), ("intent_point", 48, 24), ("true_wrench", 72, 48), ("contact_force", 120, 24), ("clearance", 144, 8), ("contact_ticks", 152, 8), ("contact_events", 160, 8), ("sub_task", 168, 4), ("gesteme", 172, 4), ("script_entry", 176, 4), ("phase", 180, 4), ("contacts", 184, 4), ("_pad", 188, 4)]),
 }
 
 
 def service_names(run: str) -> dict:
-    """The run's services: {"state": "teleop/<run>/state", "state/wake": ..., ...}."""
+    """The run's services: {"state": "teleop/<run>/state", "state/wake": ..., ...}; "truth"
+    is optional (published by plant-sim only)."""
     ok = 1 <= len(run) <= 64 and all(c.isascii() and (c.isalnum() or c in "_-") for c in run)
     if not ok:
         raise ValueError(f"run prefix {run!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
     names = {}
-    for channel in ("state", "command", "intent"):
+    for channel in ("state", "command", "intent", "truth"):
         names[channel] = f"teleop/{run}/{channel}"
         names[channel + "/wake"] = f"teleop/{run}/{channel}/wake"
     return names

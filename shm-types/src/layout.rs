@@ -26,7 +26,8 @@
 //! ```
 
 use crate::messages::{
-    command_mode, joint_status, state_flags, CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION,
+    command_mode, joint_status, state_flags, truth_phase, CommandMsg, GroundTruthMsg, IntentMsg,
+    PlantStateMsg, CONTRACT_VERSION,
 };
 use core::fmt::Write;
 use core::mem::{align_of, offset_of, size_of};
@@ -39,6 +40,8 @@ pub enum Scalar {
     U8,
     /// `i16`
     I16,
+    /// `i32`
+    I32,
     /// `u32`
     U32,
     /// `u64`
@@ -53,6 +56,7 @@ impl Scalar {
         match self {
             Scalar::U8 => "u8",
             Scalar::I16 => "i16",
+            Scalar::I32 => "i32",
             Scalar::U32 => "u32",
             Scalar::U64 => "u64",
             Scalar::F64 => "f64",
@@ -63,6 +67,7 @@ impl Scalar {
         match self {
             Scalar::U8 => "uint8_t",
             Scalar::I16 => "int16_t",
+            Scalar::I32 => "int32_t",
             Scalar::U32 => "uint32_t",
             Scalar::U64 => "uint64_t",
             Scalar::F64 => "double",
@@ -73,6 +78,7 @@ impl Scalar {
         match self {
             Scalar::U8 => "ctypes.c_uint8",
             Scalar::I16 => "ctypes.c_int16",
+            Scalar::I32 => "ctypes.c_int32",
             Scalar::U32 => "ctypes.c_uint32",
             Scalar::U64 => "ctypes.c_uint64",
             Scalar::F64 => "ctypes.c_double",
@@ -83,7 +89,7 @@ impl Scalar {
         match self {
             Scalar::U8 => 1,
             Scalar::I16 => 2,
-            Scalar::U32 => 4,
+            Scalar::I32 | Scalar::U32 => 4,
             Scalar::U64 | Scalar::F64 => 8,
         }
     }
@@ -108,7 +114,7 @@ macro_rules! scalar_field {
         }
     )*};
 }
-scalar_field!(u8 => U8, i16 => I16, u32 => U32, u64 => U64, f64 => F64);
+scalar_field!(u8 => U8, i16 => I16, i32 => I32, u32 => U32, u64 => U64, f64 => F64);
 
 impl<T: FieldType, const N: usize> FieldType for [T; N] {
     const SCALAR: Scalar = T::SCALAR;
@@ -153,6 +159,8 @@ pub struct MessageLayout {
     pub type_name: &'static str,
     /// The channel it travels on (`teleop/<run>/<channel>`).
     pub channel: &'static str,
+    /// Why a driver may leave this channel out (`None`: the loop needs it).
+    pub optional: Option<&'static str>,
     /// Size, bytes.
     pub size: usize,
     /// Alignment, bytes.
@@ -166,7 +174,13 @@ fn field_type<M, F: FieldType>(_read: impl FnOnce(M) -> F) -> (Scalar, usize, bo
 }
 
 macro_rules! layout {
-    ($t:ident on $channel:literal { $($f:ident),* $(,)? }) => {{
+    ($t:ident on $channel:literal { $($f:ident),* $(,)? }) => {
+        layout!(@ $t, $channel, None, { $($f),* })
+    };
+    ($t:ident on $channel:literal, optional $optional:expr, { $($f:ident),* $(,)? }) => {
+        layout!(@ $t, $channel, $optional, { $($f),* })
+    };
+    (@ $t:ident, $channel:literal, $optional:expr, { $($f:ident),* }) => {{
         // Exhaustive: a field added to the struct and not listed here does not compile.
         #[allow(dead_code)]
         fn every_field_listed(m: $t) {
@@ -177,6 +191,7 @@ macro_rules! layout {
             // SAFETY: type_name only returns the derive's string literal.
             type_name: unsafe { <$t as ZeroCopySend>::type_name() },
             channel: $channel,
+            optional: $optional,
             size: size_of::<$t>(),
             align: align_of::<$t>(),
             fields: vec![$({
@@ -194,8 +209,12 @@ macro_rules! layout {
     }};
 }
 
-/// The three messages, in the order state, command, intent.
-pub fn messages() -> [MessageLayout; 3] {
+/// What docs/DRIVER.md and the bindings say of the truth channel.
+const TRUTH_IS_OPTIONAL: &str = "published by plant-sim only; a real driver need not \
+publish it and nothing in the loop reads it (tools score the loop with it)";
+
+/// The four messages, in the order state, command, intent, and the optional truth.
+pub fn messages() -> [MessageLayout; 4] {
     [
         layout!(PlantStateMsg on "state" {
             sequence, publish_ns, time, period, joint_positions, joint_velocities,
@@ -212,6 +231,11 @@ pub fn messages() -> [MessageLayout; 3] {
             symbols, superseded_states, state_count, gesteme_count, most_probable, gesteme,
             cusum_alarm, deadline_met, log_likelihood, cusum_statistic, evidence_sequence,
             evidence_age, budget_overruns, lost_states, deferred_symbols, previous_work_ns,
+        }),
+        layout!(GroundTruthMsg on "truth", optional Some(TRUTH_IS_OPTIONAL), {
+            sequence, session, time, hand_force, intent_point, true_wrench, contact_force,
+            clearance, contact_ticks, contact_events, sub_task, gesteme, script_entry, phase,
+            contacts, _pad,
         }),
     ]
 }
@@ -271,6 +295,16 @@ pub fn constants() -> Vec<ConstantGroup> {
             ],
         },
         ConstantGroup {
+            name: "truth_phase",
+            doc: "values of GroundTruthMsg.phase",
+            values: vec![
+                ("FOLLOWING", u64::from(truth_phase::FOLLOWING)),
+                ("DEVIATING", u64::from(truth_phase::DEVIATING)),
+                ("RETURNING", u64::from(truth_phase::RETURNING)),
+                ("DONE", u64::from(truth_phase::DONE)),
+            ],
+        },
+        ConstantGroup {
             name: "command_mode",
             doc: "values of CommandMsg.mode",
             values: vec![
@@ -321,8 +355,15 @@ pub fn c_header() -> String {
     for m in messages() {
         let _ = writeln!(
             h,
-            "/* {} on teleop/<run>/{}: {} bytes, aligned to {}; iceoryx2 type name \"{}\". */",
-            m.name, m.channel, m.size, m.align, m.type_name
+            "/* {} on teleop/<run>/{}: {} bytes, aligned to {}; iceoryx2 type name \"{}\".{} */",
+            m.name,
+            m.channel,
+            m.size,
+            m.align,
+            m.type_name,
+            m.optional
+                .map(|why| format!(" OPTIONAL: {why}."))
+                .unwrap_or_default()
         );
         let _ = writeln!(h, "typedef struct {} {{", m.name);
         for f in &m.fields {
@@ -418,8 +459,14 @@ pub fn python_module() -> String {
     for m in messages() {
         let _ = writeln!(
             p,
-            "\nclass {}(ctypes.Structure):\n    \"\"\"On teleop/<run>/{}: {} bytes, aligned to {}.\"\"\"\n",
-            m.name, m.channel, m.size, m.align
+            "\nclass {}(ctypes.Structure):\n    \"\"\"On teleop/<run>/{}: {} bytes, aligned to {}.{}\"\"\"\n",
+            m.name,
+            m.channel,
+            m.size,
+            m.align,
+            m.optional
+                .map(|why| format!(" OPTIONAL: {why}."))
+                .unwrap_or_default()
         );
         p.push_str("    _fields_ = [\n");
         for f in &m.fields {
@@ -474,12 +521,13 @@ fn capitalise(s: &str) -> String {
 const PYTHON_FUNCTIONS: &str = r#"
 
 def service_names(run: str) -> dict:
-    """The run's services: {"state": "teleop/<run>/state", "state/wake": ..., ...}."""
+    """The run's services: {"state": "teleop/<run>/state", "state/wake": ..., ...}; "truth"
+    is optional (published by plant-sim only)."""
     ok = 1 <= len(run) <= 64 and all(c.isascii() and (c.isalnum() or c in "_-") for c in run)
     if not ok:
         raise ValueError(f"run prefix {run!r} must be 1-64 characters of A-Z a-z 0-9 _ -")
     names = {}
-    for channel in ("state", "command", "intent"):
+    for channel in ("state", "command", "intent", "truth"):
         names[channel] = f"teleop/{run}/{channel}"
         names[channel + "/wake"] = f"teleop/{run}/{channel}/wake"
     return names
@@ -525,8 +573,15 @@ pub fn markdown_tables() -> String {
     for m in messages() {
         let _ = writeln!(
             d,
-            "**`{}`** on `teleop/<run>/{}` — {} bytes, alignment {}, iceoryx2 type name `{}`\n",
-            m.name, m.channel, m.size, m.align, m.type_name
+            "**`{}`** on `teleop/<run>/{}` — {} bytes, alignment {}, iceoryx2 type name `{}`{}\n",
+            m.name,
+            m.channel,
+            m.size,
+            m.align,
+            m.type_name,
+            m.optional
+                .map(|why| format!(" — **OPTIONAL**: {why}"))
+                .unwrap_or_default()
         );
         d.push_str("| offset | size | field | Rust type | C type |\n|---:|---:|---|---|---|\n");
         for f in &m.fields {
@@ -588,11 +643,20 @@ mod tests {
 
     #[test]
     fn field_types_come_from_the_rust_types() {
-        let [state, command, _] = messages();
+        let [state, command, _, truth] = messages();
         let f = |m: &MessageLayout, n: &str| *m.fields.iter().find(|f| f.name == n).unwrap();
         assert_eq!(f(&state, "raw_counts").rust_type(), "[i16; 6]");
         assert_eq!(f(&state, "filter_id").rust_type(), "u8");
         assert_eq!(f(&state, "tool_orientation").rust_type(), "[f64; 4]");
         assert_eq!(f(&command, "mode").rust_type(), "u32");
+        assert_eq!(f(&truth, "sub_task").rust_type(), "i32");
+        assert_eq!(f(&truth, "sub_task").scalar.c(), "int32_t");
+        // Only the truth is optional for a driver.
+        let optional: Vec<&str> = messages()
+            .iter()
+            .filter(|m| m.optional.is_some())
+            .map(|m| m.channel)
+            .collect();
+        assert_eq!(optional, ["truth"]);
     }
 }

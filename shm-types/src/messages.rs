@@ -1,12 +1,19 @@
 //! The zero-copy messages of the loop's iceoryx2 channels.
 //!
-//! Three channels, each with one publisher (see [`crate::services`]):
+//! Three channels of the loop and one beside it, each with one publisher (see
+//! [`crate::services`]):
 //!
 //! | channel | publisher | message | subscribers |
 //! |---|---|---|---|
 //! | `state` | the plant (simulator or driver), once per tick | [`PlantStateMsg`] | controller, recogniser |
 //! | `command` | the controller, once per state | [`CommandMsg`] | the plant |
 //! | `intent` | the recogniser, once per state it processed | [`IntentMsg`] | controller (and the plant, which records it) |
+//! | `truth` (optional) | the simulator only, once per tick right after the state | [`GroundTruthMsg`] | tools (the Zenoh bridge, monitors); nothing in the loop |
+//!
+//! The ground truth is what a simulator knows and a real robot does not (the operator's
+//! sub-task and phase, the hand's force): a real driver does not publish it, and no process
+//! of the loop reads it — it exists so that tools off the tick path (a monitor, a remote
+//! recogniser's host) can score the loop while it runs.
 //!
 //! Every message is `#[repr(C)]`, fixed-size and free of pointers, so it lives in shared
 //! memory as it is (iceoryx2's `ZeroCopySend`). Each type carries an explicit iceoryx2 type
@@ -82,6 +89,30 @@ pub mod state_flags {
     pub const EMERGENCY_STOP: u32 = 1 << 1;
     /// The plant halted this tick because the newest command was too old (watchdog).
     pub const WATCHDOG_HALT: u32 = 1 << 2;
+}
+
+/// Values of [`GroundTruthMsg::phase`]: what the (simulated) operator is doing.
+pub mod truth_phase {
+    /// Following the script's path.
+    pub const FOLLOWING: u32 = 0;
+    /// Off the path on purpose (a deviation episode, the way back included).
+    pub const DEVIATING: u32 = 1;
+    /// Bringing the tool to the path's start (at start-up, and after the script's end).
+    pub const RETURNING: u32 = 2;
+    /// Done, holding still (a script that does not repeat).
+    pub const DONE: u32 = 3;
+
+    /// The phase as a word (`following`, `deviating`, `returning`, `done`); `unknown` for
+    /// a value outside the contract (a reader of the network sees any bits).
+    pub const fn name(phase: u32) -> &'static str {
+        match phase {
+            FOLLOWING => "following",
+            DEVIATING => "deviating",
+            RETURNING => "returning",
+            DONE => "done",
+            _ => "unknown",
+        }
+    }
 }
 
 /// Values of [`CommandMsg::mode`].
@@ -300,6 +331,71 @@ pub struct IntentMsg {
     pub previous_work_ns: u64,
 }
 
+/// What the simulator knows about one state and a real plant does not: what it publishes
+/// on `truth`, once per tick right after the state it belongs to (optional: a real driver
+/// need not publish it, and nothing in the loop reads it).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[type_name("teleop::GroundTruth::v3")]
+#[repr(C)]
+pub struct GroundTruthMsg {
+    /// Sequence number of the state this truth belongs to ([`PlantStateMsg::sequence`]).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
+    pub sequence: u64,
+    /// The session of that state ([`PlantStateMsg::session`]): a reader pairs truth and
+    /// state by (session, sequence).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
+    pub session: u64,
+    /// Simulated time of that state, s.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
+    pub time: f64,
+    /// The operator's hand force on the tool, **base frame**, N.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
+    pub hand_force: [f64; 3],
+    /// The point the hand pulls the tool towards, **base frame**, m.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
+    pub intent_point: [f64; 3],
+    /// The true wrench on the sensor this tick (no bias, noise or filter): force N then
+    /// torque N·m, **sensor frame**, about the sensor's measuring point.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
+    pub true_wrench: [f64; 6],
+    /// The scene's contact force on the tool, **base frame**, N (0 without contact).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable_array"))]
+    pub contact_force: [f64; 3],
+    /// Smallest distance from the tool ball to the scene, m (+∞ when the scene is empty).
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::nullable"))]
+    pub clearance: f64,
+    /// Ticks with at least one contact, since the plant started.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
+    pub contact_ticks: u64,
+    /// Touches since the plant started: ticks whose contact follows a tick without one.
+    #[cfg_attr(feature = "serde", serde(with = "crate::json_rules::safe_u64"))]
+    pub contact_events: u64,
+    /// The task state (sub-task) the operator performs: an index into the task
+    /// description's states, −1 when none (returning, done).
+    pub sub_task: i32,
+    /// The gesteme the operator performs (an index into the task's gestemes), −1 when none.
+    pub gesteme: i32,
+    /// The operator script's entry, −1 when none.
+    pub script_entry: i32,
+    /// The operator's phase ([`truth_phase`]).
+    pub phase: u32,
+    /// Scene shapes the tool touches this tick.
+    pub contacts: u32,
+    /// Explicit padding (zero).
+    #[cfg_attr(feature = "serde", serde(skip))]
+    pub _pad: [u8; 4],
+}
+
+impl GroundTruthMsg {
+    /// Whether the operator follows a sub-task: phase [`truth_phase::FOLLOWING`] with a
+    /// sub-task (the ticks on which a recogniser is scored).
+    pub fn is_following(&self) -> bool {
+        self.phase == truth_phase::FOLLOWING && self.sub_task >= 0
+    }
+}
+
 macro_rules! zeroed_default {
     ($($t:ty),*) => {$(
         impl Default for $t {
@@ -311,7 +407,7 @@ macro_rules! zeroed_default {
         }
     )*};
 }
-zeroed_default!(PlantStateMsg, CommandMsg, IntentMsg);
+zeroed_default!(PlantStateMsg, CommandMsg, IntentMsg, GroundTruthMsg);
 
 impl CommandMsg {
     /// Whether this is a velocity command whose velocities are all finite.
@@ -462,6 +558,61 @@ mod tests {
     }
 
     #[test]
+    fn ground_truth_layout_is_pinned() {
+        type M = GroundTruthMsg;
+        assert_eq!(size_of::<M>(), 192);
+        assert_eq!(align_of::<M>(), 8);
+        let offsets = [
+            offset_of!(M, sequence),
+            offset_of!(M, session),
+            offset_of!(M, time),
+            offset_of!(M, hand_force),
+            offset_of!(M, intent_point),
+            offset_of!(M, true_wrench),
+            offset_of!(M, contact_force),
+            offset_of!(M, clearance),
+            offset_of!(M, contact_ticks),
+            offset_of!(M, contact_events),
+            offset_of!(M, sub_task),
+            offset_of!(M, gesteme),
+            offset_of!(M, script_entry),
+            offset_of!(M, phase),
+            offset_of!(M, contacts),
+            offset_of!(M, _pad),
+        ];
+        assert_eq!(
+            offsets,
+            [0, 8, 16, 24, 48, 72, 120, 144, 152, 160, 168, 172, 176, 180, 184, 188]
+        );
+    }
+
+    #[test]
+    fn truth_phases_have_words_and_following_needs_a_sub_task() {
+        let words = [
+            truth_phase::FOLLOWING,
+            truth_phase::DEVIATING,
+            truth_phase::RETURNING,
+            truth_phase::DONE,
+            7,
+        ]
+        .map(truth_phase::name);
+        assert_eq!(
+            words,
+            ["following", "deviating", "returning", "done", "unknown"]
+        );
+        let mut t = GroundTruthMsg {
+            sub_task: 2,
+            ..GroundTruthMsg::default()
+        };
+        assert!(t.is_following());
+        t.sub_task = -1; // following nothing (between sub-tasks): not scored
+        assert!(!t.is_following());
+        t.sub_task = 2;
+        t.phase = truth_phase::DEVIATING;
+        assert!(!t.is_following());
+    }
+
+    #[test]
     fn type_names_carry_the_contract_version() {
         // SAFETY: type_name only returns the derive's string literal.
         let names = unsafe {
@@ -469,6 +620,7 @@ mod tests {
                 PlantStateMsg::type_name(),
                 CommandMsg::type_name(),
                 IntentMsg::type_name(),
+                GroundTruthMsg::type_name(),
             ]
         };
         for name in names {

@@ -11,6 +11,13 @@
 //! | `teleop/<run>/command/wake` | event | the controller, after each command | plant |
 //! | `teleop/<run>/intent` | publish-subscribe of [`IntentMsg`] | the recogniser | plant, controller |
 //! | `teleop/<run>/intent/wake` | event | the recogniser, after each intent | plant, controller |
+//! | `teleop/<run>/truth` | publish-subscribe of [`GroundTruthMsg`] (optional) | the simulator, right after each state | tools only (the Zenoh bridge, monitors) |
+//! | `teleop/<run>/truth/wake` | event | the simulator, after each truth | nobody in the loop |
+//!
+//! The truth channel is not part of the loop: only `plant-sim` publishes it (a real driver
+//! does not know the operator's intent), no process of the loop opens it, and a tool that
+//! reads it attaches read-only ([`Reader::attach`]), so a run without it (a real driver)
+//! differs in nothing else.
 //!
 //! Every publish-subscribe service allows exactly one publisher (a second process that
 //! tries to publish on a channel is refused by iceoryx2), up to [`MAX_SUBSCRIBERS`]
@@ -34,6 +41,7 @@
 //! [`PlantStateMsg`]: crate::messages::PlantStateMsg
 //! [`CommandMsg`]: crate::messages::CommandMsg
 //! [`IntentMsg`]: crate::messages::IntentMsg
+//! [`GroundTruthMsg`]: crate::messages::GroundTruthMsg
 
 use crate::messages::{CommandMsg, IntentMsg, PlantStateMsg};
 use core::fmt::Debug;
@@ -110,6 +118,9 @@ pub struct ServiceNames {
     pub command: String,
     /// Intent channel.
     pub intent: String,
+    /// Ground-truth channel (optional: the simulator publishes it, nothing in the loop
+    /// reads it).
+    pub truth: String,
 }
 
 impl ServiceNames {
@@ -128,6 +139,7 @@ impl ServiceNames {
             state: format!("teleop/{run}/state"),
             command: format!("teleop/{run}/command"),
             intent: format!("teleop/{run}/intent"),
+            truth: format!("teleop/{run}/truth"),
         })
     }
 
@@ -618,7 +630,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Reader<T> {
 pub struct RunningChannel {
     /// The run prefix (`teleop/<run>/…`).
     pub run: String,
-    /// The channel: `state`, `command`, `intent`.
+    /// The channel: `state`, `command`, `intent`, `truth`.
     pub channel: String,
     /// The live processes attached to it (a channel whose processes all died has 0).
     pub live_nodes: usize,
@@ -865,6 +877,7 @@ mod tests {
     fn names_live_under_the_run_prefix_and_bad_prefixes_are_refused() {
         let n = ServiceNames::new("t1-x_2").unwrap();
         assert_eq!(n.state, "teleop/t1-x_2/state");
+        assert_eq!(n.truth, "teleop/t1-x_2/truth");
         assert_eq!(ServiceNames::wake(&n.command), "teleop/t1-x_2/command/wake");
         for bad in ["", "a/b", "a b", &"x".repeat(65)] {
             assert!(matches!(

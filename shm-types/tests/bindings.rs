@@ -182,7 +182,7 @@ fn the_python_module_agrees_with_the_rust_layout() {
     let script = r#"
 import ctypes, sys
 import teleop_contract as t
-groups = {"contract": t, "joint_status": t.JointStatus, "state_flags": t.StateFlags, "command_mode": t.CommandMode}
+groups = {"contract": t, "joint_status": t.JointStatus, "state_flags": t.StateFlags, "command_mode": t.CommandMode, "truth_phase": t.TruthPhase}
 for name, (cls, size, align, fields) in t.LAYOUT.items():
     print(f"{name} size {ctypes.sizeof(cls)} align {ctypes.alignment(cls)}")
     declared = [f[0] for f in cls._fields_]
