@@ -2,9 +2,11 @@
 //! recogniser ([`RecognizerLoop`]) — allocate nothing per tick of their own, with real
 //! iceoryx2 channels (driven in lockstep from one thread, so one counting allocator sees
 //! each body alone). The one allocation per *send* that remains is iceoryx2 0.10's own
-//! (`Rc` of a loaned sample, see `shm-types/tests/no_alloc.rs`): each body sends one
-//! message per tick, so the test pins exactly one allocation per body per tick that sends
-//! and none in the plant's collect-and-step.
+//! (`Rc` of a loaned sample, see `shm-types/tests/no_alloc.rs`): the controller and the
+//! recogniser send one message per tick, the plant two (its state, then the state's
+//! ground truth on the optional truth channel), so the test pins exactly one allocation per
+//! message sent and none in the plant's collect-and-step. A tool's read-only reader of the
+//! truth channel checks that each truth is its tick's.
 
 mod loop_common;
 
@@ -15,9 +17,9 @@ use plant_sim::process::{start_at, PlantLoop};
 use recognizer::process::RecognizerLoop;
 use shm_types::alloc_counter::{count_allocations, CountingAllocator};
 use shm_types::arm::ArmDescription;
-use shm_types::messages::{CommandMsg, IntentMsg};
+use shm_types::messages::{CommandMsg, GroundTruthMsg, IntentMsg};
 use shm_types::serve::ClockMode;
-use shm_types::services::{node, unique_run_prefix, Inbox, ServiceNames};
+use shm_types::services::{node, unique_run_prefix, Inbox, Reader, ServiceNames};
 use shm_types::task::TaskDescription;
 
 #[global_allocator]
@@ -63,12 +65,26 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     .unwrap();
     let mut ctl = ControllerLoop::new(ctl, &node, &names, ClockMode::Lockstep).unwrap();
     let mut rec = RecognizerLoop::new(&model, &node, &names, ClockMode::Lockstep).unwrap();
+    // A tool on the truth channel, attached read-only once the plant has created it.
+    let truths = Reader::<GroundTruthMsg>::attach(&node, &names.truth).unwrap();
+    let mut truth_seen = 0u64;
+    let mut phases_seen = [false; 4];
 
     let mut counted = [0u64; 4];
     for n in 0..ticks {
         let measure = n >= 1000;
         let (r, a_pub) = allocations(|| plant.publish(0));
         r.unwrap();
+        // The truth of this very state, and nothing else, is waiting.
+        let t = truths.receive().unwrap().expect("a truth after each state");
+        assert_eq!(
+            (t.sequence, t.session),
+            (plant.sequence(), plant.session()),
+            "tick {n}"
+        );
+        assert_eq!(truths.receive().unwrap(), None, "one truth per state");
+        phases_seen[t.phase as usize] = true;
+        truth_seen += 1;
         let (r, a_ctl) = allocations(|| ctl.poll());
         assert_eq!(r.unwrap(), Poll::Worked, "tick {n}");
         let (r, a_rec) = allocations(|| rec.poll());
@@ -88,10 +104,11 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     }
     assert_eq!(
         counted,
-        [5000, 5000, 5000, 0],
-        "allocations in 5000 ticks: plant publish, controller, recogniser, plant collect+step \
-         (one per send is iceoryx2's)"
+        [10000, 5000, 5000, 0],
+        "allocations in 5000 ticks: plant publish (state and truth), controller, recogniser, \
+         plant collect+step (one per send is iceoryx2's)"
     );
+    assert_eq!(truth_seen, ticks);
     let stats = plant.take_recorder().unwrap().finish().unwrap();
     assert_eq!(
         (stats.written.states, stats.dropped),
@@ -104,6 +121,14 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     );
     let records = plant.records();
     assert_eq!(records.len() as u64, ticks);
+    // The truth channel says what the plant's own records say (the last tick's here), and
+    // the operator was seen following the path on it.
+    let last = records[records.len() - 1];
+    let t = plant.truth();
+    assert_eq!(t.sequence, last.sequence);
+    assert_eq!((t.sub_task, t.phase as u8), (last.sub_task, last.phase));
+    assert_eq!(t.hand_force, last.hand_force);
+    assert!(phases_seen[0], "following seen on the truth channel: {phases_seen:?}");
     // The loop did something: the tool moved, the recogniser produced symbols.
     let first = records[0].tool;
     let last = records[records.len() - 1].tool;
@@ -139,7 +164,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     assert!(connect[1] > 1 && connect[2] > 1, "{connect:?}");
     assert_eq!(
         tick(&mut plant, &mut ctl, &mut rec),
-        [1, 1, 1, 0],
+        [2, 1, 1, 0],
         "after the connect"
     );
     drop((monitor_commands, monitor_intents));
@@ -155,7 +180,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     // one's): iceoryx2's, like the monitor's connect above; the resets themselves are
     // measured alone below (the recogniser's `OnlineLhmm::reset` in recognizer/tests/no_alloc.rs).
     let first = tick(&mut plant, &mut ctl, &mut rec);
-    assert!(first[0] == 1 && first[3] == 0, "{first:?}");
+    assert!(first[0] == 2 && first[3] == 0, "{first:?}");
     assert!(first[1] > 1 && first[2] > 1, "{first:?}");
     let mut counted = [0u64; 4];
     for _ in 1..2000 {
@@ -163,7 +188,7 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
             *c += a;
         }
     }
-    assert_eq!(counted, [1999, 1999, 1999, 0], "after the session change");
+    assert_eq!(counted, [2 * 1999, 1999, 1999, 0], "after the session change");
     assert_eq!(ctl.counters().sessions, 2);
     assert_eq!(rec.counters().sessions, 2);
     assert_eq!(ctl.counters().out_of_order + ctl.counters().duplicates, 0);

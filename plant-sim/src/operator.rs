@@ -185,6 +185,15 @@ pub enum Phase {
     Done = 3,
 }
 
+// The phase travels on the truth channel as the contract's value: the two must agree.
+const _: () = {
+    use shm_types::messages::truth_phase;
+    assert!(Phase::Following as u32 == truth_phase::FOLLOWING);
+    assert!(Phase::Deviating as u32 == truth_phase::DEVIATING);
+    assert!(Phase::Returning as u32 == truth_phase::RETURNING);
+    assert!(Phase::Done as u32 == truth_phase::DONE);
+};
+
 /// How near the path (m) the tool must be again after a deviation before the truth says
 /// `Following` once more: the way back belongs to the deviation episode.
 pub const REJOIN_TOLERANCE: f64 = 0.005;

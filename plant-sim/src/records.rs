@@ -2,7 +2,6 @@
 //! plain data, written by the tick ([`crate::process::PlantLoop`]) and read by the tick
 //! file ([`crate::ticks`]), which therefore depend on this module and not on each other.
 
-use crate::operator::Phase;
 use shm_types::task::MAX_TASK_STATES;
 
 /// One tick as the plant saw it.
@@ -97,12 +96,9 @@ pub struct PlantCounters {
     pub foreign_commands: u64,
 }
 
-/// The name of a [`Phase`] value in the records.
+/// The name of a [`crate::operator::Phase`] value in the records: the contract's word for it
+/// ([`shm_types::messages::truth_phase::name`], one definition for the records, the
+/// recording and the truth channel).
 pub fn phase_name(phase: u8) -> &'static str {
-    match phase {
-        x if x == Phase::Following as u8 => "following",
-        x if x == Phase::Deviating as u8 => "deviating",
-        x if x == Phase::Returning as u8 => "returning",
-        _ => "done",
-    }
+    shm_types::messages::truth_phase::name(u32::from(phase))
 }

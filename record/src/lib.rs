@@ -143,14 +143,10 @@ pub struct Truth {
     pub following: bool,
 }
 
-/// The name of a [`Truth::phase`] value.
+/// The name of a [`Truth::phase`] value: the contract's word for it
+/// ([`shm_types::messages::truth_phase::name`]; `unknown` outside the contract).
 pub fn phase_name(phase: u8) -> &'static str {
-    match phase {
-        0 => "following",
-        1 => "deviating",
-        2 => "returning",
-        _ => "done",
-    }
+    shm_types::messages::truth_phase::name(u32::from(phase))
 }
 
 /// What a recording says about its run (the metadata record).

@@ -1,17 +1,19 @@
-//! [`PlantLoop`]: the plant's tick in pieces — publish the state, collect the answers,
-//! step with the newest command (or the watchdog's halt) — each non-blocking and
-//! allocation-free, so that a test can drive them with a counting allocator.
+//! [`PlantLoop`]: the plant's tick in pieces — publish the state (and, right after it, its
+//! ground truth on the optional truth channel), collect the answers, step with the newest
+//! command (or the watchdog's halt) — each non-blocking and allocation-free, so that a
+//! test can drive them with a counting allocator.
 
 use super::RunError;
 use crate::operator::Phase;
 use crate::plant::{CommandMode, JointCommand, Plant, PlantConfig};
 use crate::records::{PlantCounters, TickRecord};
 use shm_types::messages::{
-    command_mode, joint_status, state_flags, CommandMsg, IntentMsg, PlantStateMsg, WATCHDOG_TICKS,
+    command_mode, joint_status, state_flags, CommandMsg, GroundTruthMsg, IntentMsg, PlantStateMsg,
+    WATCHDOG_TICKS,
 };
 use shm_types::rt;
 use shm_types::serve::ClockMode;
-use shm_types::services::{ChannelError, LoopNode, PlantPorts, ServiceNames};
+use shm_types::services::{ChannelError, LoopNode, Outbox, PlantPorts, ServiceNames};
 use shm_types::task::MAX_TASK_STATES;
 
 /// What the next step applies (one step at a time; back to `Newest` after a forced one).
@@ -30,6 +32,11 @@ enum StepKind {
 pub struct PlantLoop {
     plant: Plant,
     ports: PlantPorts,
+    /// The optional truth channel (the simulator's alone: not among the [`PlantPorts`] a
+    /// driver opens); published right after each state, read by tools only.
+    truth: Outbox<GroundTruthMsg>,
+    /// The truth message, filled in place each tick.
+    truth_message: GroundTruthMsg,
     state_count: usize,
     period: f64,
     period_ns: u64,
@@ -79,9 +86,12 @@ impl PlantLoop {
         let state_count = config.task.states.len();
         let plant = Plant::new(config)?;
         let ports = PlantPorts::open(node, names)?;
+        let truth = Outbox::open(node, &names.truth)?;
         Ok(PlantLoop {
             plant,
             ports,
+            truth,
+            truth_message: GroundTruthMsg::default(),
             state_count,
             period,
             period_ns: (period * 1e9).round() as u64,
@@ -262,7 +272,15 @@ impl PlantLoop {
         self.current.publish_ns = m.publish_ns;
         shm_types::inject::busy_wait();
         self.ports.state.send(m)?;
+        // After the state, so that the controller's wake-up is not delayed by it.
+        fill_truth(&mut self.truth_message, &s, m.session);
+        self.truth.send(&self.truth_message)?;
         Ok(())
+    }
+
+    /// The newest truth published (that of the current state).
+    pub fn truth(&self) -> &GroundTruthMsg {
+        &self.truth_message
     }
 
     /// The state message of the plant's state `s` with `flags` (and the loop's own: the
@@ -527,4 +545,24 @@ impl PlantLoop {
         self.counters.commands_missing = self.missing;
         self.counters
     }
+}
+
+/// The truth message of the plant's state `s` (of session `session`). Allocation-free.
+fn fill_truth(t: &mut GroundTruthMsg, s: &crate::plant::PlantState, session: u64) {
+    let g = &s.truth;
+    t.sequence = s.sequence;
+    t.session = session;
+    t.time = s.time;
+    t.hand_force = g.hand_force;
+    t.intent_point = g.intent;
+    t.true_wrench = g.true_wrench;
+    t.contact_force = g.contact_force;
+    t.clearance = g.clearance;
+    t.contact_ticks = g.contact_ticks;
+    t.contact_events = g.contact_events;
+    t.sub_task = g.sub_task;
+    t.gesteme = g.gesteme;
+    t.script_entry = g.script_entry;
+    t.phase = g.phase as u32;
+    t.contacts = g.contacts;
 }
