@@ -6,7 +6,7 @@ use crate::native::{self, Native};
 use crate::net::{Network, NetworkError};
 use crate::ros;
 use iceoryx2::prelude::ZeroCopySend;
-use shm_types::messages::{state_flags, CommandMsg, IntentMsg, PlantStateMsg};
+use shm_types::messages::{state_flags, CommandMsg, GroundTruthMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt;
 use shm_types::services::{self, ChannelError, Outbox, Reader, ServiceNames};
 use std::time::Duration;
@@ -26,18 +26,27 @@ pub enum Channel {
     Command,
     /// The recogniser's intent.
     Intent,
+    /// The simulator's ground truth (optional: a real driver publishes none). Inbound only
+    /// beside an inbound state, on a host without a plant of its own.
+    Truth,
 }
 
 impl Channel {
     /// Every channel.
-    pub const ALL: [Channel; 3] = [Channel::State, Channel::Command, Channel::Intent];
+    pub const ALL: [Channel; 4] = [
+        Channel::State,
+        Channel::Command,
+        Channel::Intent,
+        Channel::Truth,
+    ];
 
-    /// Its name (`state`, `command`, `intent`).
+    /// Its name (`state`, `command`, `intent`, `truth`).
     pub fn name(self) -> &'static str {
         match self {
             Channel::State => "state",
             Channel::Command => "command",
             Channel::Intent => "intent",
+            Channel::Truth => "truth",
         }
     }
 }
@@ -109,10 +118,10 @@ fn zerr<E: std::fmt::Display>(what: impl Into<String>) -> impl FnOnce(E) -> Brid
 /// What the bridge did, printed as one JSON line at exit.
 #[derive(Debug, Clone, Default)]
 pub struct Counters {
-    /// Messages sent to Zenoh per channel (state, command, intent).
-    pub sent: [u64; 3],
+    /// Messages sent to Zenoh per channel (state, command, intent, truth).
+    pub sent: [u64; 4],
     /// Messages received from Zenoh and published into the loop, per channel.
-    pub received: [u64; 3],
+    pub received: [u64; 4],
     /// Inbound samples dropped as malformed (wrong size, a delete, not bytes).
     pub malformed: u64,
     /// Times an inbound channel went silent for `quiet_after` after flowing.
@@ -142,6 +151,7 @@ impl<T: Native + std::fmt::Debug + ZeroCopySend> Out<T> {
         let name = match T::CHANNEL {
             "state" => &names.state,
             "command" => &names.command,
+            "truth" => &names.truth,
             _ => &names.intent,
         };
         match Reader::<T>::attach(node, name) {
@@ -180,6 +190,15 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
     if o.inbound.contains(&Channel::Command) && !o.allow_commands {
         return Err(BridgeError::Options(
             "--inbound command lets the network drive the motors: add --allow-commands to mean it"
+                .into(),
+        ));
+    }
+    if o.inbound.contains(&Channel::Truth) && !o.inbound.contains(&Channel::State) {
+        // Where the state goes out, a plant runs here and publishes the truth itself: a
+        // bridge holding the truth channel's one publisher slot would keep the simulator
+        // from starting.
+        return Err(BridgeError::Options(
+            "--inbound truth: only beside --inbound state (a host without a plant); where the loop runs, the simulator publishes the truth itself"
                 .into(),
         ));
     }
@@ -307,9 +326,21 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
             publisher(format!("{ns}/intent"), Encoding::APPLICATION_JSON, mon_prio)?,
         ))
     };
+    // The truth is for monitors alone (nobody's deadline waits for it): monitor priority
+    // for both of its keys. A loop without it (a real driver) never creates the channel,
+    // and the bridge only keeps looking for it.
+    let truth_out = if inbound(Channel::Truth) {
+        None
+    } else {
+        Some((
+            publisher(native::key(ns, "truth"), raw(), mon_prio)?,
+            publisher(format!("{ns}/truth"), Encoding::APPLICATION_JSON, mon_prio)?,
+        ))
+    };
     let mut states = Out::<PlantStateMsg> { reader: None };
     let mut commands = Out::<CommandMsg> { reader: None };
     let mut intents = Out::<IntentMsg> { reader: None };
+    let mut truths = Out::<GroundTruthMsg> { reader: None };
 
     // Inbound subscribers, each into its loop channel (this bridge is its only publisher).
     fn inbound_port<T: Native + std::fmt::Debug + ZeroCopySend>(
@@ -362,6 +393,16 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
     } else {
         None
     };
+    let mut truth_in = if inbound(Channel::Truth) {
+        Some(inbound_port::<GroundTruthMsg>(
+            &session,
+            &node,
+            ns,
+            &names.truth,
+        )?)
+    } else {
+        None
+    };
 
     let mut c = Counters::default();
     let mut w = CdrWriter::default();
@@ -402,6 +443,9 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
                 intent_out.is_some()
                     && intents.reader.is_none()
                     && intents.try_attach(&node, &names)?,
+                truth_out.is_some()
+                    && truths.reader.is_none()
+                    && truths.try_attach(&node, &names)?,
             ];
             for (channel, found) in Channel::ALL.iter().zip(found) {
                 if found {
@@ -415,7 +459,11 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
             let any_attached = states.reader.is_some()
                 || commands.reader.is_some()
                 || intents.reader.is_some()
-                || (state_out.is_none() && command_out.is_none() && intent_out.is_none());
+                || truths.reader.is_some()
+                || (state_out.is_none()
+                    && command_out.is_none()
+                    && intent_out.is_none()
+                    && truth_out.is_none());
             if !any_attached && now - started > o.wait_for_loop.as_nanos() as u64 {
                 return Err(BridgeError::NoLoop {
                     prefix: o.prefix.clone(),
@@ -461,6 +509,14 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
                         .wait()
                         .is_ok();
                 c.sent[2] += 1;
+                c.put_errors += u64::from(!ok);
+            }
+        }
+        if let (Some((native, json)), Some(r)) = (&truth_out, &truths.reader) {
+            while let Some(t) = r.receive()? {
+                let ok = native.put(t.as_bytes()).wait().is_ok()
+                    & json.put(ros::truth_json(&t, &o.state_names)).wait().is_ok();
+                c.sent[3] += 1;
                 c.put_errors += u64::from(!ok);
             }
         }
@@ -523,11 +579,25 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
                 }
             }
         }
+        if let Some(p) = &mut truth_in {
+            while let Ok(Some(sample)) = p.subscriber.try_recv() {
+                match take::<GroundTruthMsg>(&sample) {
+                    Ok(t) => {
+                        p.outbox.send(&t)?;
+                        p.last_ns = Some(now);
+                        c.received[3] += 1;
+                    }
+                    Err(got) => {
+                        malformed(&p.key, got, std::mem::size_of::<GroundTruthMsg>(), &mut c)
+                    }
+                }
+            }
+        }
 
         // A silent inbound channel: the link or the remote side is gone.
         if end_of_run_at.is_none() {
             let quiet_ns = o.quiet_after.as_nanos() as u64;
-            let checks: [(&str, Option<(&mut Option<u64>, &mut bool)>); 3] = [
+            let checks: [(&str, Option<(&mut Option<u64>, &mut bool)>); 4] = [
                 (
                     "state",
                     state_in
@@ -543,6 +613,12 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
                 (
                     "intent",
                     intent_in
+                        .as_mut()
+                        .map(|p| (&mut p.last_ns, &mut p.said_quiet)),
+                ),
+                (
+                    "truth",
+                    truth_in
                         .as_mut()
                         .map(|p| (&mut p.last_ns, &mut p.said_quiet)),
                 ),
@@ -593,8 +669,11 @@ pub fn run(o: &Options) -> Result<Counters, BridgeError> {
         })
     });
     let summary = serde_json::json!({
-        "sent": {"state": c.sent[0], "command": c.sent[1], "intent": c.sent[2]},
-        "received": {"state": c.received[0], "command": c.received[1], "intent": c.received[2]},
+        "sent": {"state": c.sent[0], "command": c.sent[1], "intent": c.sent[2], "truth": c.sent[3]},
+        "received": {
+            "state": c.received[0], "command": c.received[1], "intent": c.received[2],
+            "truth": c.received[3],
+        },
         "malformed": c.malformed,
         "link_losses": c.link_losses,
         "peers_joined": c.peers_joined,

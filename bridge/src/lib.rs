@@ -4,15 +4,19 @@
 //! programs around it are not. `teleop-bridge` is a process of its own that forwards the
 //! loop's iceoryx2 channels (run prefix `--prefix`) to and from [Zenoh](https://zenoh.io):
 //!
-//! - **out** (always, unless the channel is inbound): the state, the command and the
-//!   intent, each twice — as the loop's own bytes for another bridge ([`native`]) and
-//!   as messages any tool reads ([`ros`]): `sensor_msgs/msg/JointState`,
-//!   `geometry_msgs/msg/WrenchStamped`, `geometry_msgs/msg/PoseStamped` in CDR, the
-//!   intent as JSON with the task states' names;
-//! - **in** (only when asked, `--inbound intent|state`): another bridge's native samples,
-//!   published into the loop's channel (this bridge is then that channel's one
-//!   publisher). A command from the network drives the motors: `--inbound command`
-//!   needs `--allow-commands`, and such commands meet the plant's checks like any other.
+//! - **out** (always, unless the channel is inbound): the state, the command, the intent
+//!   and the simulator's ground truth, each twice — as the loop's own bytes for another
+//!   bridge ([`native`]) and as messages any tool reads ([`ros`]):
+//!   `sensor_msgs/msg/JointState`, `geometry_msgs/msg/WrenchStamped`,
+//!   `geometry_msgs/msg/PoseStamped` in CDR, the intent and the truth as JSON with the task
+//!   states' names. The truth channel is optional (a real driver has none): a loop without
+//!   it costs nothing, the bridge only keeps looking for it;
+//! - **in** (only when asked, `--inbound intent|state|truth`): another bridge's native
+//!   samples, published into the loop's channel (this bridge is then that channel's one
+//!   publisher). The truth comes in only beside the state (on a host without a plant, so
+//!   that a remote recogniser's host can score itself). A command from the network drives
+//!   the motors: `--inbound command` needs `--allow-commands`, and such commands meet the
+//!   plant's checks like any other.
 //!
 //! Off the tick path by construction: it attaches to the outbound channels as a read-only
 //! subscriber ([`shm_types::services::Reader::attach`]: safe overflow, so a slow bridge
@@ -24,8 +28,8 @@
 //! ## Keys
 //!
 //! Under the namespace `teleop/<prefix>` (`--namespace` to change it): `joint_states`,
-//! `wrench`, `tool_pose`, `joint_commands`, `intent` ([`ros`]) and
-//! `teleop/v<contract>/{state,command,intent}` ([`native`]). The key of a ROS 2 topic is
+//! `wrench`, `tool_pose`, `joint_commands`, `intent`, `truth` ([`ros`]) and
+//! `teleop/v<contract>/{state,command,intent,truth}` ([`native`]). The key of a ROS 2 topic is
 //! its name without the leading `/`, as the Zenoh–ROS 2 DDS bridge
 //! (`zenoh-bridge-ros2dds`) maps topics: with that bridge on the ROS 2 side, connected
 //! to this one, `/teleop/cell1/joint_states` is an ordinary topic. rmw_zenoh's keys

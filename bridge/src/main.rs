@@ -7,8 +7,9 @@ use teleop_bridge::net::{Mode, Network, DEFAULT_LISTEN};
 use teleop_bridge::{Channel, Options};
 
 /// Forwards a running loop's channels between iceoryx2 and Zenoh: out, the state (as
-/// ROS 2 JointState, WrenchStamped, PoseStamped in CDR), command and intent (JSON), and
-/// the loop's own bytes for another bridge; in, only the channels named by --inbound.
+/// ROS 2 JointState, WrenchStamped, PoseStamped in CDR), command, intent and the
+/// simulator's ground truth (JSON), and the loop's own bytes for another bridge; in, only
+/// the channels named by --inbound.
 #[derive(Debug, Parser)]
 #[command(
     name = "teleop-bridge",
@@ -16,7 +17,7 @@ use teleop_bridge::{Channel, Options};
     after_help = "Examples:\n  \
         teleop-bridge --prefix demo-1234 (listens on tcp/127.0.0.1:7447)\n  \
         teleop-bridge --prefix loop1 --inbound intent --listen tcp/0.0.0.0:7447\n  \
-        teleop-bridge --prefix remote1 --namespace teleop/loop1 --inbound state --connect tcp/loophost:7447\n\n\
+        teleop-bridge --prefix remote1 --namespace teleop/loop1 --inbound state --inbound truth --connect tcp/loophost:7447\n\n\
         docs/DISTRIBUTED.md has the topologies."
 )]
 struct Cli {
@@ -39,13 +40,15 @@ struct Cli {
     #[arg(long)]
     multicast_scouting: bool,
     /// A channel carried from Zenoh into the loop (repeatable): intent (a remote
-    /// recogniser), state (the recogniser's side), command (needs --allow-commands).
+    /// recogniser), state (the recogniser's side), truth (beside state: the remote side
+    /// can score itself), command (needs --allow-commands).
     #[arg(long, value_enum, value_name = "CHANNEL")]
     inbound: Vec<Channel>,
     /// Let --inbound command publish commands from the network to the plant.
     #[arg(long)]
     allow_commands: bool,
-    /// The task (builtin name or file) whose state names label the intent's JSON.
+    /// The task (builtin name or file) whose state names label the intent's and the
+    /// truth's JSON.
     #[arg(long, default_value = "planar")]
     task: String,
     /// How often the channels are drained, µs.

@@ -1,9 +1,9 @@
 //! The loop's own messages between two bridges: the `#[repr(C)]` bytes as they lie in
 //! shared memory, on keys that carry the contract version.
 //!
-//! `<ns>/teleop/v<contract>/state`, `…/command`, `…/intent`: the payload is exactly one
-//! message ([`PlantStateMsg`] 408 B, [`CommandMsg`] 120 B, [`IntentMsg`] 528 B in contract
-//! v3), the layout docs/DRIVER.md pins, in the hosts' byte order (both little endian:
+//! `<ns>/teleop/v<contract>/state`, `…/command`, `…/intent`, `…/truth`: the payload is
+//! exactly one message ([`PlantStateMsg`] 408 B, [`CommandMsg`] 120 B, [`IntentMsg`] 528 B,
+//! [`GroundTruthMsg`] 192 B in contract v3), the layout docs/DRIVER.md pins, in the hosts' byte order (both little endian:
 //! x86-64, AArch64). A bridge of another contract version uses other keys and never sees
 //! these samples; a sample of the wrong size is counted as malformed and dropped. Every
 //! field of these messages is an integer or a float, so any bytes of the right size are a
@@ -11,11 +11,11 @@
 //! controller refuses non-finite or out-of-range intents, the plant non-finite commands),
 //! exactly as for a local publisher.
 
-use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
+use shm_types::messages::{CommandMsg, GroundTruthMsg, IntentMsg, PlantStateMsg, CONTRACT_VERSION};
 
 /// A loop message that travels as its raw bytes.
 pub trait Native: Copy + Default + 'static {
-    /// Its channel's name (`state`, `command`, `intent`).
+    /// Its channel's name (`state`, `command`, `intent`, `truth`).
     const CHANNEL: &'static str;
 
     /// Its bytes (the `repr(C)` layout).
@@ -49,6 +49,9 @@ impl Native for CommandMsg {
 impl Native for IntentMsg {
     const CHANNEL: &'static str = "intent";
 }
+impl Native for GroundTruthMsg {
+    const CHANNEL: &'static str = "truth";
+}
 
 /// The native key of `channel` under namespace `ns`: `<ns>/teleop/v<contract>/<channel>`.
 pub fn key(ns: &str, channel: &str) -> String {
@@ -73,5 +76,13 @@ mod tests {
         assert_eq!(IntentMsg::from_bytes(&b[1..]), None);
         assert_eq!(PlantStateMsg::from_bytes(&b), None);
         assert_eq!(key("teleop/x", "intent"), "teleop/x/teleop/v3/intent");
+        let t = GroundTruthMsg {
+            sequence: 9,
+            sub_task: -1,
+            ..Default::default()
+        };
+        assert_eq!(t.as_bytes().len(), 192);
+        assert_eq!(GroundTruthMsg::from_bytes(t.as_bytes()), Some(t));
+        assert_eq!(GroundTruthMsg::from_bytes(&b), None);
     }
 }

@@ -8,6 +8,7 @@
 //! | `<ns>/tool_pose` | `geometry_msgs/msg/PoseStamped` | state: tool point position m, orientation (the flange's) | [`BASE_FRAME`] |
 //! | `<ns>/joint_commands` | `sensor_msgs/msg/JointState` | command: velocities rad/s (positions, effort empty; all zero on a halt) | "" |
 //! | `<ns>/intent` | JSON ([`intent_json`]) | intent: the task states' names and probabilities | — |
+//! | `<ns>/truth` | JSON ([`truth_json`]) | truth (simulator only): sub-task index and name, phase, hand force N | base (forces) |
 //!
 //! Every header stamp is the plant's **simulated** time of the state (`sequence ·
 //! period`, s): identical on every host and in a replay, like ROS's `use_sim_time`; the
@@ -16,7 +17,7 @@
 
 use crate::cdr::CdrWriter;
 use shm_types::arm::JOINTS;
-use shm_types::messages::{CommandMsg, IntentMsg, PlantStateMsg};
+use shm_types::messages::{truth_phase, CommandMsg, GroundTruthMsg, IntentMsg, PlantStateMsg};
 
 /// The robot's base frame, the frame of the wrench and the tool pose.
 pub const BASE_FRAME: &str = "base";
@@ -104,12 +105,7 @@ pub fn joint_command<'a>(w: &'a mut CdrWriter, c: &CommandMsg) -> &'a [u8] {
 /// null before the first symbol. A non-finite number is written as null (JSON has none).
 pub fn intent_json(i: &IntentMsg, state_names: &[String]) -> String {
     let count = (i.state_count as usize).min(i.state_probs.len());
-    let name = |k: usize| {
-        state_names
-            .get(k)
-            .cloned()
-            .unwrap_or_else(|| format!("state_{k}"))
-    };
+    let name = |k: usize| state_name(state_names, k);
     let states: Vec<serde_json::Value> = (0..count)
         .map(|k| serde_json::json!({"name": name(k), "probability": i.state_probs[k]}))
         .collect();
@@ -129,16 +125,55 @@ pub fn intent_json(i: &IntentMsg, state_names: &[String]) -> String {
     .to_string()
 }
 
+/// The name of task state `k`: from the task description, `state_<k>` beyond its names.
+fn state_name(state_names: &[String], k: usize) -> String {
+    state_names
+        .get(k)
+        .cloned()
+        .unwrap_or_else(|| format!("state_{k}"))
+}
+
+/// The ground truth as one JSON object (UTF-8), the documented message of `<ns>/truth`:
+///
+/// ```json
+/// {"sequence": 1234, "time": 1.234, "sub_task": 1, "sub_task_name": "l2",
+///  "phase": "following", "following": true, "gesteme": 1,
+///  "hand_force": [0.4, -2.1, 0.0], "contacts": 0, "contact_force": [0.0, 0.0, 0.0],
+///  "clearance": 0.012}
+/// ```
+///
+/// `sequence` and `time` are those of the state it belongs to; `sub_task` is the index of
+/// the task state the operator performs (−1 for none) and `sub_task_name` its name from the
+/// task description (`state_names`; `state_<i>` beyond the names, null for none); `phase`
+/// is a word ([`truth_phase::name`]); `following` says whether the tick is one on which a
+/// recogniser is scored ([`GroundTruthMsg::is_following`]); `hand_force` and
+/// `contact_force` are N in the base frame, `clearance` m (null when the scene is empty:
+/// a non-finite number is written as null, as in the intent).
+pub fn truth_json(t: &GroundTruthMsg, state_names: &[String]) -> String {
+    let sub_task_name = usize::try_from(t.sub_task)
+        .ok()
+        .map(|k| state_name(state_names, k));
+    serde_json::json!({
+        "sequence": t.sequence,
+        "time": t.time,
+        "sub_task": t.sub_task,
+        "sub_task_name": sub_task_name,
+        "phase": truth_phase::name(t.phase),
+        "following": t.is_following(),
+        "gesteme": t.gesteme,
+        "hand_force": t.hand_force,
+        "contacts": t.contacts,
+        "contact_force": t.contact_force,
+        "clearance": t.clearance,
+    })
+    .to_string()
+}
+
 /// Whether `ns` maps to a valid ROS 2 topic namespace through the Zenoh–ROS 2 DDS bridge
-/// (`/` + the key): tokens of `A–Z a–z 0–9 _`, none starting with a digit, none empty.
-/// A run prefix like `demo-1234-5678` has `-`, which ROS 2 names forbid.
+/// (`/` + the key): the rule of [`teleop_cli::ros_namespace`], which `controller demo
+/// --zenoh-namespace` applies too.
 pub fn is_ros_namespace(ns: &str) -> bool {
-    !ns.is_empty()
-        && ns.split('/').all(|t| {
-            !t.is_empty()
-                && !t.starts_with(|c: char| c.is_ascii_digit())
-                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-        })
+    teleop_cli::ros_namespace("--namespace", ns).is_ok()
 }
 
 #[cfg(test)]
@@ -178,6 +213,43 @@ mod tests {
         assert_eq!(v["states"][1]["probability"], 0.75);
         assert_eq!(v["most_probable"], "state_1");
         assert!(v["confidence"].is_null());
+    }
+
+    #[test]
+    fn truth_json_names_the_sub_task_and_the_phase() {
+        let names = ["l1".to_string(), "l2".to_string()];
+        let mut t = GroundTruthMsg {
+            sequence: 5,
+            time: 0.005,
+            sub_task: 1,
+            phase: truth_phase::DEVIATING,
+            hand_force: [1.5, -2.0, 0.25],
+            clearance: f64::INFINITY,
+            ..Default::default()
+        };
+        let v: serde_json::Value = serde_json::from_str(&truth_json(&t, &names)).unwrap();
+        assert_eq!(v["sequence"], 5);
+        assert_eq!(v["sub_task"], 1);
+        assert_eq!(v["sub_task_name"], "l2");
+        assert_eq!(v["phase"], "deviating");
+        assert_eq!(v["following"], false);
+        assert_eq!(v["hand_force"], serde_json::json!([1.5, -2.0, 0.25]));
+        assert!(v["clearance"].is_null(), "an empty scene's +inf: {v}");
+        t.sub_task = -1;
+        t.phase = truth_phase::RETURNING;
+        let v: serde_json::Value = serde_json::from_str(&truth_json(&t, &names)).unwrap();
+        assert_eq!(
+            (v["sub_task"].as_i64(), v["sub_task_name"].is_null()),
+            (Some(-1), true)
+        );
+        assert_eq!(v["phase"], "returning");
+        t.sub_task = 4; // beyond the names: named by index, like the intent's states
+        t.phase = 99;
+        let v: serde_json::Value = serde_json::from_str(&truth_json(&t, &names)).unwrap();
+        assert_eq!(
+            (v["sub_task_name"].as_str(), v["phase"].as_str()),
+            (Some("state_4"), Some("unknown"))
+        );
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! every child, children always reaped ([`Proc`] kills and reaps on drop).
 
 use serde_json::Value;
-use shm_types::messages::PlantStateMsg;
+use shm_types::messages::{GroundTruthMsg, PlantStateMsg};
 use shm_types::services::{node, unique_run_prefix, Reader, ServiceNames};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -131,6 +131,45 @@ impl<'a> Cdr<'a> {
     }
 }
 
+/// The phase words of the contract (docs/DRIVER.md, `truth_phase`), written out here.
+const PHASES: [&str; 4] = ["following", "deviating", "returning", "done"];
+
+/// A native truth sample read by hand at the offsets docs/DRIVER.md's appendix pins (not
+/// with the bridge's `Native`): (sequence, session, time, hand force, sub-task, phase).
+fn native_truth(b: &[u8]) -> (u64, u64, f64, [f64; 3], i32, u32) {
+    assert_eq!(b.len(), 192, "a GroundTruthMsg has 192 bytes");
+    let u64_at = |o: usize| u64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+    let f64_at = |o: usize| f64::from_le_bytes(b[o..o + 8].try_into().unwrap());
+    let i32_at = |o: usize| i32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+    (
+        u64_at(0),
+        u64_at(8),
+        f64_at(16),
+        [f64_at(24), f64_at(32), f64_at(40)],
+        i32_at(168),
+        u32::from_le_bytes(b[180..184].try_into().unwrap()),
+    )
+}
+
+/// The truth's JSON against the truth the test read from iceoryx2 itself: the sub-task's
+/// index and its name in the planar task, the phase as a word, the hand force in N.
+fn check_truth_json(m: &Value, t: &GroundTruthMsg, names: &[String]) {
+    assert_eq!(m["time"].as_f64(), Some(t.time), "{m}");
+    assert_eq!(m["sub_task"].as_i64(), Some(i64::from(t.sub_task)), "{m}");
+    match usize::try_from(t.sub_task) {
+        Ok(k) => assert_eq!(m["sub_task_name"].as_str(), Some(names[k].as_str()), "{m}"),
+        Err(_) => assert!(m["sub_task_name"].is_null(), "{m}"),
+    }
+    assert_eq!(m["phase"].as_str(), Some(PHASES[t.phase as usize]), "{m}");
+    let force: Vec<f64> = m["hand_force"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(force, t.hand_force, "{m}");
+}
+
 /// `builtin_interfaces/Time` of a state's time, computed here from its definition.
 fn stamp_of(time: f64) -> (i32, u32) {
     let sec = time.floor();
@@ -179,6 +218,14 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
     let names = ServiceNames::new(&prefix).unwrap();
     let n = node(&format!("bridge-test-{}", std::process::id())).unwrap();
     let reader = Reader::<PlantStateMsg>::attach(&n, &names.state).unwrap();
+    // And its ground truth, by sequence (the plant opened the channel with the state's).
+    let truth_reader = Reader::<GroundTruthMsg>::attach(&n, &names.truth).unwrap();
+    let state_names: Vec<String> = shm_types::task::TaskDescription::builtin("planar")
+        .unwrap()
+        .states
+        .iter()
+        .map(|s| s.name.clone())
+        .collect();
 
     // The Python client and a Rust Zenoh subscriber, both decoding by hand.
     let mut py = std::process::Command::new("python3");
@@ -198,6 +245,19 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         .unwrap();
     use zenoh::Wait;
     let session = zenoh::open(config).wait().unwrap();
+    let truth_subs: Vec<_> = ["truth", "teleop/v3/truth"]
+        .iter()
+        .map(|t| {
+            (
+                *t,
+                session
+                    .declare_subscriber(format!("{ns}/{t}"))
+                    .with(zenoh::handlers::RingChannel::new(4096))
+                    .wait()
+                    .unwrap(),
+            )
+        })
+        .collect();
     let subs: Vec<_> = ["joint_states", "wrench", "tool_pose"]
         .iter()
         .map(|t| {
@@ -213,18 +273,24 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         .collect();
 
     let mut states: HashMap<(i32, u32), PlantStateMsg> = HashMap::new();
-    let until = Instant::now() + Duration::from_secs(3);
-    while Instant::now() < until {
+    let mut truths: HashMap<u64, GroundTruthMsg> = HashMap::new();
+    let mut read_loop = |states: &mut HashMap<_, _>, truths: &mut HashMap<_, _>| {
         while let Some(s) = reader.receive().unwrap() {
             states.insert(stamp_of(s.time), s);
         }
+        while let Some(t) = truth_reader.receive().unwrap() {
+            truths.insert(t.sequence, t);
+        }
+    };
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        read_loop(&mut states, &mut truths);
         std::thread::sleep(Duration::from_micros(200));
     }
     let py_out = py.wait_with_output().unwrap();
     // Keep reading states while the subscribers' buffers are checked.
-    while let Some(s) = reader.receive().unwrap() {
-        states.insert(stamp_of(s.time), s);
-    }
+    read_loop(&mut states, &mut truths);
+    let session_id = states.values().next().expect("states read").session;
 
     let mut checked = 0;
     let mut unmatched = 0;
@@ -271,6 +337,48 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         bridge.stderr()
     );
 
+    // The ground truth: JSON for tools, the native bytes for another bridge.
+    let (mut truth_checked, mut truth_unmatched, mut named) = ([0; 2], 0, 0u64);
+    for (i, (key, sub)) in truth_subs.iter().enumerate() {
+        while let Ok(Some(sample)) = sub.try_recv() {
+            let bytes = sample.payload().to_bytes();
+            if *key == "truth" {
+                assert_eq!(sample.encoding(), &zenoh::bytes::Encoding::APPLICATION_JSON);
+                let m: Value = serde_json::from_slice(&bytes).unwrap();
+                let Some(t) = m["sequence"].as_u64().and_then(|q| truths.get(&q)) else {
+                    truth_unmatched += 1;
+                    continue;
+                };
+                check_truth_json(&m, t, &state_names);
+                named += u64::from(m["sub_task_name"].is_string());
+            } else {
+                let (sequence, session_of, time, force, sub_task, phase) = native_truth(&bytes);
+                let Some(t) = truths.get(&sequence) else {
+                    truth_unmatched += 1;
+                    continue;
+                };
+                assert_eq!(
+                    session_of, session_id,
+                    "the truth carries its state's session"
+                );
+                assert_eq!((time, force), (t.time, t.hand_force));
+                assert_eq!((sub_task, phase), (t.sub_task, t.phase));
+            }
+            truth_checked[i] += 1;
+        }
+    }
+    assert!(
+        truth_checked.iter().all(|n| *n > 300)
+            && truth_unmatched * 10 < truth_checked[0] + truth_checked[1],
+        "truth: {truth_checked:?} checked (JSON, native), {truth_unmatched} without their \
+         truth read from iceoryx2; bridge: {}",
+        bridge.stderr()
+    );
+    assert!(
+        named > 0,
+        "some truth named its sub-task (the operator was on the task)"
+    );
+
     assert!(
         py_out.status.success(),
         "python client failed ({:?}); bridge: {}",
@@ -278,8 +386,29 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         bridge.stderr()
     );
     let (mut py_checked, mut py_unmatched) = (0, 0);
+    let mut py_truths = [0; 2];
     for line in String::from_utf8_lossy(&py_out.stdout).lines() {
         let m: Value = serde_json::from_str(line).unwrap();
+        let topic = m["topic"].as_str().unwrap();
+        if topic == "truth" || topic == "teleop/v3/truth" {
+            let Some(t) = m["sequence"].as_u64().and_then(|q| truths.get(&q)) else {
+                py_unmatched += 1;
+                continue;
+            };
+            if topic == "truth" {
+                check_truth_json(&m, t, &state_names);
+                py_truths[0] += 1;
+            } else {
+                assert_eq!(m["session"].as_u64(), Some(session_id), "{m}");
+                assert_eq!(m["time"].as_f64(), Some(t.time), "{m}");
+                assert_eq!(m["sub_task"].as_i64(), Some(i64::from(t.sub_task)), "{m}");
+                assert_eq!(m["phase"].as_u64(), Some(u64::from(t.phase)), "{m}");
+                assert_eq!(m["contacts"].as_u64(), Some(u64::from(t.contacts)), "{m}");
+                py_truths[1] += 1;
+            }
+            py_checked += 1;
+            continue;
+        }
         let stamp = (
             m["sec"].as_i64().unwrap() as i32,
             m["nanosec"].as_u64().unwrap() as u32,
@@ -319,6 +448,11 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
         py_checked >= 100 && py_unmatched * 10 < py_checked,
         "python: {py_checked} checked, {py_unmatched} without their state"
     );
+    assert!(
+        py_truths.iter().all(|n| *n >= 20),
+        "python: truths checked (JSON, native) {py_truths:?}"
+    );
+    drop(truth_subs);
     drop(subs);
     drop(session);
     drop(plant);
@@ -326,6 +460,7 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
     assert!(bridge.wait(Duration::from_secs(10)).is_some());
     let s = summary(&bridge);
     assert!(s["sent"]["state"].as_u64().unwrap() > 1000, "{s}");
+    assert!(s["sent"]["truth"].as_u64().unwrap() > 1000, "{s}");
     assert_eq!(s["received"]["intent"], 0, "nothing inbound: {s}");
 }
 
@@ -360,7 +495,8 @@ fn said_lost(p: &Proc, channel: &str, killed: Instant) -> (f64, f64) {
 
 /// The remote recogniser, its failures, and garbage from the network:
 /// loop L (plant, controller) ← bridge A (L, --inbound intent, listens) ⇄ loopback TCP ⇄
-/// bridge B (R, --inbound state, connects) → recogniser on R.
+/// bridge B (R, --inbound state --inbound truth, connects) → recogniser on R; R's truth
+/// channel carries L's truth (so the remote host can score its recogniser).
 #[test]
 fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     let bins = bins();
@@ -394,6 +530,8 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
         &ns,
         "--inbound",
         "state",
+        "--inbound",
+        "truth",
         "--connect",
         &endpoint,
     ];
@@ -406,7 +544,45 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     let t0 = Instant::now();
     let flowing = a.wait_line("attached to the loop", t0, Duration::from_secs(30));
     assert!(flowing.is_some(), "A: {}", a.stderr());
-    std::thread::sleep(Duration::from_secs(3));
+    // 0. For 3 s: the truth on R, published by B, is L's own, message for message (both
+    // read here from iceoryx2, paired by sequence).
+    let n = node(&format!("bridge-remote-test-{}", std::process::id())).unwrap();
+    let attach = |name: &str| {
+        let until = Instant::now() + Duration::from_secs(10);
+        loop {
+            match Reader::<GroundTruthMsg>::attach(&n, name) {
+                Ok(r) => return r,
+                Err(e) if Instant::now() > until => panic!("{name}: {e}"),
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    };
+    let (l_truth, r_truth) = (
+        attach(&ServiceNames::new(&local).unwrap().truth),
+        attach(&ServiceNames::new(&remote).unwrap().truth),
+    );
+    let (mut on_l, mut on_r) = (HashMap::new(), Vec::new());
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        while let Some(t) = l_truth.receive().unwrap() {
+            on_l.insert(t.sequence, t);
+        }
+        while let Some(t) = r_truth.receive().unwrap() {
+            on_r.push(t);
+        }
+        std::thread::sleep(Duration::from_micros(200));
+    }
+    let same = on_r
+        .iter()
+        .filter(|t| on_l.get(&t.sequence) == Some(t))
+        .count();
+    assert!(
+        same > 1000 && same * 10 > on_r.len() * 9,
+        "{same} of {} truths on R are L's ({} read on L)",
+        on_r.len(),
+        on_l.len()
+    );
+    drop((l_truth, r_truth));
 
     // 1. The remote side dies: A says so (B's token goes at once, the intents stop).
     let killed = Instant::now();
@@ -417,7 +593,7 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     );
     drop(b);
     std::thread::sleep(Duration::from_millis(700));
-    let b2 = Proc::spawn("bridge B again", bridge(&b_args)).unwrap();
+    let mut b2 = Proc::spawn("bridge B again", bridge(&b_args)).unwrap();
     let again = a.wait_line(
         "intent from the network again",
         killed,
@@ -475,6 +651,18 @@ fn a_remote_recogniser_drives_the_fixture_and_failures_are_said_and_healed() {
     assert_eq!(s["malformed"], 20, "{s}");
     assert!(s["received"]["intent"].as_u64().unwrap() > 1000, "{s}");
     assert!(s["round_trip"]["count"].as_u64().unwrap() > 1000, "{s}");
+    // A sends the truth out, B (restarted) took it in on R.
+    assert!(s["sent"]["truth"].as_u64().unwrap() > 1000, "{s}");
+    // B ends after the run's last state; if that one sample was lost on the way, it is
+    // told to (its summary comes either way).
+    if b2.wait(Duration::from_secs(10)).is_none() {
+        b2.signal(libc::SIGTERM);
+        assert!(b2.wait(Duration::from_secs(10)).is_some(), "B ends");
+    }
+    let sb = summary(&b2);
+    eprintln!("bridge B (restarted) summary: {sb}");
+    assert!(sb["received"]["truth"].as_u64().unwrap() > 1000, "{sb}");
+    assert_eq!(sb["sent"]["truth"], 0, "inbound, not out: {sb}");
 
     // The loop: every tick ran; its misses and latency, and how the fixture used the
     // remote intents (ticks.csv: command_intent_sequence is the intent the command used).
@@ -589,23 +777,27 @@ fn controller_demo_zenoh_refuses_a_bad_or_taken_endpoint_in_one_line_before_anyt
 }
 
 #[test]
-fn controller_demo_zenoh_puts_the_run_on_zenoh() {
+fn controller_demo_zenoh_puts_the_run_on_zenoh_under_its_namespace() {
     use zenoh::Wait;
     let bins = bins();
     let out = out_dir("demo");
     let model = train_planar_model(&bins, &out.join("model")).unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    // A ROS 2 name of this test's own (the demo's run prefix would have `-`).
+    let ns = format!("teleop/demo_ns_{}", std::process::id());
     let session = test_session(&endpoint);
-    let joints = session
-        .declare_subscriber("teleop/*/joint_states")
-        .with(zenoh::handlers::RingChannel::new(8192))
-        .wait()
-        .unwrap();
-    let intents = session
-        .declare_subscriber("teleop/*/intent")
-        .with(zenoh::handlers::RingChannel::new(8192))
-        .wait()
-        .unwrap();
+    let subscribe = |key: String| {
+        session
+            .declare_subscriber(key)
+            .with(zenoh::handlers::RingChannel::new(8192))
+            .wait()
+            .unwrap()
+    };
+    let joints = subscribe(format!("{ns}/joint_states"));
+    let intents = subscribe(format!("{ns}/intent"));
+    let truths = subscribe(format!("{ns}/truth"));
+    // Anything under teleop/ that is not under the namespace would be the default's.
+    let everything = subscribe("teleop/**".into());
     let o = Command::new(bins.join("controller"))
         .args([
             "demo",
@@ -616,7 +808,8 @@ fn controller_demo_zenoh_puts_the_run_on_zenoh() {
             "--no-rt",
             "--no-build",
         ])
-        .args(["--no-record", "--no-plots", "--zenoh", &endpoint, "--model"])
+        .args(["--no-record", "--no-plots", "--zenoh", &endpoint])
+        .args(["--zenoh-namespace", &ns, "--model"])
         .arg(&model)
         .arg("--out")
         .arg(&out)
@@ -625,7 +818,9 @@ fn controller_demo_zenoh_puts_the_run_on_zenoh() {
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{err}");
     assert!(
-        err.contains(&format!("the run's channels are on Zenoh at {endpoint}")),
+        err.contains(&format!(
+            "the run's channels are on Zenoh at {endpoint} (namespace {ns})"
+        )),
         "{err}"
     );
     let log = std::fs::read_to_string(out.join("bridge.log")).unwrap();
@@ -634,8 +829,13 @@ fn controller_demo_zenoh_puts_the_run_on_zenoh() {
         .find_map(|l| l.strip_prefix("teleop-bridge: summary "))
         .unwrap_or_else(|| panic!("no summary in bridge.log:\n{log}"));
     let s: Value = serde_json::from_str(line).unwrap();
-    // 3 s at 1 kHz: the bridge read (nearly) every state, command and intent.
-    for c in ["state", "command", "intent"] {
+    assert!(log.contains(&format!("namespace {ns};")), "{log}");
+    assert!(
+        !log.contains("not a valid ROS 2 namespace"),
+        "a ROS 2 name: no warning: {log}"
+    );
+    // 3 s at 1 kHz: the bridge read (nearly) every state, command, intent and truth.
+    for c in ["state", "command", "intent", "truth"] {
         assert!(s["sent"][c].as_u64().unwrap() > 2500, "{c}: {s}");
     }
     let (mut n_joints, mut n_intents) = (0, 0);
@@ -655,8 +855,26 @@ fn controller_demo_zenoh_puts_the_run_on_zenoh() {
         }
         n_intents += 1;
     }
+    let mut n_truths = 0;
+    while let Ok(Some(sample)) = truths.try_recv() {
+        let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        assert!(v["phase"].is_string() && v["sub_task"].is_i64(), "{v}");
+        n_truths += 1;
+    }
     assert!(
-        n_joints > 2000 && n_intents > 2000,
-        "received {n_joints} joint states, {n_intents} intents"
+        n_joints > 2000 && n_intents > 2000 && n_truths > 2000,
+        "received {n_joints} joint states, {n_intents} intents, {n_truths} truths"
+    );
+    let (mut all, mut outside) = (0, Vec::new());
+    while let Ok(Some(sample)) = everything.try_recv() {
+        all += 1;
+        let key = sample.key_expr().as_str();
+        if !key.starts_with(&format!("{ns}/")) && outside.len() < 5 {
+            outside.push(key.to_string());
+        }
+    }
+    assert!(
+        all > 0 && outside.is_empty(),
+        "{all} samples; outside {ns}: {outside:?}"
     );
 }

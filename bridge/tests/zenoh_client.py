@@ -1,11 +1,13 @@
 """The official Python Zenoh client against teleop-bridge: decodes the ROS 2 CDR messages
-with `struct` from the ROS 2 IDL layout (independently of the bridge's encoder), and
-publishes garbage on a native key.
+with `struct` from the ROS 2 IDL layout, the ground truth's JSON with `json` and its native
+bytes with `struct` from the layout docs/DRIVER.md pins (all independently of the bridge's
+encoders), and publishes garbage on a native key.
 
   python3 zenoh_client.py listen ENDPOINT NAMESPACE COUNT   -> one JSON line per message
   python3 zenoh_client.py garbage ENDPOINT KEY COUNT        -> publishes COUNT bad samples
 """
 import json
+import math
 import struct
 import sys
 import threading
@@ -78,6 +80,38 @@ def pose(r):
     return m
 
 
+# GroundTruthMsg (contract v3, 192 bytes, little endian), field by field as docs/DRIVER.md's
+# appendix lists it: sequence, session, time, hand_force[3], intent_point[3],
+# true_wrench[6], contact_force[3], clearance, contact_ticks, contact_events, sub_task,
+# gesteme, script_entry, phase, contacts, _pad[4].
+TRUTH = struct.Struct("<QQd3d3d6d3ddQQiiiII4x")
+assert TRUTH.size == 192
+
+
+def truth_native(data):
+    if len(data) != TRUTH.size:
+        raise ValueError(f"a truth has {TRUTH.size} bytes, got {len(data)}")
+    v = TRUTH.unpack(data)
+    return {
+        "sequence": v[0],
+        "session": v[1],
+        "time": v[2],
+        "hand_force": list(v[3:6]),
+        "clearance": v[18] if math.isfinite(v[18]) else None,  # +inf: an empty scene
+        "sub_task": v[21],
+        "phase": v[24],
+        "contacts": v[25],
+    }
+
+
+def truth_json(data):
+    m = json.loads(data)
+    for key in ("sequence", "time", "sub_task", "sub_task_name", "phase", "hand_force"):
+        if key not in m:
+            raise ValueError(f"truth JSON without {key}: {m}")
+    return m
+
+
 def session(endpoint):
     conf = zenoh.Config()
     conf.insert_json5("mode", '"peer"')
@@ -88,7 +122,9 @@ def session(endpoint):
 
 
 def listen(endpoint, ns, count):
-    decoders = {"joint_states": joint_state, "wrench": wrench, "tool_pose": pose}
+    cdr = {"joint_states": joint_state, "wrench": wrench, "tool_pose": pose}
+    raw = {"truth": truth_json, "teleop/v3/truth": truth_native}
+    decoders = {**cdr, **raw}
     seen = {k: 0 for k in decoders}
     lock = threading.Lock()
     done = threading.Event()
@@ -100,9 +136,12 @@ def listen(endpoint, ns, count):
             with lock:
                 if seen[topic] >= count:
                     return
-                r = Cdr(data)
-                m = decoders[topic](r)
-                r.done()
+                if topic in cdr:
+                    r = Cdr(data)
+                    m = cdr[topic](r)
+                    r.done()
+                else:
+                    m = raw[topic](data)
                 m["topic"] = topic
                 out.append(json.dumps(m))
                 seen[topic] += 1

@@ -228,6 +228,36 @@ pub fn in_file(option: &str, path: &Path) -> Result<(), OptionError> {
         .map_err(|e| OptionError::new(option, path.display(), format!("cannot read: {e}")))
 }
 
+/// A Zenoh key prefix that is also a ROS 2 namespace through the Zenoh–ROS 2 DDS bridge
+/// (whose topic is `/` + the key): `/`-separated names of `A–Z a–z 0–9 _`, none empty,
+/// none starting with a digit. A run prefix such as `demo-1234-5678` has `-`, which ROS 2
+/// names forbid.
+///
+/// ```
+/// use teleop_cli::ros_namespace;
+/// assert!(ros_namespace("--namespace", "teleop/cell_1").is_ok());
+/// let e = ros_namespace("--namespace", "teleop/demo-12").unwrap_err();
+/// assert!(e.to_string().starts_with("--namespace teleop/demo-12: not a ROS 2 namespace"));
+/// ```
+pub fn ros_namespace<'a>(option: &str, ns: &'a str) -> Result<&'a str, OptionError> {
+    let ok = !ns.is_empty()
+        && ns.split('/').all(|t| {
+            !t.is_empty()
+                && !t.starts_with(|c: char| c.is_ascii_digit())
+                && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        });
+    if ok {
+        Ok(ns)
+    } else {
+        Err(OptionError::new(
+            option,
+            ns,
+            "not a ROS 2 namespace: names of A-Z a-z 0-9 _ separated by single /, none \
+             starting with a digit, no leading or trailing / (e.g. teleop/cell1)",
+        ))
+    }
+}
+
 fn probe(dir: &Path) -> std::io::Result<()> {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
