@@ -89,6 +89,10 @@ const TABLE: &[Row] = &[
     row("controller", &["demo", "--no-build", "--out", "/proc/x/y"], 1, &["--out /proc/x/y: cannot write in /proc"]),
     row("controller", &["demo", "--no-build", "--record", "/proc/x/r.mcap"], 1, &["--record /proc/x/r.mcap: cannot write in /proc"]),
     row("controller", &["demo", "--no-build", "--assist", "sideways"], 1, &["--assist"]),
+    // --zenoh-namespace: a ROS 2 name (the demo's run prefix has `-`), and only with --zenoh.
+    row("controller", &["demo", "--no-build", "--zenoh", "tcp/127.0.0.1:7447", "--zenoh-namespace", "teleop/demo-1"], 1, &["--zenoh-namespace teleop/demo-1: not a ROS 2 namespace", "e.g. teleop/cell1"]),
+    row("controller", &["demo", "--no-build", "--zenoh", "tcp/127.0.0.1:7447", "--zenoh-namespace", "/teleop/cell1"], 1, &["--zenoh-namespace /teleop/cell1: not a ROS 2 namespace"]),
+    row("controller", &["demo", "--no-build", "--zenoh-namespace", "teleop/cell1"], 1, &["--zenoh-namespace teleop/cell1:", "give --zenoh ENDPOINT too"]),
     // The plant's own check (`plant-sim run --check`), before training: one line, not chained.
     row("controller", &["demo", "--no-build", "--deviation", "9:0.1:0.2:0,0,0"], 1, &["plant-sim run failed: --deviation", "entries"]),
     row("controller", &["demo", "--no-build", "--model", "not_a_model.json"], 1, &["recognizer run failed: --model"]),

@@ -128,7 +128,10 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
     assert_eq!(t.sequence, last.sequence);
     assert_eq!((t.sub_task, t.phase as u8), (last.sub_task, last.phase));
     assert_eq!(t.hand_force, last.hand_force);
-    assert!(phases_seen[0], "following seen on the truth channel: {phases_seen:?}");
+    assert!(
+        phases_seen[0],
+        "following seen on the truth channel: {phases_seen:?}"
+    );
     // The loop did something: the tool moved, the recogniser produced symbols.
     let first = records[0].tool;
     let last = records[records.len() - 1].tool;
@@ -188,7 +191,11 @@ fn the_three_loop_bodies_allocate_nothing_beyond_iceoryx2s_one_per_send() {
             *c += a;
         }
     }
-    assert_eq!(counted, [2 * 1999, 1999, 1999, 0], "after the session change");
+    assert_eq!(
+        counted,
+        [2 * 1999, 1999, 1999, 0],
+        "after the session change"
+    );
     assert_eq!(ctl.counters().sessions, 2);
     assert_eq!(rec.counters().sessions, 2);
     assert_eq!(ctl.counters().out_of_order + ctl.counters().duplicates, 0);

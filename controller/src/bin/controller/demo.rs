@@ -104,6 +104,10 @@ pub struct DemoArgs {
     /// tcp/127.0.0.1:7447; docs/DISTRIBUTED.md).
     #[arg(long, value_name = "ENDPOINT")]
     zenoh: Option<String>,
+    /// The Zenoh key prefix of --zenoh's bridge (its --namespace), a ROS 2 namespace such
+    /// as teleop/cell1 [default: teleop/<run prefix>, which has `-` and is no ROS 2 name].
+    #[arg(long, value_name = "NS")]
+    zenoh_namespace: Option<String>,
 }
 
 /// `controller demo --cpus`.
@@ -272,6 +276,16 @@ fn check_options(a: &DemoArgs) -> Result<Plan, String> {
         // now, before anything is trained or started.
         std::net::TcpListener::bind(addr.as_str())
             .map_err(|err| format!("--view {addr}: cannot serve the live view there: {err}"))?;
+    }
+    if let Some(ns) = &a.zenoh_namespace {
+        // For a ROS 2 cell (the reason to name it): a ROS 2 name, checked before anything
+        // is trained; the bridge itself would take any Zenoh key and only warn.
+        teleop_cli::ros_namespace("--zenoh-namespace", ns).map_err(e)?;
+        if a.zenoh.is_none() {
+            return Err(format!(
+                "--zenoh-namespace {ns}: names the namespace of --zenoh's bridge; give --zenoh ENDPOINT too"
+            ));
+        }
     }
     if let Some(m) = &a.model {
         teleop_cli::in_file("--model", m).map_err(e)?;
@@ -662,6 +676,7 @@ pub fn demo(a: &DemoArgs, level: Level) -> Result<(), String> {
     let bin_dir = bins.plant.parent().unwrap_or(Path::new("."));
     let _bridge = crate::zenoh::start(
         a.zenoh.as_deref(),
+        a.zenoh_namespace.as_deref(),
         bin_dir,
         &lp.prefix,
         &plan.task_arg,

@@ -1,5 +1,6 @@
-//! `controller demo --zenoh ENDPOINT`: the run's channels on Zenoh, through a
-//! `teleop-bridge` process of its own listening on ENDPOINT (docs/DISTRIBUTED.md). Started
+//! `controller demo --zenoh ENDPOINT [--zenoh-namespace NS]`: the run's channels on Zenoh,
+//! through a `teleop-bridge` process of its own listening on ENDPOINT under the key prefix
+//! NS (its `--namespace`; default `teleop/<run prefix>`) (docs/DISTRIBUTED.md). Started
 //! before the loop, so that an endpoint that does not parse or cannot be bound is one line
 //! and a failed demo before any loop process runs; stopped (killed and reaped) with the demo.
 
@@ -26,11 +27,12 @@ impl Drop for Bridge {
     }
 }
 
-/// Starts `teleop-bridge --prefix PREFIX --listen ENDPOINT` (from `dir`, built first when
-/// run under cargo), its stderr in `out/bridge.log`, and waits until its Zenoh session is
-/// open. None without `--zenoh`.
+/// Starts `teleop-bridge --prefix PREFIX --listen ENDPOINT [--namespace NS]` (from `dir`,
+/// built first when run under cargo), its stderr in `out/bridge.log`, and waits until its
+/// Zenoh session is open. None without `--zenoh`.
 pub fn start(
     endpoint: Option<&str>,
+    namespace: Option<&str>,
     dir: &Path,
     prefix: &str,
     task: &str,
@@ -63,8 +65,10 @@ pub fn start(
     let log_path = out.join("bridge.log");
     let log = std::fs::File::create(&log_path)
         .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
+    let namespace = namespace.map_or_else(|| format!("teleop/{prefix}"), str::to_string);
     let mut child = Command::new(&exe)
         .args(["--prefix", prefix, "--listen", endpoint, "--task", task])
+        .args(["--namespace", &namespace])
         // The demo trains its model after the bridge has started: the loop's channels may
         // take a while to appear. The bridge ends with the run, or is killed with the demo.
         .args(["--wait", "3600"])
@@ -90,7 +94,7 @@ pub fn start(
             ));
         }
         if text.contains("teleop-bridge: zenoh ") {
-            eprintln!("controller demo: the run's channels are on Zenoh at {endpoint} (namespace teleop/{prefix})");
+            eprintln!("controller demo: the run's channels are on Zenoh at {endpoint} (namespace {namespace})");
             return Ok(Some(Bridge(child)));
         }
         if Instant::now() > until {
