@@ -1,8 +1,9 @@
 //! The plant process of the closed loop (`plant-sim run`): the clock of the loop.
 //!
-//! Every tick the plant publishes its state on `state`, collects the controller's command
-//! answering it (and the recogniser's intent, which it records), then steps the simulation
-//! with the newest command:
+//! Every tick the plant publishes its state on `state` (and right after it the state's
+//! ground truth on the optional `truth` channel, for tools: nothing in the loop reads it),
+//! collects the controller's command answering it (and the recogniser's intent, which it
+//! records), then steps the simulation with the newest command:
 //!
 //! - **`lockstep`**: the plant steps only when the tick's command *and* intent have arrived
 //!   (deterministic: the same seed gives the same numbers; as fast as the three can go);
