@@ -81,6 +81,15 @@ fn a_bad_or_taken_endpoint_is_one_line_and_a_failed_exit() {
     let (status, err) = run(&["--prefix", "x", "--inbound", "command"]);
     assert_eq!(status.code(), Some(2), "{err}");
     assert!(err.contains("--allow-commands"), "{err}");
+
+    // The truth comes in only where the state does (no plant of its own there).
+    let (status, err) = run(&["--prefix", "x", "--inbound", "truth"]);
+    assert_eq!(status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--inbound truth: only beside --inbound state"),
+        "{err}"
+    );
 }
 
 /// A hand-written CDR reader from the ROS 2 IDL layout (not the bridge's encoder).
