@@ -227,8 +227,9 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
     let names = ServiceNames::new(&prefix).unwrap();
     let n = node(&format!("bridge-test-{}", std::process::id())).unwrap();
     let reader = Reader::<PlantStateMsg>::attach(&n, &names.state).unwrap();
-    // And its ground truth, by sequence (the plant opened the channel with the state's).
-    let truth_reader = Reader::<GroundTruthMsg>::attach(&n, &names.truth).unwrap();
+    // And its ground truth, by sequence (the plant opens that channel before the state's).
+    let truth_reader = Reader::<GroundTruthMsg>::attach(&n, &names.truth)
+        .expect("the truth channel exists once the state's does");
     let state_names: Vec<String> = shm_types::task::TaskDescription::builtin("planar")
         .unwrap()
         .states

@@ -85,8 +85,9 @@ impl PlantLoop {
         let arm_id = config.arm.identity();
         let state_count = config.task.states.len();
         let plant = Plant::new(config)?;
-        let ports = PlantPorts::open(node, names)?;
+        // The truth first: a tool that finds the state channel finds the truth too.
         let truth = Outbox::open(node, &names.truth)?;
+        let ports = PlantPorts::open(node, names)?;
         Ok(PlantLoop {
             plant,
             ports,
