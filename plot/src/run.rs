@@ -77,15 +77,27 @@ pub fn plot_run_layouts(
     };
     let probabilities = {
         let file = dir.join("state_probabilities.png");
-        let n = task.states.len().max(1);
+        let states = task.states.len().max(1);
+        // A recogniser with a free-motion state ("none of the sub-tasks") leaves part of
+        // the probability off the task states: it gets a band of its own, on top.
+        let free_motion = |t: &RunTick| {
+            let sum: f64 = t.probs[..states.min(MAX_TASK_STATES)].iter().sum();
+            if sum > 0.0 {
+                (1.0 - sum).clamp(0.0, 1.0)
+            } else {
+                0.0
+            }
+        };
+        let has_free_motion = ticks.iter().any(|t| free_motion(t) > 0.01);
+        let n = states + has_free_motion as usize;
         let root = BitMapBackend::new(&file, (1300, 200 + 90 * n as u32)).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(
-            "task-state probabilities (each state's band: 0…1) and the true sub-task (black)",
+            "task-state probabilities (each state's band: 0…1; none: free motion, no sub-task) and the true sub-task (black)",
             ("sans-serif", 20),
         )?;
         let t_end = ticks.last().map_or(1.0, |t| t.time).max(1e-3);
-        let mut entries: Vec<Entry> = (0..n)
+        let mut entries: Vec<Entry> = (0..states)
             .map(|k| {
                 Entry::new(
                     task.states
@@ -95,6 +107,9 @@ pub fn plot_run_layouts(
                 )
             })
             .collect();
+        if has_free_motion {
+            entries.push(Entry::new("none", Swatch::Line(RGBColor(127, 127, 127), 2)));
+        }
         entries.push(Entry::new("true sub-task", Swatch::Line(BLACK, 2)));
         let (chart_area, legend_area) = split_for_legend(&root, entries.len());
         // Band k is centred on y = k; a probability p is drawn at k − 0.45 + 0.9 p, so the
@@ -123,7 +138,7 @@ pub fn plot_run_layouts(
         // Thin the series to ≤ 4000 points per line.
         let stride = (ticks.len() / 4000).max(1);
         let band = |k: usize, p: f64| k as f64 - 0.45 + 0.9 * p;
-        for k in 0..n {
+        for k in 0..states {
             chart.draw_series(LineSeries::new(
                 ticks
                     .iter()
@@ -132,11 +147,28 @@ pub fn plot_run_layouts(
                 colour(k).stroke_width(2),
             ))?;
         }
-        // The true sub-task: a black mark at the top of its band, broken during transit.
+        if has_free_motion {
+            chart.draw_series(LineSeries::new(
+                ticks
+                    .iter()
+                    .step_by(stride)
+                    .map(|t| (t.time, band(states, free_motion(t)))),
+                RGBColor(127, 127, 127).stroke_width(2),
+            ))?;
+        }
+        // The true sub-task: a black mark at the top of its band; during transit at the top
+        // of the free-motion band, or broken without one.
+        let truth_band = |t: &RunTick| {
+            if t.sub_task >= 0 {
+                t.sub_task as usize
+            } else {
+                states
+            }
+        };
         for run in runs_where(
             ticks.iter().step_by(stride),
-            |t| (t.time, band(t.sub_task.max(0) as usize, 1.0) + 0.03),
-            |t| t.sub_task >= 0,
+            |t| (t.time, band(truth_band(t), 1.0) + 0.03),
+            |t| t.sub_task >= 0 || has_free_motion,
         ) {
             chart.draw_series(std::iter::once(PathElement::new(
                 run,

@@ -24,6 +24,19 @@
 //!
 //! Which gesteme a task state performs is the most frequent winner of its counted B row.
 //!
+//! **Free motion** (optional, [`crate::task::FreeMotion`]): per task state `s` one more
+//! flat state, "none of the sub-tasks, having left `s`", whose emission is uniform over the
+//! symbols (1/M per channel: it explains every direction equally badly). From every pair
+//! (s, j) the filter moves into free motion with probability `enter` per symbol; it stays
+//! with 1 − `leave` and, leaving, resumes the task: half by the task HMM's row of `s` (a
+//! wander in the middle of a sub-task carries on where it left it), half by π (the task
+//! starts over after the transit from its end back to its start), each task state
+//! entered at its gesteme's π. While the operator follows a sub-task its gesteme explains
+//! the symbols far better than uniform and free motion stays near zero; when no
+//! sub-task's gesteme explains them (a transit, a motion off every path) its probability
+//! rises and every task state's falls. [`ComposedFilter::probabilities`] then sums to
+//! 1 − [`ComposedFilter::free_motion`].
+
 //! Per symbol the cost is O(Σ_s N_g² + S²) and nothing is allocated.
 //!
 //! [`FixedLag`] runs the same filter and answers, at each symbol k, P(task state at k − L |
@@ -35,7 +48,7 @@
 
 use crate::bank::argmax;
 use crate::hmm::Hmm;
-use crate::task::{TaskHmm, TaskStep};
+use crate::task::{FreeMotion, TaskHmm, TaskStep};
 
 /// The flattened filter over (task state, gesteme state) pairs.
 #[derive(Debug, Clone)]
@@ -55,7 +68,20 @@ pub struct ComposedFilter {
     probs: Vec<f64>,
     first: bool,
     log_likelihood: f64,
+    /// The free-motion states (one per task state, the flat states from `free_index`).
+    free: Option<FreeMotion>,
+    free_index: usize,
+    /// Their emission probability, Π 1/M over the channels.
+    free_emission: f64,
+    /// Where free motion resumes the task, per state left: row-major S × S.
+    resume: Vec<f64>,
+    /// P(free motion, having left task state s | o_1…o_t).
+    free_probs: Vec<f64>,
 }
+
+/// The share of leaving free motion that starts the task over by π (the rest carries on
+/// by the task HMM's row of the state that was left).
+const RESUME_AT_START: f64 = 0.5;
 
 impl ComposedFilter {
     /// Reads every cache line of what a symbol step reads (the models, the task
@@ -108,6 +134,15 @@ impl ComposedFilter {
             };
         }
         let stride = models.iter().map(Hmm::n_states).max().unwrap_or(1);
+        let free = task.free_motion;
+        let free_emission = models.first().map_or(1.0, |m| {
+            m.symbols().iter().map(|&m| 1.0 / m as f64).product()
+        });
+        let flat = total + if free.is_some() { s } else { 0 };
+        let pi = task.hmm.start();
+        let resume = (0..s * s)
+            .map(|x| (1.0 - RESUME_AT_START) * a[x] + RESUME_AT_START * pi[x % s])
+            .collect();
         ComposedFilter {
             models: models.to_vec(),
             stride,
@@ -117,12 +152,17 @@ impl ComposedFilter {
             switch,
             exit,
             emission: vec![0.0; k * stride],
-            alpha: vec![0.0; total],
-            next: vec![0.0; total],
+            alpha: vec![0.0; flat],
+            next: vec![0.0; flat],
             outflow: vec![0.0; s],
             probs: task.hmm.start().to_vec(),
             first: true,
             log_likelihood: 0.0,
+            free,
+            free_index: total,
+            free_emission,
+            resume,
+            free_probs: vec![0.0; s],
         }
     }
 
@@ -131,11 +171,17 @@ impl ComposedFilter {
         self.first = true;
         self.log_likelihood = 0.0;
         self.probs.copy_from_slice(&self.task_start);
+        self.free_probs.iter_mut().for_each(|p| *p = 0.0);
     }
 
-    /// P(task state | o_1…o_t).
+    /// P(task state | o_1…o_t); with a free-motion state they sum to 1 − P(free motion).
     pub fn probabilities(&self) -> &[f64] {
         &self.probs
+    }
+
+    /// P(free motion | o_1…o_t): none of the sub-tasks (0 without a free-motion state).
+    pub fn free_motion(&self) -> f64 {
+        self.free_probs.iter().sum()
     }
 
     /// log P(o_1…o_t) under the flattened model.
@@ -166,6 +212,9 @@ impl ComposedFilter {
             for j in 0..self.models[g].n_states() {
                 out[self.offset[q] + j] = self.emission[g * st + j];
             }
+        }
+        if self.free.is_some() {
+            out[self.free_index..].fill(self.free_emission);
         }
     }
 
@@ -199,12 +248,56 @@ impl ComposedFilter {
                 };
             }
         }
+        if let Some(f) = self.free {
+            let base = self.free_index;
+            // v at a task state's entry (its gesteme's π).
+            let entry = |to: usize| -> f64 {
+                let m = &self.models[self.gesteme_of[to]];
+                let o = self.offset[to];
+                m.start().iter().zip(&v[o..]).map(|(a, b)| a * b).sum()
+            };
+            for q in 0..s {
+                for x in &mut out[self.offset[q]..self.offset[q + 1]] {
+                    *x = (1.0 - f.enter) * *x + f.enter * v[base + q];
+                }
+                let resume: f64 = (0..s).map(|to| self.resume[q * s + to] * entry(to)).sum();
+                out[base + q] = (1.0 - f.leave) * v[base + q] + f.leave * resume;
+            }
+        }
     }
 
     /// Sums a distribution over the pairs into one over the task states.
     pub fn task_marginal(&self, flat: &[f64], out: &mut [f64]) {
         for (q, o) in out.iter_mut().enumerate() {
             *o = flat[self.offset[q]..self.offset[q + 1]].iter().sum();
+        }
+    }
+
+    /// The free-motion transitions on top of the pairs' own (`next` holds the pairs'
+    /// predicted mass, `probs` and `free_probs` the last filtered distribution): every
+    /// pair moves into its task state's free motion with `enter`; free motion stays with
+    /// 1 − `leave`, else resumes the task by `resume`.
+    fn free_motion_step(&mut self, f: FreeMotion) {
+        let s = self.task_start.len();
+        let base = self.free_index;
+        self.next[..base]
+            .iter_mut()
+            .for_each(|x| *x *= 1.0 - f.enter);
+        for q in 0..s {
+            let stay = self.free_probs[q];
+            self.next[base + q] = f.enter * self.probs[q] + (1.0 - f.leave) * stay;
+            let out = f.leave * stay;
+            if out > 0.0 {
+                for to in 0..s {
+                    let w = out * self.resume[q * s + to];
+                    if w > 0.0 {
+                        let m = &self.models[self.gesteme_of[to]];
+                        for (j, p) in m.start().iter().enumerate() {
+                            self.next[self.offset[to] + j] += w * p;
+                        }
+                    }
+                }
+            }
         }
     }
 
@@ -254,6 +347,9 @@ impl ComposedFilter {
                     }
                 }
             }
+            if let Some(f) = self.free {
+                self.free_motion_step(f);
+            }
         }
         let mut c = 0.0;
         for q in 0..s {
@@ -261,6 +357,12 @@ impl ComposedFilter {
             for j in 0..self.models[g].n_states() {
                 let x = self.offset[q] + j;
                 self.alpha[x] = self.next[x] * self.emission[g * st + j];
+                c += self.alpha[x];
+            }
+        }
+        if self.free.is_some() {
+            for x in self.free_index..self.alpha.len() {
+                self.alpha[x] = self.next[x] * self.free_emission;
                 c += self.alpha[x];
             }
         }
@@ -277,12 +379,19 @@ impl ComposedFilter {
                     self.alpha[self.offset[q] + j] = self.probs[q] * p;
                 }
             }
+            if self.free.is_some() {
+                self.alpha[self.free_index..].copy_from_slice(&self.free_probs);
+            }
             log_c = crate::hmm::IMPOSSIBLE_STEP_LOG_LIKELIHOOD;
         }
         self.first = false;
         self.log_likelihood += log_c;
         for q in 0..s {
             self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
+        }
+        if self.free.is_some() {
+            self.free_probs
+                .copy_from_slice(&self.alpha[self.free_index..]);
         }
         let state = argmax(&self.probs);
         TaskStep {
@@ -385,7 +494,13 @@ impl FixedLag {
             *s = a * b;
         }
         self.filter.task_marginal(&self.scratch, &mut self.smoothed);
-        let total: f64 = self.smoothed.iter().sum();
+        // With free motion the task states' share is normalised against every flat
+        // state (free motion included), as the filter's probabilities are.
+        let total: f64 = if self.filter.free.is_some() {
+            self.scratch.iter().sum()
+        } else {
+            self.smoothed.iter().sum()
+        };
         if total > 1e-300 && total.is_finite() {
             self.smoothed.iter_mut().for_each(|p| *p /= total);
         } else {
@@ -485,7 +600,21 @@ mod tests {
     #[test]
     fn fixed_lag_matches_dense_forward_backward() {
         let (models, task, obs) = two_state_task();
-        let filter = ComposedFilter::new(&models, &task);
+        fixed_lag_against_dense(&models, &task, &obs);
+    }
+
+    #[test]
+    fn fixed_lag_matches_dense_forward_backward_with_free_motion() {
+        let (models, mut task, obs) = two_state_task();
+        task.free_motion = Some(FreeMotion {
+            enter: 0.05,
+            leave: 0.2,
+        });
+        fixed_lag_against_dense(&models, &task, &obs);
+    }
+
+    fn fixed_lag_against_dense(models: &[Hmm], task: &TaskHmm, obs: &[usize]) {
+        let filter = ComposedFilter::new(models, task);
         let n = filter.flat_len();
         let mut t = vec![vec![0.0; n]; n];
         let mut unit = vec![0.0; n];
@@ -541,7 +670,7 @@ mod tests {
             let g: Vec<f64> = (0..n).map(|x| alphas[k - d][x] * beta[x]).collect();
             let mut p = vec![0.0; 3];
             filter.task_marginal(&g, &mut p);
-            let z: f64 = p.iter().sum();
+            let z: f64 = g.iter().sum();
             p.iter().map(|v| v / z).collect()
         };
         for lag in [0, 1, 3] {
@@ -570,6 +699,67 @@ mod tests {
             sm.reset();
             assert!(sm.lagged(0).is_none());
         }
+    }
+
+    /// A task A → B over one-state gestemes of four symbols (A emits 0, B emits 1; 2 and 3
+    /// belong to neither), run A, B, then a "transit" of 2s and 3s, then A again.
+    fn transit_run(free_motion: Option<FreeMotion>) -> (Vec<usize>, Vec<f64>) {
+        let g = |k: usize| {
+            let mut e = vec![0.03; 4];
+            e[k] = 0.91;
+            Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![e]]).unwrap()
+        };
+        let models = vec![g(0), g(1)];
+        let labelled = LabelledRun {
+            winners: [vec![0; 10], vec![1; 10]].concat(),
+            states: [vec![0; 10], vec![1; 10]].concat(),
+        };
+        let task = TaskHmm::train(
+            vec!["A".into(), "B".into()],
+            2,
+            &[labelled.clone(), labelled],
+            TaskInput::Composed,
+            &TaskConfig {
+                transition_floor: 1e-7,
+                free_motion,
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
+        let mut f = ComposedFilter::new(&models, &task);
+        let stream = [vec![0; 10], vec![1; 10], [2, 3].repeat(6), vec![0; 10]].concat();
+        let (mut states, mut free) = (Vec::new(), Vec::new());
+        for o in stream {
+            states.push(f.push(&[o]).state);
+            free.push(f.free_motion());
+            let sum: f64 = f.probabilities().iter().sum::<f64>() + f.free_motion();
+            assert!((sum - 1.0).abs() < 1e-9, "{sum}");
+        }
+        (states, free)
+    }
+
+    #[test]
+    fn free_motion_takes_a_transit_and_the_task_starts_over_after_it() {
+        let fm = FreeMotion {
+            enter: 0.002,
+            leave: 0.1,
+        };
+        let (states, free) = transit_run(Some(fm));
+        // While a sub-task is followed, free motion stays negligible…
+        assert!(free[..20].iter().all(|&p| p < 0.01), "{:?}", &free[..20]);
+        assert_eq!(&states[..20], [vec![0; 10], vec![1; 10]].concat());
+        // …the transit's symbols, which neither gesteme explains, are free motion…
+        assert!(free[24..32].iter().all(|&p| p > 0.9), "{:?}", &free[20..32]);
+        // …and afterwards the task starts over at A within three symbols, although B → A
+        // was never trained.
+        assert!(states[35..].iter().all(|&s| s == 0), "{:?}", &states[32..]);
+        // (Free motion lets go within a few symbols of A: each makes it 1/0.3 times less
+        // likely than A.)
+        assert!(free[36..].iter().all(|&p| p < 0.02), "{:?}", &free[32..]);
+        // Without the state the transit is forced onto a sub-task (its probabilities sum
+        // to 1, checked in `transit_run`): the fixture would pull.
+        let (_, free) = transit_run(None);
+        assert!(free.iter().all(|&p| p == 0.0));
     }
 
     #[test]

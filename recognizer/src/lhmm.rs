@@ -32,8 +32,12 @@ pub struct Estimate {
     pub gesteme_probs: Vec<f64>,
     /// The most probable task state, with a task layer and after the first symbol.
     pub state: Option<usize>,
-    /// Per-state probabilities, S entries (empty without a task layer).
+    /// Per-state probabilities, S entries (empty without a task layer); with composed
+    /// inference's free-motion state they sum to 1 − `free_motion`.
     pub state_probs: Vec<f64>,
+    /// P(free motion): none of the sub-tasks explains the motion (0 without that state;
+    /// see [`crate::composed`]).
+    pub free_motion: f64,
     /// The task layer's c_t (the unnormalised likelihood of the newest symbol); 1 without
     /// a task layer.
     pub confidence: f64,
@@ -87,6 +91,7 @@ impl OnlineLhmm {
                     .task
                     .as_ref()
                     .map_or(Vec::new(), |t| t.hmm.start().to_vec()),
+                free_motion: 0.0,
                 confidence: 1.0,
                 task_log_likelihood: 0.0,
                 alarm: false,
@@ -219,6 +224,7 @@ impl OnlineLhmm {
                 let ts = c.push(obs);
                 est.state = Some(ts.state);
                 est.state_probs.copy_from_slice(c.probabilities());
+                est.free_motion = c.free_motion();
                 est.confidence = ts.confidence;
                 est.task_log_likelihood = c.log_likelihood();
             }

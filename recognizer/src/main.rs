@@ -10,7 +10,7 @@ use recognizer::hmm::{FitOptions, Hmm, ParamMask, Topology};
 use recognizer::model::{self, HmmJson};
 use recognizer::pipeline::{self, EvalReport, TrainConfig};
 use recognizer::select::{self, Grid, Preset};
-use recognizer::task::{TaskConfig, TaskInput};
+use recognizer::task::{FreeMotion, TaskConfig, TaskInput};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -348,6 +348,12 @@ struct ModelOptions {
     /// Baum-Welch iterations for the task HMM's π and A with B held (0 = counted only).
     #[arg(long, default_value_t = TaskConfig::default().iterations)]
     task_iterations: usize,
+    /// Composed inference's free-motion state, ENTER:LEAVE (per-symbol probabilities of
+    /// leaving every sub-task for "none of them" and of coming back, each in (0, 1)), or
+    /// `off`: motion no sub-task explains (a transit, a wander) lowers every sub-task's
+    /// probability instead of being forced onto one.
+    #[arg(long, value_name = "ENTER:LEAVE|off", default_value = "off")]
+    free_motion: String,
     /// OD direction features: spread each gesteme state's emissions over neighbouring
     /// directions with a von Mises kernel of this angular width, radians, or `off`
     /// (preset: task 0.2, others off). Helps when a few training runs left directions
@@ -451,6 +457,7 @@ impl ModelOptions {
             emission_floor: self.task_emission_floor,
             transition_floor: self.task_transition_floor,
             iterations: self.task_iterations,
+            free_motion: parse_free_motion(&self.free_motion)?,
         };
         if let Some(input) = self.task_input {
             c.task_input = input.into();
@@ -486,6 +493,22 @@ impl ModelOptions {
             grid,
         })
     }
+}
+
+/// `--free-motion`: `off` or ENTER:LEAVE, both in (0, 1).
+fn parse_free_motion(text: &str) -> Result<Option<FreeMotion>, String> {
+    if text == "off" {
+        return Ok(None);
+    }
+    let bad =
+        || format!("--free-motion must be ENTER:LEAVE (each in (0, 1)) or `off`, not {text:?}");
+    let (enter, leave) = text.split_once(':').ok_or_else(bad)?;
+    let f = FreeMotion {
+        enter: enter.trim().parse().map_err(|_| bad())?,
+        leave: leave.trim().parse().map_err(|_| bad())?,
+    };
+    f.check().map_err(|e| format!("--free-motion: {e}"))?;
+    Ok(Some(f))
 }
 
 /// One line describing a configuration's searched settings.

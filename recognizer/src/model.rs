@@ -20,9 +20,10 @@
 //!  "gestemes": [{"label": "g00", "hmm": {HMM}}, …],
 //!  "restart": {"mode": "cusum", "drift": 0.5, "threshold": 6.0, "lowpass": 0.3,
 //!              "min_segment": 4, "buffer": 32},
-//!  "task": {"states": ["S1", …], "input": "composed", "hmm": {HMM}}}   (lhmm only;
+//!  "task": {"states": ["S1", …], "input": "composed", "hmm": {HMM},
+//!           "free_motion": {"enter": 0.002, "leave": 0.1}}}   (lhmm only;
 //!  input "winner" | "soft" | "composed", files from before composed inference load as
-//!  they were)
+//!  they were; `free_motion` optional, absent = no free-motion state)
 //! ```
 //!
 //! Loading checks everything a run relies on — rows stochastic within 1e−6, no negative
@@ -33,7 +34,7 @@ use crate::bank::{GestemeBank, RestartMode};
 use crate::features::FrontEnd;
 use crate::hmm::{Hmm, HmmError};
 use crate::lhmm::Lhmm;
-use crate::task::{TaskHmm, TaskInput};
+use crate::task::{FreeMotion, TaskHmm, TaskInput};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -190,6 +191,9 @@ struct TaskJson {
     states: Vec<String>,
     input: TaskInput,
     hmm: HmmJson,
+    /// Composed inference's free-motion state (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    free_motion: Option<FreeMotion>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -241,6 +245,7 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
             states: t.states.clone(),
             input: t.input,
             hmm: HmmJson::from_hmm(&t.hmm),
+            free_motion: t.free_motion,
         }),
         provenance,
     };
@@ -320,10 +325,14 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
                     hmm.n_states()
                 )));
             }
+            if let Some(f) = &t.free_motion {
+                f.check().map_err(|e| fail(format!("task: {e}")))?;
+            }
             Some(TaskHmm {
                 states: t.states.clone(),
                 hmm,
                 input: t.input,
+                free_motion: t.free_motion,
             })
         }
     };

@@ -32,6 +32,36 @@ pub enum TaskInput {
     Composed,
 }
 
+/// Free motion: the composed filter's "none of the sub-tasks" state (see
+/// [`crate::composed`], "Free motion").
+///
+/// Online, the operator sometimes moves in a way no sub-task explains: the transit from the
+/// task's end back to its start when the script repeats, a wander. Without this state the
+/// filter must still put all its probability on some sub-task, and the fixture pulls the
+/// tool toward that wrong path. With it, such motion moves the probability to free motion:
+/// every sub-task's probability falls, and with it the adaptive fixture's stiffness.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FreeMotion {
+    /// Per symbol, the probability of leaving any sub-task for free motion, in (0, 1).
+    pub enter: f64,
+    /// Per symbol, the probability of free motion ending, in (0, 1); the task then
+    /// resumes by its start distribution π (the task starts over after a transit).
+    pub leave: f64,
+}
+
+impl FreeMotion {
+    /// Why the pair is no free-motion setting, if it is not one.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in [("enter", self.enter), ("leave", self.leave)] {
+            if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                return Err(format!("free motion {name} must be in (0, 1), not {v}"));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Settings for training the task HMM.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskConfig {
@@ -41,6 +71,8 @@ pub struct TaskConfig {
     pub transition_floor: f64,
     /// Baum-Welch iterations for π and A with B held (0 = counted π and A only).
     pub iterations: usize,
+    /// The free-motion state of composed inference (None: every symbol is some sub-task's).
+    pub free_motion: Option<FreeMotion>,
 }
 
 impl Default for TaskConfig {
@@ -49,6 +81,7 @@ impl Default for TaskConfig {
             emission_floor: 1e-3,
             transition_floor: 1e-5,
             iterations: 10,
+            free_motion: None,
         }
     }
 }
@@ -72,6 +105,8 @@ pub struct TaskHmm {
     pub hmm: Hmm,
     /// How the bank's output enters.
     pub input: TaskInput,
+    /// Composed inference's free-motion state, if any (other inputs ignore it).
+    pub free_motion: Option<FreeMotion>,
 }
 
 impl TaskHmm {
@@ -160,7 +195,12 @@ impl TaskHmm {
             // Keep unseen transitions reachable after re-estimation as well.
             hmm.floor_transitions(config.transition_floor);
         }
-        Ok(TaskHmm { states, hmm, input })
+        Ok(TaskHmm {
+            states,
+            hmm,
+            input,
+            free_motion: config.free_motion,
+        })
     }
 }
 

@@ -507,6 +507,12 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
         "40",
         "--emission-kernel",
         "0.2",
+        // Free motion: the transit between passes of a repeating script (and any motion
+        // no sub-task explains) lowers every sub-task's probability, so the fixture lets
+        // go instead of pulling toward a wrong path, and the task starts over after it.
+        // Chosen on loop runs of planar seeds 1–2, staircase and hook seed 1 (docs/LOOP.md).
+        "--free-motion",
+        "0.003:0.15",
     ]);
     tr.args(["--seed", &a.seed.to_string()]);
     run_to_end(tr, "recognizer train")?;

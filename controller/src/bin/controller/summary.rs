@@ -120,6 +120,15 @@ pub struct Summary {
     pub state_accuracy: Option<f64>,
     /// The same over every tick with a sub-task (following and deviating), fraction.
     pub state_accuracy_all: Option<f64>,
+    /// Simulated seconds of transit (phase `returning`: the way to the path's start, at
+    /// start-up and between passes of a repeating script), which no sub-task covers.
+    pub transit_seconds: f64,
+    /// Mean hand force during transit, N (a fixture pulling toward a sub-task's path
+    /// during transit shows here).
+    pub transit_force_n: Option<f64>,
+    /// Share of the transit ticks with an intent in which the recogniser found free
+    /// motion: the task states' probabilities sum to less than one half.
+    pub transit_free_motion: Option<f64>,
     pub assist: String,
     pub clock: String,
     pub rate_hz: f64,
@@ -178,6 +187,9 @@ impl Summary {
             "tracking_rms_mm_by_state": self.tracking_rms_mm_by_state,
             "state_accuracy": self.state_accuracy,
             "state_accuracy_all": self.state_accuracy_all,
+            "transit_seconds": self.transit_seconds,
+            "transit_force_n": self.transit_force_n,
+            "transit_free_motion": self.transit_free_motion,
             "assist": self.assist,
             "clock": self.clock,
             "rate_hz": self.rate_hz,
@@ -234,6 +246,8 @@ pub fn summarise(
     let mut by_state = vec![(0.0, 0usize); polylines.len()];
     let (mut follow_force, mut correct, mut n_task) = (0.0, 0usize, 0usize);
     let (mut correct_following, mut n_following_task) = (0usize, 0usize);
+    let (mut n_transit, mut transit_force) = (0usize, 0.0);
+    let (mut n_transit_intent, mut n_transit_free) = (0usize, 0usize);
     for t in &ticks {
         let second = t.time.floor();
         for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns]
@@ -277,6 +291,16 @@ pub fn summarise(
                 follow_force += force;
             }
         }
+        if t.phase == "returning" {
+            n_transit += 1;
+            transit_force += force;
+            if t.intent_state >= 0 {
+                n_transit_intent += 1;
+                if t.probs.iter().sum::<f64>() < 0.5 {
+                    n_transit_free += 1;
+                }
+            }
+        }
         if t.phase == "deviating" {
             dev_force += force;
             n_dev += 1;
@@ -308,6 +332,14 @@ pub fn summarise(
         state_accuracy: (n_following_task > 0)
             .then(|| correct_following as f64 / n_following_task as f64),
         state_accuracy_all: (n_task > 0).then(|| correct as f64 / n_task as f64),
+        transit_seconds: if rate_hz > 0.0 {
+            n_transit as f64 / rate_hz
+        } else {
+            0.0
+        },
+        transit_force_n: (n_transit > 0).then(|| transit_force / n_transit as f64),
+        transit_free_motion: (n_transit_intent > 0)
+            .then(|| n_transit_free as f64 / n_transit_intent as f64),
         assist: assist.to_string(),
         clock: plant
             .get("clock")
@@ -418,5 +450,15 @@ pub fn print_human(s: &Summary, dir: &Path) {
         s.state_accuracy_all
             .map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
     );
+    if s.transit_seconds > 0.0 {
+        println!(
+            "transit (to the path's start, no sub-task): {:.1} s, hand force {}, free motion recognised {}",
+            s.transit_seconds,
+            s.transit_force_n
+                .map_or("n/a".into(), |f| format!("{f:.2} N")),
+            s.transit_free_motion
+                .map_or("n/a".into(), |a| format!("{:.0} % of it", a * 100.0))
+        );
+    }
     println!("run folder: {}", dir.display());
 }
