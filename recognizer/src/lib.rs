@@ -31,6 +31,9 @@
 //!   and evaluation that the `recognizer` command runs.
 //! - [`select`] — the presets (`paper`, and the project's best for gestemes and for
 //!   tasks) and model selection by cross-validation over the training sequences.
+//! - [`train`] — what `recognizer train` is asked for: a preset (or `loop`, the closed
+//!   loop's) and the settings given on top of it, checked (an error names the field, the
+//!   value and the rule) and resolved into the configuration and the selection grid.
 //!
 //! The per-symbol path ([`lhmm::OnlineLhmm::push_sample`]) does no heap allocation after
 //! construction and costs O(K·N²) for K gestemes of N states.
@@ -63,3 +66,4 @@ pub mod pipeline;
 pub mod process;
 pub mod select;
 pub mod task;
+pub mod train;

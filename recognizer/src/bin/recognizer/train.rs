@@ -1,0 +1,450 @@
+//! `recognizer train`: the flags of [`TrainOptions`] (checked and resolved by the
+//! library), and the progress and output of training: model selection, the model file
+//! and its provenance.
+
+use clap::{Args, ValueEnum};
+use recognizer::bank::Init;
+use recognizer::data::Dataset;
+use recognizer::features::{Features, Kind};
+use recognizer::lhmm::Lhmm;
+use recognizer::model;
+use recognizer::pipeline::{self, TrainConfig};
+use recognizer::select::{self, Grid};
+use recognizer::task::TaskInput;
+use recognizer::train::{PresetChoice, RestartChoice, SelectMode, TrainOptions, TrainOptionsError};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+use teleop_cli::Level;
+
+/// `--task-input` (the library's `TaskInput`, described for the command line).
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TaskInputArg {
+    /// The index of the winning gesteme (the paper's winner-takes-all).
+    Winner,
+    /// The bank's normalised distribution over gestemes.
+    Soft,
+    /// Composed inference (the default): the task states expanded into their gesteme
+    /// models' states and filtered jointly as one flat HMM on the symbols.
+    Composed,
+}
+
+impl From<TaskInputArg> for TaskInput {
+    fn from(a: TaskInputArg) -> TaskInput {
+        match a {
+            TaskInputArg::Winner => TaskInput::Winner,
+            TaskInputArg::Soft => TaskInput::Soft,
+            TaskInputArg::Composed => TaskInput::Composed,
+        }
+    }
+}
+
+/// Every setting of every preset has a flag; a flag left out takes the preset's value
+/// (`--preset`), and with cross-validation (`--select`) a flag given holds that setting.
+/// The defaults are [`TrainOptions::default`]'s.
+#[derive(Args, Clone)]
+pub struct ModelOptions {
+    /// Starting configuration: auto (task with a `state` column, gestemes without), paper,
+    /// gestemes, task, or loop (what `controller demo` trains for the closed loop).
+    #[arg(long, value_enum, default_value = "auto")]
+    preset: PresetChoice,
+    /// Model selection on the training data: auto (cv unless --preset paper or loop), cv
+    /// or off.
+    #[arg(long, value_enum, default_value = "auto")]
+    select: SelectMode,
+    /// Cross-validation folds (fewer when the data have fewer runs per gesteme / sequences).
+    #[arg(long, default_value_t = TrainOptions::default().folds)]
+    folds: usize,
+    /// Threads for cross-validation (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Front-end kind.
+    #[arg(long, value_enum, default_value = "od")]
+    kind: Kind,
+    /// What the channels are.
+    #[arg(long, value_enum, default_value = "direction")]
+    features: Features,
+    /// Symbols: k-means centres (od) or bins per dimension (md/mdft). Preset: paper 25 (od)
+    /// / 10; gestemes 20 for 2D od; task and loop 40 for od.
+    #[arg(long)]
+    symbols: Option<usize>,
+    /// States per gesteme HMM (preset: paper 4, gestemes 3, task 20, loop 10).
+    #[arg(long)]
+    states: Option<usize>,
+    /// Largest forward jump of the left-right gesteme HMMs (1 = every state is visited,
+    /// a minimum duration). Preset: paper and gestemes 2, task and loop 1.
+    #[arg(long)]
+    max_jump: Option<usize>,
+    /// Emission floor of the gesteme HMMs after each Baum-Welch step (preset: paper, task
+    /// and loop 1e-3, gestemes 0.03).
+    #[arg(long)]
+    emission_floor: Option<f64>,
+    /// Resampling step for direction features (preset: loop 0.005, others the median
+    /// sample spacing).
+    #[arg(long)]
+    resample: Option<f64>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = TrainOptions::default().seed)]
+    seed: u64,
+    /// Initialisation of the gesteme HMMs (every preset: segmental).
+    #[arg(long, value_enum)]
+    init: Option<Init>,
+    /// Baum-Welch iterations per gesteme HMM (every preset: 40).
+    #[arg(long)]
+    iterations: Option<usize>,
+    /// Online restart scheme (every preset: cusum).
+    #[arg(long, value_enum)]
+    restart: Option<RestartChoice>,
+    /// CUSUM drift v.
+    #[arg(long, default_value_t = TrainOptions::default().cusum_drift)]
+    cusum_drift: f64,
+    /// CUSUM threshold h.
+    #[arg(long, default_value_t = TrainOptions::default().cusum_threshold)]
+    cusum_threshold: f64,
+    /// How the bank feeds the task HMM (preset: paper winner, the others composed).
+    #[arg(long, value_enum)]
+    task_input: Option<TaskInputArg>,
+    /// Floor of the task HMM's counted emission probabilities.
+    #[arg(long, default_value_t = TrainOptions::default().task_emission_floor)]
+    task_emission_floor: f64,
+    /// Floor of the task HMM's transition probabilities, keeps unseen orders reachable
+    /// (preset: loop 1e-7, others 1e-5).
+    #[arg(long)]
+    task_transition_floor: Option<f64>,
+    /// Baum-Welch iterations for the task HMM's π and A with B held (0 = counted only).
+    #[arg(long, default_value_t = TrainOptions::default().task_iterations)]
+    task_iterations: usize,
+    /// OD direction features: spread each gesteme state's emissions over neighbouring
+    /// directions with a von Mises kernel of this angular width, radians, or `off`
+    /// (preset: task and loop 0.2, others off). Helps when a few training runs left
+    /// directions unseen.
+    #[arg(long, value_name = "SIGMA|off")]
+    emission_kernel: Option<String>,
+}
+
+impl ModelOptions {
+    /// The library's options for these flags (only `--emission-kernel` is parsed here).
+    pub fn options(&self) -> Result<TrainOptions, TrainOptionsError> {
+        Ok(TrainOptions {
+            preset: self.preset,
+            select: self.select,
+            folds: self.folds,
+            jobs: self.jobs,
+            kind: self.kind,
+            features: self.features,
+            symbols: self.symbols,
+            states: self.states,
+            max_jump: self.max_jump,
+            emission_floor: self.emission_floor,
+            emission_kernel: self
+                .emission_kernel
+                .as_deref()
+                .map(str::parse)
+                .transpose()?,
+            resample: self.resample,
+            seed: self.seed,
+            init: self.init,
+            iterations: self.iterations,
+            restart: self.restart,
+            cusum_drift: self.cusum_drift,
+            cusum_threshold: self.cusum_threshold,
+            task_input: self.task_input.map(TaskInput::from),
+            task_emission_floor: self.task_emission_floor,
+            task_transition_floor: self.task_transition_floor,
+            task_iterations: self.task_iterations,
+        })
+    }
+}
+
+/// One line describing a configuration's searched settings.
+fn describe(c: &TrainConfig) -> String {
+    format!(
+        "states {}, symbols {}, emission kernel {}, emission floor {}",
+        c.bank.states,
+        c.front.symbols,
+        c.bank
+            .emission_kernel
+            .map_or("off".to_string(), |k| k.to_string()),
+        c.bank.fit.emission_floor
+    )
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Training CSV (columns sequence, label, [state], channels…).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the model JSON.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    options: ModelOptions,
+}
+
+pub fn run_train(a: &TrainArgs, level: Level) -> Result<(), String> {
+    let options = a.options.options().map_err(|e| e.to_string())?;
+    train_to_file(&a.data, &a.out, &options, level).map(|_| ())
+}
+
+/// Trains on `data_path` with `options` and writes the model to `out`: every option is
+/// checked before the data are read, and nothing is written unless training succeeded.
+pub fn train_to_file(
+    data_path: &Path,
+    out: &Path,
+    options: &TrainOptions,
+    level: Level,
+) -> Result<Lhmm, String> {
+    options.check().map_err(|e| e.to_string())?;
+    teleop_cli::out_file("--out", out).map_err(|e| e.to_string())?;
+    let data = Dataset::load(data_path).map_err(|e| e.to_string())?;
+    if data.labels.len() < 2 {
+        return Err(format!(
+            "{}: the training set has {} label ({}); a classifier needs at least two",
+            data.origin,
+            data.labels.len(),
+            data.labels.join(", ")
+        ));
+    }
+    let progress = Progress::new(level);
+    let plan = options.resolve(&data).map_err(|e| e.to_string())?;
+    let preset_name = match options.preset {
+        PresetChoice::Loop => "loop",
+        _ => plan.preset.name(),
+    };
+    progress.say(&format!("preset {preset_name}: {}", describe(&plan.config)));
+    let (config, selection_json) = match plan.grid.as_ref().filter(|g| g.len() > 1) {
+        Some(grid) => select_capacity(&data, &plan.config, grid, options, &progress)?,
+        None => (plan.config, serde_json::Value::Null),
+    };
+    let model = pipeline::train(&data, &config, |step| {
+        progress.detail(&format!("training {step}"))
+    })
+    .map_err(|e| e.to_string())?;
+    // The preset the configuration was built from: `task` for the loop preset (the task
+    // preset with settings held), so that the loop's model file stays byte-identical to
+    // the one its figures (docs/LOOP.md) were measured with.
+    let provenance = json!({
+        "data": data_path.display().to_string(),
+        "preset": plan.preset.name(),
+        "kind": options.kind, "features": options.features, "symbols": config.front.symbols,
+        "states": config.bank.states, "seed": options.seed, "iterations": config.bank.fit.iterations,
+        "emission_floor": config.bank.fit.emission_floor,
+        "emission_kernel": config.bank.emission_kernel,
+        "selection": selection_json,
+    });
+    if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    }
+    std::fs::write(out, model::lhmm_to_json(&model, Some(provenance)))
+        .map_err(|e| format!("{}: cannot write: {e}", out.display()))?;
+    progress.say(&format!(
+        "wrote {} ({} gestemes{}) to {}",
+        if model.task.is_some() {
+            "an LHMM"
+        } else {
+            "a gesteme bank"
+        },
+        model.bank.len(),
+        model.task.as_ref().map_or(String::new(), |t| format!(
+            ", {} task states",
+            t.states.len()
+        )),
+        out.display()
+    ));
+    Ok(model)
+}
+
+/// Progress on stderr, stamped with the time since training began: a line per stage at
+/// the normal level, every candidate and Baum-Welch step with -v.
+struct Progress {
+    level: Level,
+    start: std::time::Instant,
+}
+
+impl Progress {
+    fn new(level: Level) -> Progress {
+        Progress {
+            level,
+            start: std::time::Instant::now(),
+        }
+    }
+    fn at(&self, at: Level, msg: &str) {
+        if self.level >= at {
+            eprintln!("[{:6.2} s] {msg}", self.start.elapsed().as_secs_f64());
+        }
+    }
+    fn say(&self, msg: &str) {
+        self.at(Level::Normal, msg)
+    }
+    fn detail(&self, msg: &str) {
+        self.at(Level::Verbose, msg)
+    }
+}
+
+/// Cross-validates the grid's candidates; returns the chosen configuration and the
+/// selection's record for the provenance (null when the data cannot be split in folds).
+fn select_capacity(
+    data: &Dataset,
+    config: &TrainConfig,
+    grid: &Grid,
+    options: &TrainOptions,
+    progress: &Progress,
+) -> Result<(TrainConfig, serde_json::Value), String> {
+    let k = match select::fold_assignment(data, options.folds) {
+        Err(why) => {
+            progress.say(&format!("no model selection ({why}); training the preset"));
+            return Ok((*config, serde_json::Value::Null));
+        }
+        Ok((_, k)) => k,
+    };
+    progress.say(&format!(
+        "model selection: {} candidates, {k}-fold cross-validation over the training sequences",
+        grid.len()
+    ));
+    let sel = select::select(
+        data,
+        config,
+        grid,
+        options.folds,
+        options.workers(),
+        |done, total, c| {
+            progress.detail(&format!(
+                "  candidate {done}/{total}: {} → {:.1} %",
+                describe(&c.config),
+                100.0 * c.score
+            ))
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    progress.say(&format!(
+        "chose {} ({} {:.1} %, {} folds)",
+        describe(&sel.best.config),
+        sel.metric,
+        100.0 * sel.best.score,
+        sel.folds
+    ));
+    if progress.level > Level::Quiet {
+        println!(
+            "selected: {} ({} {:.1} %)",
+            describe(&sel.best.config),
+            sel.metric,
+            100.0 * sel.best.score
+        );
+    }
+    let record = json!({
+        "folds": sel.folds,
+        "metric": sel.metric,
+        "score": sel.best.score,
+        "candidates": sel.candidates.iter().map(|c| json!({
+            "states": c.config.bank.states,
+            "symbols": c.config.front.symbols,
+            "emission_kernel": c.config.bank.emission_kernel,
+            "emission_floor": c.config.bank.fit.emission_floor,
+            "score": c.score,
+        })).collect::<Vec<_>>(),
+    });
+    Ok((sel.best.config, record))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Flags {
+        #[command(flatten)]
+        options: ModelOptions,
+    }
+
+    fn parse(args: &[&str]) -> Result<TrainOptions, TrainOptionsError> {
+        let flags = Flags::parse_from(std::iter::once("train").chain(args.iter().copied()));
+        flags.options.options()
+    }
+
+    #[test]
+    fn no_flags_are_the_librarys_defaults() {
+        assert_eq!(parse(&[]), Ok(TrainOptions::default()));
+    }
+
+    #[test]
+    fn every_flag_reaches_its_field() {
+        let o = parse(&[
+            "--preset",
+            "loop",
+            "--select",
+            "cv",
+            "--folds",
+            "3",
+            "--jobs",
+            "2",
+            "--kind",
+            "md",
+            "--features",
+            "raw",
+            "--symbols",
+            "7",
+            "--states",
+            "5",
+            "--max-jump",
+            "3",
+            "--emission-floor",
+            "0.01",
+            "--emission-kernel",
+            "off",
+            "--resample",
+            "0.002",
+            "--seed",
+            "9",
+            "--init",
+            "random",
+            "--iterations",
+            "11",
+            "--restart",
+            "reset",
+            "--cusum-drift",
+            "0.25",
+            "--cusum-threshold",
+            "4",
+            "--task-input",
+            "soft",
+            "--task-emission-floor",
+            "0.002",
+            "--task-transition-floor",
+            "1e-6",
+            "--task-iterations",
+            "3",
+        ])
+        .unwrap();
+        use recognizer::train::EmissionKernel;
+        assert_eq!(
+            o,
+            TrainOptions {
+                preset: PresetChoice::Loop,
+                select: SelectMode::Cv,
+                folds: 3,
+                jobs: Some(2),
+                kind: Kind::Md,
+                features: Features::Raw,
+                symbols: Some(7),
+                states: Some(5),
+                max_jump: Some(3),
+                emission_floor: Some(0.01),
+                emission_kernel: Some(EmissionKernel::Off),
+                resample: Some(0.002),
+                seed: 9,
+                init: Some(Init::Random),
+                iterations: Some(11),
+                restart: Some(RestartChoice::Reset),
+                cusum_drift: 0.25,
+                cusum_threshold: 4.0,
+                task_input: Some(TaskInput::Soft),
+                task_emission_floor: 0.002,
+                task_transition_floor: Some(1e-6),
+                task_iterations: 3,
+            }
+        );
+        let e = parse(&["--emission-kernel", "wide"]).unwrap_err();
+        assert_eq!(e.field, "emission_kernel");
+    }
+}

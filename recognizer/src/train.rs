@@ -1,0 +1,758 @@
+//! What `recognizer train` is asked for, checked and resolved into a [`TrainConfig`].
+//!
+//! [`TrainOptions`] holds a preset and every setting a caller may give on top of it, one
+//! field per flag of `recognizer train` (`symbols` is `--symbols`, `task_transition_floor`
+//! is `--task-transition-floor`). A setting left at `None` takes the preset's value; a
+//! setting given holds that setting out of the cross-validation search.
+//! [`TrainOptions::check`] refuses an option that cannot work before any data are read,
+//! naming the field, the value and the rule ([`TrainOptionsError`]);
+//! [`TrainOptions::resolve`] then builds, for a dataset, the configuration to train and the
+//! selection grid to search ([`TrainPlan`]).
+//!
+//! The presets themselves are [`crate::select::Preset`]; [`PresetChoice`] adds `auto` (by
+//! the data) and `loop`, the closed loop's recogniser: what `controller demo` trains, the
+//! task preset with the settings the loop's figures were measured with held
+//! ([`TrainOptions::with_loop_settings`]).
+//!
+//! ```
+//! use recognizer::train::{PresetChoice, TrainOptions};
+//! let mut options = TrainOptions { preset: PresetChoice::Loop, ..TrainOptions::default() };
+//! assert!(options.check().is_ok());
+//! options.symbols = Some(0);
+//! let e = options.check().unwrap_err();
+//! assert_eq!((e.field, e.value.as_str()), ("symbols", "0"));
+//! assert_eq!(e.to_string(), "--symbols 0: must be at least 1");
+//! ```
+
+use crate::bank::{Init, RestartMode};
+use crate::cusum::CusumConfig;
+use crate::data::Dataset;
+use crate::features::{Features, Kind};
+use crate::hmm::Topology;
+use crate::pipeline::TrainConfig;
+use crate::select::{Grid, Preset, TASK_EMISSION_KERNEL, TASK_SYMBOLS};
+use crate::task::{TaskConfig, TaskInput};
+
+/// Gesteme states of the loop preset: 10-state strictly left-right models make every
+/// gesteme last at least 10 symbols, so a deviation cannot pass for a short arc.
+pub const LOOP_STATES: usize = 10;
+/// Transition floor of the loop preset's task HMM: the loop's operator keeps the trained
+/// order; other orders stay reachable, only slower.
+pub const LOOP_TASK_TRANSITION_FLOOR: f64 = 1e-7;
+/// Resampling step of the loop preset, m: directions of 5 mm chords (the loop's
+/// demonstrations are sampled every 10 ms, far denser than the motion's scale).
+pub const LOOP_RESAMPLE_M: f64 = 0.005;
+
+/// Which preset to start from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum PresetChoice {
+    /// `task` when the data have a `state` column, `gestemes` otherwise.
+    #[default]
+    Auto,
+    /// The paper's method as written (4 states, 25 OD centres, winner-takes-all task input).
+    Paper,
+    /// The project's best for isolated gestemes (3 states, emission floor 0.03, 20 OD centres in 2D).
+    Gestemes,
+    /// The project's best for tasks (composed inference, 20 single-step states, 40 OD
+    /// symbols, emission kernel 0.2).
+    Task,
+    /// The closed loop's recogniser, what `controller demo` trains: the task preset with 10
+    /// single-step states, 5 mm chords, 40 OD symbols, emission kernel 0.2, task transition
+    /// floor 1e-7, and no selection.
+    Loop,
+}
+
+/// Whether to choose states, symbols and emission kernel by cross-validation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum SelectMode {
+    /// Cross-validation for the `gestemes` and `task` presets, none for `paper` and `loop`.
+    #[default]
+    Auto,
+    /// Choose states, symbols and emission kernel by k-fold cross-validation over the
+    /// training sequences (settings given as flags are held).
+    Cv,
+    /// Train the preset (with the flags given) as it is.
+    Off,
+}
+
+/// The online restart scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RestartChoice {
+    /// The paper's CUSUM-RLS test.
+    Cusum,
+    /// Li & Okamura's starter/resetting states.
+    Reset,
+    /// No restarts.
+    None,
+}
+
+/// The emission kernel of OD direction symbols: off, or a von Mises width in radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EmissionKernel {
+    /// No kernel.
+    Off,
+    /// Spread each state's emissions over neighbouring directions with this angular
+    /// width, rad (> 0).
+    Width(f64),
+}
+
+impl std::str::FromStr for EmissionKernel {
+    type Err = TrainOptionsError;
+
+    /// `off` or a number (its range is checked by [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<EmissionKernel, TrainOptionsError> {
+        if text == "off" {
+            return Ok(EmissionKernel::Off);
+        }
+        text.parse()
+            .map(EmissionKernel::Width)
+            .map_err(|_| TrainOptionsError {
+                field: "emission_kernel",
+                value: format!("{text:?}"),
+                why: "must be a positive width in radians or `off`",
+            })
+    }
+}
+
+/// An option that cannot work: the field of [`TrainOptions`], the value given and the
+/// rule. It reads as the flag of `recognizer train` (`--task-emission-floor 0.7: must be
+/// in [0, 0.5)`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrainOptionsError {
+    /// The field, e.g. `task_emission_floor`.
+    pub field: &'static str,
+    /// Its value, as given.
+    pub value: String,
+    /// What it must be.
+    pub why: &'static str,
+}
+
+impl std::fmt::Display for TrainOptionsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "--{} {}: {}",
+            self.field.replace('_', "-"),
+            self.value,
+            self.why
+        )
+    }
+}
+
+impl std::error::Error for TrainOptionsError {}
+
+/// A preset and the settings given on top of it (`None`: the preset's value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrainOptions {
+    /// The starting configuration.
+    pub preset: PresetChoice,
+    /// Model selection on the training data.
+    pub select: SelectMode,
+    /// Cross-validation folds (fewer when the data have fewer runs per gesteme or
+    /// sequences); at least 2.
+    pub folds: usize,
+    /// Threads for cross-validation (`None`: all cores).
+    pub jobs: Option<usize>,
+    /// Front-end kind.
+    pub kind: Kind,
+    /// What the channels are.
+    pub features: Features,
+    /// Symbols: k-means centres (OD) or bins per dimension (MD, MD-FT).
+    pub symbols: Option<usize>,
+    /// States per gesteme HMM.
+    pub states: Option<usize>,
+    /// Largest forward jump of the left-right gesteme HMMs (1: every state is visited).
+    pub max_jump: Option<usize>,
+    /// Emission floor of the gesteme HMMs, in [0, 0.5).
+    pub emission_floor: Option<f64>,
+    /// The emission kernel of OD direction symbols.
+    pub emission_kernel: Option<EmissionKernel>,
+    /// Resampling step for direction features (`None`: the preset's, else the median
+    /// sample spacing of the data).
+    pub resample: Option<f64>,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Initialisation of the gesteme HMMs.
+    pub init: Option<Init>,
+    /// Baum-Welch iterations per gesteme HMM.
+    pub iterations: Option<usize>,
+    /// Online restart scheme (`None`: CUSUM).
+    pub restart: Option<RestartChoice>,
+    /// CUSUM drift v (no preset changes it).
+    pub cusum_drift: f64,
+    /// CUSUM threshold h (no preset changes it).
+    pub cusum_threshold: f64,
+    /// How the bank feeds the task HMM.
+    pub task_input: Option<TaskInput>,
+    /// Floor of the task HMM's counted emission probabilities, in [0, 0.5) (no preset
+    /// changes it).
+    pub task_emission_floor: f64,
+    /// Floor of the task HMM's transition probabilities, in [0, 0.5).
+    pub task_transition_floor: Option<f64>,
+    /// Baum-Welch iterations for the task HMM's π and A with B held (0 = counted only; no
+    /// preset changes it).
+    pub task_iterations: usize,
+}
+
+impl Default for TrainOptions {
+    /// What `recognizer train` does without options.
+    fn default() -> TrainOptions {
+        let cusum = CusumConfig::default();
+        let task = TaskConfig::default();
+        TrainOptions {
+            preset: PresetChoice::Auto,
+            select: SelectMode::Auto,
+            folds: 5,
+            jobs: None,
+            kind: Kind::Od,
+            features: Features::Direction,
+            symbols: None,
+            states: None,
+            max_jump: None,
+            emission_floor: None,
+            emission_kernel: None,
+            resample: None,
+            seed: 0,
+            init: None,
+            iterations: None,
+            restart: None,
+            cusum_drift: cusum.drift,
+            cusum_threshold: cusum.threshold,
+            task_input: None,
+            task_emission_floor: task.emission_floor,
+            task_transition_floor: None,
+            task_iterations: task.iterations,
+        }
+    }
+}
+
+/// What [`TrainOptions::resolve`] gives for a dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainPlan {
+    /// The preset the configuration was built from (`task` for the loop preset, which is
+    /// the task preset with settings held).
+    pub preset: Preset,
+    /// The configuration to train (the selection's starting point when there is a grid).
+    pub config: TrainConfig,
+    /// The candidates to cross-validate, or `None` for no selection.
+    pub grid: Option<Grid>,
+}
+
+impl TrainOptions {
+    /// These options with the loop preset's settings filled in where none is given: the
+    /// task preset, 10 single-step states, 5 mm chords, 40 symbols, emission kernel 0.2,
+    /// task transition floor 1e-7, no selection unless asked for. Chosen on loop runs of
+    /// seeds 1–6 (docs/LOOP.md); the loop's figures were measured with exactly this model.
+    /// Any other preset is returned as it is.
+    pub fn with_loop_settings(&self) -> TrainOptions {
+        if self.preset != PresetChoice::Loop {
+            return *self;
+        }
+        TrainOptions {
+            preset: PresetChoice::Task,
+            select: match self.select {
+                SelectMode::Auto => SelectMode::Off,
+                given => given,
+            },
+            states: self.states.or(Some(LOOP_STATES)),
+            max_jump: self.max_jump.or(Some(1)),
+            symbols: self.symbols.or(Some(TASK_SYMBOLS)),
+            emission_kernel: self
+                .emission_kernel
+                .or(Some(EmissionKernel::Width(TASK_EMISSION_KERNEL))),
+            resample: self.resample.or(Some(LOOP_RESAMPLE_M)),
+            task_transition_floor: self
+                .task_transition_floor
+                .or(Some(LOOP_TASK_TRANSITION_FLOOR)),
+            ..*self
+        }
+    }
+
+    /// Refuses the first option that cannot work; needs no data, so a caller runs it
+    /// before reading any file.
+    pub fn check(&self) -> Result<(), TrainOptionsError> {
+        fn bad<T: ToString>(
+            field: &'static str,
+            value: T,
+            why: &'static str,
+        ) -> Result<(), TrainOptionsError> {
+            Err(TrainOptionsError {
+                field,
+                value: value.to_string(),
+                why,
+            })
+        }
+        let floor = |field, v: f64| {
+            if v.is_finite() && (0.0..0.5).contains(&v) {
+                Ok(())
+            } else {
+                bad(field, v, "must be in [0, 0.5)")
+            }
+        };
+        if self.folds == 0 {
+            return bad("folds", 0, "must be at least 1");
+        }
+        if self.folds < 2 {
+            return bad("folds", self.folds, "must be at least 2 (cross-validation)");
+        }
+        if self.jobs == Some(0) {
+            return bad("jobs", 0, "must be at least 1");
+        }
+        if let Some(step) = self.resample.filter(|s| !(s.is_finite() && *s > 0.0)) {
+            return bad("resample", step, "must be a finite number > 0");
+        }
+        if self.symbols == Some(0) {
+            return bad("symbols", 0, "must be at least 1");
+        }
+        if self.states == Some(0) {
+            return bad("states", 0, "must be at least 1");
+        }
+        if self.max_jump == Some(0) {
+            return bad("max_jump", 0, "must be at least 1");
+        }
+        if let Some(f) = self.emission_floor {
+            floor("emission_floor", f)?;
+        }
+        if let Some(EmissionKernel::Width(sigma)) = self.emission_kernel {
+            if !(sigma.is_finite() && sigma > 0.0) {
+                return bad(
+                    "emission_kernel",
+                    sigma,
+                    "must be a positive width in radians or `off`",
+                );
+            }
+        }
+        if !(self.cusum_drift.is_finite() && self.cusum_drift >= 0.0) {
+            return bad(
+                "cusum_drift",
+                self.cusum_drift,
+                "must be a finite number ≥ 0",
+            );
+        }
+        if !(self.cusum_threshold.is_finite() && self.cusum_threshold > 0.0) {
+            return bad(
+                "cusum_threshold",
+                self.cusum_threshold,
+                "must be a finite number > 0",
+            );
+        }
+        floor("task_emission_floor", self.task_emission_floor)?;
+        if let Some(f) = self.task_transition_floor {
+            floor("task_transition_floor", f)?;
+        }
+        Ok(())
+    }
+
+    /// The threads cross-validation uses.
+    pub fn workers(&self) -> usize {
+        self.jobs
+            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+    }
+
+    /// The configuration and the selection grid for `data` (checked first).
+    pub fn resolve(&self, data: &Dataset) -> Result<TrainPlan, TrainOptionsError> {
+        self.check()?;
+        let o = self.with_loop_settings();
+        let preset = match o.preset {
+            PresetChoice::Auto => Preset::for_data(data),
+            PresetChoice::Paper => Preset::Paper,
+            PresetChoice::Gestemes => Preset::Gestemes,
+            PresetChoice::Task | PresetChoice::Loop => Preset::Task,
+        };
+        let preset_config = preset.config(o.kind, o.features, data.channel_count(), o.seed);
+        let mut c = preset_config;
+        if let Some(m) = o.symbols {
+            c.front.symbols = m;
+        }
+        if let Some(step) = o.resample {
+            c.front.resample = Some(step);
+        }
+        if let Some(n) = o.states {
+            c.bank.states = n;
+        }
+        if let Some(f) = o.emission_floor {
+            c.bank.fit.emission_floor = f;
+        }
+        match o.emission_kernel {
+            Some(EmissionKernel::Off) => c.bank.emission_kernel = None,
+            Some(EmissionKernel::Width(sigma)) => c.bank.emission_kernel = Some(sigma),
+            None => {}
+        }
+        if let Some(init) = o.init {
+            c.bank.init = init;
+        }
+        if let Some(it) = o.iterations {
+            c.bank.fit.iterations = it;
+        }
+        let jump = match (o.max_jump, c.bank.topology) {
+            (Some(j), _) => j,
+            (None, Topology::LeftRight { max_jump }) => max_jump,
+            (None, Topology::Ergodic) => 2,
+        };
+        // Segmental initialisation is left-right by construction; a random start searches
+        // the whole matrix.
+        c.bank.topology = if c.bank.init == Init::Random {
+            Topology::Ergodic
+        } else {
+            Topology::LeftRight { max_jump: jump }
+        };
+        c.restart = match o.restart {
+            None | Some(RestartChoice::Cusum) => RestartMode::Cusum {
+                config: CusumConfig {
+                    drift: o.cusum_drift,
+                    threshold: o.cusum_threshold,
+                    ..CusumConfig::default()
+                },
+                buffer: 32,
+            },
+            Some(RestartChoice::Reset) => RestartMode::StarterReset,
+            Some(RestartChoice::None) => RestartMode::None,
+        };
+        c.task = TaskConfig {
+            emission_floor: o.task_emission_floor,
+            transition_floor: o
+                .task_transition_floor
+                .unwrap_or(TaskConfig::default().transition_floor),
+            iterations: o.task_iterations,
+        };
+        if let Some(input) = o.task_input {
+            c.task_input = input;
+        }
+        let cv = match o.select {
+            SelectMode::Auto => preset != Preset::Paper,
+            SelectMode::Cv => true,
+            SelectMode::Off => false,
+        };
+        let grid = cv.then(|| {
+            // The search around the preset, with every setting given held.
+            let mut g = Grid::around(preset, &preset_config);
+            if o.states.is_some() {
+                g.states = vec![c.bank.states];
+            }
+            if o.symbols.is_some() {
+                g.symbols = vec![c.front.symbols];
+            }
+            if o.emission_kernel.is_some() {
+                g.emission_kernel = vec![c.bank.emission_kernel];
+            }
+            if o.emission_floor.is_some() {
+                g.emission_floor = vec![c.bank.fit.emission_floor];
+            }
+            g
+        });
+        Ok(TrainPlan {
+            preset,
+            config: c,
+            grid,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(options: TrainOptions) -> (&'static str, String, String) {
+        let e = options.check().unwrap_err();
+        let text = e.to_string();
+        (e.field, e.value, text)
+    }
+
+    #[test]
+    fn every_refusal_names_the_field_the_value_and_the_rule() {
+        let d = TrainOptions::default();
+        let cases: Vec<(TrainOptions, &str, &str, &str)> = vec![
+            (
+                TrainOptions { folds: 0, ..d },
+                "folds",
+                "0",
+                "--folds 0: must be at least 1",
+            ),
+            (
+                TrainOptions { folds: 1, ..d },
+                "folds",
+                "1",
+                "--folds 1: must be at least 2 (cross-validation)",
+            ),
+            (
+                TrainOptions { jobs: Some(0), ..d },
+                "jobs",
+                "0",
+                "--jobs 0: must be at least 1",
+            ),
+            (
+                TrainOptions {
+                    resample: Some(-1.0),
+                    ..d
+                },
+                "resample",
+                "-1",
+                "--resample -1: must be a finite number > 0",
+            ),
+            (
+                TrainOptions {
+                    resample: Some(f64::NAN),
+                    ..d
+                },
+                "resample",
+                "NaN",
+                "--resample NaN: must be a finite number > 0",
+            ),
+            (
+                TrainOptions {
+                    symbols: Some(0),
+                    ..d
+                },
+                "symbols",
+                "0",
+                "--symbols 0: must be at least 1",
+            ),
+            (
+                TrainOptions {
+                    states: Some(0),
+                    ..d
+                },
+                "states",
+                "0",
+                "--states 0: must be at least 1",
+            ),
+            (
+                TrainOptions {
+                    max_jump: Some(0),
+                    ..d
+                },
+                "max_jump",
+                "0",
+                "--max-jump 0: must be at least 1",
+            ),
+            (
+                TrainOptions {
+                    emission_floor: Some(0.5),
+                    ..d
+                },
+                "emission_floor",
+                "0.5",
+                "--emission-floor 0.5: must be in [0, 0.5)",
+            ),
+            (
+                TrainOptions {
+                    emission_floor: Some(-0.1),
+                    ..d
+                },
+                "emission_floor",
+                "-0.1",
+                "--emission-floor -0.1: must be in [0, 0.5)",
+            ),
+            (
+                TrainOptions {
+                    emission_kernel: Some(EmissionKernel::Width(0.0)),
+                    ..d
+                },
+                "emission_kernel",
+                "0",
+                "--emission-kernel 0: must be a positive width in radians or `off`",
+            ),
+            (
+                TrainOptions {
+                    emission_kernel: Some(EmissionKernel::Width(f64::INFINITY)),
+                    ..d
+                },
+                "emission_kernel",
+                "inf",
+                "--emission-kernel inf: must be a positive width in radians or `off`",
+            ),
+            (
+                TrainOptions {
+                    cusum_drift: f64::INFINITY,
+                    ..d
+                },
+                "cusum_drift",
+                "inf",
+                "--cusum-drift inf: must be a finite number ≥ 0",
+            ),
+            (
+                TrainOptions {
+                    cusum_drift: -0.5,
+                    ..d
+                },
+                "cusum_drift",
+                "-0.5",
+                "--cusum-drift -0.5: must be a finite number ≥ 0",
+            ),
+            (
+                TrainOptions {
+                    cusum_threshold: 0.0,
+                    ..d
+                },
+                "cusum_threshold",
+                "0",
+                "--cusum-threshold 0: must be a finite number > 0",
+            ),
+            (
+                TrainOptions {
+                    task_emission_floor: f64::NAN,
+                    ..d
+                },
+                "task_emission_floor",
+                "NaN",
+                "--task-emission-floor NaN: must be in [0, 0.5)",
+            ),
+            (
+                TrainOptions {
+                    task_transition_floor: Some(0.7),
+                    ..d
+                },
+                "task_transition_floor",
+                "0.7",
+                "--task-transition-floor 0.7: must be in [0, 0.5)",
+            ),
+        ];
+        for (options, field, value, text) in cases {
+            assert_eq!(
+                refused(options),
+                (field, value.to_string(), text.to_string())
+            );
+            // The loop preset fills in settings, never an invalid one over a given one.
+            let looped = TrainOptions {
+                preset: PresetChoice::Loop,
+                ..options
+            };
+            assert_eq!(looped.check().unwrap_err().field, field);
+        }
+        assert!(d.check().is_ok());
+        assert!(TrainOptions {
+            preset: PresetChoice::Loop,
+            ..d
+        }
+        .check()
+        .is_ok());
+    }
+
+    #[test]
+    fn an_emission_kernel_is_off_or_a_number() {
+        assert_eq!("off".parse::<EmissionKernel>(), Ok(EmissionKernel::Off));
+        assert_eq!(
+            "0.2".parse::<EmissionKernel>(),
+            Ok(EmissionKernel::Width(0.2))
+        );
+        let e = "wide".parse::<EmissionKernel>().unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--emission-kernel \"wide\": must be a positive width in radians or `off`"
+        );
+    }
+
+    #[test]
+    fn the_loop_preset_is_the_task_preset_with_the_loops_settings_held() {
+        let looped = TrainOptions {
+            preset: PresetChoice::Loop,
+            seed: 3,
+            ..TrainOptions::default()
+        };
+        let spelled_out = TrainOptions {
+            preset: PresetChoice::Task,
+            select: SelectMode::Off,
+            states: Some(10),
+            max_jump: Some(1),
+            symbols: Some(40),
+            emission_kernel: Some(EmissionKernel::Width(0.2)),
+            resample: Some(0.005),
+            task_transition_floor: Some(1e-7),
+            seed: 3,
+            ..TrainOptions::default()
+        };
+        assert_eq!(looped.with_loop_settings(), spelled_out);
+        // A setting given wins over the loop's, and an explicit selection mode stays.
+        let given = TrainOptions {
+            states: Some(6),
+            select: SelectMode::Cv,
+            ..looped
+        };
+        let resolved = given.with_loop_settings();
+        assert_eq!(
+            (resolved.states, resolved.select),
+            (Some(6), SelectMode::Cv)
+        );
+        // Other presets are left alone.
+        let task = TrainOptions {
+            preset: PresetChoice::Task,
+            ..TrainOptions::default()
+        };
+        assert_eq!(task.with_loop_settings(), task);
+    }
+
+    fn data(with_states: bool) -> Dataset {
+        let text = if with_states {
+            "sequence,label,state,x,y\n0,a,S1,0,0\n0,a,S1,0.01,0\n0,b,S2,0.02,0.01\n"
+        } else {
+            "sequence,label,x,y\n0,a,0,0\n0,a,0.01,0\n1,b,0.02,0.01\n"
+        };
+        Dataset::parse(text, "t.csv").unwrap()
+    }
+
+    #[test]
+    fn resolve_builds_the_preset_and_holds_what_is_given() {
+        let d = TrainOptions::default();
+        let plan = TrainOptions {
+            preset: PresetChoice::Loop,
+            seed: 2,
+            ..d
+        }
+        .resolve(&data(true))
+        .unwrap();
+        let c = plan.config;
+        assert_eq!((plan.preset, plan.grid), (Preset::Task, None));
+        assert_eq!(
+            (c.bank.states, c.bank.topology),
+            (10, Topology::LeftRight { max_jump: 1 })
+        );
+        assert_eq!((c.front.symbols, c.front.resample), (40, Some(0.005)));
+        assert_eq!(
+            (c.bank.emission_kernel, c.task.transition_floor),
+            (Some(0.2), 1e-7)
+        );
+        assert_eq!((c.front.seed, c.bank.seed), (2, 2));
+
+        // Auto: the task preset for data with states, its grid with the given states held.
+        let plan = TrainOptions {
+            states: Some(10),
+            ..d
+        }
+        .resolve(&data(true))
+        .unwrap();
+        let grid = plan.grid.unwrap();
+        assert_eq!(plan.preset, Preset::Task);
+        assert_eq!((grid.states, grid.symbols), (vec![10], vec![40, 25]));
+        assert_eq!(
+            plan.config.task.transition_floor,
+            TaskConfig::default().transition_floor
+        );
+        // ... and the gestemes preset without.
+        assert_eq!(d.resolve(&data(false)).unwrap().preset, Preset::Gestemes);
+
+        // The paper's preset is not searched unless asked; a random start is ergodic.
+        let paper = TrainOptions {
+            preset: PresetChoice::Paper,
+            ..d
+        };
+        assert_eq!(paper.resolve(&data(true)).unwrap().grid, None);
+        let plan = TrainOptions {
+            select: SelectMode::Cv,
+            init: Some(Init::Random),
+            ..paper
+        }
+        .resolve(&data(true))
+        .unwrap();
+        assert_eq!(plan.grid.map(|g| g.len()), Some(1));
+        assert_eq!(plan.config.bank.topology, Topology::Ergodic);
+
+        // resolve checks first.
+        let e = TrainOptions {
+            states: Some(0),
+            ..d
+        }
+        .resolve(&data(true))
+        .unwrap_err();
+        assert_eq!(e.field, "states");
+    }
+}
