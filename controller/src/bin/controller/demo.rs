@@ -446,7 +446,7 @@ fn check_children(lp: &Loop) -> Result<(), String> {
 }
 
 /// Trains the recogniser on the spot: three demonstrations by the scripted hand, then
-/// `recognizer train` with the loop's settings. Returns the model file.
+/// `recognizer train --preset loop`. Returns the model file.
 fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
     let a = lp.a;
     let train = a.out.join("train.csv");
@@ -474,41 +474,21 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
         .arg("--out")
         .arg(&train);
     run_to_end(synth, "plant-sim synth")?;
+    // The closed loop's recogniser is a preset of the recogniser (docs/RECOGNIZER.md,
+    // `--preset loop`; chosen on loop runs of seeds 1–6, docs/LOOP.md): the loop's figures
+    // were measured with exactly this model.
     let mut tr = Command::new(&lp.bins.recognizer);
     tr.arg("train")
+        .arg("--preset")
+        .arg("loop")
         .arg("--data")
         .arg(&train)
         .arg("--out")
-        .arg(&model);
-    // Composed inference with 10-state strictly left-right gestemes (each gesteme
-    // lasts at least 10 symbols, so a deviation cannot pass for a short arc), and a
-    // small transition floor: the loop's operator keeps the trained order; other
-    // orders stay reachable, only slower. Directions of 5 mm chords (the
-    // demonstrations are sampled every 10 ms, far denser than the motion's scale),
-    // 40 of them, each state's emissions spread over neighbouring directions (three
-    // demonstrations cannot show every direction a state plausibly emits). Chosen
-    // on loop runs of seeds 1–6 (docs/LOOP.md). The task preset with these
-    // flags held and no cross-validation: the loop's figures were measured with
-    // exactly this model.
-    tr.args([
-        "--preset",
-        "task",
-        "--select",
-        "off",
-        "--states",
-        "10",
-        "--max-jump",
-        "1",
-        "--task-transition-floor",
-        "1e-7",
-        "--resample",
-        "0.005",
-        "--symbols",
-        "40",
-        "--emission-kernel",
-        "0.2",
-    ]);
-    tr.args(["--seed", &a.seed.to_string()]);
+        .arg(&model)
+        .arg("--seed")
+        .arg(a.seed.to_string())
+        // Its progress would go nowhere: run_to_end keeps a child's stderr for its error.
+        .arg("-q");
     run_to_end(tr, "recognizer train")?;
     Ok(model)
 }
