@@ -1,46 +1,24 @@
-//! Real processes for the bridge's tests and its latency bench: the loop's binaries found
-//! next to this one, children whose stderr lines are kept with their arrival time, killed
-//! and reaped however the caller leaves, and free loopback ports.
+//! Real processes for the bridge's tests and its latency bench, on the workspace's one
+//! process harness (`teleop-harness`): the loop's binaries found next to this one, children
+//! whose stderr lines are kept with their arrival time, killed and reaped however the
+//! caller leaves, and free loopback ports.
 
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::sync::{Arc, Mutex};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use teleop_harness::{Output, Process, Stream};
 
 /// The folder of the workspace's binaries (`plant-sim`, `controller`, `recognizer`,
 /// `teleop-bridge`): the folder of `exe`, or its parent when `exe` is a test in `deps`.
 /// Missing siblings are built with cargo (release when the folder is `release`).
 pub fn bin_dir(exe: &Path) -> Result<PathBuf, String> {
-    let mut dir = exe
-        .parent()
-        .ok_or("the executable has no folder")?
-        .to_path_buf();
-    if dir.ends_with("deps") {
-        dir.pop();
-    }
-    let missing = ["plant-sim", "recognizer", "controller"]
+    let dir = teleop_harness::bin_dir_of(exe).ok_or("the executable has no folder")?;
+    let loop_packages = ["plant-sim", "recognizer", "controller"];
+    let missing = loop_packages
         .iter()
-        .any(|n| !dir.join(n).exists());
+        .any(|n| teleop_harness::sibling(&dir, n).is_err());
     if missing {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args([
-            "build",
-            "-p",
-            "plant-sim",
-            "-p",
-            "recognizer",
-            "-p",
-            "controller",
-        ]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        let ok = cmd.status().map_err(|e| format!("cannot run cargo: {e}"))?;
-        if !ok.success() {
-            return Err("building plant-sim, recognizer and controller failed".into());
-        }
+        teleop_harness::cargo_build(&dir, &loop_packages, false).map_err(|e| e.to_string())?;
     }
     Ok(dir)
 }
@@ -54,56 +32,38 @@ pub fn free_port() -> u16 {
         .unwrap_or(0)
 }
 
-/// A child process whose stderr lines are kept with the time each arrived.
+/// A child process whose stderr lines are kept with the time each arrived; killed and
+/// reaped when dropped, then what dead nodes left in shared memory is removed.
 pub struct Proc {
     /// Its name in messages.
     pub name: String,
-    child: Child,
-    lines: Arc<Mutex<Vec<(Instant, String)>>>,
+    process: Process,
 }
 
 impl Proc {
     /// Starts `cmd` (stdout discarded, stderr kept).
-    pub fn spawn(name: &str, mut cmd: Command) -> Result<Proc, String> {
-        let mut child = cmd
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .map_err(|e| format!("cannot start {name}: {e}"))?;
-        let lines = Arc::new(Mutex::new(Vec::new()));
-        let stderr = child.stderr.take().ok_or("no stderr pipe")?;
-        let keep = lines.clone();
-        std::thread::spawn(move || {
-            for line in std::io::BufReader::new(stderr)
-                .lines()
-                .map_while(Result::ok)
-            {
-                if let Ok(mut l) = keep.lock() {
-                    l.push((Instant::now(), line));
-                }
-            }
-        });
+    pub fn spawn(name: &str, cmd: Command) -> Result<Proc, String> {
+        let process =
+            Process::spawn(name, cmd, Output::Null, Output::Lines).map_err(|e| e.to_string())?;
         Ok(Proc {
             name: name.to_string(),
-            child,
-            lines,
+            process,
         })
     }
 
     /// Its process id.
     pub fn pid(&self) -> u32 {
-        self.child.id()
+        self.process.pid()
     }
 
     /// The stderr lines so far.
     pub fn lines(&self) -> Vec<(Instant, String)> {
-        self.lines.lock().map(|l| l.clone()).unwrap_or_default()
+        self.process.lines(Stream::Stderr)
     }
 
     /// All of stderr so far, one string.
     pub fn stderr(&self) -> String {
-        let l: Vec<String> = self.lines().into_iter().map(|(_, s)| s).collect();
-        l.join("\n")
+        self.process.log_text()
     }
 
     /// The first line after `since` that contains `pattern`, waiting up to `timeout`.
@@ -113,58 +73,30 @@ impl Proc {
         since: Instant,
         timeout: Duration,
     ) -> Option<(Instant, String)> {
-        let until = Instant::now() + timeout;
-        loop {
-            if let Some(hit) = self
-                .lines()
-                .into_iter()
-                .find(|(t, l)| *t >= since && l.contains(pattern))
-            {
-                return Some(hit);
-            }
-            if Instant::now() > until {
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
+        self.process
+            .wait_for_line_after(Stream::Stderr, pattern, since, timeout)
+            .ok()
     }
 
-    /// Sends `signal` (e.g. `libc::SIGKILL`).
+    /// Sends `signal` (e.g. `libc::SIGKILL`); nothing once it has been reaped.
     pub fn signal(&self, signal: i32) {
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe {
-            libc::kill(self.child.id() as i32, signal);
-        }
+        let _ = self.process.signal(signal);
     }
 
     /// Its exit status if it has exited (not waiting, not killing).
     pub fn exited(&mut self) -> Option<std::process::ExitStatus> {
-        self.child.try_wait().ok().flatten()
+        self.process.exited().ok().flatten()
     }
 
     /// Waits up to `timeout` for the exit; None if it is still running (then killed).
     pub fn wait(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let until = Instant::now() + timeout;
-        loop {
-            if let Ok(Some(status)) = self.child.try_wait() {
-                // Let the reader thread take the last lines.
-                std::thread::sleep(Duration::from_millis(50));
-                return Some(status);
-            }
-            if Instant::now() > until {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                return None;
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        self.process.wait_for(timeout).ok()
     }
 }
 
 impl Drop for Proc {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        let _ = self.process.kill();
         shm_types::services::cleanup_dead_nodes();
     }
 }

@@ -13,80 +13,41 @@
 
 mod loop_common;
 
-use loop_common::{bin_dir, out_dir, SERIAL};
+use loop_common::{out_dir, start, Process, Stream, SERIAL};
 use shm_types::arm::ArmDescription;
 use shm_types::messages::{CommandMsg, PlantStateMsg};
 use shm_types::services::{self, Inbox, Outbox, ServiceNames};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// `controller run` in realtime (no lockstep intent wait), killed and reaped when dropped.
-struct Controller {
-    child: Option<Child>,
-    log: PathBuf,
+fn start_controller(prefix: &str, log: PathBuf) -> Process {
+    start(
+        "controller",
+        "controller",
+        &[
+            "run",
+            "--prefix",
+            prefix,
+            "--clock",
+            "realtime",
+            "--no-rt",
+            "--idle-timeout",
+            "60",
+        ],
+        log,
+    )
 }
 
-impl Controller {
-    fn start(prefix: &str, log: PathBuf) -> Controller {
-        let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(bin_dir().join("controller"))
-            .args(["run", "--prefix", prefix, "--clock", "realtime", "--no-rt"])
-            .args(["--idle-timeout", "60"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(file))
-            .spawn()
-            .expect("controller starts");
-        Controller {
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    fn wait_for_log(&self, text: &str) {
-        let started = Instant::now();
-        while !self.log_text().contains(text) {
-            assert!(
-                started.elapsed() < Duration::from_secs(20),
-                "watchdog: never logged {text:?}; log:\n{}",
-                self.log_text()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// SIGTERM, then the exit (watchdog 10 s); whether it exited with status 0.
-    fn terminate(&mut self) -> bool {
-        let mut c = self.child.take().expect("running");
-        // SAFETY: a signal to our own child, whose pid is valid until it is reaped.
-        assert_eq!(unsafe { libc::kill(c.id() as i32, libc::SIGTERM) }, 0);
-        let started = Instant::now();
-        loop {
-            if let Some(status) = c.try_wait().unwrap() {
-                return status.success();
-            }
-            if started.elapsed() > Duration::from_secs(10) {
-                let _ = c.kill();
-                let _ = c.wait();
-                panic!("watchdog: the controller ignored SIGTERM");
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
+/// Waits until the controller's log has a line containing `text` (watchdog 20 s).
+fn wait_for_log(ctl: &Process, text: &str) {
+    ctl.wait_for_line(Stream::Stderr, text, Duration::from_secs(20))
+        .unwrap();
 }
 
-impl Drop for Controller {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+/// SIGTERM, then the exit (10 s, then killed); whether it exited with status 0.
+fn terminate(ctl: &mut Process) -> bool {
+    ctl.terminate(Duration::from_secs(10)).unwrap().success()
 }
 
 /// The state channel's publisher, once the controller subscribed.
@@ -123,7 +84,7 @@ fn each_broken_contract_rule_is_named_once_with_its_driver_md_section() {
     let dir = out_dir("broken-rules");
     let prefix = services::unique_run_prefix("rules");
     let names = ServiceNames::new(&prefix).unwrap();
-    let mut ctl = Controller::start(&prefix, dir.join("controller.log"));
+    let mut ctl = start_controller(&prefix, dir.join("controller.log"));
     let node = services::node("rule-breaker").unwrap();
     let out = rogue(&node, &names);
     let session = 5;
@@ -156,9 +117,9 @@ fn each_broken_contract_rule_is_named_once_with_its_driver_md_section() {
         sequence += 1;
         send(state(session, sequence, time - 0.01)); // time going back
     }
-    ctl.wait_for_log("the plant broke a contract rule: a state's time");
+    wait_for_log(&ctl, "the plant broke a contract rule: a state's time");
     std::thread::sleep(Duration::from_millis(100));
-    assert!(ctl.terminate(), "{}", ctl.log_text());
+    assert!(terminate(&mut ctl), "{}", ctl.log_text());
     let log = ctl.log_text();
     let broken: Vec<&str> = log
         .lines()
@@ -197,7 +158,7 @@ fn a_stray_publisher_of_another_arm_is_a_refused_session_not_the_end_of_the_loop
     let names = ServiceNames::new(&prefix).unwrap();
     let node = services::node("stray-arm").unwrap();
     let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
-    let mut ctl = Controller::start(&prefix, dir.join("controller.log"));
+    let mut ctl = start_controller(&prefix, dir.join("controller.log"));
     let own = ArmDescription::powercube().identity();
     let other = own ^ 0x5a5a;
     {
@@ -208,7 +169,7 @@ fn a_stray_publisher_of_another_arm_is_a_refused_session_not_the_end_of_the_loop
             stray.send(&s).unwrap();
             std::thread::sleep(Duration::from_millis(10));
         }
-        ctl.wait_for_log("plant session 77 refused");
+        wait_for_log(&ctl, "plant session 77 refused");
         // It lets go of the channel: a plant can publish.
     }
     std::thread::sleep(Duration::from_millis(50));
@@ -224,7 +185,7 @@ fn a_stray_publisher_of_another_arm_is_a_refused_session_not_the_end_of_the_loop
                 .unwrap();
             std::thread::sleep(Duration::from_millis(10));
         }
-        ctl.wait_for_log("plant state 0 of session 78");
+        wait_for_log(&ctl, "plant state 0 of session 78");
     }
     std::thread::sleep(Duration::from_millis(50));
     let mut answered = Vec::new();
@@ -232,7 +193,7 @@ fn a_stray_publisher_of_another_arm_is_a_refused_session_not_the_end_of_the_loop
         answered.push(c.sequence);
     }
     assert_eq!(answered, [0, 1, 2, 3, 4], "{}", ctl.log_text());
-    assert!(ctl.terminate(), "{}", ctl.log_text());
+    assert!(terminate(&mut ctl), "{}", ctl.log_text());
     let log = ctl.log_text();
     let refused: Vec<&str> = log
         .lines()

@@ -13,7 +13,7 @@
 
 mod loop_common;
 
-use loop_common::{bin_dir, out_dir, SERIAL};
+use loop_common::{out_dir, Process, SERIAL};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -21,93 +21,13 @@ use shm_types::messages::{state_flags, CommandMsg, IntentMsg, PlantStateMsg};
 use shm_types::rt::monotonic_ns;
 use shm_types::services::{self, Inbox, ServiceNames};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-/// A child process that is killed and reaped when dropped.
-struct Proc {
-    name: String,
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn pid(&self) -> i32 {
-        self.child.as_ref().expect("running").id() as i32
-    }
-
-    fn kill(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-
-    fn signal(&self, signal: i32) {
-        // SAFETY: sending a signal to our own child, whose pid is valid until reaped.
-        assert_eq!(
-            unsafe { libc::kill(self.pid(), signal) },
-            0,
-            "{}",
-            self.name
-        );
-    }
-
-    fn running(&mut self) -> bool {
-        match self.child.as_mut() {
-            Some(c) => c.try_wait().unwrap().is_none(),
-            None => false,
-        }
-    }
-
-    /// Waits for the exit (watchdog `limit`: killed and a panic after it).
-    fn wait(&mut self, limit: Duration) -> ExitStatus {
-        let started = Instant::now();
-        let c = self.child.as_mut().expect("running");
-        loop {
-            if let Some(status) = c.try_wait().unwrap() {
-                self.child = None;
-                return status;
-            }
-            if started.elapsed() > limit {
-                self.kill();
-                panic!(
-                    "watchdog: {} did not exit within {limit:?}; log:\n{}",
-                    self.name,
-                    self.log_text()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        self.kill();
-    }
-}
-
-fn spawn(name: &str, program: &str, args: &[String], log: PathBuf) -> Proc {
-    let file = std::fs::File::create(&log).unwrap();
-    let child = Command::new(bin_dir().join(program))
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::from(file))
-        .spawn()
-        .unwrap_or_else(|e| panic!("{program} starts: {e}"));
-    Proc {
-        name: name.to_string(),
-        child: Some(child),
-        log,
-    }
+/// `program` of the binaries' folder with `args` as the child `name`, its stderr in `log`.
+fn spawn(name: &str, program: &str, args: &[String], log: PathBuf) -> Process {
+    loop_common::start(name, program, args, log)
 }
 
 /// The recogniser's model, trained once per test binary from three scripted runs.
@@ -140,7 +60,7 @@ impl Run {
         self.dir.join(format!("{name}-{n}.log"))
     }
 
-    fn plant(&mut self, duration: f64, peer_timeout: f64) -> Proc {
+    fn plant(&mut self, duration: f64, peer_timeout: f64) -> Process {
         let log = self.log("plant");
         let out = log.with_extension("out");
         let args: Vec<String> = [
@@ -165,7 +85,7 @@ impl Run {
         spawn("plant-sim", "plant-sim", &args, log)
     }
 
-    fn controller(&mut self) -> Proc {
+    fn controller(&mut self) -> Process {
         let log = self.log("controller");
         let args: Vec<String> = [
             "run",
@@ -185,7 +105,7 @@ impl Run {
         spawn("controller", "controller", &args, log)
     }
 
-    fn recognizer(&mut self) -> Proc {
+    fn recognizer(&mut self) -> Process {
         let log = self.log("recognizer");
         let args: Vec<String> = [
             "run",
@@ -409,15 +329,15 @@ fn controller_killed_the_realtime_plant_halts_within_two_ticks_and_says_why() {
     let mut ctl = run.controller();
     let mut plant = run.plant(2.0, 10.0);
     wait_states(&monitor, 600);
-    ctl.kill();
+    ctl.kill().unwrap();
     let killed = monotonic_ns();
     assert!(
-        plant.wait(Duration::from_secs(30)).success(),
+        plant.wait_for(Duration::from_secs(30)).unwrap().success(),
         "{}",
         plant.log_text()
     );
     assert!(
-        rec.wait(Duration::from_secs(10)).success(),
+        rec.wait_for(Duration::from_secs(10)).unwrap().success(),
         "{}",
         rec.log_text()
     );
@@ -558,9 +478,9 @@ fn controller_killed_the_lockstep_plant_halts_and_ends_after_its_timeout() {
     // 600 simulated seconds: it would take minutes; it must end on the timeout instead.
     let mut plant = run.plant(100.0, 1.0);
     wait_states(&monitor, 500);
-    ctl.kill();
+    ctl.kill().unwrap();
     let killed = Instant::now();
-    let status = plant.wait(Duration::from_secs(20));
+    let status = plant.wait_for(Duration::from_secs(20)).unwrap();
     let took = killed.elapsed();
     assert!(!status.success(), "a run cut short ends with an error");
     println!("controller killed (lockstep): the plant ended after {took:?} (timeout 1 s)");
@@ -570,7 +490,7 @@ fn controller_killed_the_lockstep_plant_halts_and_ends_after_its_timeout() {
     assert!(log.contains("arm halted"), "{log}");
     // The last state says END_OF_RUN: the recogniser ends cleanly.
     assert!(
-        rec.wait(Duration::from_secs(10)).success(),
+        rec.wait_for(Duration::from_secs(10)).unwrap().success(),
         "{}",
         rec.log_text()
     );
@@ -606,14 +526,14 @@ fn recogniser_killed_the_fixture_fades_out_within_10_ms_and_admittance_goes_on()
             .count()
             > 200
     });
-    rec.kill();
+    rec.kill().unwrap();
     assert!(
-        plant.wait(Duration::from_secs(30)).success(),
+        plant.wait_for(Duration::from_secs(30)).unwrap().success(),
         "{}",
         plant.log_text()
     );
     assert!(
-        ctl.wait(Duration::from_secs(10)).success(),
+        ctl.wait_for(Duration::from_secs(10)).unwrap().success(),
         "{}",
         ctl.log_text()
     );
@@ -711,11 +631,11 @@ fn plant_killed_the_controller_stops_commanding_reports_once_and_waits() {
     let mut ctl = run.controller();
     let mut plant = run.plant(30.0, 10.0);
     wait_states(&monitor, 500);
-    plant.kill();
+    plant.kill().unwrap();
     let killed = monotonic_ns();
     std::thread::sleep(Duration::from_millis(400));
     assert!(
-        ctl.running() && rec.running(),
+        ctl.is_running() && rec.is_running(),
         "both keep waiting for a plant"
     );
     let (last_state, late_commands) = monitor.with(|s| {
@@ -753,15 +673,15 @@ fn plant_killed_the_controller_stops_commanding_reports_once_and_waits() {
         assert!(lines[0].contains("ms ago"), "{}", lines[0]);
     }
     // SIGTERM ends both cleanly while they wait.
-    ctl.signal(libc::SIGTERM);
-    rec.signal(libc::SIGTERM);
+    ctl.signal(libc::SIGTERM).unwrap();
+    rec.signal(libc::SIGTERM).unwrap();
     assert!(
-        ctl.wait(Duration::from_secs(5)).success(),
+        ctl.wait_for(Duration::from_secs(5)).unwrap().success(),
         "{}",
         ctl.log_text()
     );
     assert!(
-        rec.wait(Duration::from_secs(5)).success(),
+        rec.wait_for(Duration::from_secs(5)).unwrap().success(),
         "{}",
         rec.log_text()
     );
@@ -780,26 +700,26 @@ fn sigint_and_sigterm_shut_every_process_down_cleanly() {
     let mut ctl = run.controller();
     let mut plant = run.plant(60.0, 10.0);
     wait_states(&monitor, 300);
-    rec.signal(libc::SIGTERM);
+    rec.signal(libc::SIGTERM).unwrap();
     assert!(
-        rec.wait(Duration::from_secs(5)).success(),
+        rec.wait_for(Duration::from_secs(5)).unwrap().success(),
         "{}",
         rec.log_text()
     );
     assert!(rec
         .log_text()
         .contains("recognizer: SIGTERM: shutting down"));
-    ctl.signal(libc::SIGINT);
+    ctl.signal(libc::SIGINT).unwrap();
     assert!(
-        ctl.wait(Duration::from_secs(5)).success(),
+        ctl.wait_for(Duration::from_secs(5)).unwrap().success(),
         "{}",
         ctl.log_text()
     );
     assert!(ctl.log_text().contains("controller: SIGINT: shutting down"));
     std::thread::sleep(Duration::from_millis(50));
-    plant.signal(libc::SIGTERM);
+    plant.signal(libc::SIGTERM).unwrap();
     assert!(
-        plant.wait(Duration::from_secs(5)).success(),
+        plant.wait_for(Duration::from_secs(5)).unwrap().success(),
         "{}",
         plant.log_text()
     );
@@ -823,10 +743,10 @@ fn sigint_and_sigterm_shut_every_process_down_cleanly() {
     let mut ctl = run.controller();
     let mut plant = run.plant(100.0, 10.0);
     wait_states(&monitor, 300);
-    plant.signal(libc::SIGINT);
+    plant.signal(libc::SIGINT).unwrap();
     for p in [&mut plant, &mut ctl, &mut rec] {
-        let status = p.wait(Duration::from_secs(5));
-        assert!(status.success(), "{}: {}", p.name, p.log_text());
+        let status = p.wait_for(Duration::from_secs(5)).unwrap();
+        assert!(status.success(), "{}: {}", p.name(), p.log_text());
     }
     drop(monitor.finish());
     assert_eq!(plant_json(&run.plant_out(1))["ended"], "shutdown");
@@ -886,6 +806,7 @@ fn kill_restart_cycles_each_recover_within_a_second() {
             Which::Controller => ctl.kill(),
             Which::Recognizer => rec.kill(),
         }
+        .unwrap();
         std::thread::sleep(Duration::from_millis(150));
         let restarted = monotonic_ns();
         let mut halt_ticks = None;
@@ -1022,10 +943,10 @@ fn kill_restart_cycles_each_recover_within_a_second() {
     );
 
     // A clean shutdown of the survivors ends the run.
-    plant.signal(libc::SIGTERM);
+    plant.signal(libc::SIGTERM).unwrap();
     for p in [&mut plant, &mut ctl, &mut rec] {
-        let status = p.wait(Duration::from_secs(10));
-        assert!(status.success(), "{}: {}", p.name, p.log_text());
+        let status = p.wait_for(Duration::from_secs(10)).unwrap();
+        assert!(status.success(), "{}: {}", p.name(), p.log_text());
     }
     let seen = monitor.finish();
     assert!(

@@ -9,73 +9,14 @@
 
 mod loop_common;
 
-use loop_common::{bin_dir, out_dir, train_planar_model, SERIAL};
+use loop_common::{bin_dir, out_dir, start, train_planar_model, Output, Process, Stream, SERIAL};
 use shm_types::services::{self, local_domain};
 use std::os::unix::process::CommandExt;
 use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const NOBODY: u32 = 65534;
-
-struct Proc {
-    name: &'static str,
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn spawn(name: &'static str, args: &[&str], log: PathBuf) -> Proc {
-        let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(bin_dir().join(name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(file))
-            .spawn()
-            .unwrap_or_else(|e| panic!("{name} starts: {e}"));
-        Proc {
-            name,
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    fn wait(&mut self, limit: Duration) -> ExitStatus {
-        let started = Instant::now();
-        let c = self.child.as_mut().expect("running");
-        loop {
-            if let Some(status) = c.try_wait().unwrap() {
-                self.child = None;
-                return status;
-            }
-            if started.elapsed() > limit {
-                let _ = c.kill();
-                let _ = c.wait();
-                self.child = None;
-                panic!(
-                    "watchdog: {} did not exit within {limit:?}; log:\n{}",
-                    self.name,
-                    self.log_text()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
 
 /// Runs `program args` as `nobody` (setuid in the child) with a watchdog; its output.
 fn as_nobody(program: &str, args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
@@ -87,22 +28,20 @@ fn as_nobody(program: &str, args: &[&str], env: &[(&str, &str)]) -> std::process
         .current_dir("/")
         .uid(NOBODY)
         .gid(NOBODY)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    let mut child = cmd
-        .spawn()
-        .unwrap_or_else(|e| panic!("{program} as nobody: {e}"));
-    let started = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if started.elapsed() > Duration::from_secs(30) {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("watchdog: {program} as nobody did not finish");
-        }
-        std::thread::sleep(Duration::from_millis(10));
+        .stdin(Stdio::null());
+    let mut child = Process::spawn(
+        format!("{program} as nobody"),
+        cmd,
+        Output::Lines,
+        Output::Lines,
+    )
+    .unwrap();
+    let status = child.wait_for(Duration::from_secs(30)).unwrap();
+    std::process::Output {
+        status,
+        stdout: child.text(Stream::Stdout).into_bytes(),
+        stderr: child.text(Stream::Stderr).into_bytes(),
     }
-    child.wait_with_output().unwrap()
 }
 
 fn root_user() -> bool {
@@ -125,7 +64,8 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
     let domain = local_domain();
     let prefix = services::unique_run_prefix("iso");
     let common = ["--prefix", &prefix, "--clock", "lockstep", "--no-rt"];
-    let mut rec = Proc::spawn(
+    let mut rec = start(
+        "recognizer",
         "recognizer",
         &[
             &[
@@ -140,13 +80,15 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
         .concat(),
         dir.join("recognizer.log"),
     );
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &[&["run", "--idle-timeout", "30"], &common[..]].concat(),
         dir.join("controller.log"),
     );
     let plant_out = dir.join("plant");
-    let mut plant = Proc::spawn(
+    let mut plant = start(
+        "plant-sim",
         "plant-sim",
         &[
             &[
@@ -226,7 +168,7 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
 
     // The loop did not notice: every tick answered, and it ends normally.
     assert!(
-        plant.wait(Duration::from_secs(120)).success(),
+        plant.wait_for(Duration::from_secs(120)).unwrap().success(),
         "{}",
         plant.log_text()
     );
@@ -235,8 +177,8 @@ fn another_user_can_neither_attach_to_nor_disturb_the_loop() {
             .unwrap();
     assert_eq!(p["ticks"], 8000, "{p}");
     assert_eq!(p["commands_missing"], 0, "{p}");
-    assert!(ctl.wait(Duration::from_secs(20)).success());
-    assert!(rec.wait(Duration::from_secs(20)).success());
+    assert!(ctl.wait_for(Duration::from_secs(20)).unwrap().success());
+    assert!(rec.wait_for(Duration::from_secs(20)).unwrap().success());
 }
 
 #[test]
@@ -267,12 +209,13 @@ fn shared_memory_squatted_by_another_user_is_refused_with_its_owner() {
     let _remove = Remove(squat.clone());
     let dir = out_dir("isolation-squat");
     let prefix = services::unique_run_prefix("squat");
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &["run", "--prefix", &prefix, "--idle-timeout", "2", "--no-rt"],
         dir.join("controller.log"),
     );
-    let status = ctl.wait(Duration::from_secs(30));
+    let status = ctl.wait_for(Duration::from_secs(30)).unwrap();
     let log = ctl.log_text();
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(
@@ -292,12 +235,13 @@ fn a_rogue_holding_a_publisher_slot_is_named_with_its_pid_and_the_peer_exits_1()
     let node = services::node("rogue-slot").unwrap();
     let _held: services::Outbox<shm_types::messages::CommandMsg> =
         services::Outbox::open(&node, &names.command).unwrap();
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &["run", "--prefix", &prefix, "--idle-timeout", "5", "--no-rt"],
         dir.join("controller.log"),
     );
-    let status = ctl.wait(Duration::from_secs(30));
+    let status = ctl.wait_for(Duration::from_secs(30)).unwrap();
     let log = ctl.log_text();
     assert_eq!(status.code(), Some(1), "{log}");
     assert!(

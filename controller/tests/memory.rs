@@ -9,79 +9,24 @@
 
 mod loop_common;
 
-use loop_common::{bin_dir, out_dir, train_planar_model, SERIAL};
+use loop_common::{out_dir, start, train_planar_model, Process, SERIAL};
 use shm_types::services;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-struct Proc {
-    child: Option<Child>,
-    log: PathBuf,
-}
+/// How long a process may take to end after SIGTERM before it is killed (and the test
+/// fails: a killed process has no successful status).
+const SIGTERM_GRACE: Duration = Duration::from_secs(30);
 
-impl Proc {
-    fn spawn(name: &str, args: &[&str], log: PathBuf) -> Proc {
-        let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(bin_dir().join(name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(file))
-            .spawn()
-            .unwrap_or_else(|e| panic!("{name} starts: {e}"));
-        Proc {
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn pid(&self) -> u32 {
-        self.child.as_ref().expect("running").id()
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    /// Resident memory now, kB (`VmRSS`).
-    fn rss_kb(&self) -> u64 {
-        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).unwrap();
-        status
-            .lines()
-            .find_map(|l| l.strip_prefix("VmRSS:"))
-            .and_then(|v| v.split_whitespace().next())
-            .and_then(|v| v.parse().ok())
-            .unwrap_or_else(|| panic!("no VmRSS in {status}"))
-    }
-
-    fn terminate(&mut self) -> bool {
-        // SAFETY: a signal to our own child, whose pid is valid until it is reaped.
-        unsafe { libc::kill(self.pid() as i32, libc::SIGTERM) };
-        let started = Instant::now();
-        let c = self.child.as_mut().unwrap();
-        loop {
-            if let Some(status) = c.try_wait().unwrap() {
-                self.child = None;
-                return status.success();
-            }
-            assert!(
-                started.elapsed() < Duration::from_secs(30),
-                "watchdog: no exit after SIGTERM; {}",
-                self.log_text()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
+/// Resident memory of `p` now, kB (`VmRSS`).
+fn rss_kb(p: &Process) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{}/status", p.pid())).unwrap();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no VmRSS in {status}"))
 }
 
 /// Starts the loop for `duration` s, lets it run 3 s after the plant's first tick, and
@@ -89,12 +34,14 @@ impl Drop for Proc {
 fn run_for(dir: &Path, model: &Path, duration: &str) -> (Duration, [u64; 3], u64) {
     let prefix = services::unique_run_prefix("mem");
     let common = ["--prefix", &prefix, "--clock", "lockstep", "--no-rt"];
-    let mut rec = Proc::spawn(
+    let mut rec = start(
+        "recognizer",
         "recognizer",
         &[&["run", "--model", model.to_str().unwrap()], &common[..]].concat(),
         dir.join(format!("recognizer-{duration}.log")),
     );
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &[&["run"][..], &common[..]].concat(),
         dir.join(format!("controller-{duration}.log")),
@@ -103,7 +50,8 @@ fn run_for(dir: &Path, model: &Path, duration: &str) -> (Duration, [u64; 3], u64
     std::thread::sleep(Duration::from_millis(500));
     let out = dir.join(format!("plant-{duration}"));
     let spawned = Instant::now();
-    let mut plant = Proc::spawn(
+    let mut plant = start(
+        "plant-sim",
         "plant-sim",
         &[
             &[
@@ -130,10 +78,22 @@ fn run_for(dir: &Path, model: &Path, duration: &str) -> (Duration, [u64; 3], u64
     }
     let start = spawned.elapsed();
     std::thread::sleep(Duration::from_secs(3));
-    let rss = [plant.rss_kb(), ctl.rss_kb(), rec.rss_kb()];
-    assert!(plant.terminate(), "{}", plant.log_text());
-    assert!(ctl.terminate(), "{}", ctl.log_text());
-    assert!(rec.terminate(), "{}", rec.log_text());
+    let rss = [rss_kb(&plant), rss_kb(&ctl), rss_kb(&rec)];
+    assert!(
+        plant.terminate(SIGTERM_GRACE).unwrap().success(),
+        "{}",
+        plant.log_text()
+    );
+    assert!(
+        ctl.terminate(SIGTERM_GRACE).unwrap().success(),
+        "{}",
+        ctl.log_text()
+    );
+    assert!(
+        rec.terminate(SIGTERM_GRACE).unwrap().success(),
+        "{}",
+        rec.log_text()
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("plant.json")).unwrap()).unwrap();
     let ticks = summary["ticks"].as_u64().unwrap();

@@ -6,20 +6,8 @@
 mod loop_common;
 
 use loop_common::*;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// Kills and reaps the children however the test leaves.
-struct Children(Vec<Child>);
-
-impl Drop for Children {
-    fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
 
 #[test]
 fn a_lockstep_replay_reproduces_the_recorded_commands_bit_for_bit() {
@@ -49,59 +37,36 @@ fn a_lockstep_replay_reproduces_the_recorded_commands_bit_for_bit() {
     let bins = bin_dir();
     let prefix = shm_types::services::unique_run_prefix("replaytest");
     let replay_dir = out.join("replay");
-    let mut children = Children(Vec::new());
-    children.0.push(
-        Command::new(bins.join("recognizer"))
-            .args(["run", "--no-rt", "--prefix", &prefix, "--model"])
-            .arg(out.join("model.json"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(bins.join("controller"))
-            .args(["run", "--no-rt", "--prefix", &prefix, "--clock", "lockstep"])
-            .args(["--assist", "adaptive", "--task", "planar"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(bins.join("plant-sim"))
-            .arg("replay")
-            .arg(out.join("run.mcap"))
-            .args(["--prefix", &prefix, "--clock", "lockstep", "--out"])
-            .arg(&replay_dir)
-            .arg("--record")
-            .arg(replay_dir.join("rerun.mcap"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
-    let started = Instant::now();
-    let mut statuses = [None; 3];
-    while statuses.iter().any(|s| s.is_none()) {
-        assert!(
-            started.elapsed() < Duration::from_secs(120),
-            "watchdog: the replay did not finish"
-        );
-        for (c, s) in children.0.iter_mut().zip(statuses.iter_mut()) {
-            if s.is_none() {
-                *s = c.try_wait().unwrap();
-            }
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let mut stderr = String::new();
-    if let Some(mut e) = children.0[2].stderr.take() {
-        use std::io::Read;
-        e.read_to_string(&mut stderr).unwrap();
-    }
+    let mut recognizer = Command::new(bins.join("recognizer"));
+    recognizer
+        .args(["run", "--no-rt", "--prefix", &prefix, "--model"])
+        .arg(out.join("model.json"));
+    let mut controller = Command::new(bins.join("controller"));
+    controller
+        .args(["run", "--no-rt", "--prefix", &prefix, "--clock", "lockstep"])
+        .args(["--assist", "adaptive", "--task", "planar"]);
+    let mut replay = Command::new(bins.join("plant-sim"));
+    replay
+        .arg("replay")
+        .arg(out.join("run.mcap"))
+        .args(["--prefix", &prefix, "--clock", "lockstep", "--out"])
+        .arg(&replay_dir)
+        .arg("--record")
+        .arg(replay_dir.join("rerun.mcap"));
+    // Killed and reaped however the test leaves.
+    let mut children = [
+        Process::spawn("recognizer", recognizer, Output::Null, Output::Null).unwrap(),
+        Process::spawn("controller", controller, Output::Null, Output::Null).unwrap(),
+        Process::spawn("plant-sim replay", replay, Output::Null, Output::Lines).unwrap(),
+    ];
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let statuses: Vec<_> = children
+        .iter_mut()
+        .map(|c| c.wait_until(deadline).unwrap())
+        .collect();
+    let stderr = children[2].text(Stream::Stderr);
     for s in statuses {
-        assert!(s.unwrap().success(), "a process failed: {stderr}");
+        assert!(s.success(), "a process failed: {stderr}");
     }
     drop(children);
     shm_types::services::cleanup_dead_nodes();

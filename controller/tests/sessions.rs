@@ -12,94 +12,11 @@
 
 mod loop_common;
 
-use loop_common::{bin_dir, out_dir, train_planar_model, SERIAL};
+use loop_common::{out_dir, start, train_planar_model, Stream, SERIAL};
 use shm_types::messages::PlantStateMsg;
 use shm_types::services::{self, Outbox, ServiceNames};
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::path::Path;
 use std::time::{Duration, Instant};
-
-/// A child process that is killed and reaped when dropped.
-struct Proc {
-    name: &'static str,
-    child: Option<Child>,
-    log: PathBuf,
-}
-
-impl Proc {
-    fn spawn(name: &'static str, args: &[&str], log: PathBuf) -> Proc {
-        let file = std::fs::File::create(&log).unwrap();
-        let child = Command::new(bin_dir().join(name))
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::from(file))
-            .spawn()
-            .unwrap_or_else(|e| panic!("{name} starts: {e}"));
-        Proc {
-            name,
-            child: Some(child),
-            log,
-        }
-    }
-
-    fn log_text(&self) -> String {
-        std::fs::read_to_string(&self.log).unwrap_or_default()
-    }
-
-    /// Waits until the log has a line containing `text` (watchdog `limit`).
-    fn wait_for_log(&self, text: &str, limit: Duration) {
-        let started = Instant::now();
-        while !self.log_text().contains(text) {
-            assert!(
-                started.elapsed() < limit,
-                "watchdog: {} never logged {text:?}; log:\n{}",
-                self.name,
-                self.log_text()
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        }
-    }
-
-    /// Waits for the exit (watchdog `limit`: killed and a panic after it).
-    fn wait(&mut self, limit: Duration) -> ExitStatus {
-        let started = Instant::now();
-        let c = self.child.as_mut().expect("running");
-        loop {
-            if let Some(status) = c.try_wait().unwrap() {
-                self.child = None;
-                return status;
-            }
-            if started.elapsed() > limit {
-                let _ = c.kill();
-                let _ = c.wait();
-                self.child = None;
-                panic!(
-                    "watchdog: {} did not exit within {limit:?}; log:\n{}",
-                    self.name,
-                    self.log_text()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-
-    fn terminate(&mut self) -> ExitStatus {
-        let pid = self.child.as_ref().expect("running").id() as i32;
-        // SAFETY: a signal to our own child, whose pid is valid until it is reaped.
-        assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-        self.wait(Duration::from_secs(10))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        if let Some(mut c) = self.child.take() {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
-    }
-}
 
 fn plant_json(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("plant.json")).unwrap()).unwrap()
@@ -113,7 +30,8 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
     let prefix = services::unique_run_prefix("rogue");
     let names = ServiceNames::new(&prefix).unwrap();
     let common = ["--prefix", &prefix, "--clock", "lockstep", "--no-rt"];
-    let mut rec = Proc::spawn(
+    let mut rec = start(
+        "recognizer",
         "recognizer",
         &[
             &[
@@ -128,7 +46,8 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
         .concat(),
         dir.join("recognizer.log"),
     );
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &[&["run", "--idle-timeout", "30"], &common[..]].concat(),
         dir.join("controller.log"),
@@ -159,15 +78,18 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
         rogue.send(&forged).unwrap();
         // Both took it as a session of its own.
         let seen = format!("plant state 0 of session {forged_session}");
-        ctl.wait_for_log(&seen, Duration::from_secs(10));
-        rec.wait_for_log(&seen, Duration::from_secs(10));
+        ctl.wait_for_line(Stream::Stderr, &seen, Duration::from_secs(10))
+            .unwrap();
+        rec.wait_for_line(Stream::Stderr, &seen, Duration::from_secs(10))
+            .unwrap();
         // The rogue lets go of the channel (one publisher at a time: while it holds it,
         // no plant can publish).
     }
 
     // The real plant: its session (CLOCK_MONOTONIC ns at start) is far below 2⁶³.
     let plant_out = dir.join("plant");
-    let mut plant = Proc::spawn(
+    let mut plant = start(
+        "plant-sim",
         "plant-sim",
         &[
             &[
@@ -186,7 +108,7 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
         .concat(),
         dir.join("plant.log"),
     );
-    let status = plant.wait(Duration::from_secs(120));
+    let status = plant.wait_for(Duration::from_secs(120)).unwrap();
     assert!(status.success(), "plant: {}", plant.log_text());
     let p = plant_json(&plant_out);
     assert_eq!(p["ticks"], 2000, "{p}");
@@ -196,8 +118,8 @@ fn a_forged_session_from_a_rogue_publisher_never_locks_out_the_real_plant() {
     );
 
     // Both readers reset for the real plant and dropped nothing of it.
-    let ctl_status = ctl.wait(Duration::from_secs(20));
-    let rec_status = rec.wait(Duration::from_secs(20));
+    let ctl_status = ctl.wait_for(Duration::from_secs(20)).unwrap();
+    let rec_status = rec.wait_for(Duration::from_secs(20)).unwrap();
     let (ctl_log, rec_log) = (ctl.log_text(), rec.log_text());
     assert!(ctl_status.success(), "controller: {ctl_log}");
     assert!(rec_status.success(), "recognizer: {rec_log}");
@@ -227,7 +149,8 @@ fn a_period_that_the_configuration_cannot_serve_is_reported_and_does_not_stop_th
     .unwrap();
     let prefix = services::unique_run_prefix("period");
     let names = ServiceNames::new(&prefix).unwrap();
-    let mut ctl = Proc::spawn(
+    let mut ctl = start(
+        "controller",
         "controller",
         &[
             "run",
@@ -264,9 +187,19 @@ fn a_period_that_the_configuration_cannot_serve_is_reported_and_does_not_stop_th
             std::thread::sleep(Duration::from_millis(5));
         }
         if session == 1 {
-            ctl.wait_for_log("plant session 1 refused", Duration::from_secs(10));
+            ctl.wait_for_line(
+                Stream::Stderr,
+                "plant session 1 refused",
+                Duration::from_secs(10),
+            )
+            .unwrap();
         } else {
-            ctl.wait_for_log("plant state 0 of session 2", Duration::from_secs(10));
+            ctl.wait_for_line(
+                Stream::Stderr,
+                "plant state 0 of session 2",
+                Duration::from_secs(10),
+            )
+            .unwrap();
         }
         // A new publisher for the next session (the old one is dropped here).
     }
@@ -278,5 +211,9 @@ fn a_period_that_the_configuration_cannot_serve_is_reported_and_does_not_stop_th
         "{}",
         refused[0]
     );
-    assert!(ctl.terminate().success(), "{}", ctl.log_text());
+    assert!(
+        ctl.terminate(Duration::from_secs(10)).unwrap().success(),
+        "{}",
+        ctl.log_text()
+    );
 }

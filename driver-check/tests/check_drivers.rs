@@ -8,18 +8,17 @@
 use shm_types::messages::{state_flags, CommandMsg, PlantStateMsg};
 use shm_types::services::{self, unique_run_prefix, Inbox, ServiceNames};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+use teleop_harness::{Output, Process, Stream};
 
-/// Kills and reaps every child however the test ends.
-struct Children(Vec<Child>);
+/// Kills and reaps every child however the test ends (each a [`Process`] guard), then
+/// removes what they left in shared memory.
+struct Children(Vec<Process>);
 
 impl Drop for Children {
     fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        self.0.clear();
         services::cleanup_dead_nodes();
     }
 }
@@ -32,29 +31,12 @@ fn root() -> PathBuf {
 fn bin_dir() -> PathBuf {
     let me = PathBuf::from(env!("CARGO_BIN_EXE_check-driver"));
     let dir = me.parent().unwrap().to_path_buf();
-    if ["controller", "recognizer", "plant-sim", "example-driver"]
+    let packages = ["controller", "recognizer", "plant-sim", "example-driver"];
+    if packages
         .iter()
-        .any(|n| !dir.join(n).exists())
+        .any(|n| teleop_harness::sibling(&dir, n).is_err())
     {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args([
-            "build",
-            "-p",
-            "controller",
-            "-p",
-            "recognizer",
-            "-p",
-            "plant-sim",
-        ])
-        .args(["-p", "example-driver"]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        assert!(
-            cmd.status().unwrap().success(),
-            "building the drivers failed"
-        );
+        teleop_harness::cargo_build(&dir, &packages, false).unwrap();
     }
     dir
 }
@@ -69,62 +51,42 @@ fn python_driver() -> PathBuf {
 fn check(start: impl FnOnce(&str) -> Command) -> (i32, String) {
     let prefix = unique_run_prefix("chk");
     let mut children = Children(Vec::new());
-    let mut driver = start(&prefix);
-    driver.stdout(Stdio::null()).stderr(Stdio::inherit());
-    children.0.push(driver.spawn().expect("the driver starts"));
-    let mut checker = Command::new(bin_dir().join("check-driver"))
-        .args([
-            "--prefix",
-            &prefix,
-            "--seconds",
-            "3",
-            "--until-end",
-            "--end-timeout",
-            "20",
-        ])
-        .arg("--arm")
-        .arg(root().join("assets/arms/powercube.json"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("check-driver starts");
+    children
+        .0
+        .push(Process::spawn("the driver", start(&prefix), Output::Null, Output::Inherit).unwrap());
+    let mut cmd = Command::new(bin_dir().join("check-driver"));
+    cmd.args([
+        "--prefix",
+        &prefix,
+        "--seconds",
+        "3",
+        "--until-end",
+        "--end-timeout",
+        "20",
+    ])
+    .arg("--arm")
+    .arg(root().join("assets/arms/powercube.json"));
+    let mut checker = Process::spawn("check-driver", cmd, Output::Lines, Output::Lines).unwrap();
     // Watch its stderr for "checks done", then ask the driver to end.
-    let stderr = checker.stderr.take().unwrap();
-    let driver_pid = children.0[0].id() as i32;
-    let watcher = std::thread::spawn(move || {
-        use std::io::BufRead;
-        for line in std::io::BufReader::new(stderr)
-            .lines()
-            .map_while(Result::ok)
-        {
-            eprintln!("{line}");
-            if line.contains("checks done") {
-                // SAFETY: signalling our own child.
-                unsafe { libc::kill(driver_pid, libc::SIGTERM) };
-            }
-        }
-    });
-    let started = Instant::now();
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut asked = false;
     let status = loop {
-        if let Some(s) = checker.try_wait().unwrap() {
+        if let Some(s) = checker.exited().unwrap() {
             break s;
         }
-        if started.elapsed() > Duration::from_secs(120) {
-            let _ = checker.kill();
-            let _ = checker.wait();
+        if !asked && checker.text(Stream::Stderr).contains("checks done") {
+            // (a driver that has ended already is not signalled)
+            let _ = children.0[0].signal(libc::SIGTERM);
+            asked = true;
+        }
+        if Instant::now() > deadline {
+            checker.kill().unwrap();
             panic!("check-driver did not finish within 120 s");
         }
-        std::thread::sleep(Duration::from_millis(50));
+        std::thread::sleep(Duration::from_millis(20));
     };
-    let mut report = String::new();
-    use std::io::Read;
-    checker
-        .stdout
-        .take()
-        .unwrap()
-        .read_to_string(&mut report)
-        .unwrap();
-    let _ = watcher.join();
+    eprintln!("{}", checker.text(Stream::Stderr));
+    let report = checker.text(Stream::Stdout);
     eprintln!("{report}");
     (status.code().unwrap_or(-1), report)
 }
@@ -220,36 +182,33 @@ fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
     let states: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
     let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
     let mut children = Children(Vec::new());
-    let quiet = || Stdio::null();
-    children.0.push(
-        Command::new(dir.join("controller"))
-            .args([
-                "run", "--prefix", &prefix, "--clock", "realtime", "--assist", "adaptive",
-            ])
-            .args(["--no-rt", "--idle-timeout", "60"])
-            .arg("--arm")
-            .arg(root().join("assets/arms/powercube.json"))
-            .stderr(quiet())
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(dir.join("recognizer"))
-            .args([
-                "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model",
-            ])
-            .arg(&model)
-            .stderr(quiet())
-            .spawn()
-            .unwrap(),
-    );
-    let driver = Command::new("python3")
+    let mut controller = Command::new(dir.join("controller"));
+    controller
+        .args([
+            "run", "--prefix", &prefix, "--clock", "realtime", "--assist", "adaptive",
+        ])
+        .args(["--no-rt", "--idle-timeout", "60"])
+        .arg("--arm")
+        .arg(root().join("assets/arms/powercube.json"));
+    let mut recognizer = Command::new(dir.join("recognizer"));
+    recognizer
+        .args([
+            "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model",
+        ])
+        .arg(&model);
+    let mut driver = Command::new("python3");
+    driver
         .arg(python_driver())
-        .args(["--prefix", &prefix, "--rate", "250", "--duration", "60"])
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    children.0.push(driver);
+        .args(["--prefix", &prefix, "--rate", "250", "--duration", "60"]);
+    for (name, cmd, stderr) in [
+        ("controller", controller, Output::Null),
+        ("recognizer", recognizer, Output::Null),
+        ("the Python driver", driver, Output::Lines),
+    ] {
+        children
+            .0
+            .push(Process::spawn(name, cmd, Output::Inherit, stderr).unwrap());
+    }
     let mut seen: Vec<PlantStateMsg> = Vec::new();
     let mut last_command = None;
     let mut answered = std::collections::HashSet::new();
@@ -285,7 +244,6 @@ fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
     );
     // Kill the controller: the watchdog halts within 2 ticks of the last command.
     children.0[0].kill().unwrap();
-    children.0[0].wait().unwrap();
     let (last, _) = pump(&mut seen, Duration::from_millis(500));
     let last = last.expect("commands came");
     let halted = seen
@@ -299,12 +257,10 @@ fn the_python_driver_closes_the_real_loop_and_halts_when_the_controller_dies() {
     );
     assert!(halted.applied_commands.iter().all(|v| *v == 0.0));
     // SIGTERM: a last END_OF_RUN state, exit 0.
-    let pid = children.0[2].id() as i32;
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(pid, libc::SIGTERM) };
+    children.0[2].signal(libc::SIGTERM).unwrap();
     let t = Instant::now();
     let status = loop {
-        if let Some(s) = children.0[2].try_wait().unwrap() {
+        if let Some(s) = children.0[2].exited().unwrap() {
             break s;
         }
         assert!(
@@ -360,42 +316,39 @@ fn a_controller_refuses_a_driver_with_another_arm_and_a_bad_arm_file() {
     let node = services::node("arms-monitor").unwrap();
     let commands: Inbox<CommandMsg> = Inbox::open(&node, &names.command).unwrap();
     let mut children = Children(Vec::new());
-    children.0.push(
-        Command::new(dir.join("controller"))
-            .args([
-                "run",
-                "--prefix",
-                &prefix,
-                "--clock",
-                "realtime",
-                "--no-rt",
-                "--idle-timeout",
-                "3",
-            ])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(dir.join("example-driver"))
-            .args([
-                "--prefix",
-                &prefix,
-                "--rate",
-                "500",
-                "--duration",
-                "20",
-                "--no-recognizer",
-            ])
-            .arg("--arm")
-            .arg(&other)
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut controller = Command::new(dir.join("controller"));
+    controller.args([
+        "run",
+        "--prefix",
+        &prefix,
+        "--clock",
+        "realtime",
+        "--no-rt",
+        "--idle-timeout",
+        "3",
+    ]);
+    children
+        .0
+        .push(Process::spawn("controller", controller, Output::Inherit, Output::Lines).unwrap());
+    let mut driver = Command::new(dir.join("example-driver"));
+    driver
+        .args([
+            "--prefix",
+            &prefix,
+            "--rate",
+            "500",
+            "--duration",
+            "20",
+            "--no-recognizer",
+        ])
+        .arg("--arm")
+        .arg(&other);
+    children
+        .0
+        .push(Process::spawn("example-driver", driver, Output::Inherit, Output::Null).unwrap());
     let t = Instant::now();
     let status = loop {
-        if let Some(s) = children.0[0].try_wait().unwrap() {
+        if let Some(s) = children.0[0].exited().unwrap() {
             break s;
         }
         assert!(
@@ -404,14 +357,7 @@ fn a_controller_refuses_a_driver_with_another_arm_and_a_bad_arm_file() {
         );
         std::thread::sleep(Duration::from_millis(20));
     };
-    let mut err = String::new();
-    use std::io::Read;
-    children.0[0]
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let err = children.0[0].text(Stream::Stderr);
     assert_eq!(status.code(), Some(1), "{err}");
     assert!(
         err.contains(

@@ -7,11 +7,11 @@
 
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{BufRead, BufReader};
 use std::net::TcpStream;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use teleop_harness::{Output, Process, Stream};
 use tungstenite::client::IntoClientRequest;
 use tungstenite::{Message, WebSocket};
 
@@ -20,25 +20,12 @@ const VIEW: &str = env!("CARGO_BIN_EXE_teleop-view");
 /// The target dir's binaries (`controller`, `plant-sim`, `recognizer` built when missing).
 fn bin_dir() -> PathBuf {
     let dir = Path::new(VIEW).parent().unwrap().to_path_buf();
-    if ["controller", "plant-sim", "recognizer"]
+    let packages = ["controller", "plant-sim", "recognizer"];
+    if packages
         .iter()
-        .any(|n| !dir.join(n).exists())
+        .any(|n| teleop_harness::sibling(&dir, n).is_err())
     {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args([
-            "build",
-            "-p",
-            "controller",
-            "-p",
-            "plant-sim",
-            "-p",
-            "recognizer",
-        ]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        assert!(cmd.status().unwrap().success(), "building the loop failed");
+        teleop_harness::cargo_build(&dir, &packages, false).unwrap();
     }
     dir
 }
@@ -82,15 +69,6 @@ fn train_model(dir: &Path) -> PathBuf {
         .unwrap()
         .success());
     model
-}
-
-/// Kills and reaps the child however the test leaves.
-struct Reaped(Child);
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }
 
 fn now_ns() -> u64 {
@@ -161,29 +139,15 @@ fn a_foxglove_client_gets_every_channel_of_a_running_loop() {
     .arg("--bin-dir")
     .arg(&dir)
     .arg("--out")
-    .arg(&out)
-    .stdout(Stdio::null())
-    .stderr(Stdio::piped());
-    let mut demo = Reaped(demo.spawn().unwrap());
-    let stderr = demo.0.stderr.take().unwrap();
-    // The demo's stderr on a thread (status lines each second); the URL comes back here.
-    let (tx, rx) = std::sync::mpsc::channel();
-    let reader = std::thread::spawn(move || {
-        let mut all = String::new();
-        for line in BufReader::new(stderr).lines() {
-            let line = line.unwrap_or_default();
-            if let Some(at) = line.find("ws://") {
-                let url: String = line[at..].split([' ', ')']).next().unwrap().to_string();
-                let _ = tx.send(url);
-            }
-            all.push_str(&line);
-            all.push('\n');
-        }
-        all
-    });
-    let url = rx
-        .recv_timeout(Duration::from_secs(60))
+    .arg(&out);
+    // Killed and reaped however the test leaves; its stderr (status lines each second)
+    // kept, the live view's URL read from it.
+    let mut demo = Process::spawn("controller demo", demo, Output::Null, Output::Lines).unwrap();
+    let line = demo
+        .wait_for_line(Stream::Stderr, "ws://", Duration::from_secs(60))
         .expect("the demo prints the live view's address");
+    let at = line.find("ws://").unwrap();
+    let url: String = line[at..].split([' ', ')']).next().unwrap().to_string();
     assert!(
         url.starts_with("ws://127.0.0.1:") && !url.ends_with(":0"),
         "{url}"
@@ -360,15 +324,8 @@ fn a_foxglove_client_gets_every_channel_of_a_running_loop() {
     assert!(first["/view/status"].1["received"]["state"].is_u64());
 
     // The loop ran to its end undisturbed and the view left after it.
-    let limit = Instant::now() + Duration::from_secs(90);
-    let status = loop {
-        if let Some(s) = demo.0.try_wait().unwrap() {
-            break s;
-        }
-        assert!(Instant::now() < limit, "watchdog: the demo did not finish");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let text = reader.join().unwrap();
+    let status = demo.wait_for(Duration::from_secs(90)).unwrap();
+    let text = demo.text(Stream::Stderr);
     assert!(status.success(), "the demo failed:\n{text}");
     let log = std::fs::read_to_string(out.join("view.log")).unwrap();
     assert!(log.contains("received state"), "{log}");

@@ -6,7 +6,8 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+pub use teleop_harness::{Output, Process, Stream};
 
 /// The loop tests run one at a time: each starts three processes on a 2-core machine, and
 /// the shared-memory check counts files machine-wide.
@@ -19,18 +20,24 @@ pub fn bin_dir() -> PathBuf {
     let dir = me.parent().unwrap().to_path_buf();
     let missing = ["plant-sim", "recognizer"]
         .iter()
-        .any(|n| !dir.join(n).exists());
+        .any(|n| teleop_harness::sibling(&dir, n).is_err());
     if missing {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "-p", "plant-sim", "-p", "recognizer"]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        let status = cmd.status().expect("cargo runs");
-        assert!(status.success(), "building the sibling binaries failed");
+        teleop_harness::cargo_build(&dir, &["plant-sim", "recognizer"], false).unwrap();
     }
     dir
+}
+
+/// `program` of the binaries' folder with `args` as the child `name`, its stderr in `log`;
+/// killed and reaped when dropped.
+pub fn start<S: AsRef<std::ffi::OsStr>>(
+    name: &str,
+    program: &str,
+    args: &[S],
+    log: PathBuf,
+) -> Process {
+    let mut cmd = Command::new(bin_dir().join(program));
+    cmd.args(args).stdin(Stdio::null());
+    Process::logged(name, cmd, log).unwrap()
 }
 
 /// A fresh output folder under the target dir.
@@ -72,39 +79,26 @@ pub fn demo(out: &Path, args: &[&str], limit: Duration) -> Value {
 /// [`demo`], and what the demo said on stderr.
 pub fn demo_with_stderr(out: &Path, args: &[&str], limit: Duration) -> (Value, String) {
     let dir = bin_dir();
-    let mut child = Command::new(dir.join("controller"))
-        .arg("demo")
+    let mut cmd = Command::new(dir.join("controller"));
+    cmd.arg("demo")
         .args(args)
         .args(["--json", "--no-build", "--no-rt"])
         .arg("--bin-dir")
         .arg(&dir)
         .arg("--out")
-        .arg(out)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("controller demo starts");
-    let started = Instant::now();
-    loop {
-        if let Some(_status) = child.try_wait().unwrap() {
-            break;
-        }
-        if started.elapsed() > limit {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("watchdog: controller demo {args:?} did not finish within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let output = child.wait_with_output().unwrap();
+        .arg(out);
+    let mut demo = Process::spawn("controller demo", cmd, Output::Lines, Output::Lines).unwrap();
+    let status = demo
+        .wait_for(limit)
+        .unwrap_or_else(|e| panic!("controller demo {args:?}: {e}"));
+    let stderr = demo.text(Stream::Stderr);
     assert!(
-        output.status.success(),
-        "controller demo {args:?} failed: {}",
-        String::from_utf8_lossy(&output.stderr)
+        status.success(),
+        "controller demo {args:?} failed: {stderr}"
     );
     (
-        serde_json::from_slice(&output.stdout).expect("summary JSON on stdout"),
-        String::from_utf8_lossy(&output.stderr).into_owned(),
+        serde_json::from_str(&demo.text(Stream::Stdout)).expect("summary JSON on stdout"),
+        stderr,
     )
 }
 

@@ -7,20 +7,28 @@ use serde_json::Value;
 use shm_types::messages::PlantStateMsg;
 use shm_types::services::{self, unique_run_prefix, Inbox, ServiceNames};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+use teleop_harness::{Output, Process, Stream};
 
-/// Kills and reaps every child however the test ends, then removes what they left.
-struct Children(Vec<Child>);
+/// Kills and reaps every child however the test ends (each a [`Process`] guard), then
+/// removes what they left.
+struct Children(Vec<Process>);
 
 impl Drop for Children {
     fn drop(&mut self) {
-        for c in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        self.0.clear();
         services::cleanup_dead_nodes();
     }
+}
+
+/// `program` of the binaries' folder with `args`, its stdout kept line by line (`keep`) or
+/// discarded, its stderr in `log`.
+fn start(dir: &Path, program: &str, args: &[&str], keep: bool, log: PathBuf) -> Process {
+    let mut cmd = Command::new(dir.join(program));
+    cmd.args(args);
+    let stdout = if keep { Output::Lines } else { Output::Null };
+    Process::spawn(program, cmd, stdout, Output::File(log)).unwrap()
 }
 
 /// The directory of `example-driver`; `controller`, `recognizer` and `plant-sim` live in
@@ -28,25 +36,12 @@ impl Drop for Children {
 fn bin_dir() -> PathBuf {
     let me = PathBuf::from(env!("CARGO_BIN_EXE_example-driver"));
     let dir = me.parent().unwrap().to_path_buf();
-    if ["controller", "recognizer", "plant-sim"]
+    let packages = ["controller", "recognizer", "plant-sim"];
+    if packages
         .iter()
-        .any(|n| !dir.join(n).exists())
+        .any(|n| teleop_harness::sibling(&dir, n).is_err())
     {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let mut cmd = Command::new(cargo);
-        cmd.args([
-            "build",
-            "-p",
-            "controller",
-            "-p",
-            "recognizer",
-            "-p",
-            "plant-sim",
-        ]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        assert!(cmd.status().unwrap().success(), "building the loop failed");
+        teleop_harness::cargo_build(&dir, &packages, false).unwrap();
     }
     dir
 }
@@ -105,33 +100,40 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
     std::fs::create_dir_all(&out).unwrap();
     let model = train_model(&dir, &out);
     let prefix = unique_run_prefix("driver");
-    let log = |name: &str| Stdio::from(std::fs::File::create(out.join(name)).unwrap());
-
-    let mut children = Children(Vec::new());
-    children.0.push(
-        Command::new(dir.join("recognizer"))
-            .args([
-                "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model",
-            ])
-            .arg(&model)
-            .stdout(Stdio::null())
-            .stderr(log("recognizer.log"))
-            .spawn()
-            .unwrap(),
-    );
-    // Plain admittance: the command's tool velocity is c·(filtered push) along the push.
-    children.0.push(
-        Command::new(dir.join("controller"))
-            .args(["run", "--prefix", &prefix, "--clock", "realtime"])
-            .args(["--assist", "off", "--no-rt", "--idle-timeout", "20"])
-            .stdout(Stdio::null())
-            .stderr(log("controller.log"))
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(dir.join("example-driver"))
-            .args([
+    let model = model.to_str().unwrap();
+    let mut children = Children(vec![
+        start(
+            &dir,
+            "recognizer",
+            &[
+                "run", "--prefix", &prefix, "--clock", "realtime", "--no-rt", "--model", model,
+            ],
+            false,
+            out.join("recognizer.log"),
+        ),
+        // Plain admittance: the command's tool velocity is c·(filtered push) along the push.
+        start(
+            &dir,
+            "controller",
+            &[
+                "run",
+                "--prefix",
+                &prefix,
+                "--clock",
+                "realtime",
+                "--assist",
+                "off",
+                "--no-rt",
+                "--idle-timeout",
+                "20",
+            ],
+            false,
+            out.join("controller.log"),
+        ),
+        start(
+            &dir,
+            "example-driver",
+            &[
                 "--run", // the old name of --prefix, kept as an alias
                 &prefix,
                 "--rate",
@@ -139,13 +141,15 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
                 "--duration",
                 "3",
                 "--json",
-            ])
-            .args(["--wrench", "5,0,0,0,0,0", "--peer-timeout", "20"])
-            .stdout(Stdio::piped())
-            .stderr(log("driver.log"))
-            .spawn()
-            .unwrap(),
-    );
+                "--wrench",
+                "5,0,0,0,0,0",
+                "--peer-timeout",
+                "20",
+            ],
+            true,
+            out.join("driver.log"),
+        ),
+    ]);
 
     // Watch the state channel as a monitor (a third subscriber): once 1.5 s of states went
     // out, kill the controller.
@@ -166,9 +170,7 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
             newest = Some(s.sequence);
         }
     }
-    let controller = &mut children.0[1];
-    controller.kill().unwrap(); // SIGKILL
-    controller.wait().unwrap();
+    children.0[1].kill().unwrap(); // SIGKILL, reaped
 
     // The driver runs to its end (3 s) and the recogniser stops on END_OF_RUN.
     let mut end = None;
@@ -179,7 +181,7 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
             out.display()
         );
         while monitor.receive().unwrap().is_some() {}
-        end = children.0[2].try_wait().unwrap();
+        end = children.0[2].exited().unwrap();
         std::thread::sleep(Duration::from_millis(20));
     }
     assert!(
@@ -187,18 +189,17 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
         "example-driver failed; logs in {}",
         out.display()
     );
-    let driver = children.0.remove(2);
-    let output = driver.wait_with_output().unwrap();
-    let report: Value = serde_json::from_slice(&output.stdout).expect("the driver's JSON");
+    let report: Value =
+        serde_json::from_str(&children.0[2].text(Stream::Stdout)).expect("the driver's JSON");
     let recognizer_end = Instant::now();
-    while children.0[0].try_wait().unwrap().is_none() {
+    while children.0[0].is_running() {
         assert!(
             recognizer_end.elapsed() < Duration::from_secs(10),
             "the recogniser did not stop on END_OF_RUN"
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(children.0[0].try_wait().unwrap().unwrap().success());
+    assert!(children.0[0].exited().unwrap().unwrap().success());
     drop(children);
 
     let get = |k: &str| {
@@ -276,26 +277,42 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
     let _ = std::fs::remove_dir_all(&out);
     std::fs::create_dir_all(&out).unwrap();
     let prefix = unique_run_prefix("driver-term");
-    let log = |name: &str| Stdio::from(std::fs::File::create(out.join(name)).unwrap());
-    let mut children = Children(Vec::new());
-    children.0.push(
-        Command::new(dir.join("controller"))
-            .args(["run", "--prefix", &prefix, "--clock", "realtime"])
-            .args(["--assist", "off", "--no-rt", "--idle-timeout", "20"])
-            .stdout(Stdio::null())
-            .stderr(log("controller.log"))
-            .spawn()
-            .unwrap(),
-    );
-    children.0.push(
-        Command::new(dir.join("example-driver"))
-            .args(["--prefix", &prefix, "--duration", "60", "--no-recognizer"])
-            .args(["--peer-timeout", "20", "--json"])
-            .stdout(Stdio::piped())
-            .stderr(log("driver.log"))
-            .spawn()
-            .unwrap(),
-    );
+    let mut children = Children(vec![
+        start(
+            &dir,
+            "controller",
+            &[
+                "run",
+                "--prefix",
+                &prefix,
+                "--clock",
+                "realtime",
+                "--assist",
+                "off",
+                "--no-rt",
+                "--idle-timeout",
+                "20",
+            ],
+            false,
+            out.join("controller.log"),
+        ),
+        start(
+            &dir,
+            "example-driver",
+            &[
+                "--prefix",
+                &prefix,
+                "--duration",
+                "60",
+                "--no-recognizer",
+                "--peer-timeout",
+                "20",
+                "--json",
+            ],
+            true,
+            out.join("driver.log"),
+        ),
+    ]);
     let node = services::node("driver-term-test").unwrap();
     let names = ServiceNames::new(&prefix).unwrap();
     let monitor: Inbox<PlantStateMsg> = Inbox::open(&node, &names.state).unwrap();
@@ -313,9 +330,7 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
             newest = Some(s);
         }
     }
-    let pid = children.0[1].id() as i32;
-    // SAFETY: kill(2) on our own child's pid.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+    children.0[1].signal(libc::SIGTERM).unwrap();
     let mut end = None;
     while end.is_none() {
         assert!(
@@ -326,7 +341,7 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
         while let Some(s) = monitor.receive().unwrap() {
             newest = Some(s);
         }
-        end = children.0[1].try_wait().unwrap();
+        end = children.0[1].exited().unwrap();
         std::thread::sleep(Duration::from_millis(10));
     }
     while let Some(s) = monitor.receive().unwrap() {
@@ -347,12 +362,12 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
         .all(|s| s & shm_types::messages::joint_status::HALTED != 0));
     // The controller saw the END_OF_RUN and ended too.
     let controller_end = Instant::now();
-    while children.0[0].try_wait().unwrap().is_none() {
+    while children.0[0].is_running() {
         assert!(
             controller_end.elapsed() < Duration::from_secs(10),
             "the controller did not stop on END_OF_RUN"
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(children.0[0].try_wait().unwrap().unwrap().success());
+    assert!(children.0[0].exited().unwrap().unwrap().success());
 }

@@ -18,9 +18,10 @@ use crate::summary::{self, Summary};
 use crate::ClockArg;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use teleop_cli::Level;
+use teleop_harness::{exe_name, GroupEnd, HarnessError, Process};
 
 #[derive(Args, Debug, Clone)]
 pub struct DemoArgs {
@@ -147,21 +148,15 @@ fn layout_on(allowed: &[usize], cpus: CpusArg, realtime: bool) -> Option<(String
     Some((last.to_string(), list(others)))
 }
 
-/// Kills and reaps the children however the launcher leaves.
-struct Children(Vec<(String, Child)>);
+/// The loop's processes: killed and reaped however the launcher leaves (each is a
+/// [`Process`] guard), then what their nodes left in shared memory is removed.
+struct Children(Vec<Process>);
 
 impl Drop for Children {
     fn drop(&mut self) {
-        for (_, c) in &mut self.0 {
-            let _ = c.kill();
-            let _ = c.wait();
-        }
+        self.0.clear();
         shm_types::services::cleanup_dead_nodes();
     }
-}
-
-fn exe_name(name: &str) -> String {
-    format!("{name}{}", std::env::consts::EXE_SUFFIX)
 }
 
 /// The directory of the sibling binaries, built first when run under cargo.
@@ -169,18 +164,8 @@ fn sibling_dir(a: &DemoArgs, level: Level) -> Result<PathBuf, String> {
     if let Some(d) = &a.bin_dir {
         return Ok(d.clone());
     }
-    let me = std::env::current_exe().map_err(|e| format!("cannot find own executable: {e}"))?;
-    let dir = me
-        .parent()
-        .ok_or("own executable has no directory")?
-        .to_path_buf();
-    // Test binaries live in target/<profile>/deps; the binaries one level up.
-    let dir = if dir.file_name().is_some_and(|n| n == "deps") {
-        dir.parent().unwrap_or(&dir).to_path_buf()
-    } else {
-        dir
-    };
-    if let (Ok(cargo), false) = (std::env::var("CARGO"), a.no_build) {
+    let dir = teleop_harness::bin_dir().map_err(|e| e.to_string())?;
+    if let (Ok(_), false) = (std::env::var("CARGO"), a.no_build) {
         let release = dir.file_name().is_some_and(|n| n == "release");
         if level >= Level::Normal {
             eprintln!(
@@ -188,21 +173,11 @@ fn sibling_dir(a: &DemoArgs, level: Level) -> Result<PathBuf, String> {
             if release { " --release" } else { "" }
             );
         }
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "-p", "plant-sim", "-p", "recognizer"]);
-        if release {
-            cmd.arg("--release");
-        }
-        let status = cmd
-            .stdout(Stdio::null())
-            .status()
-            .map_err(|e| format!("cannot run cargo: {e}"))?;
-        if !status.success() {
-            return Err("building plant-sim and recognizer failed (see cargo's output)".into());
-        }
+        teleop_harness::cargo_build(&dir, &["plant-sim", "recognizer"], false)
+            .map_err(|_| "building plant-sim and recognizer failed (see cargo's output)")?;
     }
     for name in ["plant-sim", "recognizer"] {
-        if !dir.join(exe_name(name)).exists() {
+        if teleop_harness::sibling(&dir, name).is_err() {
             return Err(format!(
                 "{} not found in {}: build it with `cargo build --release -p plant-sim -p \
                  recognizer`, or run the demo through `cargo run --release -p controller -- demo`",
@@ -535,23 +510,22 @@ fn run_loop(lp: &Loop, model: &Path) -> Result<f64, String> {
         })
         .transpose()?;
     let mut children = Children(Vec::new());
-    let logs = |name: &str| -> Result<Stdio, String> {
-        let f = std::fs::File::create(out.join(format!("{name}.log")))
-            .map_err(|e| format!("cannot create log: {e}"))?;
-        Ok(Stdio::from(f))
-    };
-    let mut started = Instant::now();
-    for (name, exe, mut cmd) in [
+    let processes = [
         ("recognizer", "recognizer", lp.recognizer(model)),
         ("controller", "controller", lp.controller()),
         ("plant", "plant-sim", lp.plant()),
-    ] {
-        cmd.stdout(Stdio::null()).stderr(logs(name)?);
+    ];
+    let exes = processes.each_ref().map(|(_, exe, _)| *exe);
+    let mut started = Instant::now();
+    for (name, exe, cmd) in processes {
         started = Instant::now();
-        let child = cmd
-            .spawn()
-            .map_err(|e| format!("cannot start {exe}: {e}"))?;
-        children.0.push((name.into(), child));
+        let child =
+            Process::logged(name, cmd, out.join(format!("{name}.log"))).map_err(|e| match e {
+                HarnessError::Spawn { source, .. } => format!("cannot start {exe}: {source}"),
+                HarnessError::Log { source, .. } => format!("cannot create log: {source}"),
+                e => e.to_string(),
+            })?;
+        children.0.push(child);
     }
     // Realtime: say where the loop runs, and a one-line status each second (a read-only
     // monitor on its own thread, at the lowest scheduling priority: it never delays the loop).
@@ -565,46 +539,29 @@ fn run_loop(lp: &Loop, model: &Path) -> Result<f64, String> {
         None
     };
     let limit = lp.plan.timeout;
-    let mut failed = Vec::new();
-    let mut running: Vec<bool> = vec![true; children.0.len()];
-    while running.iter().any(|r| *r) {
-        if started.elapsed() > limit {
+    match teleop_harness::wait_all(&mut children.0, started + limit).map_err(|e| e.to_string())? {
+        GroupEnd::Succeeded => {}
+        GroupEnd::TimedOut => {
             return Err(format!(
                 "watchdog: the loop did not finish within {limit:?}; killed (logs in {})",
                 out.display()
-            ));
+            ))
         }
-        for (i, (name, c)) in children.0.iter_mut().enumerate() {
-            if running[i] {
-                if let Some(status) = c.try_wait().map_err(|e| e.to_string())? {
-                    running[i] = false;
-                    if !status.success() {
-                        failed.push(name.clone());
-                    }
-                }
-            }
-        }
-        if !failed.is_empty() {
+        GroupEnd::Failed(failed) => {
             let detail: Vec<String> = failed
                 .iter()
-                .map(|n| {
-                    let log = out.join(format!("{n}.log"));
-                    let text = std::fs::read_to_string(&log).unwrap_or_default();
-                    let exe = if n == "plant" {
-                        "plant-sim"
-                    } else {
-                        n.as_str()
-                    };
+                .map(|&i| {
+                    let p = &children.0[i];
                     format!(
-                        "the {n} process failed: {} (log: {})",
-                        child_error(exe, &text),
-                        log.display()
+                        "the {} process failed: {} (log: {})",
+                        p.name(),
+                        child_error(exes[i], &p.log_text()),
+                        out.join(format!("{}.log", p.name())).display()
                     )
                 })
                 .collect();
             return Err(detail.join(" | "));
         }
-        std::thread::sleep(Duration::from_millis(5));
     }
     let wall = started.elapsed().as_secs_f64();
     drop(children);

@@ -38,9 +38,10 @@ use shm_types::rt;
 use shm_types::services::{node, unique_run_prefix, Inbox, Outbox, ServiceNames};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use teleop_harness::{Output, Process};
 
 /// Seconds at the start of every loop block not counted (processes starting, caches and
 /// page tables filling).
@@ -264,16 +265,6 @@ pub fn echo(a: &EchoArgs) -> Result<(), String> {
     }
 }
 
-/// Kills and reaps a child however the measurement ends.
-struct Reaped(Child);
-
-impl Drop for Reaped {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
 }
@@ -399,14 +390,12 @@ fn raw_round_trip_here(
     if realtime {
         echo.arg("--rt");
     }
-    let mut child = Reaped(
-        echo.stdout(Stdio::null())
-            .spawn()
-            .map_err(|e| format!("cannot start the echo: {e}"))?,
-    );
+    // Killed and reaped however the measurement ends.
+    let mut child = Process::spawn("the echo", echo, Output::Null, Output::Inherit)
+        .map_err(|e| e.to_string())?;
     let waited = rt::monotonic_ns();
     while out.subscribers() < 1 || inbox.publishers() < 1 {
-        if let Ok(Some(status)) = child.0.try_wait() {
+        if let Ok(Some(status)) = child.exited() {
             return Err(format!("the echo exited at start-up ({status})"));
         }
         if rt::monotonic_ns() - waited > 20_000_000_000 {

@@ -4,25 +4,18 @@
 //! and a failed demo before any loop process runs; stopped (killed and reaped) with the demo.
 
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
+use teleop_harness::Process;
 
 /// The running bridge; killed and reaped when dropped.
-pub struct Bridge(Child);
+pub struct Bridge(Process);
 
 impl Drop for Bridge {
     fn drop(&mut self) {
         // The bridge ends by itself after the plant's last state (and then writes its
         // summary to its log); a bridge still running after that is killed.
-        let until = Instant::now() + Duration::from_secs(2);
-        while Instant::now() < until {
-            if let Ok(Some(_)) = self.0.try_wait() {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.0.wait_for(Duration::from_secs(2));
     }
 }
 
@@ -39,43 +32,27 @@ pub fn start(
     let Some(endpoint) = endpoint else {
         return Ok(None);
     };
-    let exe = dir.join(format!("teleop-bridge{}", std::env::consts::EXE_SUFFIX));
-    if let (false, Ok(cargo)) = (exe.exists(), std::env::var("CARGO")) {
-        let mut cmd = Command::new(cargo);
-        cmd.args(["build", "-p", "teleop-bridge"]);
-        if dir.ends_with("release") {
-            cmd.arg("--release");
-        }
-        let ok = cmd
-            .stdout(Stdio::null())
-            .status()
-            .map_err(|e| e.to_string())?;
-        if !ok.success() {
-            return Err("building teleop-bridge failed (see cargo's output)".into());
-        }
+    if let (Err(_), Ok(_)) = (
+        teleop_harness::sibling(dir, "teleop-bridge"),
+        std::env::var("CARGO"),
+    ) {
+        teleop_harness::cargo_build(dir, &["teleop-bridge"], false)
+            .map_err(|_| "building teleop-bridge failed (see cargo's output)")?;
     }
-    if !exe.exists() {
-        return Err(format!(
-            "--zenoh: {} not found: build it with `cargo build --release -p teleop-bridge`",
-            exe.display()
-        ));
-    }
+    let exe = teleop_harness::sibling(dir, "teleop-bridge").map_err(|e| {
+        format!("--zenoh: {e}: build it with `cargo build --release -p teleop-bridge`")
+    })?;
     let log_path = out.join("bridge.log");
-    let log = std::fs::File::create(&log_path)
-        .map_err(|e| format!("cannot create {}: {e}", log_path.display()))?;
-    let mut child = Command::new(&exe)
-        .args(["--prefix", prefix, "--listen", endpoint, "--task", task])
+    let mut cmd = Command::new(&exe);
+    cmd.args(["--prefix", prefix, "--listen", endpoint, "--task", task])
         // The demo trains its model after the bridge has started: the loop's channels may
         // take a while to appear. The bridge ends with the run, or is killed with the demo.
-        .args(["--wait", "3600"])
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .map_err(|e| format!("cannot start teleop-bridge: {e}"))?;
+        .args(["--wait", "3600"]);
+    let mut child = Process::logged("teleop-bridge", cmd, &log_path).map_err(|e| e.to_string())?;
     let until = Instant::now() + Duration::from_secs(20);
     loop {
-        let text = std::fs::read_to_string(&log_path).unwrap_or_default();
-        if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
+        let text = child.log_text();
+        if let Some(status) = child.exited().map_err(|e| e.to_string())? {
             // The bridge's one line names its own flag: say it as the demo's.
             let line = text
                 .lines()
@@ -95,7 +72,6 @@ pub fn start(
         }
         if Instant::now() > until {
             let _ = child.kill();
-            let _ = child.wait();
             return Err(format!(
                 "--zenoh {endpoint}: teleop-bridge did not open its session within 20 s"
             ));
