@@ -1,8 +1,16 @@
 //! # latency-gate — latency regression testing a CI can trust
 //!
-//! The statistics behind `controller latency` (the measuring stays in the controller
-//! binary; everything it decides is here, testable without processes):
+//! The latency benchmark behind `controller latency` and its statistics. The controller
+//! binary only dispatches its `latency` and `latency-echo` commands to [`bench`]; the
+//! benchmark starts the loop as processes (`controller demo --clock realtime`, through
+//! `teleop-harness`) and reads back what they recorded, so this crate links no part of the
+//! controller. Everything it decides is in the other modules, testable without processes:
 //!
+//! - [`bench`]: the measurement (interleaved blocks of references and loop runs per rate),
+//!   the run's `latency.json`, interval logs and plots, and the command's options and exit
+//!   statuses ([`bench::LatencyArgs`], [`bench::run`], [`bench::Failure`]);
+//! - [`cpus`]: where the loop's processes run ([`cpus::cpu_layout`]), shared with
+//!   `controller demo --cpus` so that the references are timed where the loop runs;
 //! - [`stats`]: per-block percentiles ([`BlockStats`]: p50, p99, p99.9 of one block of
 //!   one series), quantiles, the percentile-bootstrap interval of a ratio of quantile
 //!   ratios ([`stats::quantile_ratio`]), and
@@ -52,6 +60,8 @@
 
 #![warn(missing_docs)]
 
+pub mod bench;
+pub mod cpus;
 pub mod fingerprint;
 pub mod gate;
 pub mod inject;

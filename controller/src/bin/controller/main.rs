@@ -1,8 +1,9 @@
 //! `controller`: the controller process of the closed loop (`run`), the launcher of the
-//! whole loop (`demo`) and its latency regression check (`latency`).
+//! whole loop (`demo`) and its latency regression check (`latency`, which lives in the
+//! latency-gate crate: this binary only dispatches to it, so that the benchmark can start
+//! this very binary's `demo` and `latency-echo` as its processes).
 
 mod demo;
-mod latency;
 mod summary;
 mod view;
 mod zenoh;
@@ -51,10 +52,10 @@ enum Command {
         cargo run --release -p controller -- latency                      # short mode, CI\n  \
         cargo run --release -p controller -- latency --mode long --update-baseline\n  \
         controller latency --compare out/latency/latency.json --baseline docs/latency-baseline.json")]
-    Latency(latency::LatencyArgs),
+    Latency(latency_gate::bench::LatencyArgs),
     /// The raw round trip's echo (started by `latency`).
     #[command(hide = true)]
-    LatencyEcho(latency::EchoArgs),
+    LatencyEcho(latency_gate::bench::EchoArgs),
 }
 
 /// The loop's pacing (`plant-sim run --clock`).
@@ -262,7 +263,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => demo::demo(&a, cli.verbosity.level()),
         Command::Latency(a) => {
             // Its own exit statuses: 1 a regression, 2 bad input, 3 a failed measurement.
-            return match latency::latency(&a) {
+            return match latency_gate::bench::run(&a) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!(
@@ -273,7 +274,7 @@ fn main() -> ExitCode {
                 }
             };
         }
-        Command::LatencyEcho(a) => latency::echo(&a),
+        Command::LatencyEcho(a) => latency_gate::bench::echo(&a),
     };
     teleop_cli::finish("controller", result)
 }
