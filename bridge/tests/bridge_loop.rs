@@ -284,7 +284,7 @@ fn ros_messages_decode_by_hand_and_from_the_python_client() {
 
     let mut states: HashMap<(i32, u32), PlantStateMsg> = HashMap::new();
     let mut truths: HashMap<u64, GroundTruthMsg> = HashMap::new();
-    let mut read_loop = |states: &mut HashMap<_, _>, truths: &mut HashMap<_, _>| {
+    let read_loop = |states: &mut HashMap<_, _>, truths: &mut HashMap<_, _>| {
         while let Some(s) = reader.receive().unwrap() {
             states.insert(stamp_of(s.time), s);
         }

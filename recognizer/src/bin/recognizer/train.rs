@@ -159,11 +159,7 @@ impl ModelOptions {
             task_emission_floor: self.task_emission_floor,
             task_transition_floor: self.task_transition_floor,
             task_iterations: self.task_iterations,
-            free_motion: self
-                .free_motion
-                .as_deref()
-                .map(str::parse)
-                .transpose()?,
+            free_motion: self.free_motion.as_deref().map(str::parse).transpose()?,
         })
     }
 }
