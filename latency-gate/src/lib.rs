@@ -64,6 +64,7 @@ pub mod bench;
 pub mod cpus;
 pub mod fingerprint;
 pub mod gate;
+pub mod hlog;
 pub mod inject;
 pub mod report;
 pub mod stats;

@@ -8,8 +8,6 @@ use crate::cpus::cpu_layout;
 use crate::{
     BlockStats, Fingerprint, LatencyReport, Percentiles, RateFigures, FORMAT, STAGES, VERSION,
 };
-use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -19,36 +17,6 @@ use teleop_harness::{Output, Process, Stream};
 
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
-}
-
-/// Writes one HdrHistogram interval log (V2 deflate, ns, one interval per block).
-fn write_interval_log(
-    path: &Path,
-    tag: &str,
-    intervals: &[(f64, f64, Histogram<u64>)],
-) -> Result<(), String> {
-    let mut buf = Vec::new();
-    {
-        let mut ser = V2DeflateSerializer::new();
-        let mut w = IntervalLogWriterBuilder::new()
-            .add_comment(&format!(
-                "teleop latency benchmark, {tag}, values in ns, one interval per block"
-            ))
-            .with_base_time(std::time::SystemTime::UNIX_EPOCH)
-            .with_max_value_divisor(1000.0)
-            .begin_log_with(&mut buf, &mut ser)
-            .map_err(|e| e.to_string())?;
-        for (start, length, h) in intervals {
-            w.write_histogram(
-                h,
-                Duration::from_secs_f64(*start),
-                Duration::from_secs_f64(*length),
-                Tag::new(tag),
-            )
-            .map_err(|e| format!("{e:?}"))?;
-        }
-    }
-    std::fs::write(path, buf).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// One loop block: `controller demo --clock realtime` at `rate_hz`; its summary JSON.
@@ -360,10 +328,13 @@ pub(super) fn measure(a: &LatencyArgs) -> Result<LatencyReport, Failure> {
     let mut rates = Vec::new();
     for (s, &rate) in series.into_iter().zip(&a.rates) {
         for (name, intervals) in &s.intervals {
-            write_interval_log(
+            crate::hlog::write_interval_log(
                 &a.out.join(format!("{name}_{rate}hz.hlog")),
+                &format!("teleop latency benchmark, {name}, values in ns, one interval per block"),
                 name,
-                intervals,
+                intervals
+                    .iter()
+                    .map(|(start, length, h)| (*start, *length, h)),
             )
             .map_err(failed)?;
         }

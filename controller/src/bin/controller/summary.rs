@@ -1,7 +1,5 @@
 //! The run summary: read the plant's records, compute the figures, write the run folder.
 
-use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
-use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::Histogram;
 use serde_json::{json, Value};
 use shm_types::task::{TaskDescription, MAX_TASK_STATES};
@@ -366,29 +364,12 @@ pub fn write_run_folder(dir: &Path, s: &Summary) -> Result<(), String> {
     )
     .map_err(|e| format!("cannot write {}: {e}", p.display()))?;
     for (k, (name, _)) in s.latency.iter().enumerate() {
-        let p = dir.join(format!("latency_{name}.hlog"));
-        let mut buf = Vec::new();
-        {
-            let mut ser = V2DeflateSerializer::new();
-            let mut w = IntervalLogWriterBuilder::new()
-                .add_comment(&format!(
-                    "teleop loop, stage {name}, values in ns, intervals = simulated seconds"
-                ))
-                .with_base_time(std::time::SystemTime::UNIX_EPOCH)
-                .with_max_value_divisor(1000.0)
-                .begin_log_with(&mut buf, &mut ser)
-                .map_err(|e| e.to_string())?;
-            for (start, h) in &s.intervals[k] {
-                w.write_histogram(
-                    h,
-                    std::time::Duration::from_secs_f64(*start),
-                    std::time::Duration::from_secs(1),
-                    Tag::new(name),
-                )
-                .map_err(|e| format!("{e:?}"))?;
-            }
-        }
-        std::fs::write(&p, buf).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        latency_gate::hlog::write_interval_log(
+            &dir.join(format!("latency_{name}.hlog")),
+            &format!("teleop loop, stage {name}, values in ns, intervals = simulated seconds"),
+            name,
+            s.intervals[k].iter().map(|(start, h)| (*start, 1.0, h)),
+        )?;
     }
     Ok(())
 }
