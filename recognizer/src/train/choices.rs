@@ -1,0 +1,134 @@
+//! The choices of `recognizer train` that are more than a number (a preset, a selection
+//! mode, a kernel width or `off`, …), parsed from their flags, and the error that names a
+//! refused option.
+
+use crate::task::FreeMotion;
+
+/// Which preset to start from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum PresetChoice {
+    /// `task` when the data have a `state` column, `gestemes` otherwise.
+    #[default]
+    Auto,
+    /// The paper's method as written (4 states, 25 OD centres, winner-takes-all task input).
+    Paper,
+    /// The project's best for isolated gestemes (3 states, emission floor 0.03, 20 OD centres in 2D).
+    Gestemes,
+    /// The project's best for tasks (composed inference, 20 single-step states, 40 OD
+    /// symbols, emission kernel 0.2).
+    Task,
+    /// The closed loop's recogniser, what `controller demo` trains: the task preset with 10
+    /// single-step states, 5 mm chords, 40 OD symbols, emission kernel 0.2, task transition
+    /// floor 1e-7, and no selection.
+    Loop,
+}
+
+/// Whether to choose states, symbols and emission kernel by cross-validation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum SelectMode {
+    /// Cross-validation for the `gestemes` and `task` presets, none for `paper` and `loop`.
+    #[default]
+    Auto,
+    /// Choose states, symbols and emission kernel by k-fold cross-validation over the
+    /// training sequences (settings given as flags are held).
+    Cv,
+    /// Train the preset (with the flags given) as it is.
+    Off,
+}
+
+/// The online restart scheme.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RestartChoice {
+    /// The paper's CUSUM-RLS test.
+    Cusum,
+    /// Li & Okamura's starter/resetting states.
+    Reset,
+    /// No restarts.
+    None,
+}
+
+/// The emission kernel of OD direction symbols: off, or a von Mises width in radians.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EmissionKernel {
+    /// No kernel.
+    Off,
+    /// Spread each state's emissions over neighbouring directions with this angular
+    /// width, rad (> 0).
+    Width(f64),
+}
+
+/// Composed inference's free-motion state: off, or its per-symbol enter and leave
+/// probabilities ([`FreeMotion`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FreeMotionChoice {
+    /// Every symbol is some sub-task's.
+    Off,
+    /// A free-motion state with these probabilities.
+    On(FreeMotion),
+}
+
+impl std::str::FromStr for FreeMotionChoice {
+    type Err = TrainOptionsError;
+
+    /// `off` or ENTER:LEAVE (their ranges are checked by [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<FreeMotionChoice, TrainOptionsError> {
+        if text == "off" {
+            return Ok(FreeMotionChoice::Off);
+        }
+        let bad = || TrainOptionsError {
+            field: "free_motion",
+            value: format!("{text:?}"),
+            why: "must be ENTER:LEAVE (each in (0, 1)) or `off`",
+        };
+        let (enter, leave) = text.split_once(':').ok_or_else(bad)?;
+        Ok(FreeMotionChoice::On(FreeMotion {
+            enter: enter.trim().parse().map_err(|_| bad())?,
+            leave: leave.trim().parse().map_err(|_| bad())?,
+        }))
+    }
+}
+
+impl std::str::FromStr for EmissionKernel {
+    type Err = TrainOptionsError;
+
+    /// `off` or a number (its range is checked by [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<EmissionKernel, TrainOptionsError> {
+        if text == "off" {
+            return Ok(EmissionKernel::Off);
+        }
+        text.parse()
+            .map(EmissionKernel::Width)
+            .map_err(|_| TrainOptionsError {
+                field: "emission_kernel",
+                value: format!("{text:?}"),
+                why: "must be a positive width in radians or `off`",
+            })
+    }
+}
+
+/// An option that cannot work: the field of [`TrainOptions`], the value given and the
+/// rule. It reads as the flag of `recognizer train` (`--task-emission-floor 0.7: must be
+/// in [0, 0.5)`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrainOptionsError {
+    /// The field, e.g. `task_emission_floor`.
+    pub field: &'static str,
+    /// Its value, as given.
+    pub value: String,
+    /// What it must be.
+    pub why: &'static str,
+}
+
+impl std::fmt::Display for TrainOptionsError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "--{} {}: {}",
+            self.field.replace('_', "-"),
+            self.value,
+            self.why
+        )
+    }
+}
+
+impl std::error::Error for TrainOptionsError {}
