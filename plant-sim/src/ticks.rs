@@ -16,9 +16,8 @@
 //! with `mlockall`: ≈ 200 B per tick, so `--duration 1e6` asked for 200 GB and aborted,
 //! and a restart took 43 / 209 / 562 ms for 60 / 1500 / 6000 s runs.
 
-use crate::records::{phase_name, TickRecord};
+use crate::records::TickRecord;
 use crossbeam_channel::{bounded, Sender, TrySendError};
-use shm_types::task::MAX_TASK_STATES;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
@@ -147,73 +146,10 @@ pub struct TickWriter {
     dropped: u64,
 }
 
-/// The header of `ticks.csv`.
-pub fn csv_header() -> String {
-    let mut text = String::from(
-        "sequence,time,x,y,z,phase,sub_task,hand_fx,hand_fy,hand_fz,latency_ns,controller_ns,\
-         recognizer_ns,intent_sequence,intent_state,reasons,missed,command_intent_sequence",
-    );
-    for k in 0..MAX_TASK_STATES {
-        text.push_str(&format!(",p{k}"));
-    }
-    // Added by the fault handling; last, so that the columns before keep their places.
-    text.push_str(",watchdog,halted,applied_max");
-    // Added by the per-tick budget (issue 13), last again.
-    text.push_str(
-        ",controller_overruns,recognizer_overruns,recognizer_superseded,recognizer_lost,\
-         recognizer_deferred,recognizer_work_ns",
-    );
-    text
-}
-
-/// One record as a `ticks.csv` line (without the newline).
-pub fn csv_row(r: &TickRecord) -> String {
-    let opt = |v: u64| {
-        if v == u64::MAX {
-            String::new()
-        } else {
-            v.to_string()
-        }
-    };
-    let mut line = format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        r.sequence,
-        r.time,
-        r.tool[0],
-        r.tool[1],
-        r.tool[2],
-        phase_name(r.phase),
-        r.sub_task,
-        r.hand_force[0],
-        r.hand_force[1],
-        r.hand_force[2],
-        opt(r.latency_ns),
-        opt(r.controller_ns),
-        opt(r.recognizer_ns),
-        opt(r.intent_sequence),
-        r.intent_state,
-        r.reasons,
-        r.missed as u8,
-        opt(r.command_intent_sequence)
-    );
-    for p in r.state_probs {
-        line.push_str(&format!(",{p}"));
-    }
-    line.push_str(&format!(
-        ",{},{},{}",
-        r.watchdog as u8, r.halted as u8, r.applied_max
-    ));
-    line.push_str(&format!(
-        ",{},{},{},{},{},{}",
-        r.controller_overruns,
-        r.recognizer_overruns,
-        r.recognizer_superseded,
-        r.recognizer_lost,
-        r.recognizer_deferred,
-        opt(r.recognizer_work_ns)
-    ));
-    line
-}
+/// The header of `ticks.csv` ([`teleop_record::ticks::header`]).
+pub use teleop_record::ticks::header as csv_header;
+/// One record as a `ticks.csv` line ([`teleop_record::ticks::row`]).
+pub use teleop_record::ticks::row as csv_row;
 
 impl TickWriter {
     /// Creates `dir/ticks.csv` with its header (errors come back here, before the run) and

@@ -51,6 +51,7 @@ mod background;
 pub mod foxglove;
 mod json;
 mod read;
+pub mod ticks;
 mod write;
 
 pub use background::{BackgroundRecorder, Entry, Overflow, RecorderStats, TickTap};

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 use std::time::{Duration, Instant};
 use teleop_bridge::harness::{bin_dir, free_port, train_planar_model, LoopCommands, Proc};
+use teleop_record::ticks::TickRecord;
 
 #[derive(Debug, Parser)]
 #[command(name = "bridge-latency", version)]
@@ -134,30 +135,13 @@ fn run(bins: &Path, model: &Path, out: &Path, bridged: bool, cli: &Cli) -> Resul
         &std::fs::read_to_string(out.join("plant.json")).map_err(|e| e.to_string())?,
     )
     .map_err(|e| e.to_string())?;
-    let csv = std::fs::read_to_string(out.join("ticks.csv")).map_err(|e| e.to_string())?;
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or(format!("no {name} column"))
-    };
-    let (seq, lat, used) = (
-        col("sequence")?,
-        col("latency_ns")?,
-        col("command_intent_sequence")?,
-    );
     let mut commands = Vec::new();
     let (mut with_intent, mut late) = (0, 0);
-    for l in lines {
-        let f: Vec<&str> = l.split(',').collect();
-        if let Ok(v) = f[lat].parse::<u64>() {
-            commands.push(v);
-        }
-        if let (Ok(s), Ok(i)) = (f[seq].parse::<u64>(), f[used].parse::<u64>()) {
+    for t in teleop_record::ticks::read_run(out).map_err(|e| e.to_string())? {
+        commands.extend(TickRecord::present(t.latency_ns));
+        if let Some(used) = TickRecord::present(t.command_intent_sequence) {
             with_intent += 1;
-            late += u64::from(s.saturating_sub(i) >= 3);
+            late += u64::from(t.sequence.saturating_sub(used) >= 3);
         }
     }
     commands.sort_unstable();

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use teleop_harness::{Output, Process, Stream};
+use teleop_record::ticks::{self, TickReader, TickRecord};
 
 fn histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid bounds")
@@ -84,44 +85,18 @@ fn loop_run(
 /// the controller's and the recogniser's compute. A tick without a command (or without a
 /// compute time) has none.
 fn loop_samples(dir: &Path) -> Result<[Vec<u64>; 3], String> {
-    let path = dir.join("ticks.csv");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| format!("{} is empty", path.display()))?
-        .split(',')
-        .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| format!("{} lacks {name}", path.display()))
-    };
-    let time = col("time")?;
-    let columns = [
-        col("latency_ns")?,
-        col("controller_ns")?,
-        col("recognizer_ns")?,
-    ];
     let mut samples: [Vec<u64>; 3] = Default::default();
-    for (n, line) in lines.enumerate() {
-        let fields: Vec<&str> = line.split(',').collect();
-        let t: f64 = fields
-            .get(time)
-            .and_then(|v| v.parse().ok())
-            .ok_or_else(|| format!("{} line {}: malformed", path.display(), n + 2))?;
-        if t < WARM_UP_S {
+    let ticks = TickReader::open(&dir.join(ticks::FILE_NAME)).map_err(|e| e.to_string())?;
+    for t in ticks {
+        let t = t.map_err(|e| e.to_string())?;
+        if t.time < WARM_UP_S {
             continue;
         }
-        for (series, &c) in samples.iter_mut().zip(&columns) {
-            series.extend(
-                fields
-                    .get(c)
-                    .and_then(|v| v.parse::<u64>().ok())
-                    .map(|v| v.max(1)),
-            );
+        for (series, v) in samples
+            .iter_mut()
+            .zip([t.latency_ns, t.controller_ns, t.recognizer_ns])
+        {
+            series.extend(TickRecord::present(v).map(|v| v.max(1)));
         }
     }
     Ok(samples)
@@ -383,22 +358,34 @@ mod tests {
     fn a_blocks_loop_samples_skip_the_warm_up_and_ticks_without_a_command() {
         let dir = std::env::temp_dir().join(format!("latency-samples-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(
-            dir.join("ticks.csv"),
-            "sequence,time,latency_ns,controller_ns,recognizer_ns\n\
-             0,0.1,900,50,7\n\
-             1,0.25,1000,60,0\n\
-             2,0.3,,,\n\
-             3,0.4,1200,70,9\n",
-        )
-        .unwrap();
+        // (time, sensor-to-command, controller, recogniser), `u64::MAX`: none.
+        let rows = [
+            (0.1, 900, 50, 7),
+            (0.25, 1000, 60, 0),
+            (0.3, u64::MAX, u64::MAX, u64::MAX),
+            (0.4, 1200, 70, 9),
+        ];
+        let mut text = ticks::header();
+        for (n, (time, latency_ns, controller_ns, recognizer_ns)) in rows.into_iter().enumerate() {
+            let r = TickRecord {
+                sequence: n as u64,
+                time,
+                latency_ns,
+                controller_ns,
+                recognizer_ns,
+                ..TickRecord::default()
+            };
+            text.push('\n');
+            text.push_str(&ticks::row(&r));
+        }
+        std::fs::write(dir.join("ticks.csv"), text).unwrap();
         let [s2c, ctl, rec] = loop_samples(&dir).unwrap();
         assert_eq!(s2c, [1000, 1200]);
         assert_eq!(ctl, [60, 70]);
         assert_eq!(rec, [1, 9], "at least 1 ns");
         std::fs::write(dir.join("ticks.csv"), "sequence,time\n0,0.3\n").unwrap();
         let e = loop_samples(&dir).unwrap_err();
-        assert!(e.ends_with("ticks.csv lacks latency_ns"), "{e}");
+        assert!(e.ends_with("ticks.csv lacks column x"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -526,18 +526,19 @@ fn run_loop(lp: &Loop, model: &Path) -> Result<f64, String> {
 /// The run folder's summary, histogram logs and plots, and the summary on stdout.
 fn report(lp: &Loop, model: &Path, wall: f64) -> Result<(), String> {
     let (a, out) = (lp.a, &lp.a.out);
-    let mut s: Summary = summary::summarise(out, &lp.plan.task, &a.assist, wall)?;
+    let ticks = teleop_record::ticks::read_run(out).map_err(|e| e.to_string())?;
+    let mut s: Summary = summary::summarise(out, &ticks, &lp.plan.task, &a.assist, wall)?;
     s.model = Some(model.display().to_string());
     s.cpus = lp.layout.clone();
     summary::write_run_folder(out, &s)?;
     if !a.no_plots {
-        let ticks: Vec<teleop_plot::run::RunTick> = summary::read_ticks(out)?
+        let ticks: Vec<teleop_plot::run::RunTick> = ticks
             .iter()
             .map(|t| teleop_plot::run::RunTick {
                 time: t.time,
                 tool: t.tool,
                 sub_task: t.sub_task,
-                probs: t.probs,
+                probs: t.state_probs.map(f64::from),
             })
             .collect();
         teleop_plot::run::plot_run(out, &lp.plan.task, &ticks)

@@ -1,79 +1,11 @@
-//! The run summary: read the plant's records, compute the figures, write the run folder.
+//! The run summary: the figures of the plant's records (its tick file, read back by
+//! `teleop_record::ticks`, the format's owner), written to the run folder.
 
 use hdrhistogram::Histogram;
 use serde_json::{json, Value};
-use shm_types::task::{TaskDescription, MAX_TASK_STATES};
+use shm_types::task::TaskDescription;
 use std::path::Path;
-
-/// One tick of `ticks.csv`.
-#[derive(Debug, Clone)]
-pub struct Tick {
-    pub time: f64,
-    pub tool: [f64; 3],
-    pub phase: String,
-    pub sub_task: i32,
-    pub hand_force: [f64; 3],
-    pub latency_ns: Option<u64>,
-    pub controller_ns: Option<u64>,
-    pub recognizer_ns: Option<u64>,
-    pub intent_state: i32,
-    pub probs: [f64; MAX_TASK_STATES],
-}
-
-/// Reads `ticks.csv` of a run folder.
-pub fn read_ticks(dir: &Path) -> Result<Vec<Tick>, String> {
-    let path = dir.join("ticks.csv");
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or("ticks.csv is empty")?
-        .split(',')
-        .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or(format!("ticks.csv lacks {name}"))
-    };
-    let (ct, cx, cph, cst, cf, cl, cc, cr, ci, cp0) = (
-        col("time")?,
-        col("x")?,
-        col("phase")?,
-        col("sub_task")?,
-        col("hand_fx")?,
-        col("latency_ns")?,
-        col("controller_ns")?,
-        col("recognizer_ns")?,
-        col("intent_state")?,
-        col("p0")?,
-    );
-    let mut ticks = Vec::new();
-    for (n, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let bad = || format!("ticks.csv line {}: malformed", n + 2);
-        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad);
-        let opt = |i: usize| f.get(i).and_then(|v| v.parse::<u64>().ok());
-        let mut probs = [0.0; MAX_TASK_STATES];
-        for (k, p) in probs.iter_mut().enumerate() {
-            *p = num(cp0 + k)?;
-        }
-        ticks.push(Tick {
-            time: num(ct)?,
-            tool: [num(cx)?, num(cx + 1)?, num(cx + 2)?],
-            phase: f.get(cph).ok_or_else(bad)?.to_string(),
-            sub_task: num(cst)? as i32,
-            hand_force: [num(cf)?, num(cf + 1)?, num(cf + 2)?],
-            latency_ns: opt(cl),
-            controller_ns: opt(cc),
-            recognizer_ns: opt(cr),
-            intent_state: num(ci)? as i32,
-            probs,
-        });
-    }
-    Ok(ticks)
-}
+use teleop_record::ticks::TickRecord;
 
 /// Distance from `p` to a polyline, m.
 pub fn distance_to_polyline(p: [f64; 3], pts: &[[f64; 3]]) -> f64 {
@@ -202,9 +134,11 @@ impl Summary {
     }
 }
 
-/// Computes the summary of a run folder written by `plant-sim run`.
+/// Computes the summary of a run folder written by `plant-sim run` from its records
+/// (`ticks`, its tick file) and its `plant.json`.
 pub fn summarise(
     dir: &Path,
+    ticks: &[TickRecord],
     task: &TaskDescription,
     assist: &str,
     wall: f64,
@@ -216,7 +150,6 @@ pub fn summarise(
     )
     .map_err(|e| format!("{}: {e}", plant_path.display()))?;
     let get = |k: &str| plant.get(k).and_then(Value::as_u64).unwrap_or(0);
-    let ticks = read_ticks(dir)?;
     let path = task.trained_path();
     let polylines: Vec<Vec<[f64; 3]>> = path
         .segments()
@@ -246,13 +179,13 @@ pub fn summarise(
     let (mut correct_following, mut n_following_task) = (0usize, 0usize);
     let (mut n_transit, mut transit_force) = (0usize, 0.0);
     let (mut n_transit_intent, mut n_transit_free) = (0usize, 0usize);
-    for t in &ticks {
+    for t in ticks {
         let second = t.time.floor();
         for (k, v) in [t.latency_ns, t.recognizer_ns, t.controller_ns]
             .into_iter()
             .enumerate()
         {
-            if let Some(v) = v {
+            if let Some(v) = TickRecord::present(v) {
                 let v = v.max(1);
                 let _ = latency[k].1.record(v);
                 if intervals[k].last().is_none_or(|(s, _)| *s != second) {
@@ -265,12 +198,13 @@ pub fn summarise(
         }
         let force =
             (t.hand_force[0].powi(2) + t.hand_force[1].powi(2) + t.hand_force[2].powi(2)).sqrt();
+        let free_motion = t.state_probs.iter().map(|&p| f64::from(p)).sum::<f64>() < 0.5;
         if t.sub_task >= 0 && (t.sub_task as usize) < polylines.len() {
             n_task += 1;
             if t.intent_state == t.sub_task {
                 correct += 1;
             }
-            if t.phase == "following" {
+            if t.following() {
                 n_following_task += 1;
                 if t.intent_state == t.sub_task {
                     correct_following += 1;
@@ -289,17 +223,17 @@ pub fn summarise(
                 follow_force += force;
             }
         }
-        if t.phase == "returning" {
+        if t.returning() {
             n_transit += 1;
             transit_force += force;
             if t.intent_state >= 0 {
                 n_transit_intent += 1;
-                if t.probs.iter().sum::<f64>() < 0.5 {
+                if free_motion {
                     n_transit_free += 1;
                 }
             }
         }
-        if t.phase == "deviating" {
+        if t.deviating() {
             dev_force += force;
             n_dev += 1;
             if t.sub_task >= 0 && (t.sub_task as usize) < polylines.len() {
