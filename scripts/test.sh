@@ -26,20 +26,42 @@ cargo test --release --workspace --doc
 python3 scripts/check_one_build.py controller plant-sim recognizer teleop-plot teleop-topic \
   teleop-view teleop-tests driver-check example-driver teleop-bridge
 
-# The latency gate's short mode (docs/LATENCY.md): under a minute, against the baseline in
-# the repository; exit 1 on a regression, 2 on a bad baseline, 3 when the measurement
-# failed. On another machine than the baseline's it says so and widens its thresholds ×2.
-# Its false-alarm rate is not yet within target on this shared VM (docs/LATENCY.md: 3 of 20
-# runs on unchanged code, measured under load), so here a regression verdict is reported,
-# not fatal, unless LATENCY_GATE_STRICT=1; a bad baseline or a failed measurement is fatal.
-# The binary the tests built is run directly (no second build with other features).
+# The latency gate's short mode (docs/LATENCY.md): about half a minute, against the baseline
+# in the repository; exit 1 on a regression, 2 on a bad baseline, 3 when the measurement
+# failed. A regression must show twice: on exit 1 the short mode runs once more and only a
+# second exit 1 fails (a false alarm has to repeat; docs/LATENCY.md, "CI"). On another
+# machine than the baseline's (another fingerprint) the gate widens its thresholds x2 and its
+# error rates are not measured there, so a regression is reported, not fatal, unless
+# LATENCY_GATE_STRICT=1; LATENCY_GATE_STRICT=0 makes it report-only everywhere. A bad
+# baseline or a failed measurement is always fatal. The binary the tests built is run
+# directly (no second build with other features).
 bin="${CARGO_TARGET_DIR:-target}/release/controller"
-set +e
-"$bin" latency --out "${CARGO_TARGET_DIR:-target}/latency-ci"
-gate=$?
-set -e
-if [ "$gate" -eq 1 ] && [ "${LATENCY_GATE_STRICT:-0}" != "1" ]; then
-  echo "latency gate: regression reported (not fatal without LATENCY_GATE_STRICT=1; see above)"
+ci_out="${CARGO_TARGET_DIR:-target}/latency-ci"
+latency_gate() {
+  set +e
+  "$bin" latency --out "$1" | tee "$1.stdout"
+  local code=${PIPESTATUS[0]}
+  set -e
+  return "$code"
+}
+mkdir -p "$ci_out"
+gate=0
+latency_gate "$ci_out/first" || gate=$?
+if [ "$gate" -eq 1 ]; then
+  echo "latency gate: a regression in the first run; confirming with a second run"
+  gate=0
+  latency_gate "$ci_out/confirm" || gate=$?
+  if [ "$gate" -eq 0 ]; then
+    echo "latency gate: not confirmed by the second run (a false alarm); passed"
+  fi
+fi
+strict=${LATENCY_GATE_STRICT:-}
+if [ -z "$strict" ]; then
+  if grep -q "measured on another machine" "$ci_out/first.stdout"; then strict=0; else strict=1; fi
+fi
+if [ "$gate" -eq 1 ] && [ "$strict" != "1" ]; then
+  echo "latency gate: regression reported twice (not fatal: another machine than the baseline's, or LATENCY_GATE_STRICT=0; see above)"
 elif [ "$gate" -ne 0 ]; then
+  [ "$gate" -eq 1 ] && echo "latency gate: the regression was confirmed by a second run (see above)"
   exit "$gate"
 fi
