@@ -301,56 +301,62 @@ impl ComposedFilter {
         }
     }
 
-    /// Feeds one observation (the front-end's symbols; they must be in range).
-    pub fn push(&mut self, obs: &[usize]) -> TaskStep {
+    /// The prediction of the first symbol: every task state by π, its gesteme model by
+    /// that model's start.
+    fn start_step(&mut self) {
+        for q in 0..self.task_start.len() {
+            let m = &self.models[self.gesteme_of[q]];
+            for (j, p) in m.start().iter().enumerate() {
+                self.next[self.offset[q] + j] = self.task_start[q] * p;
+            }
+        }
+    }
+
+    /// The prediction of a later symbol: inside each gesteme model by its transitions,
+    /// out of each model's last state (its exit) into the next task state's model by the
+    /// task HMM's switch, and free motion's entering and leaving.
+    fn predict_step(&mut self) {
+        let s = self.task_start.len();
+        for q in 0..s {
+            let m = &self.models[self.gesteme_of[q]];
+            let n = m.n_states();
+            let base = self.offset[q];
+            let trans = m.trans();
+            self.outflow[q] = 0.0;
+            for i in 0..n {
+                let mut a = self.alpha[base + i];
+                if i == n - 1 {
+                    self.outflow[q] = a * self.exit[q];
+                    a -= self.outflow[q];
+                }
+                if a != 0.0 {
+                    for j in 0..n {
+                        self.next[base + j] += a * trans[i * n + j];
+                    }
+                }
+            }
+        }
+        for to in 0..s {
+            let inflow: f64 = (0..s)
+                .map(|from| self.outflow[from] * self.switch[from * s + to])
+                .sum();
+            if inflow > 0.0 {
+                let m = &self.models[self.gesteme_of[to]];
+                for (j, p) in m.start().iter().enumerate() {
+                    self.next[self.offset[to] + j] += inflow * p;
+                }
+            }
+        }
+        if let Some(f) = self.free {
+            self.free_motion_step(f);
+        }
+    }
+
+    /// The correction by this symbol's emissions, normalised; returns the step's log
+    /// likelihood. A symbol nothing explains keeps the state estimate (module docs).
+    fn correct_step(&mut self) -> f64 {
         let s = self.task_start.len();
         let st = self.stride;
-        for (k, m) in self.models.iter().enumerate() {
-            m.emission_probs(obs, &mut self.emission[k * st..k * st + m.n_states()]);
-        }
-        self.next.iter_mut().for_each(|v| *v = 0.0);
-        if self.first {
-            for q in 0..s {
-                let m = &self.models[self.gesteme_of[q]];
-                for (j, p) in m.start().iter().enumerate() {
-                    self.next[self.offset[q] + j] = self.task_start[q] * p;
-                }
-            }
-        } else {
-            for q in 0..s {
-                let m = &self.models[self.gesteme_of[q]];
-                let n = m.n_states();
-                let base = self.offset[q];
-                let trans = m.trans();
-                self.outflow[q] = 0.0;
-                for i in 0..n {
-                    let mut a = self.alpha[base + i];
-                    if i == n - 1 {
-                        self.outflow[q] = a * self.exit[q];
-                        a -= self.outflow[q];
-                    }
-                    if a != 0.0 {
-                        for j in 0..n {
-                            self.next[base + j] += a * trans[i * n + j];
-                        }
-                    }
-                }
-            }
-            for to in 0..s {
-                let inflow: f64 = (0..s)
-                    .map(|from| self.outflow[from] * self.switch[from * s + to])
-                    .sum();
-                if inflow > 0.0 {
-                    let m = &self.models[self.gesteme_of[to]];
-                    for (j, p) in m.start().iter().enumerate() {
-                        self.next[self.offset[to] + j] += inflow * p;
-                    }
-                }
-            }
-            if let Some(f) = self.free {
-                self.free_motion_step(f);
-            }
-        }
         let mut c = 0.0;
         for q in 0..s {
             let g = self.gesteme_of[q];
@@ -366,27 +372,40 @@ impl ComposedFilter {
                 c += self.alpha[x];
             }
         }
-        let log_c;
         if c > 1e-300 && c.is_finite() {
             self.alpha.iter_mut().for_each(|a| *a /= c);
-            log_c = c.ln();
-        } else {
-            // Nothing explains the symbol (all emissions floored away): keep the state
-            // estimate and restart every gesteme model inside its task state.
-            for q in 0..s {
-                let m = &self.models[self.gesteme_of[q]];
-                for (j, p) in m.start().iter().enumerate() {
-                    self.alpha[self.offset[q] + j] = self.probs[q] * p;
-                }
-            }
-            if self.free.is_some() {
-                self.alpha[self.free_index..].copy_from_slice(&self.free_probs);
-            }
-            log_c = crate::hmm::IMPOSSIBLE_STEP_LOG_LIKELIHOOD;
+            return c.ln();
         }
+        // Nothing explains the symbol (all emissions floored away): keep the state
+        // estimate and restart every gesteme model inside its task state.
+        for q in 0..s {
+            let m = &self.models[self.gesteme_of[q]];
+            for (j, p) in m.start().iter().enumerate() {
+                self.alpha[self.offset[q] + j] = self.probs[q] * p;
+            }
+        }
+        if self.free.is_some() {
+            self.alpha[self.free_index..].copy_from_slice(&self.free_probs);
+        }
+        crate::hmm::IMPOSSIBLE_STEP_LOG_LIKELIHOOD
+    }
+
+    /// Feeds one observation (the front-end's symbols; they must be in range).
+    pub fn push(&mut self, obs: &[usize]) -> TaskStep {
+        let st = self.stride;
+        for (k, m) in self.models.iter().enumerate() {
+            m.emission_probs(obs, &mut self.emission[k * st..k * st + m.n_states()]);
+        }
+        self.next.iter_mut().for_each(|v| *v = 0.0);
+        if self.first {
+            self.start_step();
+        } else {
+            self.predict_step();
+        }
+        let log_c = self.correct_step();
         self.first = false;
         self.log_likelihood += log_c;
-        for q in 0..s {
+        for q in 0..self.task_start.len() {
             self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
         }
         if self.free.is_some() {

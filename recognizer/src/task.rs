@@ -46,7 +46,8 @@ pub struct FreeMotion {
     /// Per symbol, the probability of leaving any sub-task for free motion, in (0, 1).
     pub enter: f64,
     /// Per symbol, the probability of free motion ending, in (0, 1); the task then
-    /// resumes by its start distribution π (the task starts over after a transit).
+    /// resumes half by its start distribution π (the task starts over after a transit),
+    /// half by the task HMM's row of the state it left (a detour mid-task carries on).
     pub leave: f64,
 }
 
