@@ -36,7 +36,7 @@
 //! the script entry, the phase (following, deviating, returning, done), the intent point and
 //! the hand force.
 
-use crate::synthetic::{OperatorParams, ReferencePath, SyntheticOperator};
+use crate::synthetic::{OperatorParams, SyntheticOperator};
 use nalgebra::Vector3;
 use shm_types::task::{add, dot, norm, scale, sub, TaskDescription, TaskPath, Vec3};
 
@@ -90,8 +90,10 @@ pub const CORNER_TOLERANCE: f64 = 0.005;
 pub const MAX_LEG_TIME: f64 = 10.0;
 
 mod demonstrations;
+mod polyline;
 mod script;
 pub use demonstrations::{admittance_runs, AdmittanceRunConfig};
+use polyline::Polyline;
 pub use script::{Deviation, Script, ScriptEntry, ScriptError};
 
 /// The operator's phase.
@@ -141,55 +143,6 @@ pub struct HandTruth {
     pub intent: Vec3,
     /// The hand's force on the tool, base frame, N.
     pub force: Vector3<f64>,
-}
-
-/// A polyline of up to four points, parametrised by arc length (detours, returns).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Polyline {
-    points: [Vec3; 4],
-    cumulative: [f64; 4],
-    count: usize,
-}
-
-impl Polyline {
-    fn new(points: &[Vec3]) -> Polyline {
-        let mut p = Polyline {
-            points: [[0.0; 3]; 4],
-            cumulative: [0.0; 4],
-            count: points.len().clamp(1, 4),
-        };
-        for (i, pt) in points.iter().take(4).enumerate() {
-            p.points[i] = *pt;
-            if i > 0 {
-                p.cumulative[i] = p.cumulative[i - 1] + norm(sub(*pt, p.points[i - 1]));
-            }
-        }
-        p
-    }
-}
-
-impl ReferencePath for Polyline {
-    fn length(&self) -> f64 {
-        self.cumulative[self.count - 1]
-    }
-    fn point_at(&self, s: f64) -> Vec3 {
-        let s = s.clamp(0.0, self.length());
-        for i in 1..self.count {
-            if s <= self.cumulative[i] || i == self.count - 1 {
-                let len = self.cumulative[i] - self.cumulative[i - 1];
-                let t = if len > 0.0 {
-                    (s - self.cumulative[i - 1]) / len
-                } else {
-                    1.0
-                };
-                return add(
-                    self.points[i - 1],
-                    scale(sub(self.points[i], self.points[i - 1]), t.clamp(0.0, 1.0)),
-                );
-            }
-        }
-        self.points[0]
-    }
 }
 
 /// The scripted operator.
@@ -322,28 +275,9 @@ impl ScriptedOperator {
     /// the ground truth. Allocation-free.
     pub fn update(&mut self, time: f64, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> HandTruth {
         let q = [tool.x, tool.y, tool.z];
-        let speed = velocity.norm();
-        let v = if speed.is_finite() {
-            if self.phase == Phase::Following && !self.rejoining {
-                let dt = (time - self.pace_time).max(0.0);
-                self.pace += (1.0 - (-dt / PACE_TIME_CONSTANT).exp()) * (speed - self.pace);
-            }
-            [velocity.x, velocity.y, velocity.z]
-        } else {
-            [0.0; 3]
-        };
-        self.pace_time = time;
+        let v = self.track_pace(time, velocity);
         if !self.started {
-            self.started = true;
-            self.intent = q;
-            self.intent_to = q;
-            self.next_decision = time;
-            let start = self.path.point_at(0.0);
-            if norm(sub(start, q)) > self.operator.params().lookahead {
-                self.phase = Phase::Returning;
-                self.side_path = Polyline::new(&[q, start]);
-                self.operator.restart_at(0.0, true);
-            }
+            self.start(time, q);
         }
         if time >= self.next_decision {
             let was_rejoining = self.rejoining;
@@ -360,7 +294,46 @@ impl ScriptedOperator {
             self.intent_from,
             scale(sub(self.intent_to, self.intent_from), t),
         );
+        let force = self.hand_force(tool, velocity);
+        self.track_rejoining(time, q);
+        self.truth(force)
+    }
 
+    /// The pace while following (the low-passed tool speed, [`PACE_TIME_CONSTANT`]); the
+    /// velocity as the rule reads it (zero when not finite).
+    fn track_pace(&mut self, time: f64, velocity: &Vector3<f64>) -> Vec3 {
+        let speed = velocity.norm();
+        let v = if speed.is_finite() {
+            if self.phase == Phase::Following && !self.rejoining {
+                let dt = (time - self.pace_time).max(0.0);
+                self.pace += (1.0 - (-dt / PACE_TIME_CONSTANT).exp()) * (speed - self.pace);
+            }
+            [velocity.x, velocity.y, velocity.z]
+        } else {
+            [0.0; 3]
+        };
+        self.pace_time = time;
+        v
+    }
+
+    /// The first tick: the intent point at the tool; a tool away from the path's start is
+    /// brought there first (`Returning`, no sub-task).
+    fn start(&mut self, time: f64, q: Vec3) {
+        self.started = true;
+        self.intent = q;
+        self.intent_to = q;
+        self.next_decision = time;
+        let start = self.path.point_at(0.0);
+        if norm(sub(start, q)) > self.operator.params().lookahead {
+            self.phase = Phase::Returning;
+            self.side_path = Polyline::new(&[q, start]);
+            self.operator.restart_at(0.0, true);
+        }
+    }
+
+    /// The spring-damper between the intent point and the tool, capped at `max_force`
+    /// (zero when not finite).
+    fn hand_force(&self, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> Vector3<f64> {
         let mut force = (Vector3::from(self.intent) - tool) * self.hand.stiffness
             - velocity * self.hand.damping;
         let f = force.norm();
@@ -369,9 +342,13 @@ impl ScriptedOperator {
         } else if f > self.hand.max_force {
             force *= self.hand.max_force / f;
         }
+        force
+    }
+
+    /// The way back after a deviation ends when the tool is within [`REJOIN_TOLERANCE`]
+    /// of any part of the path (at the latest after [`MAX_REJOIN_TIME`]).
+    fn track_rejoining(&mut self, time: f64, q: Vec3) {
         if self.rejoining && self.phase == Phase::Following {
-            // Back on the path when within the tolerance of any part of it (the rejoining
-            // ends at the latest after `MAX_REJOIN_TIME`).
             let nearest = self.path.distance_to(q);
             if nearest <= REJOIN_TOLERANCE || time - self.rejoin_started >= MAX_REJOIN_TIME {
                 self.rejoining = false;
@@ -379,6 +356,10 @@ impl ScriptedOperator {
         } else {
             self.rejoining = false;
         }
+    }
+
+    /// This tick's ground truth (the way back after a deviation belongs to it).
+    fn truth(&self, force: Vector3<f64>) -> HandTruth {
         let truth_phase = if self.rejoining {
             Phase::Deviating
         } else {
@@ -408,94 +389,114 @@ impl ScriptedOperator {
     /// One decision at `decision_time`, the tool at `q` moving at `v`.
     fn decide(&mut self, q: Vec3, v: Vec3) {
         match self.phase {
-            Phase::Following => {
-                let step = self.operator.next(&self.path, q);
-                self.current_entry = self.path.segment_index_at(step.position_s);
-                let seg = self.path.segments()[self.current_entry];
-                let len = seg.primitive.length();
-                if let Some(d) = self.entries[self.current_entry].deviation {
-                    let leave_s = seg.s_start + d.leave_at * len;
-                    if !self.deviated[self.current_entry] && step.position_s >= leave_s {
-                        self.deviated[self.current_entry] = true;
-                        let rejoin_s = seg.s_start + d.return_at * len;
-                        let leave = self.path.point_at(step.position_s);
-                        let rejoin = self.path.point_at(rejoin_s);
-                        self.detour = [q, add(leave, d.offset), add(rejoin, d.offset), rejoin];
-                        self.leg = 1;
-                        self.leg_started = self.decision_time;
-                        self.side_path = Polyline::new(&[q, self.detour[1]]);
-                        self.rejoin_s = rejoin_s;
-                        self.phase = Phase::Deviating;
-                        self.deviation_pace = self.pace.max(MIN_PACE);
-                        self.extra_lead = 0.0;
-                        self.operator.restart_at(0.0, false);
-                        let step = self.operator.next(&self.side_path, q);
-                        self.intent_to = step.apply(q);
-                        return;
-                    }
-                }
-                if step.finished {
-                    self.phase = if self.repeat {
-                        Phase::Returning
-                    } else {
-                        Phase::Done
-                    };
-                    self.side_path = Polyline::new(&[q, self.path.point_at(0.0)]);
-                    self.operator.restart_at(0.0, true);
-                    self.intent_to = q;
-                    return;
-                }
-                self.intent_to = step.apply(q);
-            }
-            Phase::Deviating => {
-                // Corner by corner (module docs): a leg is done when the tool is there.
-                let corner = self.detour[self.leg];
-                let there = norm(sub(q, corner)) <= CORNER_TOLERANCE
-                    || self.decision_time - self.leg_started >= MAX_LEG_TIME;
-                if there && self.leg == self.detour.len() - 1 {
-                    self.phase = Phase::Following;
-                    self.rejoining = true;
-                    self.operator.restart_at(self.rejoin_s, false);
-                    let step = self.operator.next(&self.path, q);
-                    self.intent_to = step.apply(q);
-                    return;
-                }
-                if there {
-                    self.leg += 1;
-                    self.leg_started = self.decision_time;
-                    self.side_path = Polyline::new(&[q, self.detour[self.leg]]);
-                    self.operator.restart_at(0.0, false);
-                }
-                let corner = self.detour[self.leg];
-                let step = self.operator.next(&self.side_path, q);
-                // Near the corner the rule's target is the corner itself: aim at it.
-                let to_corner = sub(corner, q);
-                let direction = if step.finished && norm(to_corner) > 0.0 {
-                    scale(to_corner, 1.0 / norm(to_corner))
-                } else {
-                    step.direction
-                };
-                // Keep the pace: lead farther while the tool is slower.
-                let along = dot(v, direction);
-                self.extra_lead = (self.extra_lead
-                    + DEFICIT_GAIN * (self.deviation_pace - along) * self.hand.decision_period)
-                    .clamp(0.0, self.hand.max_lead);
-                self.intent_to = add(q, scale(direction, step.length + self.extra_lead));
-            }
-            Phase::Returning => {
-                let step = self.operator.next(&self.side_path, q);
-                if step.finished {
-                    self.phase = Phase::Following;
-                    self.current_entry = 0;
-                    self.deviated.iter_mut().for_each(|d| *d = false);
-                    self.operator.restart_at(0.0, true);
-                    let step = self.operator.next(&self.path, q);
-                    self.intent_to = step.apply(q);
-                } else {
-                    self.intent_to = step.apply(q);
-                }
-            }
+            Phase::Following => self.decide_following(q),
+            Phase::Deviating => self.decide_deviating(q, v),
+            Phase::Returning => self.decide_returning(q),
             Phase::Done => self.intent_to = q,
+        }
+    }
+
+    /// Following: the rule along the path; a deviation starts where its entry says, the
+    /// end of the script returns to the start (or is done).
+    fn decide_following(&mut self, q: Vec3) {
+        let step = self.operator.next(&self.path, q);
+        self.current_entry = self.path.segment_index_at(step.position_s);
+        let seg = self.path.segments()[self.current_entry];
+        let len = seg.primitive.length();
+        if let Some(d) = self.entries[self.current_entry].deviation {
+            let leave_s = seg.s_start + d.leave_at * len;
+            if !self.deviated[self.current_entry] && step.position_s >= leave_s {
+                self.start_deviation(
+                    q,
+                    step.position_s,
+                    seg.s_start + d.return_at * len,
+                    d.offset,
+                );
+                return;
+            }
+        }
+        if step.finished {
+            self.phase = if self.repeat {
+                Phase::Returning
+            } else {
+                Phase::Done
+            };
+            self.side_path = Polyline::new(&[q, self.path.point_at(0.0)]);
+            self.operator.restart_at(0.0, true);
+            self.intent_to = q;
+            return;
+        }
+        self.intent_to = step.apply(q);
+    }
+
+    /// Leaves the path at arc length `leave_at_s` for a detour by `offset` that rejoins it
+    /// at `rejoin_s`: out by the offset, along, back (module docs).
+    fn start_deviation(&mut self, q: Vec3, leave_at_s: f64, rejoin_s: f64, offset: Vec3) {
+        self.deviated[self.current_entry] = true;
+        let leave = self.path.point_at(leave_at_s);
+        let rejoin = self.path.point_at(rejoin_s);
+        self.detour = [q, add(leave, offset), add(rejoin, offset), rejoin];
+        self.leg = 1;
+        self.leg_started = self.decision_time;
+        self.side_path = Polyline::new(&[q, self.detour[1]]);
+        self.rejoin_s = rejoin_s;
+        self.phase = Phase::Deviating;
+        self.deviation_pace = self.pace.max(MIN_PACE);
+        self.extra_lead = 0.0;
+        self.operator.restart_at(0.0, false);
+        let step = self.operator.next(&self.side_path, q);
+        self.intent_to = step.apply(q);
+    }
+
+    /// Deviating: corner by corner round the detour, keeping the pace (module docs).
+    fn decide_deviating(&mut self, q: Vec3, v: Vec3) {
+        // Corner by corner (module docs): a leg is done when the tool is there.
+        let corner = self.detour[self.leg];
+        let there = norm(sub(q, corner)) <= CORNER_TOLERANCE
+            || self.decision_time - self.leg_started >= MAX_LEG_TIME;
+        if there && self.leg == self.detour.len() - 1 {
+            self.phase = Phase::Following;
+            self.rejoining = true;
+            self.operator.restart_at(self.rejoin_s, false);
+            let step = self.operator.next(&self.path, q);
+            self.intent_to = step.apply(q);
+            return;
+        }
+        if there {
+            self.leg += 1;
+            self.leg_started = self.decision_time;
+            self.side_path = Polyline::new(&[q, self.detour[self.leg]]);
+            self.operator.restart_at(0.0, false);
+        }
+        let corner = self.detour[self.leg];
+        let step = self.operator.next(&self.side_path, q);
+        // Near the corner the rule's target is the corner itself: aim at it.
+        let to_corner = sub(corner, q);
+        let direction = if step.finished && norm(to_corner) > 0.0 {
+            scale(to_corner, 1.0 / norm(to_corner))
+        } else {
+            step.direction
+        };
+        // Keep the pace: lead farther while the tool is slower.
+        let along = dot(v, direction);
+        self.extra_lead = (self.extra_lead
+            + DEFICIT_GAIN * (self.deviation_pace - along) * self.hand.decision_period)
+            .clamp(0.0, self.hand.max_lead);
+        self.intent_to = add(q, scale(direction, step.length + self.extra_lead));
+    }
+
+    /// Returning: straight to the path's start, then following from the start again.
+    fn decide_returning(&mut self, q: Vec3) {
+        let step = self.operator.next(&self.side_path, q);
+        if step.finished {
+            self.phase = Phase::Following;
+            self.current_entry = 0;
+            self.deviated.iter_mut().for_each(|d| *d = false);
+            self.operator.restart_at(0.0, true);
+            let step = self.operator.next(&self.path, q);
+            self.intent_to = step.apply(q);
+        } else {
+            self.intent_to = step.apply(q);
         }
     }
 }
