@@ -61,17 +61,67 @@ pub fn parse(text: &[u8], origin: &str, dims: Option<usize>) -> Result<Observati
         text,
         pos: 0,
         origin,
+        sink: None,
     };
     p.parse(dims)
 }
 
-struct Parser<'a> {
+/// What [`stream`] hands over: the index of the chunk's first sequence, and the chunk.
+pub type ChunkSink<'a> = dyn FnMut(usize, &Observations) -> Result<(), ModelError> + 'a;
+
+/// Reads an observation file and hands it to `each` in chunks of whole sequences, each
+/// chunk as soon as it holds `chunk_symbols` symbols or more (and the rest at the end),
+/// with the index of its first sequence; returns the number of sequences. The chunk's
+/// buffer is reused, so a file of any size needs the memory of one chunk beside its text
+/// — for `recognizer hmm score`, no file-sized symbol buffer to fault in and write, and
+/// each chunk is scored while it is still in cache. Errors are [`parse`]'s, and those of
+/// `each`; chunks before an error have been handed over.
+pub fn stream(
+    path: &std::path::Path,
+    dims: Option<usize>,
+    chunk_symbols: usize,
+    each: &mut ChunkSink<'_>,
+) -> Result<usize, ModelError> {
+    let origin = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| ModelError {
+        origin: origin.clone(),
+        message: format!("cannot read: {e}"),
+    })?;
+    let mut p = Parser {
+        text: &bytes,
+        pos: 0,
+        origin: &origin,
+        sink: Some(Sink {
+            chunk_symbols: chunk_symbols.max(1),
+            first: 0,
+            each,
+        }),
+    };
+    let rest = p.parse(dims)?;
+    let sink = p.sink.as_mut().expect("set above");
+    let first = sink.first;
+    if !rest.is_empty() {
+        (sink.each)(first, &rest)?;
+    }
+    Ok(first + rest.len())
+}
+
+struct Sink<'s, 'f> {
+    chunk_symbols: usize,
+    /// Sequences handed over so far.
+    first: usize,
+    each: &'s mut ChunkSink<'f>,
+}
+
+struct Parser<'a, 's, 'f> {
     text: &'a [u8],
     pos: usize,
     origin: &'a str,
+    /// Streaming ([`stream`]): where full chunks go.
+    sink: Option<Sink<'s, 'f>>,
 }
 
-impl Parser<'_> {
+impl Parser<'_, '_, '_> {
     fn error(&self, at: usize, message: String) -> ModelError {
         let at = at.min(self.text.len());
         let before = &self.text[..at];
@@ -201,6 +251,45 @@ impl Parser<'_> {
         }
     }
 
+    /// The common shape of a sequence, fast: symbols of 1–18 digits, each followed by
+    /// blanks and a comma. Takes whole `symbol,` pairs and stops before the first symbol
+    /// that is not one (the last of the sequence, a nested step, anything wrong), which
+    /// the general path then reads with its checks and messages; what it takes, the
+    /// general path would have taken alike. Returns how many symbols it pushed.
+    #[inline(always)]
+    fn symbol_run(&mut self, out: &mut Vec<usize>) -> usize {
+        // One pass over the bytes, a state per byte: in a number (`digits` > 0, no blank
+        // seen after it yet), after a number's blanks, after a comma's.
+        let rest = &self.text[self.pos..];
+        let mut taken = 0;
+        let (mut v, mut digits, mut after_number) = (0u64, 0usize, false);
+        // Where the symbol being read starts (what the general path gets back).
+        let mut symbol_at = 0;
+        for (i, &b) in rest.iter().enumerate() {
+            match b {
+                b'0'..=b'9' if !after_number && digits < 18 => {
+                    if digits == 0 {
+                        symbol_at = i;
+                    }
+                    v = v * 10 + u64::from(b - b'0');
+                    digits += 1;
+                }
+                b',' if digits > 0 => {
+                    out.push(usize::try_from(v).unwrap_or(usize::MAX));
+                    taken += 1;
+                    (v, digits, after_number) = (0, 0, false);
+                }
+                b' ' | b'\n' | b'\r' | b'\t' => after_number = digits > 0,
+                _ => {
+                    self.pos += if digits > 0 { symbol_at } else { i };
+                    return taken;
+                }
+            }
+        }
+        self.pos += if digits > 0 { symbol_at } else { rest.len() };
+        taken
+    }
+
     /// One symbol: a whole number ≥ 0 (at most 18 digits: any larger value is out of
     /// range for every model anyway). The hot loop of the parser: a digit loop without
     /// overflow checks, whitespace skipped inline.
@@ -277,7 +366,9 @@ impl Parser<'_> {
             if self.peek() == Some(b']') {
                 self.pos += 1;
             } else {
-                for t in 0.. {
+                let mut t = 0;
+                loop {
+                    t += self.symbol_run(&mut out.symbols);
                     if self.peek() == Some(b'[') {
                         // A multi-dimensional step: one symbol per dimension.
                         let at = self.pos;
@@ -336,9 +427,18 @@ impl Parser<'_> {
                             ))
                         }
                     }
+                    t += 1;
                 }
             }
             out.ends.push(out.symbols.len());
+            if let Some(sink) = &mut self.sink {
+                if out.symbols.len() >= sink.chunk_symbols {
+                    (sink.each)(sink.first, out)?;
+                    sink.first += out.len();
+                    out.symbols.clear();
+                    out.ends.clear();
+                }
+            }
             match self.peek() {
                 Some(b',') => self.pos += 1,
                 Some(b']') => {
@@ -361,8 +461,12 @@ impl Parser<'_> {
 
     fn parse(&mut self, dims: Option<usize>) -> Result<Observations, ModelError> {
         let mut out = Observations::default();
-        // Roughly one symbol per three bytes: one reservation instead of many regrowths.
-        out.symbols.reserve(self.text.len() / 3);
+        // Roughly one symbol per three bytes: one reservation instead of many regrowths
+        // (streaming: a chunk's, and the sequence that completes it).
+        out.symbols.reserve(match &self.sink {
+            Some(sink) => (sink.chunk_symbols * 2).min(self.text.len() / 3),
+            None => self.text.len() / 3,
+        });
         let mut found = false;
         self.expect(b'{', "a JSON object `{\"sequences\": [...]}`")?;
         if self.peek() == Some(b'}') {
@@ -491,5 +595,133 @@ mod tests {
         assert!(err(r#"{"sequences":[[0]],"sequences":[]}"#, None).contains("duplicate"));
         assert!(err(r#"{"a": nope, "sequences":[[0]]}"#, None).contains("`nope` is not JSON"));
         assert!(err("", None).contains("expected a JSON object"));
+    }
+
+    #[test]
+    fn the_fast_path_takes_what_the_general_path_takes_and_names_the_same_element() {
+        // Mid-sequence (where the fast path runs) and at a sequence's end (where it stops).
+        let cases = [
+            ("[[1 ,2 , 3]]", vec![vec![1, 2, 3]]),
+            ("[[1,\n 2,\t3\r\n]]", vec![vec![1, 2, 3]]),
+            (
+                "[[123456789012345678, 7]]",
+                vec![vec![123456789012345678, 7]],
+            ),
+            ("[[5], [6, 7], []]", vec![vec![5], vec![6, 7], vec![]]),
+        ];
+        for (seqs, want) in cases {
+            let o = ok(&format!("{{\"sequences\": {seqs}}}"), None);
+            let got: Vec<Vec<usize>> = o.iter().map(<[usize]>::to_vec).collect();
+            assert_eq!(got, want, "{seqs}");
+        }
+        for (seqs, element) in [
+            ("[[1, 2, -3, 4]]", "sequences[0][2]: `-3`"),
+            ("[[1, 2x, 3]]", "sequences[0][1]: `2x`"),
+            ("[[1, 1234567890123456789, 3]]", "sequences[0][1]"),
+            ("[[1, 2.5, 3]]", "sequences[0][1]: `2.5`"),
+            ("[[0], [1, 2, \"3\", 4]]", "sequences[1][2]"),
+        ] {
+            let e = err(&format!("{{\"sequences\": {seqs}}}"), None);
+            assert!(
+                e.contains(element) && e.contains("is not a symbol"),
+                "{seqs}: {e}"
+            );
+        }
+        assert!(err(r#"{"sequences":[[1,,2]]}"#, None).contains("sequences[0][1]"));
+        assert!(err(r#"{"sequences":[[1 2, 3]]}"#, None).contains("expected `,` or `]`"));
+    }
+
+    fn stream_text(
+        text: &str,
+        chunk: usize,
+    ) -> (Result<usize, ModelError>, Vec<(usize, Observations)>) {
+        let path = std::env::temp_dir().join(format!(
+            "obs-stream-{}-{chunk}-{}.json",
+            std::process::id(),
+            text.len()
+        ));
+        std::fs::write(&path, text).unwrap();
+        let mut chunks = Vec::new();
+        let mut each = |first: usize, o: &Observations| {
+            chunks.push((first, o.clone()));
+            Ok(())
+        };
+        let n = stream(&path, None, chunk, &mut each);
+        let _ = std::fs::remove_file(&path);
+        (n, chunks)
+    }
+
+    #[test]
+    fn streaming_hands_over_every_sequence_once_in_order_in_chunks() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        for round in 0..30 {
+            let seqs: Vec<Vec<u64>> = (0..rng.random_range(0..12))
+                .map(|_| {
+                    (0..rng.random_range(0..40))
+                        .map(|_| rng.random_range(0..300))
+                        .collect()
+                })
+                .collect();
+            let text = serde_json::to_string(&serde_json::json!({ "sequences": seqs })).unwrap();
+            let whole = ok(&text, None);
+            for chunk in [1, 7, 50, 1 << 20] {
+                let (n, chunks) = stream_text(&text, chunk);
+                assert_eq!(n.unwrap(), seqs.len(), "round {round}, chunk {chunk}");
+                let mut next = 0;
+                let mut back = Vec::new();
+                for (k, (first, o)) in chunks.iter().enumerate() {
+                    assert_eq!(*first, next, "chunks in order, none lost");
+                    assert!(!o.is_empty());
+                    // A chunk is handed over once it holds `chunk` symbols: every one but
+                    // the last holds that many, and would not without its last sequence.
+                    if k + 1 < chunks.len() {
+                        let before_last = o.sequence(o.len() - 1).len();
+                        assert!(o.symbols.len() >= chunk);
+                        assert!(o.symbols.len() - before_last < chunk);
+                    }
+                    next += o.len();
+                    back.extend(o.iter().map(<[usize]>::to_vec));
+                }
+                let want: Vec<Vec<usize>> = whole.iter().map(<[usize]>::to_vec).collect();
+                assert_eq!(back, want, "round {round}, chunk {chunk}");
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_errors_name_the_whole_files_element_and_what_came_before_was_handed_over() {
+        let text = "{\"sequences\": [[0, 1], [2, 3], [4, 5],\n [6, -7]]}";
+        let (n, chunks) = stream_text(text, 2);
+        let e = n.unwrap_err().to_string();
+        assert!(
+            e.contains("line 2") && e.contains("sequences[3][1]: `-7`"),
+            "{e}"
+        );
+        assert_eq!(chunks.len(), 3);
+        assert_eq!(chunks[2].0, 2);
+        // A sink's own error stops the stream and comes back as it is.
+        let path = std::env::temp_dir().join(format!("obs-sink-{}.json", std::process::id()));
+        std::fs::write(&path, "{\"sequences\": [[0], [1], [2]]}").unwrap();
+        let mut each = |first: usize, _: &Observations| {
+            if first == 1 {
+                Err(ModelError {
+                    origin: "sink".into(),
+                    message: "sequence 1 refused".into(),
+                })
+            } else {
+                Ok(())
+            }
+        };
+        let e = stream(&path, None, 1, &mut each).unwrap_err();
+        assert_eq!(e.message, "sequence 1 refused");
+        let _ = std::fs::remove_file(&path);
+        let missing = stream(
+            std::path::Path::new("/no/such.json"),
+            None,
+            1,
+            &mut |_, _| Ok(()),
+        );
+        assert!(missing.unwrap_err().to_string().contains("cannot read"));
     }
 }

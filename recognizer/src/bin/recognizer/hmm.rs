@@ -60,11 +60,17 @@ pub enum Param {
     Emit,
 }
 
+/// Symbols per chunk when scoring streams its observations: a few hundred KB, in cache.
+const SCORE_CHUNK_SYMBOLS: usize = 1 << 15;
+
 pub fn run_hmm(a: &HmmArgs) -> Result<(), String> {
     let loaded = match &a.model {
         Some(p) => Some(model::load_hmm(p).map_err(|e| e.to_string())?),
         None => None,
     };
+    if let (HmmAction::Score, Some(hmm)) = (a.action, &loaded) {
+        return score_streaming(a, hmm);
+    }
     let obs =
         recognizer::obs::load(&a.obs, loaded.as_ref().map(Hmm::dims)).map_err(|e| e.to_string())?;
     let mut hmm = match loaded {
@@ -134,4 +140,26 @@ pub fn run_hmm(a: &HmmArgs) -> Result<(), String> {
             }))
         }
     }
+}
+
+/// `score`: the observations streamed chunk by chunk ([`recognizer::obs::stream`]), each
+/// chunk's sequences checked and scored while in cache; the same values as scoring the
+/// whole file at once (each sequence is scored on its own).
+fn score_streaming(a: &HmmArgs, hmm: &Hmm) -> Result<(), String> {
+    let mut ll = Vec::new();
+    let mut each = |first: usize, chunk: &recognizer::obs::Observations| {
+        for (i, s) in chunk.iter().enumerate() {
+            hmm.check_sequence(first + i, s)
+                .map_err(|e| recognizer::model::ModelError {
+                    origin: a.obs.display().to_string(),
+                    message: e.to_string(),
+                })?;
+        }
+        let sequences: Vec<&[usize]> = chunk.iter().collect();
+        ll.extend(hmm.log_likelihoods(&sequences));
+        Ok(())
+    };
+    recognizer::obs::stream(&a.obs, Some(hmm.dims()), SCORE_CHUNK_SYMBOLS, &mut each)
+        .map_err(|e| e.to_string())?;
+    print_json(&json!({ "log_likelihood": ll }))
 }
