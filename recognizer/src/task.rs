@@ -51,12 +51,22 @@ pub struct FreeMotion {
     pub leave: f64,
 }
 
+/// A [`FreeMotion`] probability out of (0, 1): which one, and its value.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("free motion {name} must be in (0, 1), not {value}")]
+pub struct FreeMotionError {
+    /// `enter` or `leave`.
+    pub name: &'static str,
+    /// The value given.
+    pub value: f64,
+}
+
 impl FreeMotion {
     /// Why the pair is no free-motion setting, if it is not one.
-    pub fn check(&self) -> Result<(), String> {
-        for (name, v) in [("enter", self.enter), ("leave", self.leave)] {
-            if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                return Err(format!("free motion {name} must be in (0, 1), not {v}"));
+    pub fn check(&self) -> Result<(), FreeMotionError> {
+        for (name, value) in [("enter", self.enter), ("leave", self.leave)] {
+            if !(value.is_finite() && value > 0.0 && value < 1.0) {
+                return Err(FreeMotionError { name, value });
             }
         }
         Ok(())
