@@ -4,7 +4,10 @@
 //! plant process of the closed loop, `plant_sim::process`).
 
 use clap::{Parser, Subcommand, ValueEnum};
-use plant_sim::operator::{admittance_runs, AdmittanceRunConfig, Deviation, HandParams, Script};
+use plant_sim::operator::{
+    admittance_runs, AdmittanceRunConfig, Deviation, HandParams, MinJerkParams, OperatorModel,
+    Script,
+};
 use plant_sim::plant::PlantConfig;
 use plant_sim::process::{self, Clock, RunOptions};
 use plant_sim::synthetic::{
@@ -176,6 +179,43 @@ struct RunArgs {
     /// (`controller demo` does this before it trains anything).
     #[arg(long)]
     check: bool,
+    #[command(flatten)]
+    operator_model: OperatorModelArgs,
+}
+
+/// Who pushes the tool (`plant-sim run`, and `synth --operator hand`).
+#[derive(Debug, Clone, Copy, clap::Args)]
+struct OperatorModelArgs {
+    /// Test only: who pushes the tool — `scripted`, the scripted operator (what the loop's
+    /// recogniser is trained on), or `min-jerk`, a second operator built differently
+    /// (stop-and-go minimum-jerk sub-tasks, a stiffer hand, wander and tremor; it performs
+    /// the script's order, not its deviations; docs/LOOP.md, "A second operator").
+    #[arg(long, value_enum, default_value = "scripted")]
+    operator_model: OperatorModelArg,
+    /// With `--operator-model min-jerk`: its mean speed along each sub-task, m/s.
+    #[arg(long, default_value_t = 0.03)]
+    min_jerk_speed: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum OperatorModelArg {
+    Scripted,
+    MinJerk,
+}
+
+impl OperatorModelArgs {
+    fn model(&self) -> Result<OperatorModel, SynthCommandError> {
+        Ok(match self.operator_model {
+            OperatorModelArg::Scripted => OperatorModel::Scripted,
+            OperatorModelArg::MinJerk => {
+                teleop_cli::positive("--min-jerk-speed", self.min_jerk_speed).map_err(option)?;
+                OperatorModel::MinJerk(MinJerkParams {
+                    mean_speed: self.min_jerk_speed,
+                    ..MinJerkParams::default()
+                })
+            }
+        })
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -245,6 +285,9 @@ struct SynthArgs {
     /// With `--operator hand`: the tool's compliance, (m/s)/N.
     #[arg(long, default_value_t = 0.01)]
     compliance: f64,
+    /// With `--operator hand`: which hand (`--operator-model`).
+    #[command(flatten)]
+    operator_model: OperatorModelArgs,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -322,6 +365,12 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
         teleop_cli::out_file("--set-out", p).map_err(option)?;
     }
     let hand = args.operator == OperatorArg::Hand;
+    if !hand && args.operator_model.operator_model != OperatorModelArg::Scripted {
+        return Err(SynthCommandError::Usage(
+            "--operator-model: only with --operator hand (the paper's walk has one operator)"
+                .into(),
+        ));
+    }
     if hand && args.task.is_none() {
         return Err(SynthCommandError::Usage(
             "--operator hand performs a task: give --task".into(),
@@ -350,6 +399,7 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
         let seqs = if hand {
             let config = AdmittanceRunConfig {
                 compliance: args.compliance,
+                operator_model: args.operator_model.model()?,
                 ..AdmittanceRunConfig::default()
             };
             admittance_runs(
@@ -498,6 +548,7 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     }
     config.script = script;
     config.seed = args.seed;
+    config.operator_model = args.operator_model.model()?;
     config.step_seconds = 1.0 / args.rate;
     if args.check {
         return Ok(());

@@ -16,7 +16,7 @@
 
 use crate::arm::{Arm, ArmError, JointStatus, ModuleCommand};
 use crate::jr3::{tool_wrench, Jr3, Jr3Config, Jr3ConfigError, ToolLoads, AXES, SAMPLE_RATE_HZ};
-use crate::operator::{HandParams, Phase, Script, ScriptError, ScriptedOperator};
+use crate::operator::{HandParams, Operator, OperatorModel, Phase, Script, ScriptError};
 use crate::scene::{Scene, SceneConfig};
 use crate::synthetic::OperatorParams;
 use nalgebra::{Translation3, Vector3};
@@ -46,6 +46,9 @@ pub struct PlantConfig {
     pub operator: OperatorParams,
     /// The hand.
     pub hand: HandParams,
+    /// Which operator pushes the tool (default: the scripted one, with `operator` and
+    /// `hand`).
+    pub operator_model: OperatorModel,
     /// Gravity, base frame, m/s².
     pub gravity: [f64; 3],
     /// Seed of every random thing (sensor bias and noise, operator noise).
@@ -67,6 +70,7 @@ impl PlantConfig {
             task,
             operator: OperatorParams::with_step(0.01, 0.15),
             hand: HandParams::default(),
+            operator_model: OperatorModel::Scripted,
             gravity: [0.0, 0.0, -9.81],
             seed: 0,
         }
@@ -171,7 +175,7 @@ pub struct Plant {
     arm: Arm,
     sensor: Jr3,
     scene: Scene,
-    operator: ScriptedOperator,
+    operator: Operator,
     dt: f64,
     samples_per_step: usize,
     gravity: Vector3<f64>,
@@ -215,7 +219,8 @@ impl Plant {
         let arm = Arm::new(&config.arm, start)?;
         // One seed, two independent streams: the sensor's and the operator's.
         let sensor = Jr3::new(config.sensor, config.seed.wrapping_mul(2))?;
-        let operator = ScriptedOperator::new(
+        let operator = Operator::new(
+            config.operator_model,
             &config.task,
             &config.script,
             config.operator,
@@ -280,8 +285,8 @@ impl Plant {
         &self.state
     }
 
-    /// The scripted operator (its path, phase).
-    pub fn operator(&self) -> &ScriptedOperator {
+    /// The operator (its path, phase).
+    pub fn operator(&self) -> &Operator {
         &self.operator
     }
 

@@ -236,6 +236,46 @@ fn hand_demonstrations_are_labelled_in_order_and_repeat_by_seed() {
 }
 
 #[test]
+fn the_second_operators_demonstrations_are_labelled_in_order_and_differ_from_the_first() {
+    let args = [
+        "--task",
+        "planar",
+        "--runs",
+        "1",
+        "--operator",
+        "hand",
+        "--seed",
+        "3",
+    ];
+    let min_jerk = synth(
+        &[&args[..], &["--operator-model", "min-jerk"]].concat(),
+        &tmp("minjerk.csv"),
+    );
+    let (_, body) = rows(&min_jerk);
+    let states: Vec<String> = segments(&body, 0).into_iter().map(|(s, _)| s).collect();
+    assert_eq!(states, ["S1", "S2", "S3", "S4", "S5", "S6"]);
+    let scripted = synth(&args, &tmp("scripted.csv"));
+    assert_ne!(scripted, min_jerk);
+    // It rests at each sub-task's end (consecutive positions that barely move); the
+    // scripted operator never stops.
+    let still = |body: &[Row]| {
+        body.windows(2)
+            .filter(|w| {
+                let d: f64 = w[0]
+                    .3
+                    .iter()
+                    .zip(&w[1].3)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
+                d.sqrt() < 2e-5
+            })
+            .count()
+    };
+    assert!(still(&body) > 100, "{} still samples", still(&body));
+    assert!(still(&rows(&scripted).1) < 10);
+}
+
+#[test]
 fn bad_options_fail_with_one_line_and_no_panic() {
     for args in [
         vec!["--dim", "4"],
@@ -246,6 +286,17 @@ fn bad_options_fail_with_one_line_and_no_panic() {
         vec!["--order", "S1"],
         vec!["--operator", "hand"],
         vec!["--task", "planar", "--operator", "hand", "--compliance=0"],
+        vec!["--task", "planar", "--operator-model", "min-jerk"],
+        vec![
+            "--task",
+            "planar",
+            "--operator",
+            "hand",
+            "--operator-model",
+            "min-jerk",
+            "--min-jerk-speed",
+            "0",
+        ],
     ] {
         let out = bin()
             .arg("synth")

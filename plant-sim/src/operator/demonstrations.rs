@@ -1,7 +1,7 @@
 //! Demonstrations as the closed loop makes them: the scripted hand pulling an
 //! admittance-controlled tool (v = c·F), recorded while it follows the path.
 
-use super::{all_positive, HandParams, Phase, Script, ScriptError, ScriptedOperator};
+use super::{all_positive, HandParams, Operator, OperatorModel, Phase, Script, ScriptError};
 use crate::synthetic::{LabelledSequence, OperatorParams};
 use nalgebra::Vector3;
 use shm_types::task::TaskDescription;
@@ -18,6 +18,8 @@ pub struct AdmittanceRunConfig {
     pub sample_period: f64,
     /// Give up on a run after this long, s.
     pub max_seconds: f64,
+    /// Who performs (default: the scripted operator, with the `params` and `hand` given).
+    pub operator_model: OperatorModel,
 }
 
 impl Default for AdmittanceRunConfig {
@@ -28,6 +30,7 @@ impl Default for AdmittanceRunConfig {
             step_seconds: 0.001,
             sample_period: 0.01,
             max_seconds: 600.0,
+            operator_model: OperatorModel::Scripted,
         }
     }
 }
@@ -66,7 +69,7 @@ pub fn admittance_runs(
         let run_seed = seed
             .wrapping_mul(0x9E37_79B9_7F4A_7C15)
             .wrapping_add(k as u64);
-        let mut op = ScriptedOperator::new(task, &script, params, hand, run_seed)?;
+        let mut op = Operator::new(config.operator_model, task, &script, params, hand, run_seed)?;
         let mut p = Vector3::from(op.path().point_at(0.0));
         let mut v = Vector3::zeros();
         let mut run = LabelledSequence {

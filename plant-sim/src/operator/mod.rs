@@ -90,11 +90,80 @@ pub const CORNER_TOLERANCE: f64 = 0.005;
 pub const MAX_LEG_TIME: f64 = 10.0;
 
 mod demonstrations;
+mod min_jerk;
 mod polyline;
 mod script;
 pub use demonstrations::{admittance_runs, AdmittanceRunConfig};
+pub use min_jerk::{MinJerkOperator, MinJerkParams};
 use polyline::Polyline;
 pub use script::{Deviation, Script, ScriptEntry, ScriptError};
+
+/// Which operator pushes the tool.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum OperatorModel {
+    /// The scripted operator (the paper's rule, leading the measured tool): the default,
+    /// and what the loop's recogniser is trained on.
+    #[default]
+    Scripted,
+    /// The stop-and-go, minimum-jerk operator with wander and tremor, for testing only
+    /// ([`MinJerkOperator`]).
+    MinJerk(MinJerkParams),
+}
+
+/// The operator of a plant: one of the [`OperatorModel`]s.
+#[derive(Debug, Clone)]
+pub enum Operator {
+    /// [`ScriptedOperator`].
+    Scripted(ScriptedOperator),
+    /// [`MinJerkOperator`].
+    MinJerk(MinJerkOperator),
+}
+
+impl Operator {
+    /// The operator of `model` for `task` and `script`; `params` and `hand` are the
+    /// scripted operator's.
+    pub fn new(
+        model: OperatorModel,
+        task: &TaskDescription,
+        script: &Script,
+        params: OperatorParams,
+        hand: HandParams,
+        seed: u64,
+    ) -> Result<Operator, ScriptError> {
+        Ok(match model {
+            OperatorModel::Scripted => {
+                Operator::Scripted(ScriptedOperator::new(task, script, params, hand, seed)?)
+            }
+            OperatorModel::MinJerk(p) => {
+                Operator::MinJerk(MinJerkOperator::new(task, script, p, seed)?)
+            }
+        })
+    }
+
+    /// The path performed.
+    pub fn path(&self) -> &TaskPath {
+        match self {
+            Operator::Scripted(o) => o.path(),
+            Operator::MinJerk(o) => o.path(),
+        }
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        match self {
+            Operator::Scripted(o) => o.phase(),
+            Operator::MinJerk(o) => o.phase(),
+        }
+    }
+
+    /// One tick (see each operator's `update`). Allocation-free.
+    pub fn update(&mut self, time: f64, tool: &Vector3<f64>, velocity: &Vector3<f64>) -> HandTruth {
+        match self {
+            Operator::Scripted(o) => o.update(time, tool, velocity),
+            Operator::MinJerk(o) => o.update(time, tool, velocity),
+        }
+    }
+}
 
 /// The operator's phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

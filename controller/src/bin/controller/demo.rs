@@ -61,6 +61,17 @@ pub struct DemoArgs {
     /// The operator's deviation episode, ENTRY:LEAVE:RETURN:DX,DY,DZ, or "none".
     #[arg(long, default_value = "1:0.3:0.8:0,0.03,0")]
     deviation: String,
+    /// Test only: who pushes the tool in the loop — `scripted` or `min-jerk`, a second
+    /// operator built differently (`plant-sim run --operator-model`; docs/LOOP.md, "A
+    /// second operator"; it performs no deviation).
+    #[arg(long, value_enum, default_value = "scripted")]
+    operator_model: OperatorModel,
+    /// Test only: who performs the training demonstrations (`scripted` or `min-jerk`).
+    #[arg(long, value_enum, default_value = "scripted")]
+    train_operator_model: OperatorModel,
+    /// The min-jerk operator's mean speed, m/s (`plant-sim run --min-jerk-speed`).
+    #[arg(long, default_value_t = 0.03)]
+    min_jerk_speed: f64,
     /// Run folder.
     #[arg(long, default_value = "out/loop")]
     out: PathBuf,
@@ -368,6 +379,11 @@ impl Loop<'_> {
             plant.arg("--deviation").arg(&a.deviation);
         }
         plant
+            .arg("--operator-model")
+            .arg(a.operator_model.name())
+            .arg("--min-jerk-speed")
+            .arg(a.min_jerk_speed.to_string());
+        plant
             .arg("--out")
             .arg(&a.out)
             .args(self.rt_flags())
@@ -421,6 +437,10 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
     ]);
     synth
         .arg((a.seed + 1000).to_string())
+        .arg("--operator-model")
+        .arg(a.train_operator_model.name())
+        .arg("--min-jerk-speed")
+        .arg(a.min_jerk_speed.to_string())
         .arg("--out")
         .arg(&train);
     run_to_end(synth, "plant-sim synth")?;
@@ -652,6 +672,24 @@ impl Drop for StatusMonitor {
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
+        }
+    }
+}
+
+/// `--operator-model`, `--train-operator-model`: plant-sim's operator models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OperatorModel {
+    /// The scripted operator (what the loop is built and trained for).
+    Scripted,
+    /// The stop-and-go minimum-jerk operator with wander and tremor (testing only).
+    MinJerk,
+}
+
+impl OperatorModel {
+    fn name(self) -> &'static str {
+        match self {
+            OperatorModel::Scripted => "scripted",
+            OperatorModel::MinJerk => "min-jerk",
         }
     }
 }

@@ -59,6 +59,9 @@ pub struct Summary {
     /// Share of the transit ticks with an intent in which the recogniser found free
     /// motion: the task states' probabilities sum to less than one half.
     pub transit_free_motion: Option<f64>,
+    /// How long after the script moved on to another sub-task the recogniser's most
+    /// probable state became it ([`recognition_delays`]).
+    pub recognition: RecognitionDelays,
     pub assist: String,
     pub clock: String,
     pub rate_hz: f64,
@@ -120,6 +123,10 @@ impl Summary {
             "transit_seconds": self.transit_seconds,
             "transit_force_n": self.transit_force_n,
             "transit_free_motion": self.transit_free_motion,
+            "recognition_delay_median_s": self.recognition.median_s,
+            "recognition_delay_p90_s": self.recognition.p90_s,
+            "sub_task_changes": self.recognition.changes,
+            "sub_task_changes_unrecognised": self.recognition.unrecognised,
             "assist": self.assist,
             "clock": self.clock,
             "rate_hz": self.rate_hz,
@@ -272,6 +279,7 @@ pub fn summarise(
         transit_force_n: (n_transit > 0).then(|| transit_force / n_transit as f64),
         transit_free_motion: (n_transit_intent > 0)
             .then(|| n_transit_free as f64 / n_transit_intent as f64),
+        recognition: recognition_delays(ticks),
         assist: assist.to_string(),
         clock: plant
             .get("clock")
@@ -286,6 +294,65 @@ pub fn summarise(
         cpus: None,
         intervals,
     })
+}
+
+/// The recogniser's delays at the script's sub-task changes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RecognitionDelays {
+    /// Changes from one sub-task to another (transit in between does not count: the first
+    /// sub-task after a transit is a change from none).
+    pub changes: usize,
+    /// Changes the most probable state never followed before the next change; each
+    /// counts with the time to that next change (a lower bound of its delay).
+    pub unrecognised: usize,
+    /// Median delay, s (None: no change).
+    pub median_s: Option<f64>,
+    /// 90th percentile of the delays, s.
+    pub p90_s: Option<f64>,
+}
+
+/// For every tick where the true sub-task becomes another one (≥ 0, and not the same as
+/// before), the time until the recorded intent's most probable state first equals it.
+pub fn recognition_delays(ticks: &[TickRecord]) -> RecognitionDelays {
+    let mut delays = Vec::new();
+    let mut unrecognised = 0;
+    // The sub-task of the last tick with one, and the pending change: (sub-task, since).
+    let mut last = -1;
+    let mut pending: Option<(i32, f64)> = None;
+    for t in ticks {
+        if t.sub_task >= 0 && t.sub_task != last {
+            if let Some((_, since)) = pending.take() {
+                unrecognised += 1;
+                delays.push(t.time - since);
+            }
+            pending = Some((t.sub_task, t.time));
+            last = t.sub_task;
+        } else if t.sub_task < 0 {
+            // Transit: the next sub-task is a change again.
+            last = -1;
+        }
+        if let Some((want, since)) = pending {
+            if t.intent_state == want {
+                delays.push(t.time - since);
+                pending = None;
+            }
+        }
+    }
+    if let (Some((_, since)), Some(end)) = (pending, ticks.last()) {
+        unrecognised += 1;
+        delays.push(end.time - since);
+    }
+    let changes = delays.len();
+    delays.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        (!delays.is_empty()).then(|| delays[((delays.len() - 1) as f64 * q).round() as usize])
+    };
+    RecognitionDelays {
+        changes,
+        unrecognised,
+        median_s: at(0.5),
+        p90_s: at(0.9),
+    }
 }
 
 /// Writes `summary.json` and one HdrHistogram interval log per stage
@@ -365,6 +432,12 @@ pub fn print_human(s: &Summary, dir: &Path) {
         s.state_accuracy_all
             .map_or("n/a".into(), |a| format!("{:.1} %", a * 100.0))
     );
+    if let (Some(m), Some(p90)) = (s.recognition.median_s, s.recognition.p90_s) {
+        println!(
+            "recognition delay after a sub-task change: median {m:.2} s, 90th percentile {p90:.2} s ({} changes, {} not recognised before the next)",
+            s.recognition.changes, s.recognition.unrecognised
+        );
+    }
     if s.transit_seconds > 0.0 {
         println!(
             "transit (to the path's start, no sub-task): {:.1} s, hand force {}, free motion recognised {}",
@@ -376,4 +449,52 @@ pub fn print_human(s: &Summary, dir: &Path) {
         );
     }
     println!("run folder: {}", dir.display());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Ticks every 10 ms: (true sub-task, most probable state).
+    fn ticks(rows: &[(i32, i32)]) -> Vec<TickRecord> {
+        rows.iter()
+            .enumerate()
+            .map(|(i, &(sub_task, intent_state))| TickRecord {
+                time: i as f64 * 0.01,
+                sub_task,
+                intent_state,
+                ..TickRecord::default()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn delays_run_from_each_sub_task_change_to_its_recognition() {
+        // 0 recognised after 2 ticks, 1 after 3, a transit, 0 again at once, 2 never
+        // (the run ends 2 ticks after it began).
+        let t = ticks(&[
+            (0, -1),
+            (0, -1),
+            (0, 0),
+            (1, 0),
+            (1, 0),
+            (1, 0),
+            (1, 1),
+            (-1, 1),
+            (0, 0),
+            (2, 0),
+            (2, 0),
+        ]);
+        let d = recognition_delays(&t);
+        assert_eq!((d.changes, d.unrecognised), (4, 1));
+        // Delays 0.02, 0.03, 0.0, 0.01 (censored): median of four by rounding, p90 the largest.
+        assert!((d.median_s.unwrap() - 0.02).abs() < 1e-9, "{d:?}");
+        assert!((d.p90_s.unwrap() - 0.03).abs() < 1e-9, "{d:?}");
+        // A change the recogniser misses until the next change counts with that time.
+        let t = ticks(&[(0, 0), (1, 0), (1, 0), (1, 0), (2, 2)]);
+        let d = recognition_delays(&t);
+        assert_eq!((d.changes, d.unrecognised), (3, 1));
+        assert!((d.p90_s.unwrap() - 0.03).abs() < 1e-9, "{d:?}");
+        assert_eq!(recognition_delays(&[]), RecognitionDelays::default());
+    }
 }
