@@ -3,7 +3,7 @@
 //! refused commands — without one heap allocation. (A counting global allocator; this file
 //! is its own test binary so that it counts nothing else.)
 
-use plant_sim::operator::{Deviation, Script};
+use plant_sim::operator::{Deviation, MinJerkParams, OperatorModel, Script};
 use plant_sim::plant::{JointCommand, Plant, PlantConfig};
 use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::kinematics;
@@ -58,6 +58,31 @@ fn plant_steps_allocate_nothing() {
         // The run went through following, deviating and returning.
         assert!(phases[0] && phases[1] && phases[2], "{phases:?}");
     }
+}
+
+#[test]
+fn the_second_operators_steps_allocate_nothing() {
+    let task = TaskDescription::builtin("planar").unwrap();
+    let mut config = PlantConfig::new(task);
+    config.operator_model = OperatorModel::MinJerk(MinJerkParams {
+        // Fast, so that 25 000 ticks hold every sub-task, a rest and the way back.
+        mean_speed: 0.2,
+        ..MinJerkParams::default()
+    });
+    let mut plant = Plant::new(config).unwrap();
+    plant.step(&JointCommand::halt());
+    let mut phases = [false; 4];
+    let allocations = allocations_during(|| {
+        for _ in 0..25_000 {
+            let s = plant.step(&admittance(&plant));
+            phases[s.truth.phase as usize] = true;
+        }
+    });
+    assert_eq!(allocations, 0, "allocations on the tick path");
+    assert!(
+        phases[0] && phases[2],
+        "following and returning: {phases:?}"
+    );
 }
 
 #[test]
