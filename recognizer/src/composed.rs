@@ -291,10 +291,7 @@ impl ComposedFilter {
                 for to in 0..s {
                     let w = out * self.resume[q * s + to];
                     if w > 0.0 {
-                        let m = &self.models[self.gesteme_of[to]];
-                        for (j, p) in m.start().iter().enumerate() {
-                            self.next[self.offset[to] + j] += w * p;
-                        }
+                        self.enter(to, w);
                     }
                 }
             }
@@ -305,10 +302,17 @@ impl ComposedFilter {
     /// that model's start.
     fn start_step(&mut self) {
         for q in 0..self.task_start.len() {
-            let m = &self.models[self.gesteme_of[q]];
-            for (j, p) in m.start().iter().enumerate() {
-                self.next[self.offset[q] + j] = self.task_start[q] * p;
-            }
+            self.enter(q, self.task_start[q]);
+        }
+    }
+
+    /// Adds `weight` to the prediction, entering task state `to` by its gesteme model's
+    /// start distribution.
+    #[inline]
+    fn enter(&mut self, to: usize, weight: f64) {
+        let m = &self.models[self.gesteme_of[to]];
+        for (j, p) in m.start().iter().enumerate() {
+            self.next[self.offset[to] + j] += weight * p;
         }
     }
 
@@ -341,10 +345,7 @@ impl ComposedFilter {
                 .map(|from| self.outflow[from] * self.switch[from * s + to])
                 .sum();
             if inflow > 0.0 {
-                let m = &self.models[self.gesteme_of[to]];
-                for (j, p) in m.start().iter().enumerate() {
-                    self.next[self.offset[to] + j] += inflow * p;
-                }
+                self.enter(to, inflow);
             }
         }
         if let Some(f) = self.free {
