@@ -181,6 +181,17 @@ struct RunArgs {
     check: bool,
     #[command(flatten)]
     operator_model: OperatorModelArgs,
+    /// The scripted operator's lead δ, m: how far the hand leads the tool (its speed
+    /// scales with it; robustness tests run 0.5–2× the default).
+    #[arg(long, default_value_t = 0.01)]
+    operator_step: f64,
+    /// The scripted operator's noise κ.
+    #[arg(long, default_value_t = 0.15)]
+    operator_noise: f64,
+    /// Pauses: every this many seconds the scripted hand lets go of the tool for 1 s
+    /// (0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pause_every: f64,
 }
 
 /// Who pushes the tool (`plant-sim run`, and `synth --operator hand`).
@@ -549,6 +560,17 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     config.script = script;
     config.seed = args.seed;
     config.operator_model = args.operator_model.model()?;
+    teleop_cli::positive("--operator-step", args.operator_step).map_err(option)?;
+    teleop_cli::non_negative("--operator-noise", args.operator_noise).map_err(option)?;
+    let pause_every =
+        teleop_cli::non_negative("--pause-every", args.pause_every).map_err(option)?;
+    if pause_every > 0.0 && pause_every <= 1.0 {
+        return Err(usage(format!(
+            "--pause-every {pause_every}: a pause lasts 1 s, so at least 1 s between their starts (or 0: never)"
+        )));
+    }
+    config.operator = OperatorParams::with_step(args.operator_step, args.operator_noise);
+    config.hand.pause_every = pause_every;
     config.step_seconds = 1.0 / args.rate;
     if args.check {
         return Ok(());

@@ -54,6 +54,12 @@ pub struct HandParams {
     /// During a deviation: the farthest the hand leads the tool beyond δ when the tool is
     /// slower than the operator's pace, m (module docs).
     pub max_lead: f64,
+    /// Pauses, for robustness tests: every this many seconds the hand stops pushing for
+    /// `pause_seconds` (it lets go of the tool: the spring's rest point is the tool), the
+    /// script's sub-task unchanged; 0: never.
+    pub pause_every: f64,
+    /// How long a pause lasts, s (shorter than `pause_every`).
+    pub pause_seconds: f64,
 }
 
 impl Default for HandParams {
@@ -67,6 +73,8 @@ impl Default for HandParams {
             max_force: 40.0,
             decision_period: 0.05,
             max_lead: 0.08,
+            pause_every: 0.0,
+            pause_seconds: 1.0,
         }
     }
 }
@@ -273,6 +281,13 @@ impl ScriptedOperator {
         if !(hand.damping.is_finite() && hand.damping >= 0.0) {
             return Err(ScriptError::Hand("damping"));
         }
+        let pauses_fit = hand.pause_every == 0.0
+            || (hand.pause_every.is_finite()
+                && hand.pause_seconds > 0.0
+                && hand.pause_seconds < hand.pause_every);
+        if !pauses_fit {
+            return Err(ScriptError::Hand("pause_every"));
+        }
         let order: Vec<usize> = script.entries.iter().map(|e| e.state).collect();
         let path = task.path(&order)?;
         for (entry, e) in script.entries.iter().enumerate() {
@@ -348,6 +363,13 @@ impl ScriptedOperator {
         if !self.started {
             self.start(time, q);
         }
+        if self.paused(time) {
+            // The hand lets go; after the pause it decides afresh from where the tool is.
+            (self.intent, self.intent_from, self.intent_to) = (q, q, q);
+            self.next_decision = time;
+            let force = self.hand_force(tool, velocity);
+            return self.truth(force);
+        }
         if time >= self.next_decision {
             let was_rejoining = self.rejoining;
             self.decision_time = time;
@@ -366,6 +388,13 @@ impl ScriptedOperator {
         let force = self.hand_force(tool, velocity);
         self.track_rejoining(time, q);
         self.truth(force)
+    }
+
+    /// Within a pause ([`HandParams::pause_every`]): the last `pause_seconds` of every
+    /// `pause_every`.
+    fn paused(&self, time: f64) -> bool {
+        let h = &self.hand;
+        h.pause_every > 0.0 && time.rem_euclid(h.pause_every) >= h.pause_every - h.pause_seconds
     }
 
     /// The pace while following (the low-passed tool speed, [`PACE_TIME_CONSTANT`]); the
@@ -772,6 +801,42 @@ mod tests {
         assert!(trace
             .iter()
             .all(|(_, t)| t.phase != Phase::Returning || t.sub_task == -1));
+    }
+
+    #[test]
+    fn in_a_pause_the_hand_lets_go_and_the_sub_task_stays() {
+        let task = TaskDescription::builtin("planar").unwrap();
+        let hand = HandParams {
+            pause_every: 4.0,
+            ..HandParams::default()
+        };
+        let params = OperatorParams::with_step(0.01, 0.1);
+        let mut op =
+            ScriptedOperator::new(&task, &Script::trained(&task), params, hand, 3).unwrap();
+        let trace = run(&mut op, 12.0);
+        // Seconds 3–4, 7–8, 11–12 are pauses: the spring rests at the tool (only the
+        // damping pushes, against the motion), so the tool slows down; the truth goes on.
+        for (k, (_, t)) in trace.iter().enumerate() {
+            let time = k as f64 * 0.001;
+            if time.rem_euclid(4.0) >= 3.0 && time.rem_euclid(4.0) < 3.999 {
+                assert!(t.force.norm() < 1.0, "{time}: {}", t.force.norm());
+                assert!(t.sub_task >= 0 && t.phase == Phase::Following);
+            }
+        }
+        let speed = |k: usize| (trace[k + 1].0 - trace[k].0).norm() / 0.001;
+        assert!(
+            speed(3900) < 0.1 * speed(2900),
+            "{} vs {}",
+            speed(3900),
+            speed(2900)
+        );
+        // After a pause it pushes on.
+        assert!(speed(5500) > 0.5 * speed(2900));
+        let bad = HandParams {
+            pause_every: 1.0,
+            ..HandParams::default()
+        };
+        assert!(ScriptedOperator::new(&task, &Script::trained(&task), params, bad, 0).is_err());
     }
 
     #[test]

@@ -44,7 +44,8 @@ pub struct DemoArgs {
     /// Task file (default: the builtin planar task, the paper's l1 l2 c1 l2 c1 l1).
     #[arg(long)]
     task: Option<PathBuf>,
-    /// Recogniser model JSON (default: trained on the spot from three demonstrations).
+    /// Recogniser model JSON (default: trained on the spot from `--train-runs`
+    /// demonstrations).
     #[arg(long)]
     model: Option<PathBuf>,
     /// Controller configuration JSON for `controller run --config` (every field optional;
@@ -72,6 +73,21 @@ pub struct DemoArgs {
     /// The min-jerk operator's mean speed, m/s (`plant-sim run --min-jerk-speed`).
     #[arg(long, default_value_t = 0.03)]
     min_jerk_speed: f64,
+    /// The scripted operator's lead δ in the loop, m (`plant-sim run --operator-step`;
+    /// the demonstrations keep the default 0.01).
+    #[arg(long, default_value_t = 0.01)]
+    operator_step: f64,
+    /// The scripted operator's noise κ in the loop (`plant-sim run --operator-noise`; the
+    /// demonstrations keep the default 0.15).
+    #[arg(long, default_value_t = 0.15)]
+    operator_noise: f64,
+    /// Pauses in the loop: every this many seconds the scripted hand lets go for 1 s
+    /// (`plant-sim run --pause-every`; 0: never).
+    #[arg(long, default_value_t = 0.0)]
+    pause_every: f64,
+    /// Demonstrations to train the recogniser on (1 … 50).
+    #[arg(long, default_value_t = 3)]
+    train_runs: usize,
     /// Run folder.
     #[arg(long, default_value = "out/loop")]
     out: PathBuf,
@@ -208,6 +224,10 @@ struct Plan {
 /// `controller run`).
 fn check_options(a: &DemoArgs) -> Result<Plan, String> {
     let e = |e: teleop_cli::OptionError| e.to_string();
+    teleop_cli::count("--train-runs", a.train_runs).map_err(e)?;
+    if a.train_runs > 50 {
+        return Err(format!("--train-runs {}: at most 50", a.train_runs));
+    }
     let duration = teleop_cli::seconds("--duration", a.duration).map_err(e)?;
     teleop_cli::sim_tick_rate("--rate", a.rate).map_err(e)?;
     let mode: controller::AssistMode = a.assist.parse().map_err(|e| format!("--assist: {e}"))?;
@@ -382,7 +402,13 @@ impl Loop<'_> {
             .arg("--operator-model")
             .arg(a.operator_model.name())
             .arg("--min-jerk-speed")
-            .arg(a.min_jerk_speed.to_string());
+            .arg(a.min_jerk_speed.to_string())
+            .arg("--operator-step")
+            .arg(a.operator_step.to_string())
+            .arg("--operator-noise")
+            .arg(a.operator_noise.to_string())
+            .arg("--pause-every")
+            .arg(a.pause_every.to_string());
         plant
             .arg("--out")
             .arg(&a.out)
@@ -411,7 +437,8 @@ fn check_children(lp: &Loop) -> Result<(), String> {
     Ok(())
 }
 
-/// Trains the recogniser on the spot: three demonstrations by the scripted hand, then
+/// Trains the recogniser on the spot: `--train-runs` demonstrations (three by default) by
+/// the scripted hand, then
 /// `recognizer train --preset loop`. Returns the model file.
 fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
     let a = lp.a;
@@ -419,7 +446,9 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
     let model = a.out.join("model.json");
     if !a.json && level >= Level::Normal {
         eprintln!(
-            "controller demo: training the recogniser on three demonstrations of the task (the scripted hand, assist off)"
+            "controller demo: training the recogniser on {} demonstrations of the task (the {} hand, assist off)",
+            a.train_runs,
+            a.train_operator_model.name()
         );
     }
     let mut synth = Command::new(&lp.bins.plant);
@@ -430,7 +459,7 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
         "--task",
         &lp.plan.task_arg,
         "--runs",
-        "3",
+        &a.train_runs.to_string(),
         "--operator",
         "hand",
         "--seed",
