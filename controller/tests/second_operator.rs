@@ -1,0 +1,52 @@
+//! The closed loop with the second operator (`--operator-model min-jerk`: stop-and-go
+//! minimum-jerk sub-tasks, a stiffer hand, wander and tremor; docs/LOOP.md, "A second
+//! operator"), the recogniser trained on the scripted operator as always: real processes
+//! over real channels. It pins what is measured there — the loop runs, every sub-task is
+//! performed in order and recognised, with the recognition delay the summary reports — not
+//! the targets, which it does not meet yet (about 1 s of delay at each sub-task change).
+
+mod loop_common;
+
+use loop_common::*;
+use std::time::Duration;
+
+#[test]
+fn the_loop_follows_a_stop_and_go_operator_it_was_not_trained_on() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("second_operator");
+    let s = demo(
+        &out,
+        &[
+            "--operator-model",
+            "min-jerk",
+            "--deviation",
+            "none",
+            "--duration",
+            "40",
+        ],
+        Duration::from_secs(300),
+    );
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
+    // Seeds 11–13 over 60 s: 76.5–79.8 % while following (the scripted operator: 91–97 %);
+    // the delay about 1 s at 3 cm/s, every change recognised before the next.
+    assert!(f("state_accuracy") > 0.6, "{s}");
+    assert!(f("sub_task_changes") >= 6.0, "one pass at least: {s}");
+    assert_eq!(f("sub_task_changes_unrecognised"), 0.0, "{s}");
+    let delay = f("recognition_delay_median_s");
+    assert!(delay > 0.0 && delay < 2.0, "{s}");
+    // The tool stays near the path: the fixture guides this operator too.
+    assert!(f("tracking_rms_mm") < 3.0, "{s}");
+    // It is the second operator that pushed: it rests at every sub-task's end (0.5 s),
+    // the tool nearly still while following (1024 ticks measured; the scripted operator's
+    // default run: 35).
+    let ticks = teleop_record::ticks::read_run(&out).unwrap();
+    let resting = ticks
+        .windows(2)
+        .filter(|w| w[1].following() && w[1].sub_task >= 0)
+        .filter(|w| {
+            let d: f64 = (0..3).map(|i| (w[1].tool[i] - w[0].tool[i]).powi(2)).sum();
+            d.sqrt() < 1e-6 // below 1 mm/s at 1 kHz
+        })
+        .count();
+    assert!(resting > 500, "{resting} resting ticks");
+}
