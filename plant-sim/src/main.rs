@@ -188,6 +188,9 @@ struct RunArgs {
     /// The scripted operator's noise κ.
     #[arg(long, default_value_t = 0.15)]
     operator_noise: f64,
+    /// The scripted operator's look-ahead ξ, m [default: 2δ].
+    #[arg(long)]
+    operator_lookahead: Option<f64>,
     /// Pauses: every this many seconds the scripted hand lets go of the tool for 1 s
     /// (0: never).
     #[arg(long, default_value_t = 0.0)]
@@ -570,6 +573,10 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
         )));
     }
     config.operator = OperatorParams::with_step(args.operator_step, args.operator_noise);
+    if let Some(xi) = args.operator_lookahead {
+        config.operator.lookahead =
+            teleop_cli::positive("--operator-lookahead", xi).map_err(option)?;
+    }
     config.hand.pause_every = pause_every;
     config.step_seconds = 1.0 / args.rate;
     if args.check {

@@ -81,6 +81,10 @@ pub struct DemoArgs {
     /// demonstrations keep the default 0.15).
     #[arg(long, default_value_t = 0.15)]
     operator_noise: f64,
+    /// The scripted operator's look-ahead ξ in the loop, m (`plant-sim run
+    /// --operator-lookahead`) [default: 2δ].
+    #[arg(long)]
+    operator_lookahead: Option<f64>,
     /// Pauses in the loop: every this many seconds the scripted hand lets go for 1 s
     /// (`plant-sim run --pause-every`; 0: never).
     #[arg(long, default_value_t = 0.0)]
@@ -409,6 +413,9 @@ impl Loop<'_> {
             .arg(a.operator_noise.to_string())
             .arg("--pause-every")
             .arg(a.pause_every.to_string());
+        if let Some(xi) = a.operator_lookahead {
+            plant.arg("--operator-lookahead").arg(xi.to_string());
+        }
         plant
             .arg("--out")
             .arg(&a.out)
