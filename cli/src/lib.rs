@@ -23,6 +23,8 @@
 //! `<command>: error: <message>`, without the chained prefixes of a child's own error;
 //! [`Verbosity`] is the `-q` / `-v` pair for progress on stderr (results go to stdout).
 
+pub mod operator;
+
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -19,6 +19,7 @@ use shm_types::task::{TaskDescription, TaskError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use teleop_cli::operator::{OperatorFlags, OperatorModelFlags, OperatorModelName};
 
 /// The simulated plant of the assistive teleoperation loop: the PowerCube arm, the JR3
 /// sensor, the scripted operator, and the paper's synthetic data.
@@ -180,56 +181,21 @@ struct RunArgs {
     #[arg(long)]
     check: bool,
     #[command(flatten)]
-    operator_model: OperatorModelArgs,
-    /// The scripted operator's lead δ, m: how far the hand leads the tool (its speed
-    /// scales with it; robustness tests run 0.5–2× the default).
-    #[arg(long, default_value_t = 0.01)]
-    operator_step: f64,
-    /// The scripted operator's noise κ.
-    #[arg(long, default_value_t = 0.15)]
-    operator_noise: f64,
-    /// The scripted operator's look-ahead ξ, m [default: 2δ].
-    #[arg(long)]
-    operator_lookahead: Option<f64>,
-    /// Pauses: every this many seconds the scripted hand lets go of the tool for 1 s
-    /// (0: never).
-    #[arg(long, default_value_t = 0.0)]
-    pause_every: f64,
+    operator: OperatorFlags,
 }
 
-/// Who pushes the tool (`plant-sim run`, and `synth --operator hand`).
-#[derive(Debug, Clone, Copy, clap::Args)]
-struct OperatorModelArgs {
-    /// Test only: who pushes the tool — `scripted`, the scripted operator (what the loop's
-    /// recogniser is trained on), or `min-jerk`, a second operator built differently
-    /// (stop-and-go minimum-jerk sub-tasks, a stiffer hand, wander and tremor; it performs
-    /// the script's order, not its deviations; docs/LOOP.md, "A second operator").
-    #[arg(long, value_enum, default_value = "scripted")]
-    operator_model: OperatorModelArg,
-    /// With `--operator-model min-jerk`: its mean speed along each sub-task, m/s.
-    #[arg(long, default_value_t = 0.03)]
-    min_jerk_speed: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum OperatorModelArg {
-    Scripted,
-    MinJerk,
-}
-
-impl OperatorModelArgs {
-    fn model(&self) -> Result<OperatorModel, SynthCommandError> {
-        Ok(match self.operator_model {
-            OperatorModelArg::Scripted => OperatorModel::Scripted,
-            OperatorModelArg::MinJerk => {
-                teleop_cli::positive("--min-jerk-speed", self.min_jerk_speed).map_err(option)?;
-                OperatorModel::MinJerk(MinJerkParams {
-                    mean_speed: self.min_jerk_speed,
-                    ..MinJerkParams::default()
-                })
-            }
-        })
-    }
+/// The plant's operator model from its flags (the min-jerk speed checked).
+fn operator_model(flags: &OperatorModelFlags) -> Result<OperatorModel, SynthCommandError> {
+    Ok(match flags.operator_model {
+        OperatorModelName::Scripted => OperatorModel::Scripted,
+        OperatorModelName::MinJerk => {
+            teleop_cli::positive("--min-jerk-speed", flags.min_jerk_speed).map_err(option)?;
+            OperatorModel::MinJerk(MinJerkParams {
+                mean_speed: flags.min_jerk_speed,
+                ..MinJerkParams::default()
+            })
+        }
+    })
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -301,7 +267,7 @@ struct SynthArgs {
     compliance: f64,
     /// With `--operator hand`: which hand (`--operator-model`).
     #[command(flatten)]
-    operator_model: OperatorModelArgs,
+    operator_model: OperatorModelFlags,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -379,7 +345,7 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
         teleop_cli::out_file("--set-out", p).map_err(option)?;
     }
     let hand = args.operator == OperatorArg::Hand;
-    if !hand && args.operator_model.operator_model != OperatorModelArg::Scripted {
+    if !hand && args.operator_model.operator_model != OperatorModelName::Scripted {
         return Err(SynthCommandError::Usage(
             "--operator-model: only with --operator hand (the paper's walk has one operator)"
                 .into(),
@@ -413,7 +379,7 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
         let seqs = if hand {
             let config = AdmittanceRunConfig {
                 compliance: args.compliance,
-                operator_model: args.operator_model.model()?,
+                operator_model: operator_model(&args.operator_model)?,
                 ..AdmittanceRunConfig::default()
             };
             admittance_runs(
@@ -562,18 +528,18 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     }
     config.script = script;
     config.seed = args.seed;
-    config.operator_model = args.operator_model.model()?;
-    teleop_cli::positive("--operator-step", args.operator_step).map_err(option)?;
-    teleop_cli::non_negative("--operator-noise", args.operator_noise).map_err(option)?;
-    let pause_every =
-        teleop_cli::non_negative("--pause-every", args.pause_every).map_err(option)?;
+    let op = &args.operator;
+    config.operator_model = operator_model(&op.model)?;
+    teleop_cli::positive("--operator-step", op.operator_step).map_err(option)?;
+    teleop_cli::non_negative("--operator-noise", op.operator_noise).map_err(option)?;
+    let pause_every = teleop_cli::non_negative("--pause-every", op.pause_every).map_err(option)?;
     if pause_every > 0.0 && pause_every <= 1.0 {
         return Err(usage(format!(
             "--pause-every {pause_every}: a pause lasts 1 s, so at least 1 s between their starts (or 0: never)"
         )));
     }
-    config.operator = OperatorParams::with_step(args.operator_step, args.operator_noise);
-    if let Some(xi) = args.operator_lookahead {
+    config.operator = OperatorParams::with_step(op.operator_step, op.operator_noise);
+    if let Some(xi) = op.operator_lookahead {
         config.operator.lookahead =
             teleop_cli::positive("--operator-lookahead", xi).map_err(option)?;
     }

@@ -13,11 +13,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-/// `program` of the binaries' folder with `args` as the child `name`, its stderr in `log`.
-pub fn spawn(name: &str, program: &str, args: &[String], log: PathBuf) -> Process {
-    loop_common::start(name, program, args, log)
-}
-
 /// The recogniser's model, trained once per test binary from three scripted runs.
 pub fn model() -> &'static Path {
     static MODEL: OnceLock<PathBuf> = OnceLock::new();
@@ -51,7 +46,7 @@ impl Run {
     pub fn plant(&mut self, duration: f64, peer_timeout: f64) -> Process {
         let log = self.log("plant");
         let out = log.with_extension("out");
-        let args: Vec<String> = [
+        let args = [
             "run",
             "--prefix",
             &self.prefix,
@@ -66,16 +61,13 @@ impl Run {
             "--no-rt",
             "--out",
             out.to_str().unwrap(),
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        spawn("plant-sim", "plant-sim", &args, log)
+        ];
+        loop_common::start("plant-sim", "plant-sim", &args, log)
     }
 
     pub fn controller(&mut self) -> Process {
         let log = self.log("controller");
-        let args: Vec<String> = [
+        let args = [
             "run",
             "--prefix",
             &self.prefix,
@@ -86,16 +78,13 @@ impl Run {
             "--idle-timeout",
             "10",
             "--no-rt",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        spawn("controller", "controller", &args, log)
+        ];
+        loop_common::start("controller", "controller", &args, log)
     }
 
     pub fn recognizer(&mut self) -> Process {
         let log = self.log("recognizer");
-        let args: Vec<String> = [
+        let args = [
             "run",
             "--prefix",
             &self.prefix,
@@ -106,11 +95,8 @@ impl Run {
             "--idle-timeout",
             "10",
             "--no-rt",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        spawn("recognizer", "recognizer", &args, log)
+        ];
+        loop_common::start("recognizer", "recognizer", &args, log)
     }
 
     /// The `n`-th plant's records folder.

@@ -31,6 +31,23 @@ fn start(dir: &Path, program: &str, args: &[&str], keep: bool, log: PathBuf) -> 
     Process::spawn(program, cmd, stdout, Output::File(log)).unwrap()
 }
 
+/// The controller in plain admittance (assist off, realtime) on `prefix`, its log in `out`.
+fn admittance_controller(dir: &Path, prefix: &str, out: &Path) -> Process {
+    let args = [
+        "run",
+        "--prefix",
+        prefix,
+        "--clock",
+        "realtime",
+        "--assist",
+        "off",
+        "--no-rt",
+        "--idle-timeout",
+        "20",
+    ];
+    start(dir, "controller", &args, false, out.join("controller.log"))
+}
+
 /// The directory of `example-driver`; `controller`, `recognizer` and `plant-sim` live in
 /// the same target dir (built with the test's profile when missing).
 fn bin_dir() -> PathBuf {
@@ -112,24 +129,7 @@ fn the_loop_closes_on_the_example_driver_and_its_watchdog_halts_when_the_control
             out.join("recognizer.log"),
         ),
         // Plain admittance: the command's tool velocity is c·(filtered push) along the push.
-        start(
-            &dir,
-            "controller",
-            &[
-                "run",
-                "--prefix",
-                &prefix,
-                "--clock",
-                "realtime",
-                "--assist",
-                "off",
-                "--no-rt",
-                "--idle-timeout",
-                "20",
-            ],
-            false,
-            out.join("controller.log"),
-        ),
+        admittance_controller(&dir, &prefix, &out),
         start(
             &dir,
             "example-driver",
@@ -278,24 +278,7 @@ fn sigterm_ends_the_driver_cleanly_with_a_last_end_of_run_state() {
     std::fs::create_dir_all(&out).unwrap();
     let prefix = unique_run_prefix("driver-term");
     let mut children = Children(vec![
-        start(
-            &dir,
-            "controller",
-            &[
-                "run",
-                "--prefix",
-                &prefix,
-                "--clock",
-                "realtime",
-                "--assist",
-                "off",
-                "--no-rt",
-                "--idle-timeout",
-                "20",
-            ],
-            false,
-            out.join("controller.log"),
-        ),
+        admittance_controller(&dir, &prefix, &out),
         start(
             &dir,
             "example-driver",

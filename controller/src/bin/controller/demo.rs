@@ -20,6 +20,7 @@ use clap::Args;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use teleop_cli::operator::{OperatorFlags, OperatorModelName};
 use teleop_cli::Level;
 use teleop_harness::{exe_name, GroupEnd, HarnessError, Process};
 
@@ -62,33 +63,14 @@ pub struct DemoArgs {
     /// The operator's deviation episode, ENTRY:LEAVE:RETURN:DX,DY,DZ, or "none".
     #[arg(long, default_value = "1:0.3:0.8:0,0.03,0")]
     deviation: String,
-    /// Test only: who pushes the tool in the loop — `scripted` or `min-jerk`, a second
-    /// operator built differently (`plant-sim run --operator-model`; docs/LOOP.md, "A
-    /// second operator"; it performs no deviation).
+    /// The loop's operator (`plant-sim run`'s flags, passed on; docs/LOOP.md, "A second
+    /// operator").
+    #[command(flatten)]
+    operator: OperatorFlags,
+    /// Test only: who performs the training demonstrations (`scripted` or `min-jerk`, the
+    /// latter at `--min-jerk-speed`).
     #[arg(long, value_enum, default_value = "scripted")]
-    operator_model: OperatorModel,
-    /// Test only: who performs the training demonstrations (`scripted` or `min-jerk`).
-    #[arg(long, value_enum, default_value = "scripted")]
-    train_operator_model: OperatorModel,
-    /// The min-jerk operator's mean speed, m/s (`plant-sim run --min-jerk-speed`).
-    #[arg(long, default_value_t = 0.03)]
-    min_jerk_speed: f64,
-    /// The scripted operator's lead δ in the loop, m (`plant-sim run --operator-step`;
-    /// the demonstrations keep the default 0.01).
-    #[arg(long, default_value_t = 0.01)]
-    operator_step: f64,
-    /// The scripted operator's noise κ in the loop (`plant-sim run --operator-noise`; the
-    /// demonstrations keep the default 0.15).
-    #[arg(long, default_value_t = 0.15)]
-    operator_noise: f64,
-    /// The scripted operator's look-ahead ξ in the loop, m (`plant-sim run
-    /// --operator-lookahead`) [default: 2δ].
-    #[arg(long)]
-    operator_lookahead: Option<f64>,
-    /// Pauses in the loop: every this many seconds the scripted hand lets go for 1 s
-    /// (`plant-sim run --pause-every`; 0: never).
-    #[arg(long, default_value_t = 0.0)]
-    pause_every: f64,
+    train_operator_model: OperatorModelName,
     /// Demonstrations to train the recogniser on (1 … 50).
     #[arg(long, default_value_t = 3)]
     train_runs: usize,
@@ -402,20 +384,7 @@ impl Loop<'_> {
         if a.deviation != "none" {
             plant.arg("--deviation").arg(&a.deviation);
         }
-        plant
-            .arg("--operator-model")
-            .arg(a.operator_model.name())
-            .arg("--min-jerk-speed")
-            .arg(a.min_jerk_speed.to_string())
-            .arg("--operator-step")
-            .arg(a.operator_step.to_string())
-            .arg("--operator-noise")
-            .arg(a.operator_noise.to_string())
-            .arg("--pause-every")
-            .arg(a.pause_every.to_string());
-        if let Some(xi) = a.operator_lookahead {
-            plant.arg("--operator-lookahead").arg(xi.to_string());
-        }
+        plant.args(a.operator.plant_args());
         plant
             .arg("--out")
             .arg(&a.out)
@@ -476,7 +445,7 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
         .arg("--operator-model")
         .arg(a.train_operator_model.name())
         .arg("--min-jerk-speed")
-        .arg(a.min_jerk_speed.to_string())
+        .arg(a.operator.model.min_jerk_speed.to_string())
         .arg("--out")
         .arg(&train);
     run_to_end(synth, "plant-sim synth")?;
@@ -708,24 +677,6 @@ impl Drop for StatusMonitor {
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
-        }
-    }
-}
-
-/// `--operator-model`, `--train-operator-model`: plant-sim's operator models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum OperatorModel {
-    /// The scripted operator (what the loop is built and trained for).
-    Scripted,
-    /// The stop-and-go minimum-jerk operator with wander and tremor (testing only).
-    MinJerk,
-}
-
-impl OperatorModel {
-    fn name(self) -> &'static str {
-        match self {
-            OperatorModel::Scripted => "scripted",
-            OperatorModel::MinJerk => "min-jerk",
         }
     }
 }
