@@ -222,7 +222,9 @@ fn run(a: &RunArgs) -> Result<(), String> {
     }
     shm_types::rt::install_shutdown_handler()
         .map_err(|e| format!("cannot install the SIGINT/SIGTERM handler: {e}"))?;
+    let started = std::time::Instant::now();
     let ctl = Controller::new(config, arm, &task).map_err(|e| e.to_string())?;
+    let built = started.elapsed();
     let node = shm_types::services::node("controller").map_err(|e| e.to_string())?;
     let clock = match a.clock {
         ClockArg::Lockstep => shm_types::serve::ClockMode::Lockstep,
@@ -230,6 +232,14 @@ fn run(a: &RunArgs) -> Result<(), String> {
     };
     let mut cl = ControllerLoop::new(ctl, &node, &names, clock).map_err(|e| e.to_string())?;
     cl.set_budget(budget);
+    // Said once, before the first tick: how long a (re)started controller took to join.
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    eprintln!(
+        "controller: ready in {:.1} ms (fixture and arm {:.1} ms, node and channels {:.1} ms)",
+        ms(started.elapsed()),
+        ms(built),
+        ms(started.elapsed() - built)
+    );
     let settings = process::RunSettings {
         idle_timeout,
         stale_after,

@@ -67,7 +67,9 @@ pub fn run_process(a: &RunArgs) -> Result<(), String> {
         teleop_cli::seconds("--idle-timeout", a.idle_timeout).map_err(|e| e.to_string())?;
     let stale_after =
         teleop_cli::seconds("--stale-after", a.stale_after).map_err(|e| e.to_string())?;
+    let started = std::time::Instant::now();
     let model = model::load_lhmm(&a.model).map_err(|e| format!("--model: {e}"))?;
+    let loaded = started.elapsed();
     let names =
         shm_types::services::ServiceNames::new(&a.prefix).map_err(|e| format!("--prefix: {e}"))?;
     if a.check {
@@ -83,6 +85,14 @@ pub fn run_process(a: &RunArgs) -> Result<(), String> {
     };
     let mut rl = RecognizerLoop::new(&model, &node, &names, schedule).map_err(|e| e.to_string())?;
     rl.set_budget(budget);
+    // Said once, before the first tick: how long a (re)started recogniser took to join.
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    eprintln!(
+        "recognizer: ready in {:.1} ms (model {:.1} ms, node and channels {:.1} ms)",
+        ms(started.elapsed()),
+        ms(loaded),
+        ms(started.elapsed() - loaded)
+    );
     let c =
         process::run_with(rl, idle_timeout, stale_after, !a.no_rt).map_err(|e| e.to_string())?;
     eprintln!(
