@@ -197,14 +197,16 @@ fn a_short_run_writes_blocks_a_baseline_and_its_history_and_the_comparison_judge
         assert!(png.starts_with(b"\x89PNG"), "{stage}");
     }
 
-    // A doctored baseline whose controller computed three times faster, relative to the
+    // A doctored baseline whose controller computed ten times faster, relative to the
     // kernel: this run's controller_compute regressed (exit 1), and the message says where
-    // and by how much.
+    // and by how much. (Ten, not three: the interval comes from three blocks against
+    // three, and one block stalled on a loaded machine spread a ×3 p50's interval below
+    // its ×1.5 threshold once, in CI.)
     let mut doctored = b.clone();
     for block in doctored["rates"][0]["blocks"].as_array_mut().unwrap() {
         let s = &mut block["controller_compute"];
         for p in ["p50", "p99"] {
-            s[p] = Value::from(s[p].as_f64().unwrap() / 3.0);
+            s[p] = Value::from(s[p].as_f64().unwrap() / 10.0);
         }
     }
     let failed = compare(&write("doctored.json", &doctored), &[]);
@@ -215,7 +217,7 @@ fn a_short_run_writes_blocks_a_baseline_and_its_history_and_the_comparison_judge
     for needle in [
         "latency regression in ",
         " of 9 comparisons: controller_compute at 1000 Hz, p50 (relative to \
-         calibration_loop_cpu): ×3.000 [",
+         calibration_loop_cpu): ×10.000 [",
         "threshold ×1.500: REGRESSED",
     ] {
         assert!(msg.contains(needle), "{needle}: {msg}");

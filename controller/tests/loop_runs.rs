@@ -205,7 +205,8 @@ fn realtime_counts_misses_as_the_histogram_does() {
     assert!(p99 < 5000.0, "p99 sensor-to-command {p99} µs");
     // The realtime recogniser is not woken by the plant: it times its own reads, half a
     // period after each state. It must still read (nearly) every state — not two at a
-    // time, as a timer 50 µs late (Linux's default slack) made it at 8 kHz.
+    // time, as a timer 50 µs late (Linux's default slack) made it at 8 kHz (≈ 1500 of
+    // 3000). Two thirds: a stalled shared machine once cost 11 % (2676, in CI).
     let log = std::fs::read_to_string(out.join("recognizer.log")).unwrap();
     let last = log.lines().last().unwrap_or_default();
     let processed: u64 = last
@@ -214,7 +215,7 @@ fn realtime_counts_misses_as_the_histogram_does() {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no count in the recogniser's last line: {last:?}"));
     assert!(
-        processed >= 2700,
+        processed >= 2000,
         "the recogniser read {processed} of 3000 states: {last}"
     );
 }
