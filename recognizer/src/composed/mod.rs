@@ -24,20 +24,21 @@
 //!
 //! Which gesteme a task state performs is the most frequent winner of its counted B row.
 //!
-//! **Free motion** (optional, [`crate::task::FreeMotion`]): per task state `s` one more
-//! flat state, "none of the sub-tasks, having left `s`", whose emission is uniform over the
-//! symbols (1/M per channel: it explains every direction equally badly). From every pair
-//! (s, j) the filter moves into free motion with probability `enter` per symbol; it stays
-//! with 1 − `leave` and, leaving, resumes the task: half by the task HMM's row of `s` (a
-//! wander in the middle of a sub-task carries on where it left it), half by π (the task
-//! starts over after the transit from its end back to its start), each task state
-//! entered at its gesteme's π. While the operator follows a sub-task its gesteme explains
-//! the symbols far better than uniform and free motion stays near zero; when no
-//! sub-task's gesteme explains them (a transit, a motion off every path) its probability
-//! rises and every task state's falls. [`ComposedFilter::probabilities`] then sums to
-//! 1 − [`ComposedFilter::free_motion`].
+//! **Free motion** (optional, [`crate::task::FreeMotion`]): per task state `s` more flat
+//! states, "none of the sub-tasks, having left `s`": one per direction symbol with a
+//! one-channel front-end, each a straight motion in that direction (see [`Anchors`]; with
+//! several channels one state emitting uniformly). From every pair (s, j) the filter moves
+//! into free motion with probability `enter` per symbol; it stays with 1 − `leave` and,
+//! leaving, resumes the task: by π after the task's last state (the transit from its end
+//! back to its start: the task starts over), else by the task HMM's row of `s` (a wander
+//! in the middle of the task carries on where it left), each task state entered at its
+//! gesteme's π. While the operator follows a sub-task its gesteme explains the symbols as
+//! well as free motion does or better, and the task prior keeps free motion near zero;
+//! when no sub-task explains them in their order (a transit, a motion off every path) its
+//! probability rises and every task state's falls. [`ComposedFilter::probabilities`] then
+//! sums to 1 − [`ComposedFilter::free_motion`].
 
-//! Per symbol the cost is O(Σ_s N_g² + S²) and nothing is allocated.
+//! Per symbol the cost is O(Σ_s N_g² + S² + S·M) and nothing is allocated.
 //!
 //! [`FixedLag`] runs the same filter and answers, at each symbol k, P(task state at k − L |
 //! o_1…o_k): the estimate of L symbols ago, revised with what came after (a fixed-lag
@@ -71,17 +72,15 @@ pub struct ComposedFilter {
     /// The free-motion states (one per task state, the flat states from `free_index`).
     free: Option<FreeMotion>,
     free_index: usize,
-    /// Their emission probability, Π 1/M over the channels.
-    free_emission: f64,
+    /// Free motion's emission of the last observation, per anchor (see [`Anchors`]).
+    free_emission: Vec<f64>,
+    /// What free motion emits.
+    anchors: Anchors,
     /// Where free motion resumes the task, per state left: row-major S × S.
     resume: Vec<f64>,
     /// P(free motion, having left task state s | o_1…o_t).
     free_probs: Vec<f64>,
 }
-
-/// The share of leaving free motion that starts the task over by π (the rest carries on
-/// by the task HMM's row of the state that was left).
-const RESUME_AT_START: f64 = 0.5;
 
 impl ComposedFilter {
     /// Reads every cache line of what a symbol step reads (the models, the task
@@ -135,13 +134,29 @@ impl ComposedFilter {
         }
         let stride = models.iter().map(Hmm::n_states).max().unwrap_or(1);
         let free = task.free_motion;
-        let free_emission = models.first().map_or(1.0, |m| {
-            m.symbols().iter().map(|&m| 1.0 / m as f64).product()
-        });
-        let flat = total + if free.is_some() { s } else { 0 };
+        let anchors = Anchors::new(models);
+        let free_emission = vec![anchors.uniform; anchors.count];
+        // Free motion: one block of anchors per task state left.
+        let flat = total + if free.is_some() { s * anchors.count } else { 0 };
         let pi = task.hmm.start();
+        // Leaving free motion: after the task's end (a state no trained transition
+        // leaves; its row holds only the floor) the task starts over by π — the transit
+        // back to the start; from any other state it carries on by that state's row — a
+        // detour mid-task resumes where it left.
+        let floor = (0..s * s)
+            .filter(|x| x / s != x % s)
+            .map(|x| a[x])
+            .fold(f64::INFINITY, f64::min);
         let resume = (0..s * s)
-            .map(|x| (1.0 - RESUME_AT_START) * a[x] + RESUME_AT_START * pi[x % s])
+            .map(|x| {
+                let q = x / s;
+                let at_end = (0..s).all(|j| j == q || a[q * s + j] <= 2.0 * floor);
+                if at_end {
+                    pi[x % s]
+                } else {
+                    a[x]
+                }
+            })
             .collect();
         ComposedFilter {
             models: models.to_vec(),
@@ -161,6 +176,7 @@ impl ComposedFilter {
             free,
             free_index: total,
             free_emission,
+            anchors,
             resume,
             free_probs: vec![0.0; s],
         }
@@ -214,7 +230,10 @@ impl ComposedFilter {
             }
         }
         if self.free.is_some() {
-            out[self.free_index..].fill(self.free_emission);
+            let a = self.anchors.count;
+            for block in out[self.free_index..].chunks_exact_mut(a) {
+                block.copy_from_slice(&self.free_emission);
+            }
         }
     }
 
@@ -256,12 +275,19 @@ impl ComposedFilter {
                 let o = self.offset[to];
                 m.start().iter().zip(&v[o..]).map(|(a, b)| a * b).sum()
             };
+            let a = self.anchors.count;
+            let w = 1.0 / a as f64;
             for q in 0..s {
+                let free = &v[base + q * a..base + (q + 1) * a];
+                let into: f64 = w * free.iter().sum::<f64>();
                 for x in &mut out[self.offset[q]..self.offset[q + 1]] {
-                    *x = (1.0 - f.enter) * *x + f.enter * v[base + q];
+                    *x = (1.0 - f.enter) * *x + f.enter * into;
                 }
                 let resume: f64 = (0..s).map(|to| self.resume[q * s + to] * entry(to)).sum();
-                out[base + q] = (1.0 - f.leave) * v[base + q] + f.leave * resume;
+                for k in 0..a {
+                    let x = base + q * a + k;
+                    out[x] = (1.0 - f.leave) * v[x] + f.leave * resume;
+                }
             }
         }
     }
@@ -283,9 +309,14 @@ impl ComposedFilter {
         self.next[..base]
             .iter_mut()
             .for_each(|x| *x *= 1.0 - f.enter);
+        let a = self.anchors.count;
+        let w = 1.0 / a as f64;
         for q in 0..s {
             let stay = self.free_probs[q];
-            self.next[base + q] = f.enter * self.probs[q] + (1.0 - f.leave) * stay;
+            for k in 0..a {
+                let x = base + q * a + k;
+                self.next[x] = f.enter * self.probs[q] * w + (1.0 - f.leave) * self.alpha[x];
+            }
             let out = f.leave * stay;
             if out > 0.0 {
                 for to in 0..s {
@@ -368,8 +399,9 @@ impl ComposedFilter {
             }
         }
         if self.free.is_some() {
+            let a = self.anchors.count;
             for x in self.free_index..self.alpha.len() {
-                self.alpha[x] = self.next[x] * self.free_emission;
+                self.alpha[x] = self.next[x] * self.free_emission[(x - self.free_index) % a];
                 c += self.alpha[x];
             }
         }
@@ -386,7 +418,13 @@ impl ComposedFilter {
             }
         }
         if self.free.is_some() {
-            self.alpha[self.free_index..].copy_from_slice(&self.free_probs);
+            let a = self.anchors.count;
+            for (q, block) in self.alpha[self.free_index..]
+                .chunks_exact_mut(a)
+                .enumerate()
+            {
+                block.fill(self.free_probs[q] / a as f64);
+            }
         }
         crate::hmm::IMPOSSIBLE_STEP_LOG_LIKELIHOOD
     }
@@ -396,6 +434,9 @@ impl ComposedFilter {
         let st = self.stride;
         for (k, m) in self.models.iter().enumerate() {
             m.emission_probs(obs, &mut self.emission[k * st..k * st + m.n_states()]);
+        }
+        if self.free.is_some() {
+            self.anchors.emission(obs, &mut self.free_emission);
         }
         self.next.iter_mut().for_each(|v| *v = 0.0);
         if self.first {
@@ -410,14 +451,102 @@ impl ComposedFilter {
             self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
         }
         if self.free.is_some() {
-            self.free_probs
-                .copy_from_slice(&self.alpha[self.free_index..]);
+            let a = self.anchors.count;
+            for (q, block) in self.alpha[self.free_index..].chunks_exact(a).enumerate() {
+                self.free_probs[q] = block.iter().sum();
+            }
         }
         let state = argmax(&self.probs);
         TaskStep {
             state,
             probability: self.probs[state],
             confidence: log_c.exp(),
+        }
+    }
+}
+
+/// What free motion emits: a straight motion in a direction of its own.
+///
+/// Free motion's first design emitted uniformly (1/M per channel). But a transit is no
+/// random walk: it is a straight motion in some direction, and a gesteme state whose
+/// emission covers that direction (an arc's, above all its absorbing last state) explained
+/// it better than uniform — the transit was taken for an arc (docs/LOOP.md). So with a
+/// one-channel front-end (OD) each free-motion state is split into M *anchored* states,
+/// one per direction symbol a, entered with 1/M each and kept while free motion lasts;
+/// anchor a emits as the gesteme states that emit a do, on average:
+///
+/// e_a(o) = κ_a Σ_k e_k(a) e_k(o) / Σ_k e_k(a) + (1 − κ_a)/M,
+///
+/// over every state k of every gesteme model, where κ_a = clamp(M·max_k e_k(a) − 1, 0, 1)
+/// is how much the gestemes know of direction a: an anchor that no state emits above
+/// uniform (a transit away from every sub-task) emits uniformly, as the first design did,
+/// instead of at the emission floor. A straight motion in any direction, for any
+/// duration, is explained about as well as by the best state that covers its direction,
+/// with no gesteme's order or dwell; a turning one is not (its symbols leave the anchor),
+/// so arcs stay with their gestemes, and a sub-task's gesteme still wins while the
+/// operator follows it (the task prior favours it). Built from the models alone: nothing
+/// more is stored in a model file. With several channels (MD, MD-FT) there is one
+/// anchor, emitting uniformly, as before.
+#[derive(Debug, Clone)]
+struct Anchors {
+    /// Anchored states per free-motion state (M, or 1).
+    count: usize,
+    /// Row-major `count` × M: e_a(o) (empty with one uniform anchor).
+    emit: Vec<f64>,
+    /// M of the one channel (0: uniform).
+    symbols: usize,
+    /// Π 1/M_c (the uniform emission).
+    uniform: f64,
+}
+
+impl Anchors {
+    fn new(models: &[Hmm]) -> Anchors {
+        let symbols = models.first().map_or(Vec::new(), Hmm::symbols);
+        let uniform = symbols.iter().map(|&m| 1.0 / m as f64).product();
+        if symbols.len() != 1 {
+            return Anchors {
+                count: 1,
+                emit: Vec::new(),
+                symbols: 0,
+                uniform,
+            };
+        }
+        let m = symbols[0];
+        let rows: Vec<Vec<f64>> = models.iter().flat_map(|h| h.emit_rows(0)).collect();
+        let mut emit = Vec::with_capacity(m * m);
+        for a in 0..m {
+            let weight: f64 = rows.iter().map(|r| r[a]).sum();
+            // How much the gestemes know of direction a: nothing if no state emits it above
+            // uniform (a transit away from every sub-task: the anchor emits uniformly),
+            // all if one emits it at twice uniform or more.
+            let peak = rows.iter().map(|r| r[a]).fold(0.0, f64::max);
+            let known = ((peak - uniform) / uniform).clamp(0.0, 1.0);
+            for o in 0..m {
+                let co = if weight > 0.0 {
+                    rows.iter().map(|r| r[a] * r[o]).sum::<f64>() / weight
+                } else {
+                    uniform
+                };
+                emit.push(known * co + (1.0 - known) * uniform);
+            }
+        }
+        Anchors {
+            count: m,
+            emit,
+            symbols: m,
+            uniform,
+        }
+    }
+
+    /// Every anchor's emission of `obs`, into `out` (`count` entries).
+    fn emission(&self, obs: &[usize], out: &mut [f64]) {
+        if self.symbols == 0 {
+            out.fill(self.uniform);
+            return;
+        }
+        let o = obs[0];
+        for (a, e) in out.iter_mut().enumerate() {
+            *e = self.emit[a * self.symbols + o];
         }
     }
 }
@@ -668,13 +797,87 @@ mod tests {
         // …and afterwards the task starts over at A within three symbols, although B → A
         // was never trained.
         assert!(states[35..].iter().all(|&s| s == 0), "{:?}", &states[32..]);
-        // (Free motion lets go within a few symbols of A: each makes it 1/0.3 times less
-        // likely than A.)
-        assert!(free[36..].iter().all(|&p| p < 0.02), "{:?}", &free[32..]);
+        // Free motion lets go while A's symbols come: A explains its symbol better than the
+        // anchor of that direction does (an average over the states that emit it), so it
+        // falls by a quarter or more per symbol until it is below 2 %, within five.
+        for k in 32..41 {
+            if free[k] > 0.02 {
+                assert!(free[k + 1] < 0.75 * free[k], "{:?}", &free[32..]);
+            }
+        }
+        assert!(free[37..].iter().all(|&p| p < 0.02), "{:?}", &free[32..]);
         // Without the state the transit is forced onto a sub-task (its probabilities sum
         // to 1, checked in `transit_run`): the fixture would pull.
         let (_, free) = transit_run(None);
         assert!(free.iter().all(|&p| p == 0.0));
+    }
+
+    /// The transit that the uniform design took for an arc: a straight motion in a
+    /// direction that the middle state of an arc gesteme covers. A emits symbol 0; B is a
+    /// three-state arc through directions 1, 2, 3; twelve symbols in all.
+    #[test]
+    fn a_straight_transit_in_an_arcs_direction_is_free_motion_and_the_arc_is_not() {
+        let fm = FreeMotion {
+            enter: 0.003,
+            leave: 0.15,
+        };
+        let row = |peaks: &[(usize, f64)]| {
+            let rest = (1.0 - peaks.iter().map(|p| p.1).sum::<f64>()) / 12.0;
+            let mut e = vec![rest; 12];
+            for &(k, p) in peaks {
+                e[k] += p;
+            }
+            e
+        };
+        let a = Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![row(&[(0, 0.88)])]]).unwrap();
+        let b = Hmm::new(
+            vec![1.0, 0.0, 0.0],
+            vec![
+                vec![0.5, 0.5, 0.0],
+                vec![0.0, 0.5, 0.5],
+                vec![0.0, 0.0, 1.0],
+            ],
+            vec![vec![
+                row(&[(1, 0.55), (2, 0.25)]),
+                row(&[(2, 0.55), (1, 0.15), (3, 0.15)]),
+                row(&[(3, 0.7), (2, 0.1)]),
+            ]],
+        )
+        .unwrap();
+        let models = vec![a, b];
+        let arc = [1, 1, 2, 2, 3, 3];
+        let labelled = LabelledRun {
+            winners: [vec![0; 10], vec![1; 6]].concat(),
+            states: [vec![0; 10], vec![1; 6]].concat(),
+        };
+        let task = TaskHmm::train(
+            vec!["A".into(), "B".into()],
+            2,
+            &[labelled.clone(), labelled],
+            TaskInput::Composed,
+            &TaskConfig {
+                transition_floor: 1e-7,
+                free_motion: Some(fm),
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
+        let mut f = ComposedFilter::new(&models, &task);
+        let stream = [vec![0; 10], arc.to_vec(), vec![2; 40], vec![0; 12]].concat();
+        let (mut states, mut free) = (Vec::new(), Vec::new());
+        for o in stream {
+            states.push(f.push(&[o]).state);
+            free.push(f.free_motion());
+        }
+        // A, then the arc, each its sub-task, with free motion negligible…
+        assert_eq!(&states[..16], [vec![0; 10], vec![1; 6]].concat());
+        assert!(free[..16].iter().all(|&p| p < 0.05), "{:?}", &free[..16]);
+        // …the straight run in the arc's middle direction becomes free motion (the arc's
+        // middle state explains the symbol better than its anchor, but it lasts two
+        // symbols, not forty; the uniform design left free motion near zero here)…
+        assert!(free[46..56].iter().all(|&p| p > 0.9), "{:?}", &free[16..56]);
+        // …and after it the task starts over at A (B is the task's end).
+        assert!(states[60..].iter().all(|&s| s == 0), "{:?}", &states[56..]);
     }
 
     #[test]
