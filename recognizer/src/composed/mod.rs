@@ -25,9 +25,9 @@
 //! Which gesteme a task state performs is the most frequent winner of its counted B row.
 //!
 //! **Free motion** (optional, [`crate::task::FreeMotion`]): per task state `s` more flat
-//! states, "none of the sub-tasks, having left `s`": one per direction symbol with a
-//! one-channel front-end, each a straight motion in that direction (see [`Anchors`]; with
-//! several channels one state emitting uniformly). From every pair (s, j) the filter moves
+//! states, "none of the sub-tasks, having left `s`": with a one-channel front-end one per
+//! direction symbol, each a straight motion in that direction, and one emitting uniformly
+//! (see [`Anchors`]; with several channels the uniform one alone). From every pair (s, j) the filter moves
 //! into free motion with probability `enter` per symbol; it stays with 1 − `leave` and,
 //! leaving, resumes the task: by π after the task's last state (the transit from its end
 //! back to its start: the task starts over), else by the task HMM's row of `s` (a wander
@@ -276,10 +276,10 @@ impl ComposedFilter {
                 m.start().iter().zip(&v[o..]).map(|(a, b)| a * b).sum()
             };
             let a = self.anchors.count;
-            let w = 1.0 / a as f64;
+            let w = &self.anchors.weight;
             for q in 0..s {
                 let free = &v[base + q * a..base + (q + 1) * a];
-                let into: f64 = w * free.iter().sum::<f64>();
+                let into: f64 = w.iter().zip(free).map(|(w, v)| w * v).sum();
                 for x in &mut out[self.offset[q]..self.offset[q + 1]] {
                     *x = (1.0 - f.enter) * *x + f.enter * into;
                 }
@@ -310,12 +310,12 @@ impl ComposedFilter {
             .iter_mut()
             .for_each(|x| *x *= 1.0 - f.enter);
         let a = self.anchors.count;
-        let w = 1.0 / a as f64;
         for q in 0..s {
             let stay = self.free_probs[q];
             for k in 0..a {
                 let x = base + q * a + k;
-                self.next[x] = f.enter * self.probs[q] * w + (1.0 - f.leave) * self.alpha[x];
+                self.next[x] = f.enter * self.probs[q] * self.anchors.weight[k]
+                    + (1.0 - f.leave) * self.alpha[x];
             }
             let out = f.leave * stay;
             if out > 0.0 {
@@ -472,8 +472,11 @@ impl ComposedFilter {
 /// emission covers that direction (an arc's, above all its absorbing last state) explained
 /// it better than uniform — the transit was taken for an arc (docs/LOOP.md). So with a
 /// one-channel front-end (OD) each free-motion state is split into M *anchored* states,
-/// one per direction symbol a, entered with 1/M each and kept while free motion lasts;
-/// anchor a emits as the gesteme states that emit a do, on average:
+/// one per direction symbol a, and the uniform state of the first design: entered with
+/// ½ for the uniform one and ½/M for each anchor, and kept while free motion lasts (the
+/// uniform one explains motion in a direction the gestemes never showed, which every
+/// anchor emits at the floor). Anchor a emits as the gesteme states that emit a do, on
+/// average:
 ///
 /// e_a(o) = κ_a Σ_k e_k(a) e_k(o) / Σ_k e_k(a) + (1 − κ_a)/M,
 ///
@@ -485,19 +488,25 @@ impl ComposedFilter {
 /// with no gesteme's order or dwell; a turning one is not (its symbols leave the anchor),
 /// so arcs stay with their gestemes, and a sub-task's gesteme still wins while the
 /// operator follows it (the task prior favours it). Built from the models alone: nothing
-/// more is stored in a model file. With several channels (MD, MD-FT) there is one
-/// anchor, emitting uniformly, as before.
+/// more is stored in a model file. With several channels (MD, MD-FT) there is only the
+/// uniform state, as before.
 #[derive(Debug, Clone)]
 struct Anchors {
-    /// Anchored states per free-motion state (M, or 1).
+    /// States per free-motion state: M anchored ones and the uniform one (M + 1), or the
+    /// uniform one alone (1).
     count: usize,
-    /// Row-major `count` × M: e_a(o) (empty with one uniform anchor).
+    /// Each one's share of entering free motion (the uniform one last).
+    weight: Vec<f64>,
+    /// Row-major M × M: e_a(o) (empty with the uniform state alone).
     emit: Vec<f64>,
     /// M of the one channel (0: uniform).
     symbols: usize,
     /// Π 1/M_c (the uniform emission).
     uniform: f64,
 }
+
+/// The uniform state's share of entering free motion (the anchored ones share the rest).
+const UNIFORM_SHARE: f64 = 0.5;
 
 impl Anchors {
     fn new(models: &[Hmm]) -> Anchors {
@@ -506,6 +515,7 @@ impl Anchors {
         if symbols.len() != 1 {
             return Anchors {
                 count: 1,
+                weight: vec![1.0],
                 emit: Vec::new(),
                 symbols: 0,
                 uniform,
@@ -530,8 +540,11 @@ impl Anchors {
                 emit.push(known * co + (1.0 - known) * uniform);
             }
         }
+        let mut weight = vec![(1.0 - UNIFORM_SHARE) / m as f64; m];
+        weight.push(UNIFORM_SHARE);
         Anchors {
-            count: m,
+            count: m + 1,
+            weight,
             emit,
             symbols: m,
             uniform,
@@ -545,9 +558,11 @@ impl Anchors {
             return;
         }
         let o = obs[0];
-        for (a, e) in out.iter_mut().enumerate() {
+        let (anchored, uniform) = out.split_at_mut(self.symbols);
+        for (a, e) in anchored.iter_mut().enumerate() {
             *e = self.emit[a * self.symbols + o];
         }
+        uniform[0] = self.uniform;
     }
 }
 
