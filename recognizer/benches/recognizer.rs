@@ -135,6 +135,16 @@ fn lhmm_symbol_step(c: &mut Criterion) {
         task_input: TaskInput::Composed,
     };
     let model = train(&data, &config, |_| {}).expect("trains");
+    // The same with free motion, as the loop's model has it (M + 1 more flat states per
+    // task state).
+    let free = TrainConfig {
+        task: TaskConfig {
+            free_motion: Some(recognizer::train::LOOP_FREE_MOTION),
+            ..config.task
+        },
+        ..config
+    };
+    let free_model = train(&data, &free, |_| {}).expect("trains");
     // Keep only the samples that complete a symbol, so that every push is a symbol step.
     let mut probe = OnlineLhmm::new(&model);
     let channels = test.channel_count();
@@ -156,18 +166,23 @@ fn lhmm_symbol_step(c: &mut Criterion) {
         symbol_samples.len(),
         5 * 10
     );
-    online.reset();
-    let mut i = 0;
     let mut group = c.benchmark_group("lhmm_symbol_step");
-    group.bench_function("composed_5states_3gestemes_N10", |b| {
-        b.iter(|| {
-            i = (i + 1) % symbol_samples.len();
-            if i == 0 {
-                online.reset();
-            }
-            black_box(online.push_sample(black_box(&symbol_samples[i])))
-        })
-    });
+    for (name, model) in [
+        ("composed_5states_3gestemes_N10", &model),
+        ("composed_5states_3gestemes_N10_free_motion", &free_model),
+    ] {
+        let mut online = OnlineLhmm::new(model);
+        let mut i = 0;
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                i = (i + 1) % symbol_samples.len();
+                if i == 0 {
+                    online.reset();
+                }
+                black_box(online.push_sample(black_box(&symbol_samples[i])))
+            })
+        });
+    }
     group.finish();
 }
 

@@ -98,6 +98,11 @@ impl ComposedFilter {
                 &self.next,
                 &self.outflow,
                 &self.probs,
+                &self.free_probs,
+                &self.free_emission,
+                &self.anchors.emit,
+                &self.anchors.weight,
+                &self.resume,
             ],
         )
     }
