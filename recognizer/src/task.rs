@@ -46,8 +46,9 @@ pub struct FreeMotion {
     /// Per symbol, the probability of leaving any sub-task for free motion, in (0, 1).
     pub enter: f64,
     /// Per symbol, the probability of free motion ending, in (0, 1); the task then
-    /// resumes half by its start distribution π (the task starts over after a transit),
-    /// half by the task HMM's row of the state it left (a detour mid-task carries on).
+    /// resumes by its start distribution π if the state it left was the task's last (the
+    /// task starts over after the transit back to its start), else by the task HMM's row
+    /// of that state (a detour mid-task carries on).
     pub leave: f64,
 }
 
