@@ -5,6 +5,10 @@ use crate::{
 };
 use shm_types::messages::{joint_status, state_flags, PlantStateMsg, WATCHDOG_TICKS};
 
+/// How many ticks after the watchdog block the resume rule looks for an answer that reached
+/// the driver in time.
+const RESUME_WINDOW_TICKS: u64 = 8;
+
 /// Collects the first violation of a rule and how often it held.
 struct Rule {
     name: &'static str,
@@ -368,11 +372,27 @@ pub fn evaluate(record: &Record) -> Report {
                 }
             }
         }
-        // Resumed: by the state after the second answered step at the latest.
-        if let Some(s) = by_seq(end + 2) {
-            resume.check(s.flags & state_flags::WATCHDOG_HALT == 0 && !all_halted(s, joint_status::HALTED), || {
-                format!("state {}: commands came again from state {end}, yet flags {:#x}, applied {:?}", end + 2, s.flags, s.applied_commands)
-            });
+        // Resumed: on the first step that had an answer in time — from state end + 1 when
+        // the answer to `end` reached the driver a period before, else the next one whose
+        // answer did (a checker or a machine that stalled makes an answer late, and a late
+        // answer is rightly not applied; the spurious-halt rule's measure of "in time").
+        let in_time = |m: u64| {
+            by_seq(m).is_some_and(|s| {
+                action(m - 2).is_some_and(|a| a.answers_with_velocity())
+                    && sent_answer(m - 2)
+                        .is_some_and(|c| c.sent_ns + (period * 1e9) as u64 <= s.publish_ns)
+            })
+        };
+        match (end + 2..=end + 2 + RESUME_WINDOW_TICKS).find(|&m| in_time(m)) {
+            Some(m) => {
+                let s = by_seq(m).expect("in time implies recorded");
+                resume.check(s.flags & state_flags::WATCHDOG_HALT == 0 && !all_halted(s, joint_status::HALTED), || {
+                    format!("state {m}: commands came again from state {end} (the one for state {} a period before this step), yet flags {:#x}, applied {:?}", m - 2, s.flags, s.applied_commands)
+                });
+            }
+            None => resume.check(false, || {
+                format!("no answer after the watchdog block (from state {end}) was sent a period before its step within {RESUME_WINDOW_TICKS} ticks: the checker fell behind, the rule cannot be judged")
+            }),
         }
     }
 

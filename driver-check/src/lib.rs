@@ -479,6 +479,56 @@ mod tests {
         );
     }
 
+    /// The first state answered again after the watchdog block of `rec`.
+    fn resumed_at(rec: &Record) -> u64 {
+        let s = rec.schedule.unwrap();
+        let first = (0..s.total)
+            .find(|&n| s.action(n) == Action::Withhold && s.action(n + 1) == Action::Withhold)
+            .unwrap();
+        first + s.withhold_ticks
+    }
+
+    #[test]
+    fn the_resume_is_judged_on_the_first_step_with_an_answer_in_time() {
+        // The answer to the first state after the watchdog block left late (the checker
+        // stalled): the driver rightly stayed halted one step more — no violation.
+        let mut rec = simulate(None);
+        let end = resumed_at(&rec);
+        let publish = |rec: &Record, m: u64| rec.states[m as usize].state.publish_ns;
+        let late = publish(&rec, end + 2) - 100_000;
+        for c in rec.sent.iter_mut().filter(|c| c.command.sequence == end) {
+            c.sent_ns = late;
+        }
+        let halted = rec.states[end as usize].state;
+        rec.states[end as usize + 2].state.applied_commands = halted.applied_commands;
+        rec.states[end as usize + 2].state.joint_status = halted.joint_status;
+        rec.states[end as usize + 2].state.flags = halted.flags;
+        let report = evaluate(&rec);
+        assert!(report.passed(), "{}", report.text());
+        // A driver that stays halted after the commands came back fails, naming the state.
+        let mut rec = simulate(None);
+        let end = resumed_at(&rec);
+        let halted = rec.states[end as usize].state;
+        for m in end + 2..end + 2 + RESUME_CHECK_SPAN {
+            let s = &mut rec.states[m as usize].state;
+            s.applied_commands = halted.applied_commands;
+            s.joint_status = halted.joint_status;
+            s.flags = halted.flags;
+        }
+        let report = evaluate(&rec);
+        let broken = report.broken();
+        assert!(
+            broken
+                .iter()
+                .any(|r| r.starts_with("watchdog: the next command moves the arm")),
+            "{}",
+            report.text()
+        );
+    }
+
+    /// States after the watchdog block that a never-resuming driver is simulated over.
+    const RESUME_CHECK_SPAN: u64 = 12;
+
     #[test]
     fn a_drifting_driver_fails_the_rate_rule() {
         let mut rec = simulate(None);
