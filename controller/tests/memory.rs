@@ -1,5 +1,5 @@
 //! Constant memory for any duration, with real processes on real iceoryx2 channels: the
-//! loop started for 60 s and for 10⁶ s (11.6 days) holds the same memory in each of its
+//! loop started for 600 s and for 10⁶ s (11.6 days) holds the same memory in each of its
 //! three processes, and the long run's plant starts at once and streams its records.
 //! Before, the plant reserved ≈ 200 B per tick of `--duration` up front and locked it with
 //! `mlockall`: `--duration 1e6` aborted ("memory allocation of 200000000200 bytes failed").
@@ -18,9 +18,16 @@ use std::time::{Duration, Instant};
 /// fails: a killed process has no successful status).
 const SIGTERM_GRACE: Duration = Duration::from_secs(30);
 
-/// Resident memory of `p` now, kB (`VmRSS`).
+/// Resident memory of `p` now, kB (`VmRSS`); `p` must still run.
 fn rss_kb(p: &Process) -> u64 {
     let status = std::fs::read_to_string(format!("/proc/{}/status", p.pid())).unwrap();
+    let state = status.lines().find(|l| l.starts_with("State:"));
+    assert!(
+        !state.is_some_and(|l| l.contains("zombie") || l.contains("dead")),
+        "{} ended before its memory was read: {}",
+        p.name(),
+        p.log_text()
+    );
     status
         .lines()
         .find_map(|l| l.strip_prefix("VmRSS:"))
@@ -112,10 +119,12 @@ fn memory_of_every_process_is_independent_of_the_duration() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let dir = out_dir("memory");
     let model = train_planar_model(&dir);
-    let (short_start, short, short_ticks) = run_for(&dir, &model, "60");
+    // Short still means minutes: a lockstep loop that has the machine to itself covers a
+    // 60 s run in under 3 s (the plant had ended, a zombie, when its memory was read).
+    let (short_start, short, short_ticks) = run_for(&dir, &model, "600");
     let (long_start, long, long_ticks) = run_for(&dir, &model, "1e6");
     println!(
-        "start of the plant (spawn → first tick): 60 s run {short_start:?}, 10⁶ s run \
+        "start of the plant (spawn → first tick): 600 s run {short_start:?}, 10⁶ s run \
          {long_start:?}; RSS kB plant / controller / recogniser after 3 s: {short:?} \
          ({short_ticks} ticks) against {long:?} ({long_ticks} ticks)"
     );
@@ -125,7 +134,7 @@ fn memory_of_every_process_is_independent_of_the_duration() {
         // difference is page-cache and allocator noise.
         assert!(
             long[k] <= short[k] + 8 * 1024,
-            "{who}: {} kB for 10⁶ s against {} kB for 60 s",
+            "{who}: {} kB for 10⁶ s against {} kB for 600 s",
             long[k],
             short[k]
         );
