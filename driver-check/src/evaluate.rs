@@ -376,16 +376,15 @@ pub fn evaluate(record: &Record) -> Report {
         // the answer to `end` reached the driver a period before, else the next one whose
         // answer did (a checker or a machine that stalled makes an answer late, and a late
         // answer is rightly not applied; the spurious-halt rule's measure of "in time").
-        let in_time = |m: u64| {
-            by_seq(m).is_some_and(|s| {
-                action(m - 2).is_some_and(|a| a.answers_with_velocity())
-                    && sent_answer(m - 2)
-                        .is_some_and(|c| c.sent_ns + (period * 1e9) as u64 <= s.publish_ns)
-            })
-        };
-        match (end + 2..=end + 2 + RESUME_WINDOW_TICKS).find(|&m| in_time(m)) {
-            Some(m) => {
-                let s = by_seq(m).expect("in time implies recorded");
+        let judged = (end + 2..=end + 2 + RESUME_WINDOW_TICKS).find_map(|m| {
+            let s = by_seq(m)?;
+            let in_time = action(m - 2).is_some_and(|a| a.answers_with_velocity())
+                && sent_answer(m - 2)
+                    .is_some_and(|c| c.sent_ns + (period * 1e9) as u64 <= s.publish_ns);
+            in_time.then_some((m, s))
+        });
+        match judged {
+            Some((m, s)) => {
                 resume.check(s.flags & state_flags::WATCHDOG_HALT == 0 && !all_halted(s, joint_status::HALTED), || {
                     format!("state {m}: commands came again from state {end} (the one for state {} a period before this step), yet flags {:#x}, applied {:?}", m - 2, s.flags, s.applied_commands)
                 });

@@ -69,7 +69,8 @@ pub struct ComposedFilter {
     probs: Vec<f64>,
     first: bool,
     log_likelihood: f64,
-    /// The free-motion states (one per task state, the flat states from `free_index`).
+    /// Free motion, if any: per task state a block of `anchors.count` flat states, the
+    /// blocks from `free_index` on.
     free: Option<FreeMotion>,
     free_index: usize,
     /// Free motion's emission of the last observation, per anchor (see [`Anchors`]).
@@ -479,8 +480,9 @@ impl ComposedFilter {
 /// one-channel front-end (OD) each free-motion state is split into M *anchored* states,
 /// one per direction symbol a, and the uniform state of the first design: entered with
 /// ½ for the uniform one and ½/M for each anchor, and kept while free motion lasts (the
-/// uniform one explains motion in a direction the gestemes never showed, which every
-/// anchor emits at the floor). Anchor a emits as the gesteme states that emit a do, on
+/// uniform one explains motion in a direction the gestemes never showed: every other
+/// anchor emits it at the floor, and its own has only ½/M of the entering mass). Anchor
+/// a emits as the gesteme states that emit a do, on
 /// average:
 ///
 /// e_a(o) = κ_a Σ_k e_k(a) e_k(o) / Σ_k e_k(a) + (1 − κ_a)/M,
@@ -765,20 +767,13 @@ mod tests {
         }
     }
 
-    /// A task A → B over one-state gestemes of four symbols (A emits 0, B emits 1; 2 and 3
-    /// belong to neither), run A, B, then a "transit" of 2s and 3s, then A again.
-    fn transit_run(free_motion: Option<FreeMotion>) -> (Vec<usize>, Vec<f64>) {
-        let g = |k: usize| {
-            let mut e = vec![0.03; 4];
-            e[k] = 0.91;
-            Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![e]]).unwrap()
-        };
-        let models = vec![g(0), g(1)];
+    /// The task A → B, composed, trained on two runs of `a` symbols of A then `b` of B.
+    fn a_then_b(a: usize, b: usize, free_motion: Option<FreeMotion>) -> TaskHmm {
         let labelled = LabelledRun {
-            winners: [vec![0; 10], vec![1; 10]].concat(),
-            states: [vec![0; 10], vec![1; 10]].concat(),
+            winners: [vec![0; a], vec![1; b]].concat(),
+            states: [vec![0; a], vec![1; b]].concat(),
         };
-        let task = TaskHmm::train(
+        TaskHmm::train(
             vec!["A".into(), "B".into()],
             2,
             &[labelled.clone(), labelled],
@@ -789,7 +784,19 @@ mod tests {
                 ..TaskConfig::default()
             },
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// A task A → B over one-state gestemes of four symbols (A emits 0, B emits 1; 2 and 3
+    /// belong to neither), run A, B, then a "transit" of 2s and 3s, then A again.
+    fn transit_run(free_motion: Option<FreeMotion>) -> (Vec<usize>, Vec<f64>) {
+        let g = |k: usize| {
+            let mut e = vec![0.03; 4];
+            e[k] = 0.91;
+            Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![e]]).unwrap()
+        };
+        let models = vec![g(0), g(1)];
+        let task = a_then_b(10, 10, free_motion);
         let mut f = ComposedFilter::new(&models, &task);
         let stream = [vec![0; 10], vec![1; 10], [2, 3].repeat(6), vec![0; 10]].concat();
         let (mut states, mut free) = (Vec::new(), Vec::new());
@@ -866,22 +873,7 @@ mod tests {
         .unwrap();
         let models = vec![a, b];
         let arc = [1, 1, 2, 2, 3, 3];
-        let labelled = LabelledRun {
-            winners: [vec![0; 10], vec![1; 6]].concat(),
-            states: [vec![0; 10], vec![1; 6]].concat(),
-        };
-        let task = TaskHmm::train(
-            vec!["A".into(), "B".into()],
-            2,
-            &[labelled.clone(), labelled],
-            TaskInput::Composed,
-            &TaskConfig {
-                transition_floor: 1e-7,
-                free_motion: Some(fm),
-                ..TaskConfig::default()
-            },
-        )
-        .unwrap();
+        let task = a_then_b(10, 6, Some(fm));
         let mut f = ComposedFilter::new(&models, &task);
         let stream = [vec![0; 10], arc.to_vec(), vec![2; 40], vec![0; 12]].concat();
         let (mut states, mut free) = (Vec::new(), Vec::new());
