@@ -59,6 +59,7 @@ fn online_update(c: &mut Criterion) {
         models: (0..k)
             .map(|_| Hmm::random(n, &[m], Topology::LeftRight { max_jump: 2 }, &mut rng))
             .collect(),
+        lengths: None,
     };
     let stream = symbols(&mut rng, m, 4096);
     let mut group = c.benchmark_group("online_bank_update");

@@ -1,6 +1,7 @@
 //! The gesteme bank (level 2 of the LHMM): one HMM per gesteme over one front-end.
 //!
-//! Offline, a symbol sequence is classified by the largest log-likelihood. Online, every
+//! Offline, a symbol sequence is classified by the largest log-likelihood — of its symbols
+//! and, when the bank has a [`GestemeLength`] per gesteme, of its length. Online, every
 //! new symbol updates all K models in O(K·N²) with no allocation ([`OnlineBank`]). Models
 //! must be restarted when one gesteme ends and the next begins; two schemes are offered
 //! ([`RestartMode`]):
@@ -78,6 +79,8 @@ pub struct BankConfig {
     /// the rest evenly over all directions, the kernel over the *nearby* ones (see
     /// [`smooth_direction_emissions`]).
     pub emission_kernel: Option<f64>,
+    /// Fit a [`GestemeLength`] per gesteme, scored by [`GestemeBank::classify`].
+    pub length_model: bool,
 }
 
 impl Default for BankConfig {
@@ -95,6 +98,79 @@ impl Default for BankConfig {
             restarts: 0,
             seed: 0,
             emission_kernel: None,
+            length_model: false,
+        }
+    }
+}
+
+/// How long one gesteme is, in observations: a normal distribution, scored beside the
+/// symbols when a whole sequence is classified.
+///
+/// Why: direction symbols at a fixed spatial step say which way the hand went, not how
+/// far, and a left-right HMM's self-loops give any length almost the same likelihood; two
+/// lines in nearby directions or two arcs that differ in sweep are told apart mostly by
+/// their length. log P(O, T | g) ≈ log P(O | λ_g) + log N(T; μ_g, σ_g²).
+///
+/// The spread is shared by all gestemes as a *relative* one (σ_g = c·μ_g, plus one
+/// observation for the quantisation of T), pooled over every gesteme with two or more
+/// runs, so one run per gesteme still gets a spread: [`LENGTH_PRIOR_SPREAD`] when no
+/// gesteme has two runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GestemeLength {
+    /// Mean length of the training runs, in observations.
+    pub mean: f64,
+    /// Standard deviation, in observations.
+    pub sd: f64,
+}
+
+/// The relative length spread when no gesteme has two training runs to measure it.
+pub const LENGTH_PRIOR_SPREAD: f64 = 0.1;
+
+impl GestemeLength {
+    /// Fits one length per gesteme from the lengths of its runs (`runs[k]`, in
+    /// observations; every gesteme needs one run or more).
+    pub fn fit(runs: &[Vec<usize>]) -> Vec<GestemeLength> {
+        let means: Vec<f64> = runs
+            .iter()
+            .map(|r| r.iter().sum::<usize>() as f64 / r.len().max(1) as f64)
+            .collect();
+        let (mut squares, mut dof) = (0.0, 0usize);
+        for (r, &m) in runs.iter().zip(&means) {
+            if r.len() >= 2 && m > 0.0 {
+                squares += r.iter().map(|&x| ((x as f64 - m) / m).powi(2)).sum::<f64>();
+                dof += r.len() - 1;
+            }
+        }
+        let spread = if dof > 0 {
+            (squares / dof as f64).sqrt()
+        } else {
+            LENGTH_PRIOR_SPREAD
+        };
+        means
+            .iter()
+            .map(|&mean| GestemeLength {
+                mean,
+                sd: ((spread * mean).powi(2) + 1.0).sqrt(),
+            })
+            .collect()
+    }
+
+    /// log N(t; μ, σ²).
+    pub fn log_likelihood(&self, t: usize) -> f64 {
+        let z = (t as f64 - self.mean) / self.sd;
+        -0.5 * z * z - self.sd.ln() - 0.5 * (std::f64::consts::TAU).ln()
+    }
+
+    /// Finite, positive mean and spread.
+    pub fn check(&self) -> Result<(), String> {
+        if self.mean.is_finite() && self.sd.is_finite() && self.mean > 0.0 && self.sd > 0.0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "length: mean {} and sd {} must be finite and positive",
+                self.mean, self.sd
+            ))
         }
     }
 }
@@ -169,6 +245,8 @@ pub struct GestemeBank {
     pub labels: Vec<String>,
     /// The models, in label order.
     pub models: Vec<Hmm>,
+    /// Each gesteme's length, in label order (`None`: symbols alone decide).
+    pub lengths: Option<Vec<GestemeLength>>,
 }
 
 /// Offline classification of one sequence.
@@ -176,7 +254,8 @@ pub struct GestemeBank {
 pub struct Classification {
     /// Index of the winning gesteme.
     pub best: usize,
-    /// log P(O | λ_k) per gesteme.
+    /// log P(O | λ_k) per gesteme, plus log N(T; μ_k, σ_k²) of the length T when the
+    /// bank has lengths.
     pub log_likelihoods: Vec<f64>,
 }
 
@@ -201,12 +280,14 @@ impl GestemeBank {
         let dims = symbols.len();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut models = Vec::with_capacity(labels.len());
+        let mut runs = Vec::with_capacity(labels.len());
         for (k, (label, seqs)) in labels.iter().zip(examples).enumerate() {
             progress(k, labels.len());
             let seqs: Vec<&[usize]> = seqs.iter().copied().filter(|s| s.len() >= dims).collect();
             if seqs.is_empty() {
                 return Err(BankError::NoExamples(label.clone()));
             }
+            runs.push(seqs.iter().map(|s| s.len() / dims).collect::<Vec<_>>());
             let wrap = |source| BankError::Hmm {
                 label: label.clone(),
                 source,
@@ -248,10 +329,12 @@ impl GestemeBank {
             models.push(model);
         }
         progress(labels.len(), labels.len());
+        let lengths = config.length_model.then(|| GestemeLength::fit(&runs));
         Ok(GestemeBank {
             front,
             labels,
             models,
+            lengths,
         })
     }
 
@@ -267,10 +350,18 @@ impl GestemeBank {
 
     /// Classifies a whole symbol sequence (it must be in range: see [`Hmm::check_sequence`]).
     pub fn classify(&self, symbols: &[usize]) -> Classification {
+        let t = symbols.len() / self.front.dims().max(1);
         let log_likelihoods: Vec<f64> = self
             .models
             .iter()
-            .map(|m| m.log_likelihood(symbols))
+            .enumerate()
+            .map(|(k, m)| {
+                let length = self
+                    .lengths
+                    .as_ref()
+                    .map_or(0.0, |l| l[k].log_likelihood(t));
+                m.log_likelihood(symbols) + length
+            })
             .collect();
         let best = argmax(&log_likelihoods);
         Classification {
@@ -748,5 +839,117 @@ mod tests {
         assert!(smooth_direction_emissions(&model, &centres[..4], 0.4).is_none());
         assert!(smooth_direction_emissions(&model, &centres, f64::NAN).is_none());
         assert_eq!(smoothed.trans_rows(), model.trans_rows());
+    }
+
+    /// A one-channel front-end whose symbols are the sample values 0..m.
+    fn alphabet(m: usize) -> FrontEnd {
+        FrontEnd {
+            kind: crate::features::Kind::Od,
+            features: crate::features::Features::Raw,
+            channels: 1,
+            resample_step: None,
+            quantiser: crate::features::Quantiser::Centres {
+                centres: (0..m).map(|k| vec![k as f64]).collect(),
+            },
+        }
+    }
+
+    #[test]
+    fn a_short_gesteme_is_told_from_a_long_one_like_it_by_its_length() {
+        // Two "lines" in the same direction: the same symbol, mostly, for 20 or for 40
+        // steps, with a stray symbol now and then.
+        let run = |len: usize, shift: usize| -> Vec<usize> {
+            (0..len)
+                .map(|t| usize::from((t + shift) % 9 == 0))
+                .collect()
+        };
+        let short: Vec<Vec<usize>> = [19, 20, 21, 20, 22]
+            .iter()
+            .enumerate()
+            .map(|(i, &l)| run(l, i))
+            .collect();
+        let long: Vec<Vec<usize>> = [39, 40, 41, 42, 38]
+            .iter()
+            .enumerate()
+            .map(|(i, &l)| run(l, i))
+            .collect();
+        let examples = vec![
+            short.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+            long.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+        ];
+        let labels = vec!["short".to_string(), "long".to_string()];
+        let config = BankConfig {
+            states: 3,
+            fit: FitOptions {
+                emission_floor: 0.03,
+                ..BankConfig::default().fit
+            },
+            ..BankConfig::default()
+        };
+        let with = GestemeBank::train(
+            alphabet(2),
+            labels.clone(),
+            &examples,
+            &BankConfig {
+                length_model: true,
+                ..config
+            },
+            |_, _| {},
+        )
+        .unwrap();
+        let without =
+            GestemeBank::train(alphabet(2), labels, &examples, &config, |_, _| {}).unwrap();
+        assert!(without.lengths.is_none());
+        let lengths = with.lengths.as_ref().unwrap();
+        assert!((lengths[0].mean - 20.4).abs() < 1e-9 && (lengths[1].mean - 40.0).abs() < 1e-9);
+        let test_short = run(20, 3);
+        let test_long = run(40, 3);
+        // Symbols alone hardly tell them apart (a left-right model's self-loops give any
+        // length almost the same likelihood); the length decides, by a wide margin.
+        let margin = |bank: &GestemeBank, run: &[usize], truth: usize| {
+            let l = bank.classify(run).log_likelihoods;
+            l[truth] - l[1 - truth]
+        };
+        assert!(
+            margin(&without, &test_short, 0).abs() < 0.1,
+            "the case this guards"
+        );
+        assert!(
+            margin(&without, &test_long, 1).abs() < 0.1,
+            "the case this guards"
+        );
+        assert!(margin(&with, &test_short, 0) > 10.0);
+        assert!(margin(&with, &test_long, 1) > 10.0);
+        // The score is the symbols' log-likelihood plus the length's.
+        let c = with.classify(&test_short);
+        let expected = with.models[0].log_likelihood(&test_short) + lengths[0].log_likelihood(20);
+        assert!((c.log_likelihoods[0] - expected).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_length_spread_is_pooled_relative_and_has_a_prior_for_single_runs() {
+        // Relative deviations ±10 % (two runs each): pooled relative spread
+        // sqrt((0.01 + 0.01) · 2 / 2) = 0.1414…, so σ = sqrt((0.1414·μ)² + 1).
+        let fitted = GestemeLength::fit(&[vec![18, 22], vec![36, 44]]);
+        let c = (0.02f64).sqrt();
+        assert!((fitted[0].sd - ((c * 20.0).powi(2) + 1.0).sqrt()).abs() < 1e-9);
+        assert!((fitted[1].sd - ((c * 40.0).powi(2) + 1.0).sqrt()).abs() < 1e-9);
+        // One run per gesteme: nothing to measure, the prior spread.
+        let single = GestemeLength::fit(&[vec![20], vec![40]]);
+        let prior = ((LENGTH_PRIOR_SPREAD * 40.0).powi(2) + 1.0).sqrt();
+        assert!((single[1].sd - prior).abs() < 1e-9);
+        // A normal density: its peak at the mean, symmetric about it.
+        let l = fitted[0];
+        let peak = -l.sd.ln() - 0.5 * std::f64::consts::TAU.ln();
+        assert!((l.log_likelihood(20) - peak).abs() < 1e-12);
+        assert!((l.log_likelihood(17) - l.log_likelihood(23)).abs() < 1e-12);
+        assert!(GestemeLength {
+            mean: 3.0,
+            sd: f64::NAN
+        }
+        .check()
+        .is_err());
+        assert!(GestemeLength { mean: 0.0, sd: 1.0 }.check().is_err());
+        assert!(l.check().is_ok());
     }
 }

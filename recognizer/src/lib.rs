@@ -15,7 +15,8 @@
 //!   features for other signals. One streaming [`features::Encoder`] serves offline and
 //!   online use.
 //! - [`cusum`] — the CUSUM-RLS change detector (eq. 2–3).
-//! - [`bank`] — the gesteme bank: training, offline classification, and the online bank
+//! - [`bank`] — the gesteme bank: training, offline classification (by the symbols and,
+//!   with [`bank::GestemeLength`], by how long the gesteme is), and the online bank
 //!   with CUSUM restarts or Li & Okamura's starter/reset states (eq. 1).
 //! - [`task`] — the task HMM: B counted from labels (eq. 5), π and A by Baum-Welch with B
 //!   held; the online filter with winner-takes-all or soft input (the paper's layered

@@ -17,20 +17,21 @@
 //! {"format": "lhmm-recognizer", "version": 1, "kind": "bank" | "lhmm",
 //!  "front_end": {"kind": "od", "features": "direction", "channels": 2,
 //!                "resample_step": 0.05, "quantiser": {"centres": {"centres": [[…]]}}},
-//!  "gestemes": [{"label": "g00", "hmm": {HMM}}, …],
+//!  "gestemes": [{"label": "g00", "hmm": {HMM}, "length": {"mean": 31.2, "sd": 2.9}}, …],
 //!  "restart": {"mode": "cusum", "drift": 0.5, "threshold": 6.0, "lowpass": 0.3,
 //!              "min_segment": 4, "buffer": 32},
 //!  "task": {"states": ["S1", …], "input": "composed", "hmm": {HMM},
 //!           "free_motion": {"enter": 0.002, "leave": 0.1}}}   (lhmm only;
 //!  input "winner" | "soft" | "composed", files from before composed inference load as
-//!  they were; `free_motion` optional, absent = no free-motion state)
+//!  they were; `free_motion` optional, absent = no free-motion state; `length` optional,
+//!  on every gesteme or none, absent = symbols alone classify)
 //! ```
 //!
 //! Loading checks everything a run relies on — rows stochastic within 1e−6, no negative
 //! or non-finite entry, consistent sizes, a known version — and says what is wrong and
 //! where, never panics.
 
-use crate::bank::{GestemeBank, RestartMode};
+use crate::bank::{GestemeBank, GestemeLength, RestartMode};
 use crate::features::FrontEnd;
 use crate::hmm::{Hmm, HmmError};
 use crate::lhmm::Lhmm;
@@ -183,6 +184,10 @@ pub fn load_hmm(path: &Path) -> Result<Hmm, ModelError> {
 struct GestemeJson {
     label: String,
     hmm: HmmJson,
+    /// The gesteme's length model (absent: symbols alone classify; every gesteme has one
+    /// or none does).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    length: Option<GestemeLength>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -235,9 +240,11 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
             .labels
             .iter()
             .zip(&model.bank.models)
-            .map(|(label, hmm)| GestemeJson {
+            .enumerate()
+            .map(|(k, (label, hmm))| GestemeJson {
                 label: label.clone(),
                 hmm: HmmJson::from_hmm(hmm),
+                length: model.bank.lengths.as_ref().map(|l| l[k]),
             })
             .collect(),
         restart: model.restart,
@@ -294,8 +301,19 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
                 symbols
             )));
         }
+        if let Some(length) = &g.length {
+            length
+                .check()
+                .map_err(|e| fail(format!("gestemes[{i}] ({}): {e}", g.label)))?;
+        }
         labels.push(g.label.clone());
         models.push(hmm);
+    }
+    let lengths: Option<Vec<GestemeLength>> = json.gestemes.iter().map(|g| g.length).collect();
+    if lengths.is_none() && json.gestemes.iter().any(|g| g.length.is_some()) {
+        return Err(fail(
+            "some gestemes have a length and some do not (all or none)".into(),
+        ));
     }
     if let RestartMode::Cusum { config, buffer } = json.restart {
         config.validate().map_err(|e| fail(e.to_string()))?;
@@ -341,6 +359,7 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
             front: json.front_end,
             labels,
             models,
+            lengths,
         },
         restart: json.restart,
         task,

@@ -106,6 +106,9 @@ impl Preset {
             Preset::Paper => {}
             Preset::Gestemes => {
                 c.task_input = TaskInput::Composed;
+                // Path length is a gesteme's property only where the samples are resampled
+                // at a fixed spatial step; a raw signal's length is its duration.
+                c.bank.length_model = features == Features::Direction;
                 c.bank.states = GESTEMES_STATES;
                 c.bank.fit.emission_floor = GESTEMES_EMISSION_FLOOR;
                 if directions && channels == 2 {

@@ -161,6 +161,47 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
             .to_string()
             .contains("line 1"));
     }
+    // A bank with gesteme lengths keeps them; a length that cannot be, or one on some
+    // gestemes only, is refused and named; a file without any (older ones) loads without.
+    let gestemes = common::dataset(&common::gesteme_csv(
+        &TaskDescription::builtin("planar").unwrap(),
+        3,
+        0.004,
+        0.1,
+        5,
+    ));
+    let with_lengths = TrainConfig {
+        bank: recognizer::bank::BankConfig {
+            length_model: true,
+            ..Default::default()
+        },
+        ..config(Kind::Od)
+    };
+    let model = pipeline::train(&gestemes, &with_lengths, |_| {}).unwrap();
+    assert!(model.bank.lengths.is_some());
+    let text = model::lhmm_to_json(&model, None);
+    assert_eq!(model::lhmm_from_json(&text, "m.json").unwrap(), model);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let mut bad = v.clone();
+    bad["gestemes"][1]["length"]["sd"] = (-2.0).into();
+    let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gestemes[1]") && e.contains("sd -2"), "{e}");
+    let mut bad = v.clone();
+    bad["gestemes"][0].as_object_mut().unwrap().remove("length");
+    let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("all or none"), "{e}");
+    let mut old = v.clone();
+    for g in old["gestemes"].as_array_mut().unwrap() {
+        g.as_object_mut().unwrap().remove("length");
+    }
+    let old = model::lhmm_from_json(&old.to_string(), "m.json").unwrap();
+    assert!(old.bank.lengths.is_none());
+    assert_eq!(old.bank.models, model.bank.models);
+
     let h: Hmm = model::HmmJson::from_hmm(
         &Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.5, 0.5]]]).unwrap(),
     )

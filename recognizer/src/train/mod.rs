@@ -83,6 +83,10 @@ pub struct TrainOptions {
     pub emission_floor: Option<f64>,
     /// The emission kernel of OD direction symbols.
     pub emission_kernel: Option<EmissionKernel>,
+    /// Whether whole gestemes are classified by their length too
+    /// ([`crate::bank::GestemeLength`]; preset: gestemes on for direction features, the
+    /// others off).
+    pub gesteme_length: Option<bool>,
     /// Resampling step for direction features (`None`: the preset's, else the median
     /// sample spacing of the data).
     pub resample: Option<f64>,
@@ -129,6 +133,7 @@ impl Default for TrainOptions {
             max_jump: None,
             emission_floor: None,
             emission_kernel: None,
+            gesteme_length: None,
             resample: None,
             seed: 0,
             init: None,
@@ -310,6 +315,9 @@ impl TrainOptions {
             Some(EmissionKernel::Off) => c.bank.emission_kernel = None,
             Some(EmissionKernel::Width(sigma)) => c.bank.emission_kernel = Some(sigma),
             None => {}
+        }
+        if let Some(on) = o.gesteme_length {
+            c.bank.length_model = on;
         }
         if let Some(init) = o.init {
             c.bank.init = init;

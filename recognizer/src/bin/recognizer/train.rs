@@ -28,6 +28,15 @@ pub enum TaskInputArg {
     Composed,
 }
 
+/// A setting that is on or off (`--gesteme-length`).
+#[derive(Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OnOff {
+    /// On.
+    On,
+    /// Off.
+    Off,
+}
+
 impl From<TaskInputArg> for TaskInput {
     fn from(a: TaskInputArg) -> TaskInput {
         match a {
@@ -119,6 +128,12 @@ pub struct ModelOptions {
     /// directions unseen.
     #[arg(long, value_name = "SIGMA|off")]
     emission_kernel: Option<String>,
+    /// Classify whole gestemes by their length (in resampled steps) as well as their
+    /// symbols: a normal distribution per gesteme, its spread pooled over the gestemes
+    /// (preset: gestemes `on` for direction features, the others `off`). Direction symbols
+    /// alone cannot tell a short line from a long one.
+    #[arg(long, value_enum)]
+    gesteme_length: Option<OnOff>,
     /// Composed inference's free-motion state, ENTER:LEAVE (per-symbol probabilities of
     /// leaving every sub-task for "none of them" and of coming back, each in (0, 1)), or
     /// `off` (preset: loop 0.003:0.15, others off): motion no sub-task explains (a
@@ -148,6 +163,7 @@ impl ModelOptions {
                 .as_deref()
                 .map(str::parse)
                 .transpose()?,
+            gesteme_length: self.gesteme_length.map(|v| v == OnOff::On),
             resample: self.resample,
             seed: self.seed,
             init: self.init,
@@ -167,13 +183,14 @@ impl ModelOptions {
 /// One line describing a configuration's searched settings.
 fn describe(c: &TrainConfig) -> String {
     format!(
-        "states {}, symbols {}, emission kernel {}, emission floor {}",
+        "states {}, symbols {}, emission kernel {}, emission floor {}, gesteme length {}",
         c.bank.states,
         c.front.symbols,
         c.bank
             .emission_kernel
             .map_or("off".to_string(), |k| k.to_string()),
-        c.bank.fit.emission_floor
+        c.bank.fit.emission_floor,
+        if c.bank.length_model { "on" } else { "off" }
     )
 }
 
@@ -238,6 +255,7 @@ pub fn train_to_file(
         "states": config.bank.states, "seed": options.seed, "iterations": config.bank.fit.iterations,
         "emission_floor": config.bank.fit.emission_floor,
         "emission_kernel": config.bank.emission_kernel,
+        "gesteme_length": config.bank.length_model,
         "selection": selection_json,
     });
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -425,6 +443,8 @@ mod tests {
             "3",
             "--free-motion",
             "0.01:0.2",
+            "--gesteme-length",
+            "off",
         ])
         .unwrap();
         use recognizer::task::FreeMotion;
@@ -443,6 +463,7 @@ mod tests {
                 max_jump: Some(3),
                 emission_floor: Some(0.01),
                 emission_kernel: Some(EmissionKernel::Off),
+                gesteme_length: Some(false),
                 resample: Some(0.002),
                 seed: 9,
                 init: Some(Init::Random),
