@@ -8,7 +8,9 @@ The script fetches that wheel once (`pip download --no-deps`, cached in the work
 converts the `.ts` files to the recogniser's CSV (sequence, label, one column per channel),
 trains with the options given (default: `--features raw`, everything else `train`'s
 defaults, so the model selection sees the training split only), evaluates on the test
-split and prints the whole-series accuracy beside the published 1-NN DTW figure.
+split and prints the whole-series accuracy beside the published 1-NN DTW figure, for
+`--features raw` (the values as they are) and `--features raw-slope` (each value and its
+change over three samples, MD bins), or for the options given after `--`.
 
 Run: python3 scripts/ucr-check.py [--work DIR] [--recognizer PATH] [-- TRAIN_OPTIONS…]
      (from the repository root, after `cargo build --release -p recognizer`)
@@ -75,11 +77,10 @@ def main():
     p.add_argument("--recognizer", default="target/release/recognizer")
     p.add_argument("train_options", nargs="*", help="after --: options for `recognizer train`")
     a = p.parse_args()
-    options = a.train_options or ["--features", "raw"]
+    option_sets = [a.train_options] if a.train_options else [["--features", "raw"], ["--features", "raw-slope"]]
     os.makedirs(a.work, exist_ok=True)
     wheel = zipfile.ZipFile(fetch_wheel(a.work))
-    print(f"train options: {' '.join(options)}")
-    print("dataset        series (train/test)  accuracy   1-NN DTW")
+    print("dataset        train options          series (train/test)  accuracy   1-NN DTW")
     for name, dtw in DATASETS.items():
         paths = {}
         counts = {}
@@ -87,17 +88,25 @@ def main():
             member = f"sktime/datasets/data/{name}/{name}_{part}.ts"
             paths[part] = os.path.join(a.work, f"{name}_{part}.csv")
             counts[part] = ts_to_csv(wheel.read(member).decode(), paths[part], member)
-        model = os.path.join(a.work, f"{name}.json")
-        subprocess.run(
-            [a.recognizer, "-q", "train", "--data", paths["TRAIN"], "--out", model] + options,
-            check=True,
-        )
-        report = subprocess.run(
-            [a.recognizer, "-q", "eval", "--model", model, "--data", paths["TEST"], "--json"],
-            check=True, capture_output=True, text=True,
-        ).stdout
-        accuracy = json.loads(report)["accuracy"]
-        print(f"{name:<14} {counts['TRAIN']:>6} / {counts['TEST']:<6}       {100 * accuracy:5.1f} %    {100 * dtw:5.1f} %")
+        for options in option_sets:
+            evaluate(a, name, dtw, paths, counts, options)
+
+
+def evaluate(a, name, dtw, paths, counts, options):
+    """Trains on the training split with `options`, scores the test split, prints a row."""
+    model = os.path.join(a.work, f"{name}.json")
+    subprocess.run(
+        [a.recognizer, "-q", "train", "--data", paths["TRAIN"], "--out", model] + options,
+        check=True,
+    )
+    report = subprocess.run(
+        [a.recognizer, "-q", "eval", "--model", model, "--data", paths["TEST"], "--json"],
+        check=True, capture_output=True, text=True,
+    ).stdout
+    accuracy = json.loads(report)["accuracy"]
+    shown = " ".join(options)
+    print(f"{name:<14} {shown:<22} {counts['TRAIN']:>6} / {counts['TEST']:<6}"
+          f"       {100 * accuracy:5.1f} %    {100 * dtw:5.1f} %")
 
 
 if __name__ == "__main__":

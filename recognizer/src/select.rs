@@ -164,11 +164,21 @@ impl Grid {
             base.front.kind == Kind::Od && base.front.features == Features::Direction;
         match preset {
             Preset::Paper => {}
-            Preset::Gestemes => {
+            Preset::Gestemes if base.front.features.is_direction() => {
                 g.states = vec![base.bank.states, 4, 6];
                 if od_directions {
                     g.symbols = dedup(vec![base.front.symbols, 30]);
                     g.emission_kernel = vec![base.bank.emission_kernel, Some(0.2)];
+                }
+            }
+            Preset::Gestemes => {
+                // A raw signal is sampled in time, not resampled in space: one gesteme
+                // spans a hundred samples or more, and its model needs more states to
+                // follow its course (GunPoint, 5-fold on its training split: 3 states
+                // 56–77 %, 20–30 states 85–92 %; docs/EXPERIMENTS.md).
+                g.states = dedup(vec![base.bank.states, 10, 20, 30]);
+                if base.front.kind != Kind::Od {
+                    g.symbols = dedup(vec![base.front.symbols, 6]);
                 }
             }
             Preset::Task => {

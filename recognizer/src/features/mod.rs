@@ -17,7 +17,9 @@
 //! [`Features::Raw`] skips resampling and differencing, for signals that are not
 //! positions: OD clusters the raw sample vectors, MD bins each channel over its training
 //! range, MD-FT windows the raw channels. Values outside the training range clamp to the
-//! edge bins.
+//! edge bins. [`Features::RawSlope`] adds, per channel, the change over the last
+//! [`SLOPE_LAG`] samples: a level says where a signal is, not where it is going, and two
+//! signals that pass the same levels in another shape differ in their slopes.
 //!
 //! Offline encoding runs the same [`Encoder`] as the online engine, so the two cannot
 //! disagree. The encoder is allocation-free after construction.
@@ -53,7 +55,29 @@ pub enum Features {
     Direction,
     /// Any signal: sample values as they are.
     Raw,
+    /// Any signal: each channel's value and its change over the last 3 samples (kind md
+    /// by default)
+    RawSlope,
 }
+
+impl Features {
+    /// Whether the channels are positions (resampled, differentiated).
+    pub fn is_direction(self) -> bool {
+        self == Features::Direction
+    }
+    /// Values per channel in a feature vector (before MD-FT).
+    pub fn per_channel(self) -> usize {
+        if self == Features::RawSlope {
+            2
+        } else {
+            1
+        }
+    }
+}
+
+/// The lag of [`Features::RawSlope`]'s change, samples: x_t − x_{t−3} (from the first
+/// sample while fewer have come).
+pub const SLOPE_LAG: usize = 3;
 
 /// The MD-FT window length (paper: 6).
 pub const FT_WINDOW: usize = 6;
@@ -165,7 +189,7 @@ impl FrontEnd {
             return Err(FeatureError::NoSymbols);
         }
         let resample_step = match config.features {
-            Features::Raw => None,
+            Features::Raw | Features::RawSlope => None,
             Features::Direction => Some(match config.resample {
                 Some(s) if s.is_finite() && s > 0.0 => s,
                 Some(s) => return Err(FeatureError::BadStep(s)),
@@ -198,6 +222,7 @@ impl FrontEnd {
             return Err(FeatureError::NoFeatures(match config.features {
                 Features::Direction => "direction",
                 Features::Raw => "raw",
+                Features::RawSlope => "raw-slope",
             }));
         }
         let quantiser = match (config.kind, config.features) {
@@ -237,9 +262,10 @@ impl FrontEnd {
 
     /// Values per feature vector before quantisation.
     pub fn feature_width(&self) -> usize {
+        let values = self.channels * self.features.per_channel();
         match self.kind {
-            Kind::MdFt => self.channels * FT_FEATURES,
-            _ => self.channels,
+            Kind::MdFt => values * FT_FEATURES,
+            _ => values,
         }
     }
 
@@ -385,20 +411,27 @@ struct EncoderState {
     /// Last input sample.
     last: [f64; MAX_CHANNELS],
     started: bool,
+    /// Values per feature vector before MD-FT (channels × values per channel).
+    width: usize,
+    /// Raw slope: the last SLOPE_LAG samples, oldest first, and how many have come.
+    history: [[f64; MAX_CHANNELS]; SLOPE_LAG],
+    samples: usize,
     /// MD-FT: the last FT_WINDOW feature vectors, oldest first.
-    ring: [[f64; MAX_CHANNELS]; FT_WINDOW],
+    ring: [[f64; MAX_VALUES]; FT_WINDOW],
     /// Feature vectors seen since the last reset.
     seen: usize,
     fft: Arc<dyn Fft<f64>>,
     fft_buf: [Complex<f64>; FT_WINDOW],
     fft_scratch: Vec<Complex<f64>>,
     window: [f64; FT_WINDOW],
-    feature: [f64; MAX_CHANNELS * FT_FEATURES],
+    feature: [f64; MAX_VALUES * FT_FEATURES],
     truncated: u64,
 }
 
 /// The most input channels an encoder takes.
 pub const MAX_CHANNELS: usize = 8;
+/// The most values in a feature vector before MD-FT (raw slope: two per channel).
+const MAX_VALUES: usize = 2 * MAX_CHANNELS;
 
 impl Encoder {
     /// A fresh encoder for `front` (the front-end is copied in).
@@ -425,13 +458,16 @@ impl Encoder {
                 anchor: [0.0; MAX_CHANNELS],
                 last: [0.0; MAX_CHANNELS],
                 started: false,
-                ring: [[0.0; MAX_CHANNELS]; FT_WINDOW],
+                width: front.channels * front.features.per_channel(),
+                history: [[0.0; MAX_CHANNELS]; SLOPE_LAG],
+                samples: 0,
+                ring: [[0.0; MAX_VALUES]; FT_WINDOW],
                 seen: 0,
                 fft,
                 fft_buf: [Complex::new(0.0, 0.0); FT_WINDOW],
                 fft_scratch: vec![Complex::new(0.0, 0.0); scratch_len],
                 window,
-                feature: [0.0; MAX_CHANNELS * FT_FEATURES],
+                feature: [0.0; MAX_VALUES * FT_FEATURES],
                 truncated: 0,
             },
         }
@@ -451,6 +487,7 @@ impl Encoder {
     pub fn reset(&mut self) {
         self.state.started = false;
         self.state.seen = 0;
+        self.state.samples = 0;
     }
 
     /// Feeds one sample; `emit` is called with each completed observation (0 or more).
@@ -479,8 +516,24 @@ impl EncoderState {
         }
         match self.features {
             Features::Raw => {
-                let mut v = [0.0; MAX_CHANNELS];
+                let mut v = [0.0; MAX_VALUES];
                 v[..c].copy_from_slice(sample);
+                self.feature_vector(&v, &mut emit);
+            }
+            Features::RawSlope => {
+                if self.samples == 0 {
+                    for h in &mut self.history {
+                        h[..c].copy_from_slice(sample);
+                    }
+                }
+                let mut v = [0.0; MAX_VALUES];
+                for k in 0..c {
+                    v[2 * k] = sample[k];
+                    v[2 * k + 1] = sample[k] - self.history[0][k];
+                }
+                self.history.rotate_left(1);
+                self.history[SLOPE_LAG - 1][..c].copy_from_slice(sample);
+                self.samples += 1;
                 self.feature_vector(&v, &mut emit);
             }
             Features::Direction => {
@@ -501,7 +554,7 @@ impl EncoderState {
                         break;
                     }
                     let mut point = [0.0; MAX_CHANNELS];
-                    let mut dir = [0.0; MAX_CHANNELS];
+                    let mut dir = [0.0; MAX_VALUES];
                     for k in 0..c {
                         point[k] = from[k] + u * (sample[k] - from[k]);
                         dir[k] = (point[k] - self.anchor[k]) / self.step;
@@ -516,8 +569,8 @@ impl EncoderState {
         }
     }
 
-    fn feature_vector(&mut self, v: &[f64; MAX_CHANNELS], emit: &mut impl FnMut(&[f64])) {
-        let c = self.channels;
+    fn feature_vector(&mut self, v: &[f64; MAX_VALUES], emit: &mut impl FnMut(&[f64])) {
+        let c = self.width;
         if self.kind != Kind::MdFt {
             emit(&v[..c]);
             return;
@@ -683,6 +736,52 @@ mod tests {
         )
         .unwrap();
         assert_eq!(od.symbols(), vec![3]);
+    }
+
+    #[test]
+    fn raw_slope_features_are_each_channels_value_and_its_change_over_three_samples() {
+        // Two channels: a ramp up and a ramp down at another rate.
+        let seq: Vec<f64> = (0..8).flat_map(|t| [t as f64, -2.0 * t as f64]).collect();
+        let probe = FrontEnd::train(
+            &FrontEndConfig {
+                symbols: 4,
+                ..FrontEndConfig::new(Kind::Md, Features::RawSlope)
+            },
+            2,
+            &[&seq],
+        )
+        .unwrap();
+        assert_eq!((probe.feature_width(), probe.dims()), (4, 4));
+        let mut enc = Encoder::new(&probe);
+        let mut got = Vec::new();
+        for sample in seq.chunks_exact(2) {
+            enc.push_features(sample, |f| got.push(f.to_vec()));
+        }
+        // (value, x_t − x_{t−3}) per channel; from the first sample while fewer have come.
+        assert_eq!(got[0], vec![0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(got[2], vec![2.0, 2.0, -4.0, -4.0]);
+        assert_eq!(got[5], vec![5.0, 3.0, -10.0, -6.0]);
+        assert_eq!(got[7], vec![7.0, 3.0, -14.0, -6.0]);
+        // A reset forgets the history: the next sample's change is zero again.
+        enc.reset();
+        enc.push_features(&[9.0, 9.0], |f| assert_eq!(f, &[9.0, 0.0, 9.0, 0.0]));
+        // Bins span each feature's training range; the same levels falling or rising
+        // give other symbols.
+        let up: Vec<f64> = (0..10).map(|t| t as f64).collect();
+        let down: Vec<f64> = (0..10).rev().map(|t| t as f64).collect();
+        let front = FrontEnd::train(
+            &FrontEndConfig {
+                symbols: 3,
+                ..FrontEndConfig::new(Kind::Md, Features::RawSlope)
+            },
+            1,
+            &[&up, &down],
+        )
+        .unwrap();
+        let (eu, ed) = (front.encode(&up).unwrap(), front.encode(&down).unwrap());
+        assert_eq!(eu.source.len(), 10);
+        assert_eq!(eu.symbols[10..12], [1, 2]); // value 5 of 0–9, slope +3 of −3…+3
+        assert_eq!(ed.symbols[8..10], [1, 0]); // value 5, slope −3
     }
 
     #[test]

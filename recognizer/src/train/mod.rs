@@ -69,8 +69,9 @@ pub struct TrainOptions {
     pub folds: usize,
     /// Threads for cross-validation (`None`: all cores).
     pub jobs: Option<usize>,
-    /// Front-end kind.
-    pub kind: Kind,
+    /// Front-end kind (`None`: MD for raw-slope features, whose value and slope are
+    /// binned apart, OD otherwise).
+    pub kind: Option<Kind>,
     /// What the channels are.
     pub features: Features,
     /// Symbols: k-means centres (OD) or bins per dimension (MD, MD-FT).
@@ -126,7 +127,7 @@ impl Default for TrainOptions {
             select: SelectMode::Auto,
             folds: 5,
             jobs: None,
-            kind: Kind::Od,
+            kind: None,
             features: Features::Direction,
             symbols: None,
             states: None,
@@ -163,6 +164,17 @@ pub struct TrainPlan {
 }
 
 impl TrainOptions {
+    /// The front-end kind: the one given, else MD for raw-slope features (a value and a
+    /// slope are different quantities; k-means on both at once would weigh them by their
+    /// units) and OD otherwise.
+    pub fn kind(&self) -> Kind {
+        self.kind.unwrap_or(if self.features == Features::RawSlope {
+            Kind::Md
+        } else {
+            Kind::Od
+        })
+    }
+
     /// These options with the loop preset's settings filled in where none is given: the
     /// task preset, 10 single-step states, 5 mm chords, 40 symbols, emission kernel 0.2,
     /// task transition floor 1e-7, no selection unless asked for. Chosen on loop runs of
@@ -297,7 +309,7 @@ impl TrainOptions {
             PresetChoice::Gestemes => Preset::Gestemes,
             PresetChoice::Task | PresetChoice::Loop => Preset::Task,
         };
-        let preset_config = preset.config(o.kind, o.features, data.channel_count(), o.seed);
+        let preset_config = preset.config(o.kind(), o.features, data.channel_count(), o.seed);
         let mut c = preset_config;
         if let Some(m) = o.symbols {
             c.front.symbols = m;
@@ -649,6 +661,44 @@ mod tests {
             "sequence,label,x,y\n0,a,0,0\n0,a,0.01,0\n1,b,0.02,0.01\n"
         };
         Dataset::parse(text, "t.csv").unwrap()
+    }
+
+    #[test]
+    fn raw_signals_get_their_own_kind_grid_and_no_length() {
+        let d = TrainOptions::default();
+        assert_eq!(d.kind(), Kind::Od);
+        let slope = TrainOptions {
+            features: Features::RawSlope,
+            ..d
+        };
+        assert_eq!(slope.kind(), Kind::Md);
+        assert_eq!(
+            TrainOptions {
+                kind: Some(Kind::Od),
+                ..slope
+            }
+            .kind(),
+            Kind::Od
+        );
+        // Raw signals: many more states searched (a gesteme spans many samples), MD bins
+        // {10, 6}, and no gesteme length (a raw length is a duration).
+        let plan = slope.resolve(&data(false)).unwrap();
+        let grid = plan.grid.unwrap();
+        assert_eq!(plan.config.front.kind, Kind::Md);
+        assert_eq!(
+            (grid.states, grid.symbols),
+            (vec![3, 10, 20, 30], vec![10, 6])
+        );
+        assert!(!plan.config.bank.length_model);
+        // Positions: the gesteme grid as before, with the length on.
+        let plan = d.resolve(&data(false)).unwrap();
+        assert_eq!(plan.grid.unwrap().states, vec![3, 4, 6]);
+        assert!(plan.config.bank.length_model);
+        let off = TrainOptions {
+            gesteme_length: Some(false),
+            ..d
+        };
+        assert!(!off.resolve(&data(false)).unwrap().config.bank.length_model);
     }
 
     #[test]

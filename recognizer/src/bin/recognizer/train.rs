@@ -66,9 +66,10 @@ pub struct ModelOptions {
     /// Threads for cross-validation (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Front-end kind.
-    #[arg(long, value_enum, default_value = "od")]
-    kind: Kind,
+    /// Front-end kind [default: od; md for raw-slope features, whose values and slopes
+    /// are binned apart].
+    #[arg(long, value_enum)]
+    kind: Option<Kind>,
     /// What the channels are.
     #[arg(long, value_enum, default_value = "direction")]
     features: Features,
@@ -251,7 +252,7 @@ pub fn train_to_file(
     let provenance = json!({
         "data": data_path.display().to_string(),
         "preset": plan.preset.name(),
-        "kind": options.kind, "features": options.features, "symbols": config.front.symbols,
+        "kind": options.kind(), "features": options.features, "symbols": config.front.symbols,
         "states": config.bank.states, "seed": options.seed, "iterations": config.bank.fit.iterations,
         "emission_floor": config.bank.fit.emission_floor,
         "emission_kernel": config.bank.emission_kernel,
@@ -456,7 +457,7 @@ mod tests {
                 select: SelectMode::Cv,
                 folds: 3,
                 jobs: Some(2),
-                kind: Kind::Md,
+                kind: Some(Kind::Md),
                 features: Features::Raw,
                 symbols: Some(7),
                 states: Some(5),
