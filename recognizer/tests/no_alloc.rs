@@ -21,7 +21,13 @@ fn push_sample_allocates_nothing_in_every_mode() {
     let order: Vec<usize> = (0..task.states.len()).collect();
     let train = common::dataset(&common::task_csv(&task, &order, 2, 0.004, 0.1, 1));
     let test = common::dataset(&common::task_csv(&task, &order, 1, 0.004, 0.1, 2));
-    for kind in [Kind::Od, Kind::Md, Kind::MdFt] {
+    for (kind, features) in [
+        (Kind::Od, Features::Direction),
+        (Kind::Md, Features::Direction),
+        (Kind::MdFt, Features::Direction),
+        (Kind::Md, Features::RawSlope),
+        (Kind::MdFt, Features::RawSlope),
+    ] {
         for (restart, task_input) in [
             (RestartMode::default(), TaskInput::Composed),
             (RestartMode::StarterReset, TaskInput::Composed),
@@ -32,7 +38,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
             let cfg = TrainConfig {
                 front: FrontEndConfig {
                     resample: Some(0.01),
-                    ..FrontEndConfig::new(kind, Features::Direction)
+                    ..FrontEndConfig::new(kind, features)
                 },
                 bank: Default::default(),
                 restart,
@@ -73,7 +79,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
             assert_eq!(
                 n,
                 0,
-                "{kind:?} {restart:?} {task_input:?}: {n} allocations over {} samples",
+                "{kind:?} {features:?} {restart:?} {task_input:?}: {n} allocations over {} samples",
                 samples.len()
             );
             assert!(symbols > 10, "{kind:?}: {symbols} symbols");
