@@ -255,3 +255,87 @@ fn train_and_eval_round_trip_and_bad_csv_names_file_and_line() {
     let p = write("bad-model.json", "{\"format\":\"lhmm-recognizer\"}");
     fails(&["eval", "--model", &p, "--data", test], "bad-model.json");
 }
+
+#[test]
+fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
+    let d = dir("raw");
+    // Two kinds of one-channel series, 60 samples: a bump and a dip, each with a little
+    // deterministic jitter per series.
+    let csv = |first: usize, count: usize| {
+        let mut text = String::from("sequence,label,v\n");
+        for i in first..first + count {
+            for (label, sign) in [("bump", 1.0), ("dip", -1.0)] {
+                for t in 0..60 {
+                    let x = t as f64 / 59.0;
+                    let jitter = 0.05 * ((i * 7 + t * 13) as f64).sin();
+                    let v = sign * (std::f64::consts::PI * x).sin() + jitter;
+                    text.push_str(&format!("{label}{i},{label},{v}\n"));
+                }
+            }
+        }
+        text
+    };
+    let (train, test, model) = (d.join("train.csv"), d.join("test.csv"), d.join("m.json"));
+    std::fs::write(&train, csv(0, 4)).unwrap();
+    std::fs::write(&test, csv(10, 3)).unwrap();
+    let (train, test, model) = (
+        train.to_str().unwrap(),
+        test.to_str().unwrap(),
+        model.to_str().unwrap(),
+    );
+    let out = run(&[
+        "train",
+        "--data",
+        train,
+        "--out",
+        model,
+        "--features",
+        "raw-slope",
+        "--jobs",
+        "1",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("selected: states"), "{stdout}");
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    assert_eq!(m["front_end"]["kind"], "md");
+    assert_eq!(m["front_end"]["features"], "raw_slope");
+    assert!(m["gestemes"][0].get("length").is_none(), "raw: no length");
+    let v = ok_json(&["eval", "--model", model, "--data", test, "--json"]);
+    assert_eq!(v["accuracy"].as_f64(), Some(1.0), "{v}");
+    // Positions (the default features): the gestemes preset fits a length per gesteme.
+    let task = shm_types::task::TaskDescription::builtin("planar").unwrap();
+    let p = d.join("gestemes.csv");
+    std::fs::write(&p, common::gesteme_csv(&task, 3, 0.004, 0.1, 5)).unwrap();
+    let p = p.to_str().unwrap();
+    let out = run(&[
+        "-q", "train", "--data", p, "--out", model, "--select", "off",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    let length = &m["gestemes"][0]["length"];
+    assert!(length["mean"].as_f64().unwrap() > 1.0 && length["sd"].as_f64().unwrap() > 0.0);
+    let out = run(&[
+        "-q",
+        "train",
+        "--data",
+        p,
+        "--out",
+        model,
+        "--select",
+        "off",
+        "--gesteme-length",
+        "off",
+    ]);
+    assert!(out.status.success());
+    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    assert!(m["gestemes"][0].get("length").is_none());
+}
