@@ -359,7 +359,8 @@ impl GestemeBank {
                 let length = self
                     .lengths
                     .as_ref()
-                    .map_or(0.0, |l| l[k].log_likelihood(t));
+                    .and_then(|l| l.get(k))
+                    .map_or(0.0, |l| l.log_likelihood(t));
                 m.log_likelihood(symbols) + length
             })
             .collect();

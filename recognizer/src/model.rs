@@ -244,7 +244,7 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
             .map(|(k, (label, hmm))| GestemeJson {
                 label: label.clone(),
                 hmm: HmmJson::from_hmm(hmm),
-                length: model.bank.lengths.as_ref().map(|l| l[k]),
+                length: model.bank.lengths.as_ref().and_then(|l| l.get(k).copied()),
             })
             .collect(),
         restart: model.restart,
