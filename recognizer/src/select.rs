@@ -108,7 +108,7 @@ impl Preset {
                 c.task_input = TaskInput::Composed;
                 // Path length is a gesteme's property only where the samples are resampled
                 // at a fixed spatial step; a raw signal's length is its duration.
-                c.bank.length_model = features == Features::Direction;
+                c.bank.length_model = features.is_direction();
                 c.bank.states = GESTEMES_STATES;
                 c.bank.fit.emission_floor = GESTEMES_EMISSION_FLOOR;
                 if directions && channels == 2 {

@@ -31,6 +31,22 @@ fn ok_json(args: &[&str]) -> Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
+/// Runs a command that must succeed (its stderr in the failure message); its stdout.
+fn succeeds(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// A JSON file, parsed.
+fn read_json(path: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 /// Fails with exit code 1 and one line on stderr that contains `needle`.
 fn fails(args: &[&str], needle: &str) {
     let out = run(args);
@@ -283,7 +299,7 @@ fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
         test.to_str().unwrap(),
         model.to_str().unwrap(),
     );
-    let out = run(&[
+    let stdout = succeeds(&[
         "train",
         "--data",
         train,
@@ -294,14 +310,8 @@ fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
         "--jobs",
         "1",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("selected: states"), "{stdout}");
-    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    let m = read_json(model);
     assert_eq!(m["front_end"]["kind"], "md");
     assert_eq!(m["front_end"]["features"], "raw_slope");
     assert!(m["gestemes"][0].get("length").is_none(), "raw: no length");
@@ -312,30 +322,17 @@ fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
     let p = d.join("gestemes.csv");
     std::fs::write(&p, common::gesteme_csv(&task, 3, 0.004, 0.1, 5)).unwrap();
     let p = p.to_str().unwrap();
-    let out = run(&[
-        "-q", "train", "--data", p, "--out", model, "--select", "off",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    let train_positions = |extra: &[&str]| {
+        let mut args = vec![
+            "-q", "train", "--data", p, "--out", model, "--select", "off",
+        ];
+        args.extend_from_slice(extra);
+        succeeds(&args);
+        read_json(model)
+    };
+    let m = train_positions(&[]);
     let length = &m["gestemes"][0]["length"];
     assert!(length["mean"].as_f64().unwrap() > 1.0 && length["sd"].as_f64().unwrap() > 0.0);
-    let out = run(&[
-        "-q",
-        "train",
-        "--data",
-        p,
-        "--out",
-        model,
-        "--select",
-        "off",
-        "--gesteme-length",
-        "off",
-    ]);
-    assert!(out.status.success());
-    let m: Value = serde_json::from_str(&std::fs::read_to_string(model).unwrap()).unwrap();
+    let m = train_positions(&["--gesteme-length", "off"]);
     assert!(m["gestemes"][0].get("length").is_none());
 }

@@ -413,9 +413,9 @@ struct EncoderState {
     started: bool,
     /// Values per feature vector before MD-FT (channels × values per channel).
     width: usize,
-    /// Raw slope: the last SLOPE_LAG samples, oldest first, and how many have come.
+    /// Raw slope: the last SLOPE_LAG samples, oldest first, and whether any has come.
     history: [[f64; MAX_CHANNELS]; SLOPE_LAG],
-    samples: usize,
+    primed: bool,
     /// MD-FT: the last FT_WINDOW feature vectors, oldest first.
     ring: [[f64; MAX_VALUES]; FT_WINDOW],
     /// Feature vectors seen since the last reset.
@@ -460,7 +460,7 @@ impl Encoder {
                 started: false,
                 width: front.channels * front.features.per_channel(),
                 history: [[0.0; MAX_CHANNELS]; SLOPE_LAG],
-                samples: 0,
+                primed: false,
                 ring: [[0.0; MAX_VALUES]; FT_WINDOW],
                 seen: 0,
                 fft,
@@ -487,7 +487,7 @@ impl Encoder {
     pub fn reset(&mut self) {
         self.state.started = false;
         self.state.seen = 0;
-        self.state.samples = 0;
+        self.state.primed = false;
     }
 
     /// Feeds one sample; `emit` is called with each completed observation (0 or more).
@@ -521,7 +521,7 @@ impl EncoderState {
                 self.feature_vector(&v, &mut emit);
             }
             Features::RawSlope => {
-                if self.samples == 0 {
+                if !self.primed {
                     for h in &mut self.history {
                         h[..c].copy_from_slice(sample);
                     }
@@ -533,7 +533,7 @@ impl EncoderState {
                 }
                 self.history.rotate_left(1);
                 self.history[SLOPE_LAG - 1][..c].copy_from_slice(sample);
-                self.samples += 1;
+                self.primed = true;
                 self.feature_vector(&v, &mut emit);
             }
             Features::Direction => {
