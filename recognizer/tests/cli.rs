@@ -22,13 +22,7 @@ fn run(args: &[&str]) -> Output {
 }
 
 fn ok_json(args: &[&str]) -> Value {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    serde_json::from_str(&succeeds(args)).unwrap()
 }
 
 /// Runs a command that must succeed (its stderr in the failure message); its stdout.
