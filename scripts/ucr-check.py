@@ -9,10 +9,11 @@ converts the `.ts` files to the recogniser's CSV (sequence, label, one column pe
 trains with the options given (default: `--features raw`, everything else `train`'s
 defaults, so the model selection sees the training split only), evaluates on the test
 split and prints the whole-series accuracy beside the published 1-NN DTW figure, for
-`--features raw` (the values as they are) and `--features raw-slope` (each value and its
-change over three samples, MD bins), or for the options given after `--`.
+`--features raw` (the values as they are), `--features raw-slope` (each value and its
+change over three samples, MD bins) and `--features raw-curve` (the change's change too),
+or for the options given after `--`.
 
-Run: python3 scripts/ucr-check.py [--work DIR] [--recognizer PATH] [-- TRAIN_OPTIONS…]
+Run: python3 scripts/ucr-check.py [--work DIR] [--recognizer PATH] [--more] [-- TRAIN_OPTIONS…]
      (from the repository root, after `cargo build --release -p recognizer`)
 """
 import argparse
@@ -27,6 +28,16 @@ DATASETS = {
     # name: published 1-NN DTW test accuracy (UCR archive tables), what the issue compares with
     "GunPoint": 0.907,
     "BasicMotions": 1.0,
+}
+# `--more`: sets no choice of the recogniser's looked at (scored only after the features and
+# the selection grid were fixed on GunPoint's and BasicMotions' training splits). 1-NN DTW
+# with a full window from the UCR archive's tables; JapaneseVowels' is the UEA archive's
+# dependent DTW (Bagnall et al. 2018).
+MORE = {
+    "ArrowHead": 0.703,
+    "ItalyPowerDemand": 0.950,
+    "JapaneseVowels": 0.949,
+    "OSULeaf": 0.591,
 }
 
 
@@ -75,13 +86,17 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--work", default="out/ucr", help="folder for the wheel, CSVs and models")
     p.add_argument("--recognizer", default="target/release/recognizer")
+    p.add_argument("--more", action="store_true",
+                   help="also ArrowHead, ItalyPowerDemand, JapaneseVowels and OSULeaf")
     p.add_argument("train_options", nargs="*", help="after --: options for `recognizer train`")
     a = p.parse_args()
-    option_sets = [a.train_options] if a.train_options else [["--features", "raw"], ["--features", "raw-slope"]]
+    option_sets = [a.train_options] if a.train_options else [
+        ["--features", f] for f in ("raw", "raw-slope", "raw-curve")
+    ]
     os.makedirs(a.work, exist_ok=True)
     wheel = zipfile.ZipFile(fetch_wheel(a.work))
-    print("dataset        train options          series (train/test)  accuracy   1-NN DTW")
-    for name, dtw in DATASETS.items():
+    print("dataset          train options          series (train/test)  accuracy   1-NN DTW")
+    for name, dtw in {**DATASETS, **(MORE if a.more else {})}.items():
         paths = {}
         counts = {}
         for part in ("TRAIN", "TEST"):
@@ -105,7 +120,7 @@ def evaluate(a, name, dtw, paths, counts, options):
     ).stdout
     accuracy = json.loads(report)["accuracy"]
     shown = " ".join(options)
-    print(f"{name:<14} {shown:<22} {counts['TRAIN']:>6} / {counts['TEST']:<6}"
+    print(f"{name:<16} {shown:<22} {counts['TRAIN']:>6} / {counts['TEST']:<6}"
           f"       {100 * accuracy:5.1f} %    {100 * dtw:5.1f} %")
 
 

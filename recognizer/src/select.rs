@@ -59,6 +59,12 @@ pub const GESTEMES_EMISSION_FLOOR: f64 = 0.03;
 /// OD centres of [`Preset::Gestemes`] for 2D directions (fewer centres generalise better
 /// on the circle; the sphere of 3D directions keeps the paper's 25).
 pub const GESTEMES_SYMBOLS_2D: usize = 20;
+/// The second gesteme emission floor that selection tries for raw signals in MD bins.
+/// Each bin dimension has its own floor, so 0.03 over 10 bins is a 30 % uniform part of
+/// every emission row and blurs the small differences a raw signal's classes may differ
+/// by (GunPoint, 5-fold on its training split, 30 states × 10 bins: 82.7 % at 0.03,
+/// 92.7 % at 10⁻³; docs/EXPERIMENTS.md).
+pub const BINS_EMISSION_FLOOR: f64 = 1e-3;
 /// Gesteme states of [`Preset::Task`].
 pub const TASK_STATES: usize = 20;
 /// OD direction symbols of [`Preset::Task`].
@@ -179,6 +185,8 @@ impl Grid {
                 g.states = dedup(vec![base.bank.states, 10, 20, 30]);
                 if base.front.kind != Kind::Od {
                     g.symbols = dedup(vec![base.front.symbols, 6]);
+                    g.emission_floor =
+                        dedup(vec![base.bank.fit.emission_floor, BINS_EMISSION_FLOOR]);
                 }
             }
             Preset::Task => {

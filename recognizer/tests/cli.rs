@@ -264,6 +264,32 @@ fn train_and_eval_round_trip_and_bad_csv_names_file_and_line() {
     );
     let p = write("bad-model.json", "{\"format\":\"lhmm-recognizer\"}");
     fails(&["eval", "--model", &p, "--data", test], "bad-model.json");
+    // More channels than an encoder holds: named, not a panic.
+    let wide = |rows: usize| {
+        let names: Vec<String> = (0..33).map(|c| format!("c{c}")).collect();
+        let mut text = format!("sequence,label,{}\n", names.join(","));
+        for (seq, label) in [(0, "a"), (1, "b")] {
+            for t in 0..rows {
+                let values: Vec<String> = (0..33).map(|c| format!("{}", t * c)).collect();
+                text.push_str(&format!("{seq},{label},{}\n", values.join(",")));
+            }
+        }
+        text
+    };
+    let p = write("wide.csv", &wide(5));
+    fails(
+        &[
+            "-q",
+            "train",
+            "--data",
+            &p,
+            "--out",
+            model,
+            "--features",
+            "raw",
+        ],
+        "33 channels: the front-end takes 1 to 32",
+    );
 }
 
 #[test]
@@ -293,24 +319,33 @@ fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
         test.to_str().unwrap(),
         model.to_str().unwrap(),
     );
-    let stdout = succeeds(&[
-        "train",
-        "--data",
-        train,
-        "--out",
-        model,
-        "--features",
-        "raw-slope",
-        "--jobs",
-        "1",
-    ]);
-    assert!(stdout.contains("selected: states"), "{stdout}");
-    let m = read_json(model);
-    assert_eq!(m["front_end"]["kind"], "md");
-    assert_eq!(m["front_end"]["features"], "raw_slope");
-    assert!(m["gestemes"][0].get("length").is_none(), "raw: no length");
-    let v = ok_json(&["eval", "--model", model, "--data", test, "--json"]);
-    assert_eq!(v["accuracy"].as_f64(), Some(1.0), "{v}");
+    for (features, saved, width) in [("raw-slope", "raw_slope", 2), ("raw-curve", "raw_curve", 3)] {
+        let stdout = succeeds(&[
+            "train",
+            "--data",
+            train,
+            "--out",
+            model,
+            "--features",
+            features,
+            "--jobs",
+            "1",
+        ]);
+        assert!(stdout.contains("selected: states"), "{stdout}");
+        let m = read_json(model);
+        assert_eq!(m["front_end"]["kind"], "md");
+        assert_eq!(m["front_end"]["features"], saved);
+        // One bin range per value and change of the one channel.
+        assert_eq!(
+            m["front_end"]["quantiser"]["bins"]["lo"]
+                .as_array()
+                .map(Vec::len),
+            Some(width)
+        );
+        assert!(m["gestemes"][0].get("length").is_none(), "raw: no length");
+        let v = ok_json(&["eval", "--model", model, "--data", test, "--json"]);
+        assert_eq!(v["accuracy"].as_f64(), Some(1.0), "{features}: {v}");
+    }
     // Positions (the default features): the gestemes preset fits a length per gesteme.
     let task = shm_types::task::TaskDescription::builtin("planar").unwrap();
     let p = d.join("gestemes.csv");

@@ -27,6 +27,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
         (Kind::MdFt, Features::Direction),
         (Kind::Md, Features::RawSlope),
         (Kind::MdFt, Features::RawSlope),
+        (Kind::Md, Features::RawCurve),
     ] {
         for (restart, task_input) in [
             (RestartMode::default(), TaskInput::Composed),

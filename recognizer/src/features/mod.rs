@@ -20,6 +20,8 @@
 //! edge bins. [`Features::RawSlope`] adds, per channel, the change over the last
 //! [`SLOPE_LAG`] samples: a level says where a signal is, not where it is going, and two
 //! signals that pass the same levels in another shape differ in their slopes.
+//! [`Features::RawCurve`] adds the change of that change (a second difference): where a
+//! signal bends, which a dip or a shoulder on the way up is.
 //!
 //! Offline encoding runs the same [`Encoder`] as the online engine, so the two cannot
 //! disagree. The encoder is allocation-free after construction.
@@ -58,6 +60,9 @@ pub enum Features {
     /// Any signal: each channel's value and its change over the last 3 samples (kind md
     /// by default)
     RawSlope,
+    /// Any signal: each channel's value, its change over the last 3 samples and that
+    /// change's change (x_t − 2x_{t−3} + x_{t−6}; kind md by default)
+    RawCurve,
 }
 
 impl Features {
@@ -67,17 +72,25 @@ impl Features {
     }
     /// Values per channel in a feature vector (before MD-FT).
     pub fn per_channel(self) -> usize {
-        if self == Features::RawSlope {
-            2
-        } else {
-            1
+        match self {
+            Features::Direction | Features::Raw => 1,
+            Features::RawSlope => 2,
+            Features::RawCurve => 3,
         }
+    }
+
+    /// Whether the values come with their changes (raw-slope, raw-curve): a value and a
+    /// change have other units, so they are binned apart (MD) by default.
+    pub fn has_changes(self) -> bool {
+        matches!(self, Features::RawSlope | Features::RawCurve)
     }
 }
 
 /// The lag of [`Features::RawSlope`]'s change, samples: x_t − x_{t−3} (from the first
 /// sample while fewer have come).
 pub const SLOPE_LAG: usize = 3;
+/// Samples an encoder remembers for the changes: x_{t−6} … x_{t−1}.
+const HISTORY: usize = 2 * SLOPE_LAG;
 
 /// The MD-FT window length (paper: 6).
 pub const FT_WINDOW: usize = 6;
@@ -162,6 +175,9 @@ pub enum FeatureError {
     /// The number of symbols is zero.
     #[error("the number of symbols must be at least 1")]
     NoSymbols,
+    /// More channels than an encoder takes, or none.
+    #[error("{0} channels: the front-end takes 1 to {MAX_CHANNELS}")]
+    ChannelCount(usize),
     /// Samples with the wrong number of channels.
     #[error("a sample has {found} channels, the front-end expects {expected}")]
     Channels {
@@ -188,8 +204,11 @@ impl FrontEnd {
         if config.symbols == 0 {
             return Err(FeatureError::NoSymbols);
         }
+        if channels == 0 || channels > MAX_CHANNELS {
+            return Err(FeatureError::ChannelCount(channels));
+        }
         let resample_step = match config.features {
-            Features::Raw | Features::RawSlope => None,
+            Features::Raw | Features::RawSlope | Features::RawCurve => None,
             Features::Direction => Some(match config.resample {
                 Some(s) if s.is_finite() && s > 0.0 => s,
                 Some(s) => return Err(FeatureError::BadStep(s)),
@@ -223,6 +242,7 @@ impl FrontEnd {
                 Features::Direction => "direction",
                 Features::Raw => "raw",
                 Features::RawSlope => "raw-slope",
+                Features::RawCurve => "raw-curve",
             }));
         }
         let quantiser = match (config.kind, config.features) {
@@ -288,8 +308,11 @@ impl FrontEnd {
     /// Checks a loaded front-end for consistent sizes and finite numbers.
     pub fn validate(&self) -> Result<(), FeatureError> {
         let bad = |m: String| Err(FeatureError::Invalid(m));
-        if self.channels == 0 {
-            return bad("channels must be at least 1".into());
+        if self.channels == 0 || self.channels > MAX_CHANNELS {
+            return bad(format!(
+                "channels must be 1 to {MAX_CHANNELS}, not {}",
+                self.channels
+            ));
         }
         match (self.features, self.resample_step) {
             (Features::Direction, Some(s)) if !(s.is_finite() && s > 0.0) => {
@@ -413,8 +436,9 @@ struct EncoderState {
     started: bool,
     /// Values per feature vector before MD-FT (channels × values per channel).
     width: usize,
-    /// Raw slope: the last SLOPE_LAG samples, oldest first, and whether any has come.
-    history: [[f64; MAX_CHANNELS]; SLOPE_LAG],
+    /// Raw slope and curve: the last HISTORY samples, oldest first, and whether any has
+    /// come.
+    history: [[f64; MAX_CHANNELS]; HISTORY],
     primed: bool,
     /// MD-FT: the last FT_WINDOW feature vectors, oldest first.
     ring: [[f64; MAX_VALUES]; FT_WINDOW],
@@ -428,13 +452,18 @@ struct EncoderState {
     truncated: u64,
 }
 
-/// The most input channels an encoder takes.
-pub const MAX_CHANNELS: usize = 8;
-/// The most values in a feature vector before MD-FT (raw slope: two per channel).
-const MAX_VALUES: usize = 2 * MAX_CHANNELS;
+/// The most input channels an encoder takes (its buffers are fixed arrays: the tick path
+/// allocates nothing).
+pub const MAX_CHANNELS: usize = 32;
+/// The most values in a feature vector before MD-FT (raw curve: three per channel).
+const MAX_VALUES: usize = 3 * MAX_CHANNELS;
 
 impl Encoder {
     /// A fresh encoder for `front` (the front-end is copied in).
+    ///
+    /// # Panics
+    /// With more than [`MAX_CHANNELS`] channels, which [`FrontEnd::train`] and
+    /// [`FrontEnd::validate`] refuse.
     pub fn new(front: &FrontEnd) -> Encoder {
         assert!(
             front.channels <= MAX_CHANNELS,
@@ -459,7 +488,7 @@ impl Encoder {
                 last: [0.0; MAX_CHANNELS],
                 started: false,
                 width: front.channels * front.features.per_channel(),
-                history: [[0.0; MAX_CHANNELS]; SLOPE_LAG],
+                history: [[0.0; MAX_CHANNELS]; HISTORY],
                 primed: false,
                 ring: [[0.0; MAX_VALUES]; FT_WINDOW],
                 seen: 0,
@@ -520,19 +549,25 @@ impl EncoderState {
                 v[..c].copy_from_slice(sample);
                 self.feature_vector(&v, &mut emit);
             }
-            Features::RawSlope => {
+            Features::RawSlope | Features::RawCurve => {
                 if !self.primed {
                     for h in &mut self.history {
                         h[..c].copy_from_slice(sample);
                     }
                 }
+                let per = self.features.per_channel();
                 let mut v = [0.0; MAX_VALUES];
                 for k in 0..c {
-                    v[2 * k] = sample[k];
-                    v[2 * k + 1] = sample[k] - self.history[0][k];
+                    let (now, lag, lag2) =
+                        (sample[k], self.history[SLOPE_LAG][k], self.history[0][k]);
+                    v[per * k] = now;
+                    v[per * k + 1] = now - lag;
+                    if per == 3 {
+                        v[per * k + 2] = (now - lag) - (lag - lag2);
+                    }
                 }
                 self.history.rotate_left(1);
-                self.history[SLOPE_LAG - 1][..c].copy_from_slice(sample);
+                self.history[HISTORY - 1][..c].copy_from_slice(sample);
                 self.primed = true;
                 self.feature_vector(&v, &mut emit);
             }
@@ -782,6 +817,62 @@ mod tests {
         assert_eq!(eu.source.len(), 10);
         assert_eq!(eu.symbols[10..12], [1, 2]); // value 5 of 0–9, slope +3 of −3…+3
         assert_eq!(ed.symbols[8..10], [1, 0]); // value 5, slope −3
+    }
+
+    #[test]
+    fn raw_curve_features_add_the_change_of_the_change() {
+        // A parabola x = t²: slope x_t − x_{t−3} = 6t − 9, its change over three samples 18.
+        let seq: Vec<f64> = (0..10).map(|t| (t * t) as f64).collect();
+        let front = FrontEnd::train(
+            &FrontEndConfig {
+                symbols: 4,
+                ..FrontEndConfig::new(Kind::Md, Features::RawCurve)
+            },
+            1,
+            &[&seq],
+        )
+        .unwrap();
+        assert_eq!((front.feature_width(), front.dims()), (3, 3));
+        let mut enc = Encoder::new(&front);
+        let mut got = Vec::new();
+        for sample in seq.chunks_exact(1) {
+            enc.push_features(sample, |f| got.push(f.to_vec()));
+        }
+        // From the first sample while fewer have come: x_{t−3}, x_{t−6} read as x_0.
+        assert_eq!(got[0], vec![0.0, 0.0, 0.0]);
+        assert_eq!(got[3], vec![9.0, 9.0, 9.0]);
+        assert_eq!(got[6], vec![36.0, 27.0, 18.0]);
+        assert_eq!(got[9], vec![81.0, 45.0, 18.0]);
+        // The slope's part is raw-slope's, sample for sample.
+        let slope = FrontEnd::train(
+            &FrontEndConfig {
+                symbols: 4,
+                ..FrontEndConfig::new(Kind::Md, Features::RawSlope)
+            },
+            1,
+            &[&seq],
+        )
+        .unwrap();
+        let mut enc = Encoder::new(&slope);
+        for (t, sample) in seq.chunks_exact(1).enumerate() {
+            enc.push_features(sample, |f| assert_eq!(f, &got[t][..2]));
+        }
+    }
+
+    #[test]
+    fn too_many_channels_are_refused_not_a_panic() {
+        let cfg = FrontEndConfig::new(Kind::Md, Features::Raw);
+        let wide = vec![0.5; 2 * (MAX_CHANNELS + 1)];
+        assert_eq!(
+            FrontEnd::train(&cfg, MAX_CHANNELS + 1, &[&wide]),
+            Err(FeatureError::ChannelCount(MAX_CHANNELS + 1))
+        );
+        let mut front = FrontEnd::train(&cfg, 1, &[&[0.0, 1.0, 2.0]]).unwrap();
+        front.channels = MAX_CHANNELS + 1;
+        assert!(
+            front.validate().is_err(),
+            "a saved front-end is checked too"
+        );
     }
 
     #[test]

@@ -69,7 +69,7 @@ pub struct TrainOptions {
     pub folds: usize,
     /// Threads for cross-validation (`None`: all cores).
     pub jobs: Option<usize>,
-    /// Front-end kind (`None`: MD for raw-slope features, whose value and slope are
+    /// Front-end kind (`None`: MD for raw-slope and raw-curve features, whose value and changes are
     /// binned apart, OD otherwise).
     pub kind: Option<Kind>,
     /// What the channels are.
@@ -164,11 +164,11 @@ pub struct TrainPlan {
 }
 
 impl TrainOptions {
-    /// The front-end kind: the one given, else MD for raw-slope features (a value and a
-    /// slope are different quantities; k-means on both at once would weigh them by their
+    /// The front-end kind: the one given, else MD for raw-slope and raw-curve features (a
+    /// value and a change are different quantities; k-means on both at once would weigh them by their
     /// units) and OD otherwise.
     pub fn kind(&self) -> Kind {
-        self.kind.unwrap_or(if self.features == Features::RawSlope {
+        self.kind.unwrap_or(if self.features.has_changes() {
             Kind::Md
         } else {
             Kind::Od
@@ -681,13 +681,14 @@ mod tests {
             Kind::Od
         );
         // Raw signals: many more states searched (a gesteme spans many samples), MD bins
-        // {10, 6}, and no gesteme length (a raw length is a duration).
+        // {10, 6} at the preset's emission floor and a low one, and no gesteme length (a
+        // raw length is a duration).
         let plan = slope.resolve(&data(false)).unwrap();
         let grid = plan.grid.unwrap();
         assert_eq!(plan.config.front.kind, Kind::Md);
         assert_eq!(
-            (grid.states, grid.symbols),
-            (vec![3, 10, 20, 30], vec![10, 6])
+            (grid.states, grid.symbols, grid.emission_floor),
+            (vec![3, 10, 20, 30], vec![10, 6], vec![0.03, 1e-3])
         );
         assert!(!plan.config.bank.length_model);
         // Positions: the gesteme grid as before, with the length on.

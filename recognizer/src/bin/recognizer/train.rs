@@ -66,8 +66,8 @@ pub struct ModelOptions {
     /// Threads for cross-validation (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Front-end kind [default: od; md for raw-slope features, whose values and slopes
-    /// are binned apart].
+    /// Front-end kind [default: od; md for raw-slope and raw-curve features, whose values
+    /// and changes are binned apart].
     #[arg(long, value_enum)]
     kind: Option<Kind>,
     /// What the channels are.
