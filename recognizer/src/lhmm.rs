@@ -5,9 +5,11 @@
 //! time: encoder → online bank → task filter, allocation-free after construction, so that
 //! the recogniser process can call it on every tick.
 
+use crate::bank::argmax;
 use crate::bank::{GestemeBank, OnlineBank, RestartMode};
 use crate::composed::ComposedFilter;
 use crate::features::Encoder;
+use crate::rest::RestDetector;
 use crate::task::{OnlineTask, TaskHmm, TaskInput};
 
 /// A trained recogniser: gesteme bank, restart scheme and optional task layer.
@@ -62,6 +64,8 @@ pub struct OnlineLhmm {
     channels: usize,
     /// A symbol whose bank replay is deferred: its task-layer step waits for the replay.
     deferred: bool,
+    /// The rest cue, if used ([`OnlineLhmm::push_sample_at`]).
+    rest: Option<RestDetector>,
 }
 
 impl OnlineLhmm {
@@ -100,7 +104,33 @@ impl OnlineLhmm {
             },
             channels: model.bank.front.channels,
             deferred: false,
+            rest: model
+                .task
+                .as_ref()
+                .filter(|t| t.input == TaskInput::Composed)
+                .and_then(|t| t.rest)
+                .map(RestDetector::new),
         }
+    }
+
+    /// [`OnlineLhmm::push_sample`] for a sample taken at `time` s (the plant's clock); with
+    /// the model's rest cue (composed inference), a rest found in the positions hands each
+    /// sub-task's end on to the next ([`ComposedFilter::rest`]). Returns the symbols
+    /// completed. Allocation-free.
+    pub fn push_sample_at(&mut self, sample: &[f64], time: f64) -> usize {
+        let completed = self.push_sample(sample);
+        if let (Some(detector), Some(c)) = (self.rest.as_mut(), self.composed.as_mut()) {
+            if sample.len() == self.channels
+                && detector.push(sample, time)
+                && c.rest(detector.cue(), sample)
+            {
+                let est = &mut self.estimate;
+                est.state_probs.copy_from_slice(c.probabilities());
+                est.state = Some(argmax(c.probabilities()));
+                est.free_motion = c.free_motion();
+            }
+        }
+        completed
     }
 
     /// Back to the start of a stream.
@@ -117,6 +147,9 @@ impl OnlineLhmm {
         self.estimate.state = None;
         self.estimate.alarm = false;
         self.deferred = false;
+        if let Some(r) = &mut self.rest {
+            r.reset();
+        }
     }
 
     /// Spread CUSUM restart replays over later calls of [`OnlineLhmm::continue_deferred`]

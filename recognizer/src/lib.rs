@@ -65,6 +65,7 @@ pub mod model;
 pub mod obs;
 pub mod pipeline;
 pub mod process;
+pub mod rest;
 pub mod select;
 pub mod task;
 pub mod train;

@@ -35,6 +35,7 @@ use crate::bank::{GestemeBank, GestemeLength, RestartMode};
 use crate::features::FrontEnd;
 use crate::hmm::{Hmm, HmmError};
 use crate::lhmm::Lhmm;
+use crate::rest::RestCue;
 use crate::task::{FreeMotion, TaskHmm, TaskInput};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -199,6 +200,12 @@ struct TaskJson {
     /// Composed inference's free-motion state (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     free_motion: Option<FreeMotion>,
+    /// Composed inference's rest cue (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    rest: Option<RestCue>,
+    /// Where each state's demonstrations ended (absent: not known).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    ends: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -253,6 +260,8 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
             input: t.input,
             hmm: HmmJson::from_hmm(&t.hmm),
             free_motion: t.free_motion,
+            rest: t.rest,
+            ends: t.ends.clone(),
         }),
         provenance,
     };
@@ -346,11 +355,28 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
             if let Some(f) = &t.free_motion {
                 f.check().map_err(|e| fail(format!("task: {e}")))?;
             }
+            if let Some(r) = &t.rest {
+                r.check().map_err(|e| fail(format!("task: {e}")))?;
+                if t.ends.is_empty() {
+                    return Err(fail("task: the rest cue needs `ends`".into()));
+                }
+            }
+            let width = json.front_end.channels;
+            let bad_end = |e: &Vec<f64>| e.len() != width || e.iter().any(|v| !v.is_finite());
+            if !t.ends.is_empty() && (t.ends.len() != hmm.n_states() || t.ends.iter().any(bad_end))
+            {
+                return Err(fail(format!(
+                    "task: `ends` needs {} rows of {width} finite values",
+                    hmm.n_states()
+                )));
+            }
             Some(TaskHmm {
                 states: t.states.clone(),
                 hmm,
                 input: t.input,
                 free_motion: t.free_motion,
+                rest: t.rest,
+                ends: t.ends.clone(),
             })
         }
     };

@@ -158,22 +158,57 @@ pub fn train(
                 }
             })
             .collect();
-        Some(
-            TaskHmm::train(
-                data.states.clone(),
-                k,
-                &runs,
-                config.task_input,
-                &config.task,
-            )
-            .map_err(PipelineError::Task)?,
+        let mut task = TaskHmm::train(
+            data.states.clone(),
+            k,
+            &runs,
+            config.task_input,
+            &config.task,
         )
+        .map_err(PipelineError::Task)?;
+        task.ends = state_ends(data);
+        Some(task)
     };
     Ok(Lhmm {
         bank,
         restart: config.restart,
         task,
     })
+}
+
+/// Per task state, the mean of the last sample of each of its segments (where the
+/// demonstrations of that sub-task ended); a state with no segment gets the mean of all.
+fn state_ends(data: &Dataset) -> Vec<Vec<f64>> {
+    let c = data.channel_count();
+    let mut sum = vec![vec![0.0; c]; data.states.len()];
+    let mut count = vec![0usize; data.states.len()];
+    for seq in &data.sequences {
+        let Some(states) = &seq.states else { continue };
+        for t in 0..states.len() {
+            if t + 1 == states.len() || states[t + 1] != states[t] {
+                let sample = &seq.samples[t * c..(t + 1) * c];
+                sum[states[t]]
+                    .iter_mut()
+                    .zip(sample)
+                    .for_each(|(s, v)| *s += v);
+                count[states[t]] += 1;
+            }
+        }
+    }
+    let total = count.iter().sum::<usize>().max(1) as f64;
+    let all: Vec<f64> = (0..c)
+        .map(|k| sum.iter().map(|s| s[k]).sum::<f64>() / total)
+        .collect();
+    sum.into_iter()
+        .zip(count)
+        .map(|(s, n)| {
+            if n == 0 {
+                all.clone()
+            } else {
+                s.iter().map(|v| v / n as f64).collect()
+            }
+        })
+        .collect()
 }
 
 /// Figures of an evaluation; a figure that does not apply is `None` (JSON null).

@@ -349,7 +349,7 @@ impl Tick for RecognizerLoop {
             .all(|v| v.is_finite() && v.abs() <= MAX_TOOL_POSITION_M);
         let forced_before = self.engine.bank().forced_replays();
         if self.plausible {
-            self.engine.push_sample(&state.tool_position);
+            self.engine.push_sample_at(&state.tool_position, state.time);
         } else {
             self.counts.rejected_states += 1;
         }

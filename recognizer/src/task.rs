@@ -13,6 +13,7 @@
 //! paper's unseen-order experiment shows.
 
 use crate::hmm::{FitOptions, Hmm, HmmError, ParamMask};
+use crate::rest::RestCue;
 use serde::{Deserialize, Serialize};
 
 /// How the bank's output enters the task HMM.
@@ -85,6 +86,8 @@ pub struct TaskConfig {
     pub iterations: usize,
     /// The free-motion state of composed inference (None: every symbol is some sub-task's).
     pub free_motion: Option<FreeMotion>,
+    /// Composed inference's rest cue (None: a rest is no evidence; see [`crate::rest`]).
+    pub rest: Option<RestCue>,
 }
 
 impl Default for TaskConfig {
@@ -94,6 +97,7 @@ impl Default for TaskConfig {
             transition_floor: 1e-5,
             iterations: 10,
             free_motion: None,
+            rest: None,
         }
     }
 }
@@ -119,6 +123,12 @@ pub struct TaskHmm {
     pub input: TaskInput,
     /// Composed inference's free-motion state, if any (other inputs ignore it).
     pub free_motion: Option<FreeMotion>,
+    /// Composed inference's rest cue, if any (used by [`crate::lhmm::OnlineLhmm::push_sample_at`]).
+    pub rest: Option<RestCue>,
+    /// Where each state's demonstrations ended: the mean of their last samples, one
+    /// vector of the channels per state (empty: not known, e.g. trained from winners
+    /// alone). The rest cue hands a state on only near its end.
+    pub ends: Vec<Vec<f64>>,
 }
 
 impl TaskHmm {
@@ -212,6 +222,8 @@ impl TaskHmm {
             hmm,
             input,
             free_motion: config.free_motion,
+            rest: config.rest,
+            ends: Vec::new(),
         })
     }
 }

@@ -1,6 +1,7 @@
 //! The per-sample path allocates nothing: a counting global allocator watches
-//! `OnlineLhmm::push_sample` (encoder, bank with CUSUM restarts and replays, task filter)
-//! and the realtime recogniser's `WarmUp::run` after each sample.
+//! `OnlineLhmm::push_sample_at` (encoder, bank with CUSUM restarts and replays, task filter,
+//! the rest cue's detector and hand-on) and the realtime recogniser's `WarmUp::run` after
+//! each sample.
 
 mod common;
 
@@ -8,7 +9,8 @@ use recognizer::bank::RestartMode;
 use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::lhmm::{OnlineLhmm, WarmUp};
 use recognizer::pipeline::{self, TrainConfig};
-use recognizer::task::TaskInput;
+use recognizer::task::{TaskConfig, TaskInput};
+use recognizer::train::LOOP_REST_CUE;
 use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::task::TaskDescription;
 
@@ -43,7 +45,11 @@ fn push_sample_allocates_nothing_in_every_mode() {
                 },
                 bank: Default::default(),
                 restart,
-                task: Default::default(),
+                // The loop's rest cue (composed inference uses it in `push_sample_at`).
+                task: TaskConfig {
+                    rest: Some(LOOP_REST_CUE),
+                    ..Default::default()
+                },
                 task_input,
             };
             let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
@@ -52,9 +58,14 @@ fn push_sample_allocates_nothing_in_every_mode() {
             let samples: Vec<&[f64]> = test.sequences[0].samples.chunks_exact(3).collect();
             let mut symbols = 0;
             let n = allocations_during(|| {
-                for s in &samples {
-                    symbols += online.push_sample(s);
+                for (i, s) in samples.iter().enumerate() {
+                    symbols += online.push_sample_at(s, 0.01 * i as f64);
                     warm_up.run(&online);
+                }
+                // A rest: the last sample held for a second, 1 ms apart.
+                let last = samples[samples.len() - 1];
+                for i in 0..1000 {
+                    online.push_sample_at(last, 0.01 * samples.len() as f64 + 0.001 * i as f64);
                 }
                 online.push_sample(&[f64::NAN, 0.0, 0.0]);
                 online.reset();

@@ -202,6 +202,54 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
     assert!(old.bank.lengths.is_none());
     assert_eq!(old.bank.models, model.bank.models);
 
+    // The loop's rest cue and where each state's demonstrations ended: kept; a bad cue,
+    // ends of the wrong size or a cue without ends are refused and named; a file without
+    // both loads without.
+    let looped = TrainConfig {
+        task: recognizer::task::TaskConfig {
+            rest: Some(recognizer::train::LOOP_REST_CUE),
+            ..Default::default()
+        },
+        ..config(Kind::Od)
+    };
+    let model = pipeline::train(&train, &looped, |_| {}).unwrap();
+    let t = model.task.as_ref().unwrap();
+    assert_eq!(t.ends.len(), t.states.len());
+    // The five-state task's demonstrations: each state ends where the next begins, so
+    // the ends differ from state to state.
+    assert!(t.ends.windows(2).all(|w| w[0] != w[1]), "{:?}", t.ends);
+    let text = model::lhmm_to_json(&model, None);
+    assert_eq!(model::lhmm_from_json(&text, "m.json").unwrap(), model);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let refused = |edit: &dyn Fn(&mut serde_json::Value), needle: &str| {
+        let mut bad = v.clone();
+        edit(&mut bad);
+        let e = model::lhmm_from_json(&bad.to_string(), "m.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(needle), "{e} should name {needle}");
+    };
+    refused(&|b| b["task"]["rest"]["share"] = 2.0.into(), "rest share 2");
+    refused(
+        &|b| b["task"]["rest"]["reach"] = (-1.0).into(),
+        "rest reach -1",
+    );
+    refused(
+        &|b| b["task"]["ends"][0] = serde_json::json!([0.0]),
+        "`ends` needs 5 rows of 3",
+    );
+    refused(
+        &|b| {
+            b["task"].as_object_mut().unwrap().remove("ends");
+        },
+        "the rest cue needs `ends`",
+    );
+    let mut old = v.clone();
+    old["task"].as_object_mut().unwrap().remove("ends");
+    old["task"].as_object_mut().unwrap().remove("rest");
+    let old = model::lhmm_from_json(&old.to_string(), "m.json").unwrap();
+    assert!(old.task.as_ref().unwrap().rest.is_none());
+
     let h: Hmm = model::HmmJson::from_hmm(
         &Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.5, 0.5]]]).unwrap(),
     )

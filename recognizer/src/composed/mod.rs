@@ -49,6 +49,7 @@
 
 use crate::bank::argmax;
 use crate::hmm::Hmm;
+use crate::rest::RestCue;
 use crate::task::{FreeMotion, TaskHmm, TaskStep};
 
 /// The flattened filter over (task state, gesteme state) pairs.
@@ -79,6 +80,11 @@ pub struct ComposedFilter {
     anchors: Anchors,
     /// Where free motion resumes the task, per state left: row-major S × S.
     resume: Vec<f64>,
+    /// Per task state: whether the trained order goes on after it (a rest at its end may
+    /// hand on to the next; see [`ComposedFilter::rest`]).
+    has_successor: Vec<bool>,
+    /// Where each task state's demonstrations ended, flat (state-major; empty: unknown).
+    ends: Vec<f64>,
     /// P(free motion, having left task state s | o_1…o_t).
     free_probs: Vec<f64>,
 }
@@ -153,14 +159,15 @@ impl ComposedFilter {
             .filter(|x| x / s != x % s)
             .map(|x| a[x])
             .fold(f64::INFINITY, f64::min);
+        let has_successor: Vec<bool> = (0..s)
+            .map(|q| (0..s).any(|j| j != q && a[q * s + j] > 2.0 * floor))
+            .collect();
         let resume = (0..s * s)
             .map(|x| {
-                let q = x / s;
-                let at_end = (0..s).all(|j| j == q || a[q * s + j] <= 2.0 * floor);
-                if at_end {
-                    pi[x % s]
-                } else {
+                if has_successor[x / s] {
                     a[x]
+                } else {
+                    pi[x % s]
                 }
             })
             .collect();
@@ -184,8 +191,72 @@ impl ComposedFilter {
             free_emission,
             anchors,
             resume,
+            has_successor,
+            ends: task.ends.concat(),
             free_probs: vec![0.0; s],
         }
+    }
+
+    /// The operator has come to rest at `position`: hands the `share` of each task state's
+    /// mass at its gesteme's end (its last `tail` fraction of states, [`RestCue`]) on to
+    /// the next task state, by the task HMM's switch, entering its gesteme at π — for the
+    /// task states whose demonstrations ended within `reach` of `position`
+    /// ([`TaskHmm::ends`]). Returns whether the estimate moved.
+    ///
+    /// Why: the chords that would show the next sub-task come only once the tool moves
+    /// again, and an operator who stops at a sub-task's end starts the next one slowly
+    /// (a minimum-jerk start covers its first 5 mm in about a second). A rest is evidence
+    /// of an end only where the gesteme is near its end, so mass elsewhere stays (a pause
+    /// mid-sub-task moves little, and none away from the sub-task's end), and `share` < 1
+    /// leaves the old sub-task able to explain motion that carries on along it. The task's last state hands on nothing (nothing
+    /// follows it in the trained order). No symbol is consumed; call it once per rest.
+    /// Allocation-free.
+    pub fn rest(&mut self, cue: &RestCue, position: &[f64]) -> bool {
+        let share = cue.share;
+        let c = position.len();
+        if self.first || !cue.is_valid() || c == 0 || self.ends.len() != self.outflow.len() * c {
+            return false;
+        }
+        let s = self.task_start.len();
+        self.next.iter_mut().for_each(|v| *v = 0.0);
+        let mut moved = 0.0;
+        for q in 0..s {
+            self.outflow[q] = 0.0;
+            let end = &self.ends[q * c..(q + 1) * c];
+            let d2: f64 = end
+                .iter()
+                .zip(position)
+                .map(|(e, p)| (e - p) * (e - p))
+                .sum();
+            if self.has_successor[q] && d2 <= cue.reach * cue.reach {
+                let n = self.offset[q + 1] - self.offset[q];
+                let tail = cue.tail_states(n);
+                for last in self.offset[q + 1] - tail..self.offset[q + 1] {
+                    let m = share * self.alpha[last];
+                    self.alpha[last] -= m;
+                    self.outflow[q] += m;
+                }
+                moved += self.outflow[q];
+            }
+        }
+        if moved <= 0.0 {
+            return false;
+        }
+        for to in 0..s {
+            let inflow: f64 = (0..s)
+                .map(|from| self.outflow[from] * self.switch[from * s + to])
+                .sum();
+            if inflow > 0.0 {
+                self.enter(to, inflow);
+            }
+        }
+        for (a, n) in self.alpha.iter_mut().zip(&self.next) {
+            *a += n;
+        }
+        for q in 0..s {
+            self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
+        }
+        true
     }
 
     /// Back to the start of a task.
@@ -807,6 +878,85 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-9, "{sum}");
         }
         (states, free)
+    }
+
+    #[test]
+    fn a_rest_hands_only_a_gesteme_end_on_to_the_next_sub_task() {
+        // Five-state strictly left-right gestemes: A emits 0, B emits 1.
+        let g = |k: usize| {
+            let n = 5;
+            let mut trans = vec![vec![0.0; n]; n];
+            for (i, row) in trans.iter_mut().enumerate() {
+                row[i] = if i + 1 < n { 0.5 } else { 1.0 };
+                if i + 1 < n {
+                    row[i + 1] = 0.5;
+                }
+            }
+            let mut e = vec![0.05; 2];
+            e[k] = 0.95;
+            let mut start = vec![0.0; n];
+            start[0] = 1.0;
+            Hmm::new(start, trans, vec![vec![e; n]]).unwrap()
+        };
+        let models = vec![g(0), g(1)];
+        // One channel: A's demonstrations ended at 1.0, B's at 2.0.
+        let task = TaskHmm {
+            ends: vec![vec![1.0], vec![2.0]],
+            ..a_then_b(20, 20, None)
+        };
+        let cue = RestCue {
+            radius: 0.002,
+            hold: 0.3,
+            tail: 0.4,
+            share: 0.8,
+            reach: 0.1,
+        };
+        let at_a_end = [1.05];
+        let p_b = |symbols_of_a: usize, position: &[f64]| {
+            let mut f = ComposedFilter::new(&models, &task);
+            assert!(
+                !f.rest(&cue, position),
+                "before any symbol a rest tells nothing"
+            );
+            for _ in 0..symbols_of_a {
+                f.push(&[0]);
+            }
+            let before = f.probabilities()[1];
+            let moved = f.rest(&cue, position);
+            let sum: f64 = f.probabilities().iter().sum();
+            assert!((sum - 1.0).abs() < 1e-12, "{sum}");
+            (before, f.probabilities()[1], moved, f)
+        };
+        // Early in A (its gesteme in its first states): a rest (a pause) moves almost
+        // nothing.
+        let (before, after, _, _) = p_b(2, &at_a_end);
+        assert!(after - before < 0.01, "{before} → {after}");
+        // At A's end (its last two states): 0.8 of that mass goes on to B, which the next
+        // symbol of B then confirms at once.
+        let (before, after, moved, mut f) = p_b(20, &at_a_end);
+        assert!(moved && before < 0.2 && after > 0.6, "{before} → {after}");
+        assert_eq!(f.push(&[1]).state, 1);
+        // The same rest away from where A's demonstrations ended moves nothing.
+        let (before, after, moved, _) = p_b(20, &[1.5]);
+        assert!(!moved && before == after, "{before} → {after}");
+        // The task's last state hands on nothing: B at its end stays B.
+        let (_, _, _, mut f) = p_b(20, &at_a_end);
+        for _ in 0..20 {
+            f.push(&[1]);
+        }
+        let before = f.probabilities().to_vec();
+        assert!(!f.rest(&cue, &[2.0]));
+        assert_eq!(f.probabilities(), &before[..]);
+        // An invalid cue, or a position of another width, does nothing.
+        let (_, _, _, mut f) = p_b(20, &at_a_end);
+        assert!(!f.rest(&RestCue { share: 0.0, ..cue }, &at_a_end));
+        assert!(!f.rest(&cue, &[1.0, 0.0]));
+        // Without known ends (a model trained from winners alone) nothing moves either.
+        let mut f = ComposedFilter::new(&models, &a_then_b(20, 20, None));
+        for _ in 0..20 {
+            f.push(&[0]);
+        }
+        assert!(!f.rest(&cue, &at_a_end));
     }
 
     #[test]

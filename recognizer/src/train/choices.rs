@@ -2,6 +2,7 @@
 //! mode, a kernel width or `off`, …), parsed from their flags, and the error that names a
 //! refused option.
 
+use crate::rest::RestCue;
 use crate::task::FreeMotion;
 
 /// Which preset to start from.
@@ -84,6 +85,47 @@ impl std::str::FromStr for FreeMotionChoice {
         Ok(FreeMotionChoice::On(FreeMotion {
             enter: enter.trim().parse().map_err(|_| bad())?,
             leave: leave.trim().parse().map_err(|_| bad())?,
+        }))
+    }
+}
+
+/// Composed inference's rest cue: off, or when a stop counts as a rest and what it does
+/// ([`RestCue`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RestCueChoice {
+    /// A rest is no evidence.
+    Off,
+    /// A rest hands each sub-task's end on to the next.
+    On(RestCue),
+}
+
+impl std::str::FromStr for RestCueChoice {
+    type Err = TrainOptionsError;
+
+    /// `off` or RADIUS:HOLD:TAIL:SHARE:REACH (their ranges are checked by
+    /// [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<RestCueChoice, TrainOptionsError> {
+        if text == "off" {
+            return Ok(RestCueChoice::Off);
+        }
+        let bad = || TrainOptionsError {
+            field: "rest_cue",
+            value: format!("{text:?}"),
+            why: "must be RADIUS:HOLD:TAIL:SHARE:REACH (m, s, two fractions in (0, 1], m) or `off`",
+        };
+        let v: Vec<f64> = text
+            .split(':')
+            .map(|x| x.trim().parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
+        let [radius, hold, tail, share, reach] = v[..] else {
+            return Err(bad());
+        };
+        Ok(RestCueChoice::On(RestCue {
+            radius,
+            hold,
+            tail,
+            share,
+            reach,
         }))
     }
 }

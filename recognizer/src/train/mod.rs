@@ -30,6 +30,7 @@ use crate::data::Dataset;
 use crate::features::{Features, Kind};
 use crate::hmm::Topology;
 use crate::pipeline::TrainConfig;
+use crate::rest::RestCue;
 use crate::select::{Grid, Preset, TASK_EMISSION_KERNEL, TASK_SYMBOLS};
 use crate::task::{FreeMotion, TaskConfig, TaskInput};
 
@@ -51,10 +52,23 @@ pub const LOOP_FREE_MOTION: FreeMotion = FreeMotion {
     enter: 0.003,
     leave: 0.15,
 };
+/// The rest cue of the loop preset: the tool within 2 mm for 0.3 s is a rest, and hands
+/// 0.8 of each sub-task's mass in the last 40 % of its gesteme's states on to the next
+/// sub-task where the tool is within 1.5 cm of that sub-task's end ([`crate::rest`]). Chosen on min-jerk operator runs of planar seeds 1–2
+/// (trained on the scripted hand and on the min-jerk one) and the scripted hand's pause
+/// cells of seeds 31–32 (docs/LOOP.md, "A second operator").
+pub const LOOP_REST_CUE: RestCue = RestCue {
+    radius: 0.002,
+    hold: 0.3,
+    tail: 0.4,
+    share: 0.8,
+    reach: 0.015,
+};
 
 mod choices;
 pub use choices::{
-    EmissionKernel, FreeMotionChoice, PresetChoice, RestartChoice, SelectMode, TrainOptionsError,
+    EmissionKernel, FreeMotionChoice, PresetChoice, RestCueChoice, RestartChoice, SelectMode,
+    TrainOptionsError,
 };
 
 /// A preset and the settings given on top of it (`None`: the preset's value).
@@ -115,6 +129,8 @@ pub struct TrainOptions {
     pub task_iterations: usize,
     /// Composed inference's free-motion state (preset: loop on, others off).
     pub free_motion: Option<FreeMotionChoice>,
+    /// Composed inference's rest cue (preset: loop on, others off).
+    pub rest_cue: Option<RestCueChoice>,
 }
 
 impl Default for TrainOptions {
@@ -147,6 +163,7 @@ impl Default for TrainOptions {
             task_transition_floor: None,
             task_iterations: task.iterations,
             free_motion: None,
+            rest_cue: None,
         }
     }
 }
@@ -203,6 +220,7 @@ impl TrainOptions {
             free_motion: self
                 .free_motion
                 .or(Some(FreeMotionChoice::On(LOOP_FREE_MOTION))),
+            rest_cue: self.rest_cue.or(Some(RestCueChoice::On(LOOP_REST_CUE))),
             ..*self
         }
     }
@@ -278,6 +296,24 @@ impl TrainOptions {
         floor("task_emission_floor", self.task_emission_floor)?;
         if let Some(f) = self.task_transition_floor {
             floor("task_transition_floor", f)?;
+        }
+        if let Some(RestCueChoice::On(r)) = self.rest_cue {
+            let positive = |v: f64| v.is_finite() && v > 0.0;
+            let fraction = |v: f64| v > 0.0 && v <= 1.0;
+            let why = if !(positive(r.radius) && positive(r.hold) && positive(r.reach)) {
+                Some("RADIUS, HOLD and REACH must be positive")
+            } else if !(fraction(r.tail) && fraction(r.share)) {
+                Some("TAIL and SHARE must each be in (0, 1]")
+            } else {
+                None
+            };
+            if let Some(why) = why {
+                return Err(TrainOptionsError {
+                    field: "rest_cue",
+                    value: format!("{}:{}:{}:{}:{}", r.radius, r.hold, r.tail, r.share, r.reach),
+                    why,
+                });
+            }
         }
         if let Some(FreeMotionChoice::On(f)) = self.free_motion {
             for v in [f.enter, f.leave] {
@@ -370,6 +406,10 @@ impl TrainOptions {
             free_motion: match o.free_motion {
                 Some(FreeMotionChoice::On(f)) => Some(f),
                 Some(FreeMotionChoice::Off) | None => None,
+            },
+            rest: match o.rest_cue {
+                Some(RestCueChoice::On(r)) => Some(r),
+                Some(RestCueChoice::Off) | None => None,
             },
         };
         if let Some(input) = o.task_input {
@@ -575,6 +615,30 @@ mod tests {
                 "0.003:1",
                 "--free-motion 0.003:1: ENTER and LEAVE must each be in (0, 1)",
             ),
+            (
+                TrainOptions {
+                    rest_cue: Some(RestCueChoice::On(RestCue {
+                        share: 1.5,
+                        ..LOOP_REST_CUE
+                    })),
+                    ..d
+                },
+                "rest_cue",
+                "0.002:0.3:0.4:1.5:0.015",
+                "--rest-cue 0.002:0.3:0.4:1.5:0.015: TAIL and SHARE must each be in (0, 1]",
+            ),
+            (
+                TrainOptions {
+                    rest_cue: Some(RestCueChoice::On(RestCue {
+                        hold: -1.0,
+                        ..LOOP_REST_CUE
+                    })),
+                    ..d
+                },
+                "rest_cue",
+                "0.002:-1:0.4:0.8:0.015",
+                "--rest-cue 0.002:-1:0.4:0.8:0.015: RADIUS, HOLD and REACH must be positive",
+            ),
         ];
         for (options, field, value, text) in cases {
             assert_eq!(
@@ -630,6 +694,13 @@ mod tests {
             free_motion: Some(FreeMotionChoice::On(FreeMotion {
                 enter: 0.003,
                 leave: 0.15,
+            })),
+            rest_cue: Some(RestCueChoice::On(RestCue {
+                radius: 0.002,
+                hold: 0.3,
+                tail: 0.4,
+                share: 0.8,
+                reach: 0.015,
             })),
             seed: 3,
             ..TrainOptions::default()

@@ -142,11 +142,20 @@ pub struct ModelOptions {
     /// onto one.
     #[arg(long, value_name = "ENTER:LEAVE|off")]
     free_motion: Option<String>,
+    /// Composed inference's rest cue, RADIUS:HOLD:TAIL:SHARE:REACH, or `off` (preset: loop
+    /// 0.002:0.3:0.4:0.8:0.015, others off): when the tool has stayed within RADIUS m for
+    /// HOLD s (the closed loop's plant clock) within REACH m of where a sub-task's
+    /// demonstrations ended, SHARE of that sub-task's probability in the last TAIL
+    /// fraction of its gesteme's states moves on to the next sub-task — an operator who
+    /// stops at a sub-task's end starts the next one too slowly for its first chord to
+    /// show it soon.
+    #[arg(long, value_name = "RADIUS:HOLD:TAIL:SHARE:REACH|off")]
+    rest_cue: Option<String>,
 }
 
 impl ModelOptions {
-    /// The library's options for these flags (only `--emission-kernel` and
-    /// `--free-motion` are parsed here).
+    /// The library's options for these flags (only `--emission-kernel`, `--free-motion`
+    /// and `--rest-cue` are parsed here).
     pub fn options(&self) -> Result<TrainOptions, TrainOptionsError> {
         Ok(TrainOptions {
             preset: self.preset,
@@ -177,6 +186,7 @@ impl ModelOptions {
             task_transition_floor: self.task_transition_floor,
             task_iterations: self.task_iterations,
             free_motion: self.free_motion.as_deref().map(str::parse).transpose()?,
+            rest_cue: self.rest_cue.as_deref().map(str::parse).transpose()?,
         })
     }
 }
@@ -444,12 +454,15 @@ mod tests {
             "3",
             "--free-motion",
             "0.01:0.2",
+            "--rest-cue",
+            "0.001:0.5:0.3:0.6:0.02",
             "--gesteme-length",
             "off",
         ])
         .unwrap();
+        use recognizer::rest::RestCue;
         use recognizer::task::FreeMotion;
-        use recognizer::train::{EmissionKernel, FreeMotionChoice};
+        use recognizer::train::{EmissionKernel, FreeMotionChoice, RestCueChoice};
         assert_eq!(
             o,
             TrainOptions {
@@ -480,7 +493,21 @@ mod tests {
                     enter: 0.01,
                     leave: 0.2,
                 })),
+                rest_cue: Some(RestCueChoice::On(RestCue {
+                    radius: 0.001,
+                    hold: 0.5,
+                    tail: 0.3,
+                    share: 0.6,
+                    reach: 0.02,
+                })),
             }
+        );
+        for bad in ["0.001:0.5:0.3:0.6", "0.001:0.5:0.3:x:0.02", "near"] {
+            assert_eq!(parse(&["--rest-cue", bad]).unwrap_err().field, "rest_cue");
+        }
+        assert_eq!(
+            parse(&["--rest-cue", "off"]).unwrap().rest_cue,
+            Some(RestCueChoice::Off)
         );
         let e = parse(&["--emission-kernel", "wide"]).unwrap_err();
         assert_eq!(e.field, "emission_kernel");
