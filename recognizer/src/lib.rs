@@ -24,6 +24,8 @@
 //! - [`composed`] — composed inference: the task states expanded into their gesteme
 //!   models and filtered as one flat HMM (our improvement beyond the paper; the default
 //!   task input), and a fixed-lag smoother over it.
+//! - [`rest`] — the rest cue: a stop near a sub-task's end hands it on to the next
+//!   sub-task before the next one's slow start shows it (the closed loop's model).
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
 //! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
 //!   state over iceoryx2, overruns counted and skipped.
