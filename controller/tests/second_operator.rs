@@ -27,13 +27,15 @@ fn the_loop_follows_a_stop_and_go_operator_it_was_not_trained_on() {
         Duration::from_secs(300),
     );
     let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
-    // Seeds 11–13 over 60 s: 76.5–79.8 % while following (the scripted operator: 91–97 %);
-    // the delay about 1 s at 3 cm/s, every change recognised before the next.
-    assert!(f("state_accuracy") > 0.6, "{s}");
+    // Seeds 11–13 over 60 s: 80.5–90.5 % while following (the scripted operator: 95–97 %),
+    // every change recognised before the next. Without the rest cue the median delay was
+    // about 1 s at 3 cm/s (the first 5 mm chord of a minimum-jerk start); with it the
+    // estimate moves on during the stop at a sub-task's end (0.00–0.41 s; this run: 0).
+    assert!(f("state_accuracy") > 0.75, "{s}");
     assert!(f("sub_task_changes") >= 6.0, "one pass at least: {s}");
     assert_eq!(f("sub_task_changes_unrecognised"), 0.0, "{s}");
     let delay = f("recognition_delay_median_s");
-    assert!(delay > 0.0 && delay < 2.0, "{s}");
+    assert!((0.0..0.5).contains(&delay), "{s}");
     // The tool stays near the path: the fixture guides this operator too.
     assert!(f("tracking_rms_mm") < 3.0, "{s}");
     // It is the second operator that pushed: it rests at every sub-task's end (0.5 s),

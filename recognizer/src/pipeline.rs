@@ -166,7 +166,7 @@ pub fn train(
             &config.task,
         )
         .map_err(PipelineError::Task)?;
-        task.ends = state_ends(data);
+        task.ends = state_ends(data, config.task.rest.map(|r| r.reach));
         Some(task)
     };
     Ok(Lhmm {
@@ -176,20 +176,33 @@ pub fn train(
     })
 }
 
-/// Per task state, the mean of the last sample of each of its segments (where the
-/// demonstrations of that sub-task ended); a state with no segment gets the mean of all.
-fn state_ends(data: &Dataset) -> Vec<Vec<f64>> {
+/// Per task state, where its demonstrations ended, averaged over its segments; a state with
+/// no segment gets the mean of all.
+///
+/// A segment's end is where its label changes, unless `corner` (a length, the rest cue's
+/// reach) is given and the motion turns there: a demonstrator who leads the tool (the
+/// scripted hand is 1 cm ahead) moves on to the next sub-task before the tool reaches the
+/// corner, and cuts it, so the change point lies short of the corner by a centimetre or
+/// two. The corner is then where the two sub-tasks' tangents meet: the line through the
+/// tool's motion from 2 to ⅔ `corner` before the change and the one from ⅔ to 2 `corner`
+/// after it (their closest points' midpoint), kept if they cross at 30° or more and the
+/// corner lies within 2 `corner` of the change point.
+fn state_ends(data: &Dataset, corner: Option<f64>) -> Vec<Vec<f64>> {
     let c = data.channel_count();
     let mut sum = vec![vec![0.0; c]; data.states.len()];
     let mut count = vec![0usize; data.states.len()];
     for seq in &data.sequences {
         let Some(states) = &seq.states else { continue };
+        let at = |t: usize| &seq.samples[t * c..(t + 1) * c];
         for t in 0..states.len() {
             if t + 1 == states.len() || states[t + 1] != states[t] {
-                let sample = &seq.samples[t * c..(t + 1) * c];
+                let end = corner
+                    .filter(|_| t + 1 < states.len())
+                    .and_then(|scale| tangent_corner(&at, t, states.len(), scale))
+                    .unwrap_or_else(|| at(t).to_vec());
                 sum[states[t]]
                     .iter_mut()
-                    .zip(sample)
+                    .zip(&end)
                     .for_each(|(s, v)| *s += v);
                 count[states[t]] += 1;
             }
@@ -209,6 +222,60 @@ fn state_ends(data: &Dataset) -> Vec<Vec<f64>> {
             }
         })
         .collect()
+}
+
+/// Where the tangents before and after the change at sample `t` meet ([`state_ends`]), or
+/// `None` when the motion does not turn there or the samples are too few.
+fn tangent_corner<'a>(
+    at: &impl Fn(usize) -> &'a [f64],
+    t: usize,
+    len: usize,
+    scale: f64,
+) -> Option<Vec<f64>> {
+    let dist = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    // The sample whose path distance from the change point first reaches `d`, walking
+    // backwards (`step` = -1) or forwards (+1).
+    let walk = |d: f64, back: bool| -> Option<usize> {
+        let mut i = t;
+        let mut travelled = 0.0;
+        while travelled < d {
+            let j = if back {
+                i.checked_sub(1)?
+            } else {
+                (i + 1 < len).then_some(i + 1)?
+            };
+            travelled += dist(at(i), at(j));
+            i = j;
+        }
+        Some(i)
+    };
+    let (near, far) = (scale * 2.0 / 3.0, scale * 2.0);
+    let (b_near, b_far) = (walk(near, true)?, walk(far, true)?);
+    let (a_near, a_far) = (walk(near, false)?, walk(far, false)?);
+    let (p, q) = (at(b_near), at(a_near));
+    let u: Vec<f64> = p.iter().zip(at(b_far)).map(|(x, y)| x - y).collect();
+    let v: Vec<f64> = at(a_far).iter().zip(q).map(|(x, y)| x - y).collect();
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let (uu, vv, uv) = (dot(&u, &u), dot(&v, &v), dot(&u, &v));
+    let det = uu * vv - uv * uv;
+    // sin² of the angle between the tangents below sin² 30°: no corner.
+    if !(uu > 0.0 && vv > 0.0 && det > 0.25 * uu * vv) {
+        return None;
+    }
+    let w: Vec<f64> = p.iter().zip(q).map(|(x, y)| x - y).collect();
+    let (uw, vw) = (dot(&u, &w), dot(&v, &w));
+    let lambda = (uv * vw - vv * uw) / det;
+    let mu = (uu * vw - uv * uw) / det;
+    let corner: Vec<f64> = (0..p.len())
+        .map(|k| 0.5 * (p[k] + lambda * u[k] + q[k] + mu * v[k]))
+        .collect();
+    (dist(&corner, at(t)) <= far).then_some(corner)
 }
 
 /// Figures of an evaluation; a figure that does not apply is `None` (JSON null).
@@ -329,4 +396,57 @@ pub fn evaluate(model: &Lhmm, data: &Dataset) -> Result<EvalReport, PipelineErro
         samples: judged,
         restarts,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One demonstration of "right 10 cm, then up 10 cm" whose label changes 1 cm before
+    /// the corner, the tool cutting it on a quarter circle of 1 cm radius (as a hand that
+    /// leads the tool does), and one of "right, then on to the right" (no corner).
+    fn demo(turn: bool) -> Dataset {
+        let mut text = String::from("sequence,label,state,x,y\n");
+        let mut row = |label: &str, x: f64, y: f64| {
+            text.push_str(&format!("0,{label},{label},{x},{y}\n"));
+        };
+        for i in 0..=90 {
+            row("a", 0.001 * i as f64, 0.0);
+        }
+        if turn {
+            for k in 1..=15 {
+                let phi = std::f64::consts::FRAC_PI_2 * k as f64 / 15.0;
+                row("b", 0.09 + 0.01 * phi.sin(), 0.01 - 0.01 * phi.cos());
+            }
+            for i in 1..=90 {
+                row("b", 0.1, 0.01 + 0.001 * i as f64);
+            }
+        } else {
+            for i in 1..=100 {
+                row("b", 0.09 + 0.001 * i as f64, 0.0);
+            }
+        }
+        Dataset::parse(&text, "demo.csv").unwrap()
+    }
+
+    #[test]
+    fn a_cut_corner_ends_where_the_tangents_meet() {
+        let data = demo(true);
+        // Without a scale: where the label changed, 1 cm short of the corner.
+        let plain = state_ends(&data, None);
+        assert!((plain[0][0] - 0.09).abs() < 1e-9 && plain[0][1].abs() < 1e-9);
+        // With one: near the corner (0.1, 0), within 2 mm (the tangent after the change is
+        // taken partly on the cut's arc).
+        let ends = state_ends(&data, Some(0.015));
+        assert!(
+            (ends[0][0] - 0.1).abs() < 2e-3 && ends[0][1].abs() < 2e-3,
+            "{:?}",
+            ends[0]
+        );
+        // The last state has nothing after it: its last sample.
+        assert!((ends[1][0] - 0.1).abs() < 1e-9 && (ends[1][1] - 0.1).abs() < 1e-9);
+        // Straight on: no corner, the change point.
+        let ends = state_ends(&demo(false), Some(0.015));
+        assert!((ends[0][0] - 0.09).abs() < 1e-9, "{:?}", ends[0]);
+    }
 }
