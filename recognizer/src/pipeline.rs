@@ -240,7 +240,7 @@ fn tangent_corner<'a>(
             .sqrt()
     };
     // The sample whose path distance from the change point first reaches `d`, walking
-    // backwards (`step` = -1) or forwards (+1).
+    // backwards (`back`) or forwards.
     let walk = |d: f64, back: bool| -> Option<usize> {
         let mut i = t;
         let mut travelled = 0.0;

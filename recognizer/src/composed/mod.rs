@@ -242,20 +242,11 @@ impl ComposedFilter {
         if moved <= 0.0 {
             return false;
         }
-        for to in 0..s {
-            let inflow: f64 = (0..s)
-                .map(|from| self.outflow[from] * self.switch[from * s + to])
-                .sum();
-            if inflow > 0.0 {
-                self.enter(to, inflow);
-            }
-        }
+        self.switch_outflow();
         for (a, n) in self.alpha.iter_mut().zip(&self.next) {
             *a += n;
         }
-        for q in 0..s {
-            self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
-        }
+        self.sum_task_probs();
         true
     }
 
@@ -414,6 +405,27 @@ impl ComposedFilter {
         }
     }
 
+    /// Adds the mass leaving each task state (`outflow`) to the prediction, spread over
+    /// the next task states by the task HMM's switch.
+    fn switch_outflow(&mut self) {
+        let s = self.task_start.len();
+        for to in 0..s {
+            let inflow: f64 = (0..s)
+                .map(|from| self.outflow[from] * self.switch[from * s + to])
+                .sum();
+            if inflow > 0.0 {
+                self.enter(to, inflow);
+            }
+        }
+    }
+
+    /// Each task state's probability: the sum of its gesteme states' filtered mass.
+    fn sum_task_probs(&mut self) {
+        for q in 0..self.task_start.len() {
+            self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
+        }
+    }
+
     /// Adds `weight` to the prediction, entering task state `to` by its gesteme model's
     /// start distribution.
     #[inline]
@@ -448,14 +460,7 @@ impl ComposedFilter {
                 }
             }
         }
-        for to in 0..s {
-            let inflow: f64 = (0..s)
-                .map(|from| self.outflow[from] * self.switch[from * s + to])
-                .sum();
-            if inflow > 0.0 {
-                self.enter(to, inflow);
-            }
-        }
+        self.switch_outflow();
         if let Some(f) = self.free {
             self.free_motion_step(f);
         }
@@ -524,9 +529,7 @@ impl ComposedFilter {
         let log_c = self.correct_step();
         self.first = false;
         self.log_likelihood += log_c;
-        for q in 0..self.task_start.len() {
-            self.probs[q] = self.alpha[self.offset[q]..self.offset[q + 1]].iter().sum();
-        }
+        self.sum_task_probs();
         if self.free.is_some() {
             let a = self.anchors.count;
             for (q, block) in self.alpha[self.free_index..].chunks_exact(a).enumerate() {
