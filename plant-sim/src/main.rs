@@ -17,7 +17,7 @@ use plant_sim::synthetic::{
 use shm_types::services::ServiceNames;
 use shm_types::task::{TaskDescription, TaskError};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 use teleop_cli::operator::{OperatorFlags, OperatorModelFlags, OperatorModelName};
 
@@ -140,9 +140,10 @@ struct RunArgs {
     /// Seed of the sensor's and the operator's noise.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// A deviation episode: ENTRY:LEAVE:RETURN:DX,DY,DZ (script entry, fractions of the
-    /// sub-task, offset in m). Repeatable.
-    #[arg(long, value_name = "E:L:R:DX,DY,DZ")]
+    /// A deviation episode: ENTRY:LEAVE:RETURN:SIDE (script entry, fractions of the
+    /// sub-task, a sideways offset in m, + to the left of the sub-task seen from above) or
+    /// ENTRY:LEAVE:RETURN:DX,DY,DZ (a base-frame offset, m). Repeatable.
+    #[arg(long, value_name = "E:L:R:SIDE|E:L:R:DX,DY,DZ")]
     deviation: Vec<String>,
     /// Directory for ticks.csv and plant.json.
     #[arg(long)]
@@ -307,20 +308,11 @@ fn main() -> ExitCode {
     teleop_cli::finish("plant-sim", result)
 }
 
-/// The builtin tasks (`--task NAME`); anything else names a task file.
-const BUILTIN_TASKS: [&str; 3] = ["planar", "five_state", "object3d"];
-
 fn load_task(name: &str) -> Result<TaskDescription, SynthCommandError> {
-    if BUILTIN_TASKS.contains(&name) {
-        return Ok(TaskDescription::builtin(name)?);
-    }
-    if !Path::new(name).exists() {
-        return Err(SynthCommandError::Usage(format!(
-            "--task {name}: neither a builtin task ({}) nor a task file",
-            BUILTIN_TASKS.join(", ")
-        )));
-    }
-    Ok(TaskDescription::load(Path::new(name))?)
+    TaskDescription::builtin_or_file(name).map_err(|e| match e {
+        TaskError::NotFound(_) => SynthCommandError::Usage(format!("--task {e}")),
+        e => e.into(),
+    })
 }
 
 fn option(e: teleop_cli::OptionError) -> SynthCommandError {
@@ -458,8 +450,20 @@ fn synth(args: &SynthArgs) -> Result<(), SynthCommandError> {
     }
 }
 
-fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
-    let bad = || format!("--deviation {text:?}: expected ENTRY:LEAVE:RETURN:DX,DY,DZ");
+/// How a `--deviation` flag places its detour: a base-frame offset, or sideways.
+enum DeviationOffset {
+    /// `DX,DY,DZ`, m, in the base frame.
+    Fixed([f64; 3]),
+    /// `SIDE`, m, to the left of the sub-task (negative: right), [`Deviation::sideways`].
+    Sideways(f64),
+}
+
+fn parse_deviation(text: &str) -> Result<(usize, f64, f64, DeviationOffset), String> {
+    let bad = || {
+        format!(
+            "--deviation {text:?}: expected ENTRY:LEAVE:RETURN:SIDE or ENTRY:LEAVE:RETURN:DX,DY,DZ"
+        )
+    };
     let parts: Vec<&str> = text.split(':').collect();
     if parts.len() != 4 {
         return Err(bad());
@@ -472,17 +476,12 @@ fn parse_deviation(text: &str) -> Result<(usize, Deviation), String> {
         .map(|v| v.parse::<f64>())
         .collect::<Result<_, _>>()
         .map_err(|_| bad())?;
-    if offset.len() != 3 {
-        return Err(bad());
-    }
-    Ok((
-        entry,
-        Deviation {
-            leave_at,
-            return_at,
-            offset: [offset[0], offset[1], offset[2]],
-        },
-    ))
+    let offset = match offset[..] {
+        [side] => DeviationOffset::Sideways(side),
+        [dx, dy, dz] => DeviationOffset::Fixed([dx, dy, dz]),
+        _ => return Err(bad()),
+    };
+    Ok((entry, leave_at, return_at, offset))
 }
 
 fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
@@ -504,13 +503,24 @@ fn run(args: &RunArgs) -> Result<(), SynthCommandError> {
     }
     let mut script = Script::trained(&task);
     for d in &args.deviation {
-        let (entry, dev) = parse_deviation(d).map_err(usage)?;
+        let (entry, leave_at, return_at, offset) = parse_deviation(d).map_err(usage)?;
         if entry >= script.entries.len() {
             return Err(usage(format!(
                 "--deviation {d:?}: the script has {} entries",
                 script.entries.len()
             )));
         }
+        let dev = match offset {
+            DeviationOffset::Fixed(offset) => Deviation {
+                leave_at,
+                return_at,
+                offset,
+            },
+            DeviationOffset::Sideways(side) => {
+                Deviation::sideways(&task, &script, entry, leave_at, return_at, side)
+                    .map_err(|e| usage(format!("--deviation {d:?}: {e}")))?
+            }
+        };
         script = script.with_deviation(entry, dev);
     }
     let start_point = task.trained_path().point_at(0.0);

@@ -365,7 +365,13 @@ pub enum TaskError {
     /// No built-in task has this name.
     #[error("no built-in task named {0:?} (built in: planar, five_state, object3d)")]
     UnknownBuiltin(String),
+    /// A `--task` argument that is neither a built-in task's name nor an existing file.
+    #[error("{0}: neither a builtin task (planar, five_state, object3d) nor a task file")]
+    NotFound(String),
 }
+
+/// The names of the built-in tasks ([`TaskDescription::builtin`]).
+pub const BUILTIN_TASKS: [&str; 3] = ["planar", "five_state", "object3d"];
 
 /// The most states a task may have: the capacity of the intent message.
 pub const MAX_TASK_STATES: usize = 16;
@@ -382,6 +388,19 @@ impl TaskDescription {
             message: e.to_string(),
         })?;
         task.validated()
+    }
+
+    /// A built-in task by name ([`BUILTIN_TASKS`]), else the task file at that path: what
+    /// every `--task` flag takes.
+    pub fn builtin_or_file(name: &str) -> Result<Self, TaskError> {
+        if BUILTIN_TASKS.contains(&name) {
+            return Self::builtin(name);
+        }
+        let path = Path::new(name);
+        if !path.exists() {
+            return Err(TaskError::NotFound(name.to_string()));
+        }
+        Self::load(path)
     }
 
     /// Reads, parses and validates a task file.
@@ -691,6 +710,31 @@ mod tests {
 
     fn close(a: Vec3, b: Vec3) -> bool {
         norm(sub(a, b)) < 1e-9
+    }
+
+    #[test]
+    fn a_task_argument_is_a_builtin_name_or_a_file() {
+        assert_eq!(
+            TaskDescription::builtin_or_file("planar").unwrap(),
+            TaskDescription::builtin("planar").unwrap()
+        );
+        let dir = std::env::temp_dir().join(format!("task-arg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("planar.json");
+        std::fs::write(&file, TaskDescription::builtin("planar").unwrap().to_json()).unwrap();
+        let loaded = TaskDescription::builtin_or_file(file.to_str().unwrap()).unwrap();
+        assert_eq!(
+            loaded.states,
+            TaskDescription::builtin("planar").unwrap().states
+        );
+        let err = TaskDescription::builtin_or_file("plannar")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "plannar: neither a builtin task (planar, five_state, object3d) nor a task file"
+        );
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

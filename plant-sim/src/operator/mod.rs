@@ -251,6 +251,11 @@ pub struct ScriptedOperator {
     /// The corner aimed at, and when that leg began (decision time, s).
     leg: usize,
     leg_started: f64,
+    /// Returning: when the way back came within ξ of the start (decision time, s); from
+    /// then on the operator heads for the start point itself ([`decide_returning`]).
+    ///
+    /// [`decide_returning`]: ScriptedOperator::decide_returning
+    approach_started: Option<f64>,
     /// Per entry: its deviation has been done in this round.
     deviated: Vec<bool>,
     current_entry: usize,
@@ -334,6 +339,7 @@ impl ScriptedOperator {
             detour: [start; 4],
             leg: 1,
             leg_started: 0.0,
+            approach_started: None,
             current_entry: 0,
             next_decision: 0.0,
             decision_time: 0.0,
@@ -584,18 +590,32 @@ impl ScriptedOperator {
     }
 
     /// Returning: straight to the path's start, then following from the start again.
+    ///
+    /// The rule's walk is done when its target is the end and the tool within ξ of it; a
+    /// pass that started there would begin ξ (2 cm) off the path, with the first half
+    /// second of "following" spent getting onto it. So the last stretch heads for the start
+    /// point itself, a step at most as long as what is left, until the tool is within
+    /// [`CORNER_TOLERANCE`] of it (or [`MAX_LEG_TIME`] has passed: a held tool).
     fn decide_returning(&mut self, q: Vec3) {
         let step = self.operator.next(&self.side_path, q);
-        if step.finished {
-            self.phase = Phase::Following;
-            self.current_entry = 0;
-            self.deviated.iter_mut().for_each(|d| *d = false);
-            self.operator.restart_at(0.0, true);
-            let step = self.operator.next(&self.path, q);
+        if !step.finished {
             self.intent_to = step.apply(q);
-        } else {
-            self.intent_to = step.apply(q);
+            return;
         }
+        let start = self.path.point_at(0.0);
+        let since = *self.approach_started.get_or_insert(self.decision_time);
+        let left = sub(start, q);
+        if norm(left) > CORNER_TOLERANCE && self.decision_time - since < MAX_LEG_TIME {
+            self.intent_to = add(q, scale(left, step.length.min(norm(left)) / norm(left)));
+            return;
+        }
+        self.approach_started = None;
+        self.phase = Phase::Following;
+        self.current_entry = 0;
+        self.deviated.iter_mut().for_each(|d| *d = false);
+        self.operator.restart_at(0.0, true);
+        let step = self.operator.next(&self.path, q);
+        self.intent_to = step.apply(q);
     }
 }
 

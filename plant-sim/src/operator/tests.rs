@@ -186,9 +186,15 @@ fn a_repeating_script_returns_to_the_start_and_goes_again() {
     let trace = run(&mut op, 30.0);
     let phases: Vec<Phase> = trace.iter().map(|(_, t)| t.phase).collect();
     let first_return = phases.iter().position(|p| *p == Phase::Returning).unwrap();
-    assert!(trace[first_return..]
-        .iter()
-        .any(|(_, t)| t.phase == Phase::Following && t.sub_task == 0));
+    let again = first_return
+        + trace[first_return..]
+            .iter()
+            .position(|(_, t)| t.phase == Phase::Following && t.sub_task == 0)
+            .expect("goes again");
+    // The next pass starts at the start, not ξ short of it (where the rule's walk ends).
+    let start = Vector3::from(op.path().point_at(0.0));
+    let off = (trace[again].0 - start).norm();
+    assert!(off <= CORNER_TOLERANCE + 1e-3, "{off}");
     assert!(trace
         .iter()
         .all(|(_, t)| t.phase != Phase::Returning || t.sub_task == -1));
@@ -261,7 +267,60 @@ fn a_tool_away_from_the_start_is_brought_there_first_without_a_sub_task() {
         p += v * dt;
     }
     let (_, at) = first_following.expect("reaches the start");
-    assert!((at - start).norm() < 0.03, "{}", (at - start).norm());
+    assert!(
+        (at - start).norm() <= CORNER_TOLERANCE + 1e-3,
+        "{}",
+        (at - start).norm()
+    );
+}
+
+#[test]
+fn a_sideways_deviation_is_square_to_its_sub_task_on_any_task() {
+    // planar's S2 runs along +x: 3 cm to its left is +y (the demo's old offset).
+    let planar = TaskDescription::builtin("planar").unwrap();
+    let script = Script::trained(&planar);
+    let d = Deviation::sideways(&planar, &script, 1, 0.3, 0.8, 0.03).unwrap();
+    assert!((Vector3::from(d.offset) - Vector3::new(0.0, 0.03, 0.0)).norm() < 1e-12);
+    assert_eq!((d.leave_at, d.return_at), (0.3, 0.8));
+    // A task written for the test: up, then right. Left of "up" is −x, right of it +x;
+    // left of "right" is +y.
+    let json = r#"{"version": 1, "name": "ell", "origin": [-0.5, -0.1, 0.15],
+      "gestemes": [
+        {"name": "up", "shape": {"line": {"start": [0, 0, 0], "end": [0, 0.08, 0]}}},
+        {"name": "right", "shape": {"line": {"start": [0, 0, 0], "end": [0.08, 0, 0]}}}],
+      "states": [{"name": "A", "gesteme": "up"}, {"name": "B", "gesteme": "right"}]}"#;
+    let ell = TaskDescription::from_json_str(json, "test").unwrap();
+    let script = Script::trained(&ell);
+    let off = |entry, side| {
+        Vector3::from(
+            Deviation::sideways(&ell, &script, entry, 0.3, 0.8, side)
+                .unwrap()
+                .offset,
+        )
+    };
+    assert!((off(0, 0.03) - Vector3::new(-0.03, 0.0, 0.0)).norm() < 1e-12);
+    assert!((off(0, -0.02) - Vector3::new(0.02, 0.0, 0.0)).norm() < 1e-12);
+    assert!((off(1, 0.03) - Vector3::new(0.0, 0.03, 0.0)).norm() < 1e-12);
+    // An arc: square to the chord between the leave and rejoin points.
+    let d = Deviation::sideways(&planar, &Script::trained(&planar), 2, 0.25, 0.75, 0.03).unwrap();
+    let path = planar.trained_path();
+    let seg = path.segments()[2];
+    let at = |f: f64| Vector3::from(path.point_at(seg.s_start + f * seg.primitive.length()));
+    let chord = at(0.75) - at(0.25);
+    assert!(Vector3::from(d.offset).dot(&chord).abs() < 1e-12);
+    assert!((Vector3::from(d.offset).norm() - 0.03).abs() < 1e-12);
+    // Refused: no such entry, a zero or non-finite side, a chord straight up.
+    assert!(Deviation::sideways(&ell, &script, 2, 0.3, 0.8, 0.03).is_err());
+    assert!(Deviation::sideways(&ell, &script, 0, 0.3, 0.8, 0.0).is_err());
+    assert!(Deviation::sideways(&ell, &script, 0, 0.3, 0.8, f64::NAN).is_err());
+    let json = r#"{"version": 1, "name": "lift", "origin": [-0.5, -0.1, 0.15],
+      "gestemes": [{"name": "lift", "shape": {"line": {"start": [0, 0, 0], "end": [0, 0, 0.05]}}}],
+      "states": [{"name": "A", "gesteme": "lift"}]}"#;
+    let lift = TaskDescription::from_json_str(json, "test").unwrap();
+    let err = Deviation::sideways(&lift, &Script::trained(&lift), 0, 0.3, 0.8, 0.03)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("no left"), "{err}");
 }
 
 #[test]

@@ -180,22 +180,12 @@ pub fn load_arm(file: Option<&Path>) -> Result<ArmDescription, String> {
     }
 }
 
-/// The builtin tasks (`--task NAME`); anything else names a task file.
-pub const BUILTIN_TASKS: [&str; 3] = ["planar", "five_state", "object3d"];
-
 /// A builtin task name or a task file; a name that is neither lists the builtin tasks.
 pub fn load_task(name: &str) -> Result<TaskDescription, String> {
-    if BUILTIN_TASKS.contains(&name) {
-        return TaskDescription::builtin(name).map_err(|e| e.to_string());
-    }
-    let path = Path::new(name);
-    if !path.exists() {
-        return Err(format!(
-            "--task {name}: neither a builtin task ({}) nor a task file",
-            BUILTIN_TASKS.join(", ")
-        ));
-    }
-    TaskDescription::load(path).map_err(|e| format!("--task {name}: {e}"))
+    TaskDescription::builtin_or_file(name).map_err(|e| match e {
+        shm_types::task::TaskError::NotFound(_) => format!("--task {e}"),
+        e => format!("--task {name}: {e}"),
+    })
 }
 
 fn run(a: &RunArgs) -> Result<(), String> {
