@@ -365,3 +365,61 @@ fn raw_signals_train_with_slopes_in_md_bins_and_positions_with_lengths() {
     let m = train_positions(&["--gesteme-length", "off"]);
     assert!(m["gestemes"][0].get("length").is_none());
 }
+
+#[test]
+fn ends_from_the_task_are_its_primitives_end_points() {
+    let d = dir("ends_from_task");
+    let task = shm_types::task::TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = d.join("train.csv");
+    std::fs::write(&train, common::task_csv(&task, &order, 2, 0.004, 0.1, 1)).unwrap();
+    let (train, model) = (
+        train.to_str().unwrap().to_string(),
+        d.join("model.json").to_str().unwrap().to_string(),
+    );
+    let args = |task: &str| {
+        [
+            "train",
+            "--data",
+            &train,
+            "--out",
+            &model,
+            "--preset",
+            "loop",
+            "-q",
+            "--ends-from-task",
+            task,
+        ]
+        .map(str::to_string)
+    };
+    let a = args("five_state");
+    succeeds(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let m = read_json(&model);
+    let ends = m["task"]["ends"].as_array().expect("ends stored");
+    let path = task.trained_path();
+    assert_eq!(ends.len(), task.states.len());
+    for (k, seg) in path.segments().iter().enumerate() {
+        let want = path.point_at(seg.s_start + seg.primitive.length());
+        let got: Vec<f64> = ends[seg.state]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "state {k}: {got:?} vs {want:?}");
+        }
+    }
+    assert_eq!(m["provenance"]["ends_from_task"], task.name.as_str());
+    // A task with other states than the data's, and a name that is neither.
+    let a = args("planar");
+    fails(
+        &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        "the data have 5 states (S1, S2, S3, S4, S5), the task",
+    );
+    let a = args("no-such-task.json");
+    fails(
+        &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        "--ends-from-task no-such-task.json: neither a builtin task",
+    );
+}

@@ -60,8 +60,11 @@ pub struct DemoArgs {
     /// Seed of the plant's noise and of the training demonstrations.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// The operator's deviation episode, ENTRY:LEAVE:RETURN:DX,DY,DZ, or "none".
-    #[arg(long, default_value = "1:0.3:0.8:0,0.03,0")]
+    /// The operator's deviation episode, or "none": ENTRY:LEAVE:RETURN:SIDE, a detour SIDE m
+    /// to the left of script entry ENTRY (negative: right, seen from above) from fraction
+    /// LEAVE to RETURN of it, or ENTRY:LEAVE:RETURN:DX,DY,DZ, a base-frame offset. The default
+    /// is 3 cm sideways during the second sub-task, on any task (on planar: +y, as before).
+    #[arg(long, default_value = "1:0.3:0.8:0.03")]
     deviation: String,
     /// The loop's operator (`plant-sim run`'s flags, passed on; docs/LOOP.md, "A second
     /// operator").
@@ -462,6 +465,10 @@ fn train(lp: &Loop, level: Level) -> Result<PathBuf, String> {
         .arg(&model)
         .arg("--seed")
         .arg(a.seed.to_string())
+        // The rest cue's sub-task ends where the task's primitives end, not where the
+        // demonstrating hand (leading the tool) changed label (docs/LOOP.md).
+        .arg("--ends-from-task")
+        .arg(&lp.plan.task_arg)
         // Its progress would go nowhere: run_to_end keeps a child's stderr for its error.
         .arg("-q");
     run_to_end(tr, "recognizer train")?;

@@ -213,13 +213,73 @@ pub struct TrainArgs {
     /// Where to write the model JSON.
     #[arg(long)]
     out: PathBuf,
+    /// The task the demonstrations performed (a builtin name or a task file): the rest
+    /// cue's sub-task ends are then its primitives' end points, not where the
+    /// demonstrations' labels changed (a demonstrator who leads the tool changes label
+    /// short of the end). Needs the data's states named as the task's and x, y, z
+    /// channels in the task's (base) frame.
+    #[arg(long, value_name = "TASK")]
+    ends_from_task: Option<String>,
     #[command(flatten)]
     options: ModelOptions,
 }
 
 pub fn run_train(a: &TrainArgs, level: Level) -> Result<(), String> {
     let options = a.options.options().map_err(|e| e.to_string())?;
-    train_to_file(&a.data, &a.out, &options, level).map(|_| ())
+    let task = a
+        .ends_from_task
+        .as_deref()
+        .map(|name| {
+            shm_types::task::TaskDescription::builtin_or_file(name)
+                .map_err(|e| format!("--ends-from-task {e}"))
+        })
+        .transpose()?;
+    train_to_file_with(&a.data, &a.out, &options, task.as_ref(), level).map(|_| ())
+}
+
+/// Each of `model_states` (by name) where `task`'s trained path has that state's primitive
+/// end, for the channels x, y, z; what is wrong names the data file.
+fn task_ends(
+    task: &shm_types::task::TaskDescription,
+    model_states: &[String],
+    data: &Dataset,
+) -> Result<Vec<Vec<f64>>, String> {
+    if data.channels != ["x", "y", "z"] {
+        return Err(format!(
+            "{}: --ends-from-task needs the channels x, y, z (the task's frame); the data have {}",
+            data.origin,
+            data.channels.join(", ")
+        ));
+    }
+    let names: Vec<&str> = task.states.iter().map(|s| s.name.as_str()).collect();
+    if names.len() != model_states.len() {
+        return Err(format!(
+            "{}: the data have {} states ({}), the task {:?} (--ends-from-task) has {} ({})",
+            data.origin,
+            model_states.len(),
+            model_states.join(", "),
+            task.name,
+            names.len(),
+            names.join(", ")
+        ));
+    }
+    let path = task.trained_path();
+    model_states
+        .iter()
+        .map(|name| {
+            let seg = path
+                .segments()
+                .iter()
+                .find(|seg| &task.states[seg.state].name == name)
+                .ok_or_else(|| {
+                    format!(
+                        "{}: state {name:?} is not a state of the task {:?} (--ends-from-task)",
+                        data.origin, task.name
+                    )
+                })?;
+            Ok(path.point_at(seg.s_start + seg.primitive.length()).to_vec())
+        })
+        .collect()
 }
 
 /// Trains on `data_path` with `options` and writes the model to `out`: every option is
@@ -228,6 +288,17 @@ pub fn train_to_file(
     data_path: &Path,
     out: &Path,
     options: &TrainOptions,
+    level: Level,
+) -> Result<Lhmm, String> {
+    train_to_file_with(data_path, out, options, None, level)
+}
+
+/// [`train_to_file`], the rest cue's ends taken from `task` when given ([`task_ends`]).
+fn train_to_file_with(
+    data_path: &Path,
+    out: &Path,
+    options: &TrainOptions,
+    ends_from: Option<&shm_types::task::TaskDescription>,
     level: Level,
 ) -> Result<Lhmm, String> {
     options.check().map_err(|e| e.to_string())?;
@@ -252,10 +323,20 @@ pub fn train_to_file(
         Some(grid) => select_capacity(&data, &plan.config, grid, options, &progress)?,
         None => (plan.config, serde_json::Value::Null),
     };
-    let model = pipeline::train(&data, &config, |step| {
+    let mut model = pipeline::train(&data, &config, |step| {
         progress.detail(&format!("training {step}"))
     })
     .map_err(|e| e.to_string())?;
+    if let Some(task) = ends_from {
+        let Some(hmm) = model.task.as_mut() else {
+            return Err(format!(
+                "{}: --ends-from-task needs a task model (a state column)",
+                data.origin
+            ));
+        };
+        hmm.ends = task_ends(task, &hmm.states, &data)?;
+        progress.say(&format!("sub-task ends from the task {:?}", task.name));
+    }
     // The preset the configuration was built from: `task` for the loop preset (the task
     // preset with settings held), so that the loop's model file stays byte-identical to
     // the one its figures (docs/LOOP.md) were measured with.
@@ -268,6 +349,7 @@ pub fn train_to_file(
         "emission_kernel": config.bank.emission_kernel,
         "gesteme_length": config.bank.length_model,
         "selection": selection_json,
+        "ends_from_task": ends_from.map(|t| t.name.clone()),
     });
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
