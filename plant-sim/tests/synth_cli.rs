@@ -311,3 +311,34 @@ fn bad_options_fail_with_one_line_and_no_panic() {
         assert!(!err.trim().is_empty());
     }
 }
+
+#[test]
+fn a_deviation_is_sideways_or_a_base_frame_offset_and_bad_ones_are_named() {
+    let check = |dev: &str| {
+        bin()
+            .args(["run", "--prefix", "devcheck", "--check", "--task", "planar"])
+            .args(["--deviation", dev])
+            .output()
+            .unwrap()
+    };
+    for good in ["1:0.3:0.8:0.03", "1:0.3:0.8:-0.02", "1:0.3:0.8:0,0.03,0"] {
+        let out = check(good);
+        assert!(
+            out.status.success(),
+            "{good}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    for (bad, needle) in [
+        ("1:0.3:0.8:0", "sideways offset must be finite and non-zero"),
+        ("1:0.3:0.8:0.01,0.02", "expected ENTRY:LEAVE:RETURN:SIDE"),
+        ("1:0.3:0.8:x", "expected ENTRY:LEAVE:RETURN:SIDE"),
+        ("9:0.3:0.8:0.03", "the script has 6 entries"),
+    ] {
+        let out = check(bad);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad}");
+        assert!(!err.contains("panicked"), "{bad}: {err}");
+        assert!(err.contains(needle), "{bad}: {err}");
+    }
+}
