@@ -73,20 +73,37 @@ impl std::str::FromStr for FreeMotionChoice {
 
     /// `off` or ENTER:LEAVE (their ranges are checked by [`TrainOptions::check`]).
     fn from_str(text: &str) -> Result<FreeMotionChoice, TrainOptionsError> {
-        if text == "off" {
-            return Ok(FreeMotionChoice::Off);
-        }
-        let bad = || TrainOptionsError {
-            field: "free_motion",
-            value: format!("{text:?}"),
-            why: "must be ENTER:LEAVE (each in (0, 1)) or `off`",
-        };
-        let (enter, leave) = text.split_once(':').ok_or_else(bad)?;
-        Ok(FreeMotionChoice::On(FreeMotion {
-            enter: enter.trim().parse().map_err(|_| bad())?,
-            leave: leave.trim().parse().map_err(|_| bad())?,
+        let fields = off_or_numbers(
+            text,
+            "free_motion",
+            "must be ENTER:LEAVE (each in (0, 1)) or `off`",
+        )?;
+        Ok(fields.map_or(FreeMotionChoice::Off, |[enter, leave]| {
+            FreeMotionChoice::On(FreeMotion { enter, leave })
         }))
     }
+}
+
+/// `off` (`None`), or N numbers separated by colons; anything else is refused as `field`
+/// with `why`.
+fn off_or_numbers<const N: usize>(
+    text: &str,
+    field: &'static str,
+    why: &'static str,
+) -> Result<Option<[f64; N]>, TrainOptionsError> {
+    if text == "off" {
+        return Ok(None);
+    }
+    let bad = || TrainOptionsError {
+        field,
+        value: format!("{text:?}"),
+        why,
+    };
+    let v: Vec<f64> = text
+        .split(':')
+        .map(|x| x.trim().parse().map_err(|_| bad()))
+        .collect::<Result<_, _>>()?;
+    v.try_into().map(Some).map_err(|_| bad())
 }
 
 /// Composed inference's rest cue: off, or when a stop counts as a rest and what it does
@@ -105,28 +122,22 @@ impl std::str::FromStr for RestCueChoice {
     /// `off` or RADIUS:HOLD:TAIL:SHARE:REACH (their ranges are checked by
     /// [`TrainOptions::check`]).
     fn from_str(text: &str) -> Result<RestCueChoice, TrainOptionsError> {
-        if text == "off" {
-            return Ok(RestCueChoice::Off);
-        }
-        let bad = || TrainOptionsError {
-            field: "rest_cue",
-            value: format!("{text:?}"),
-            why: "must be RADIUS:HOLD:TAIL:SHARE:REACH (m, s, two fractions in (0, 1], m) or `off`",
-        };
-        let v: Vec<f64> = text
-            .split(':')
-            .map(|x| x.trim().parse().map_err(|_| bad()))
-            .collect::<Result<_, _>>()?;
-        let [radius, hold, tail, share, reach] = v[..] else {
-            return Err(bad());
-        };
-        Ok(RestCueChoice::On(RestCue {
-            radius,
-            hold,
-            tail,
-            share,
-            reach,
-        }))
+        let fields = off_or_numbers(
+            text,
+            "rest_cue",
+            "must be RADIUS:HOLD:TAIL:SHARE:REACH (m, s, two fractions in (0, 1], m) or `off`",
+        )?;
+        Ok(
+            fields.map_or(RestCueChoice::Off, |[radius, hold, tail, share, reach]| {
+                RestCueChoice::On(RestCue {
+                    radius,
+                    hold,
+                    tail,
+                    share,
+                    reach,
+                })
+            }),
+        )
     }
 }
 
