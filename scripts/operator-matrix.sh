@@ -8,13 +8,13 @@
 #
 #   scripts/operator-matrix.sh OUT SEED...
 #
-# Uses target/release (build first: cargo build --release -p controller -p plant-sim -p
-# recognizer).
+# Uses target/release, or the folder BIN names (build first: cargo build --release -p
+# controller -p plant-sim -p recognizer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?output folder}
 shift
-bin=target/release/controller
+bin=${BIN:-target/release}/controller
 mkdir -p "$out"
 printf 'seed\tspeed\tnoise\ttrain_runs\tpause_every_s\taccuracy\tdelay_median_s\ttracking_rms_mm\n'
 for seed in "$@"; do

@@ -8,8 +8,8 @@
 #
 #   scripts/second-operator.sh OUT SEED... [-- extra demo arguments]
 #
-# Uses target/release (build first: cargo build --release -p controller -p plant-sim -p
-# recognizer).
+# Uses target/release, or the folder BIN names (build first: cargo build --release -p
+# controller -p plant-sim -p recognizer).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?output folder}
@@ -21,7 +21,7 @@ while [[ $# -gt 0 && $1 != -- ]]; do
 done
 [[ ${1:-} == -- ]] && shift
 extra=("$@")
-bin=target/release/controller
+bin=${BIN:-target/release}/controller
 mkdir -p "$out"
 printf 'train\trun\tseed\taccuracy\tdelay_median_s\tdelay_p90_s\ttracking_rms_mm\n'
 for seed in "${seeds[@]}"; do

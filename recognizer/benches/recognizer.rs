@@ -146,6 +146,15 @@ fn lhmm_symbol_step(c: &mut Criterion) {
         ..config
     };
     let free_model = train(&data, &free, |_| {}).expect("trains");
+    // And with the place cue on top, as the loop's model has both.
+    let placed = TrainConfig {
+        task: TaskConfig {
+            place: Some(recognizer::train::LOOP_PLACE_CUE),
+            ..free.task
+        },
+        ..free
+    };
+    let placed_model = train(&data, &placed, |_| {}).expect("trains");
     // Keep only the samples that complete a symbol, so that every push is a symbol step.
     let mut probe = OnlineLhmm::new(&model);
     let channels = test.channel_count();
@@ -171,6 +180,10 @@ fn lhmm_symbol_step(c: &mut Criterion) {
     for (name, model) in [
         ("composed_5states_3gestemes_N10", &model),
         ("composed_5states_3gestemes_N10_free_motion", &free_model),
+        (
+            "composed_5states_3gestemes_N10_free_motion_place",
+            &placed_model,
+        ),
     ] {
         let mut online = OnlineLhmm::new(model);
         let mut i = 0;

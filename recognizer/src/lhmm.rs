@@ -254,6 +254,8 @@ impl OnlineLhmm {
                 Self::take_in(bank, task, est, step.winner);
             }
             if let Some(c) = composed.as_mut() {
+                // The symbol ends at this sample: where the tool is now (the place cue).
+                c.locate(sample);
                 let ts = c.push(obs);
                 est.state = Some(ts.state);
                 est.state_probs.copy_from_slice(c.probabilities());

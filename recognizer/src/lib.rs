@@ -26,6 +26,8 @@
 //!   task input), and a fixed-lag smoother over it.
 //! - [`rest`] — the rest cue: a stop near a sub-task's end hands it on to the next
 //!   sub-task before the next one's slow start shows it (the closed loop's model).
+//! - [`place`] — the place cue: where the tool is weighs the sub-tasks against each
+//!   other, so the same gesteme in two sub-tasks is told apart by where it is done.
 //! - [`lhmm`] — the two levels together, and [`lhmm::OnlineLhmm`], the per-sample engine.
 //! - [`process`] — the recogniser process of the closed loop (`recognizer run`): per plant
 //!   state over iceoryx2, overruns counted and skipped.
@@ -66,6 +68,7 @@ pub mod lhmm;
 pub mod model;
 pub mod obs;
 pub mod pipeline;
+pub mod place;
 pub mod process;
 pub mod rest;
 pub mod select;

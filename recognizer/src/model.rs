@@ -35,6 +35,7 @@ use crate::bank::{GestemeBank, GestemeLength, RestartMode};
 use crate::features::FrontEnd;
 use crate::hmm::{Hmm, HmmError};
 use crate::lhmm::Lhmm;
+use crate::place::PlaceCue;
 use crate::rest::RestCue;
 use crate::task::{FreeMotion, TaskHmm, TaskInput};
 use serde::{Deserialize, Serialize};
@@ -206,6 +207,12 @@ struct TaskJson {
     /// Where each state's demonstrations ended (absent: not known).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     ends: Vec<Vec<f64>>,
+    /// Composed inference's place cue (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    place: Option<PlaceCue>,
+    /// Per state, points along its demonstrations, flat (absent: not known).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    places: Vec<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -262,6 +269,8 @@ pub fn lhmm_to_json(model: &Lhmm, provenance: Option<serde_json::Value>) -> Stri
             free_motion: t.free_motion,
             rest: t.rest,
             ends: t.ends.clone(),
+            place: t.place,
+            places: t.places.clone(),
         }),
         provenance,
     };
@@ -370,6 +379,22 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
                     hmm.n_states()
                 )));
             }
+            if let Some(p) = &t.place {
+                p.check().map_err(|e| fail(format!("task: {e}")))?;
+                if t.places.is_empty() {
+                    return Err(fail("task: the place cue needs `places`".into()));
+                }
+            }
+            let bad_places =
+                |p: &Vec<f64>| p.len() % width != 0 || p.iter().any(|v| !v.is_finite());
+            if !t.places.is_empty()
+                && (t.places.len() != hmm.n_states() || t.places.iter().any(bad_places))
+            {
+                return Err(fail(format!(
+                    "task: `places` needs {} rows of finite values, {width} per point",
+                    hmm.n_states()
+                )));
+            }
             Some(TaskHmm {
                 states: t.states.clone(),
                 hmm,
@@ -377,6 +402,8 @@ pub fn lhmm_from_json(text: &str, origin: &str) -> Result<Lhmm, ModelError> {
                 free_motion: t.free_motion,
                 rest: t.rest,
                 ends: t.ends.clone(),
+                place: t.place,
+                places: t.places.clone(),
             })
         }
     };

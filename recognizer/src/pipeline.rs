@@ -167,6 +167,9 @@ pub fn train(
         )
         .map_err(PipelineError::Task)?;
         task.ends = state_ends(data, config.task.rest.map(|r| r.reach));
+        if let Some(place) = config.task.place {
+            task.places = crate::place::places_of(data, place.step);
+        }
         Some(task)
     };
     Ok(Lhmm {

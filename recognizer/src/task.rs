@@ -13,6 +13,7 @@
 //! paper's unseen-order experiment shows.
 
 use crate::hmm::{FitOptions, Hmm, HmmError, ParamMask};
+use crate::place::PlaceCue;
 use crate::rest::RestCue;
 use serde::{Deserialize, Serialize};
 
@@ -88,6 +89,9 @@ pub struct TaskConfig {
     pub free_motion: Option<FreeMotion>,
     /// Composed inference's rest cue (None: a rest is no evidence; see [`crate::rest`]).
     pub rest: Option<RestCue>,
+    /// Composed inference's place cue (None: where the tool is is no evidence; see
+    /// [`crate::place`]).
+    pub place: Option<PlaceCue>,
 }
 
 impl Default for TaskConfig {
@@ -98,6 +102,7 @@ impl Default for TaskConfig {
             iterations: 10,
             free_motion: None,
             rest: None,
+            place: None,
         }
     }
 }
@@ -129,6 +134,12 @@ pub struct TaskHmm {
     /// vector of the channels per state (empty: not known, e.g. trained from winners
     /// alone). The rest cue hands a state on only near its end.
     pub ends: Vec<Vec<f64>>,
+    /// Composed inference's place cue, if any (used with positions, see
+    /// [`crate::composed::ComposedFilter::locate`]).
+    pub place: Option<PlaceCue>,
+    /// Per state, points along its demonstrations, flat ([`crate::place::places_of`];
+    /// empty: not known).
+    pub places: Vec<Vec<f64>>,
 }
 
 impl TaskHmm {
@@ -224,6 +235,8 @@ impl TaskHmm {
             free_motion: config.free_motion,
             rest: config.rest,
             ends: Vec::new(),
+            place: config.place,
+            places: Vec::new(),
         })
     }
 }

@@ -10,7 +10,7 @@ use recognizer::features::{Features, FrontEndConfig, Kind};
 use recognizer::lhmm::{OnlineLhmm, WarmUp};
 use recognizer::pipeline::{self, TrainConfig};
 use recognizer::task::{TaskConfig, TaskInput};
-use recognizer::train::LOOP_REST_CUE;
+use recognizer::train::{LOOP_PLACE_CUE, LOOP_REST_CUE};
 use shm_types::alloc_counter::{allocations_during, CountingAllocator};
 use shm_types::task::TaskDescription;
 
@@ -48,6 +48,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
                 // The loop's rest cue (composed inference uses it in `push_sample_at`).
                 task: TaskConfig {
                     rest: Some(LOOP_REST_CUE),
+                    place: Some(LOOP_PLACE_CUE),
                     ..Default::default()
                 },
                 task_input,

@@ -208,6 +208,7 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
     let looped = TrainConfig {
         task: recognizer::task::TaskConfig {
             rest: Some(recognizer::train::LOOP_REST_CUE),
+            place: Some(recognizer::train::LOOP_PLACE_CUE),
             ..Default::default()
         },
         ..config(Kind::Od)
@@ -218,6 +219,9 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
     // The five-state task's demonstrations: each state ends where the next begins, so
     // the ends differ from state to state.
     assert!(t.ends.windows(2).all(|w| w[0] != w[1]), "{:?}", t.ends);
+    // Every state's places: points of three channels, at least one per state.
+    assert_eq!(t.places.len(), t.states.len());
+    assert!(t.places.iter().all(|p| !p.is_empty() && p.len() % 3 == 0));
     let text = model::lhmm_to_json(&model, None);
     assert_eq!(model::lhmm_from_json(&text, "m.json").unwrap(), model);
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -244,9 +248,24 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
         },
         "the rest cue needs `ends`",
     );
+    refused(
+        &|b| b["task"]["place"]["floor"] = 0.0.into(),
+        "place floor 0",
+    );
+    refused(
+        &|b| b["task"]["places"][1] = serde_json::json!([0.0, 1.0]),
+        "`places` needs 5 rows of finite values, 3 per point",
+    );
+    refused(
+        &|b| {
+            b["task"].as_object_mut().unwrap().remove("places");
+        },
+        "the place cue needs `places`",
+    );
     let mut old = v.clone();
-    old["task"].as_object_mut().unwrap().remove("ends");
-    old["task"].as_object_mut().unwrap().remove("rest");
+    for key in ["ends", "rest", "places", "place"] {
+        old["task"].as_object_mut().unwrap().remove(key);
+    }
     let old = model::lhmm_from_json(&old.to_string(), "m.json").unwrap();
     assert!(old.task.as_ref().unwrap().rest.is_none());
 

@@ -52,6 +52,11 @@ impl FixedLag {
         &self.filter
     }
 
+    /// Where the tool is for the next observation ([`ComposedFilter::locate`]).
+    pub fn locate(&mut self, position: &[f64]) {
+        self.filter.locate(position);
+    }
+
     /// Feeds one observation; returns the filter's causal step.
     pub fn push(&mut self, obs: &[usize]) -> TaskStep {
         let step = self.filter.push(obs);

@@ -38,7 +38,14 @@
 //! probability rises and every task state's falls. [`ComposedFilter::probabilities`] then
 //! sums to 1 − [`ComposedFilter::free_motion`].
 
-//! Per symbol the cost is O(Σ_s N_g² + S² + S·M) and nothing is allocated.
+//! **The place cue** (optional, [`crate::place`]): before a symbol,
+//! [`ComposedFilter::locate`] weighs each task state by how near its demonstrations the
+//! tool is, and the state's pairs emit b_j(o_t) · w_s; free motion is not weighed. The
+//! same gesteme in two task states is then told apart by where it is done as well as by
+//! the order.
+//!
+//! Per symbol the cost is O(Σ_s N_g² + S² + S·M) (and one distance per stored place
+//! point) and nothing is allocated.
 //!
 //! [`FixedLag`] runs the same filter and answers, at each symbol k, P(task state at k − L |
 //! o_1…o_k): the estimate of L symbols ago, revised with what came after (a fixed-lag
@@ -49,6 +56,7 @@
 
 use crate::bank::argmax;
 use crate::hmm::Hmm;
+use crate::place::Places;
 use crate::rest::RestCue;
 use crate::task::{FreeMotion, TaskHmm, TaskStep};
 
@@ -87,6 +95,10 @@ pub struct ComposedFilter {
     ends: Vec<f64>,
     /// P(free motion, having left task state s | o_1…o_t).
     free_probs: Vec<f64>,
+    /// The place cue, if any: where each task state's demonstrations went.
+    places: Option<Places>,
+    /// Each task state's place weight for the next symbol ([`ComposedFilter::locate`]).
+    place_weight: Vec<f64>,
 }
 
 impl ComposedFilter {
@@ -110,8 +122,9 @@ impl ComposedFilter {
                 &self.anchors.emit,
                 &self.anchors.weight,
                 &self.resume,
+                &self.place_weight,
             ],
-        )
+        ) + self.places.as_ref().map_or(0.0, Places::touch)
     }
 
     /// Builds the flattened filter from the gesteme models and the task HMM.
@@ -194,6 +207,22 @@ impl ComposedFilter {
             has_successor,
             ends: task.ends.concat(),
             free_probs: vec![0.0; s],
+            places: task
+                .place
+                .filter(|_| task.places.len() == s)
+                .map(|cue| Places::new(cue, task.places.clone())),
+            place_weight: vec![1.0; s],
+        }
+    }
+
+    /// The tool is at `position` for the next symbol: with the place cue, each task
+    /// state's emissions are weighted by how near its demonstrations the tool is
+    /// ([`crate::place`]); without it (or with a position not finite) nothing is.
+    /// Allocation-free.
+    pub fn locate(&mut self, position: &[f64]) {
+        match &self.places {
+            Some(p) => p.weigh(position, &mut self.place_weight),
+            None => self.place_weight.iter_mut().for_each(|w| *w = 1.0),
         }
     }
 
@@ -256,6 +285,7 @@ impl ComposedFilter {
         self.log_likelihood = 0.0;
         self.probs.copy_from_slice(&self.task_start);
         self.free_probs.iter_mut().for_each(|p| *p = 0.0);
+        self.place_weight.iter_mut().for_each(|w| *w = 1.0);
     }
 
     /// P(task state | o_1…o_t); with a free-motion state they sum to 1 − P(free motion).
@@ -294,7 +324,7 @@ impl ComposedFilter {
         for q in 0..self.task_start.len() {
             let g = self.gesteme_of[q];
             for j in 0..self.models[g].n_states() {
-                out[self.offset[q] + j] = self.emission[g * st + j];
+                out[self.offset[q] + j] = self.emission[g * st + j] * self.place_weight[q];
             }
         }
         if self.free.is_some() {
@@ -474,9 +504,10 @@ impl ComposedFilter {
         let mut c = 0.0;
         for q in 0..s {
             let g = self.gesteme_of[q];
+            let w = self.place_weight[q];
             for j in 0..self.models[g].n_states() {
                 let x = self.offset[q] + j;
-                self.alpha[x] = self.next[x] * self.emission[g * st + j];
+                self.alpha[x] = self.next[x] * self.emission[g * st + j] * w;
                 c += self.alpha[x];
             }
         }
@@ -1067,5 +1098,64 @@ mod tests {
             first_b_smoothed <= first_b_causal,
             "{first_b_smoothed} vs {first_b_causal}"
         );
+    }
+
+    #[test]
+    fn the_place_cue_tells_one_gesteme_in_two_sub_tasks_apart_by_where_it_is_done() {
+        // A then B, both performing gesteme 0 (one state, emits symbol 0): the symbols
+        // alone cannot show where A ends. A's demonstrations lie at 0–0.1 m, B's at
+        // 0.3–0.4 m (one channel).
+        let g = Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![vec![0.9, 0.1]]]).unwrap();
+        let labelled = LabelledRun {
+            winners: vec![0; 40],
+            states: [vec![0; 20], vec![1; 20]].concat(),
+        };
+        let trained = TaskHmm::train(
+            vec!["A".into(), "B".into()],
+            1,
+            &[labelled.clone(), labelled],
+            TaskInput::Composed,
+            &TaskConfig {
+                transition_floor: 1e-7,
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
+        let points = |from: f64| (0..=10).map(|i| from + 0.01 * i as f64).collect();
+        let placed = TaskHmm {
+            place: Some(crate::place::PlaceCue {
+                sigma: 0.02,
+                floor: 0.05,
+                step: 0.01,
+            }),
+            places: vec![points(0.0), points(0.3)],
+            ..trained.clone()
+        };
+        // The operator does A for 5 symbols (short of its demonstrations' 20) and then
+        // B's part: B must be named within 3 symbols of the tool reaching B's place.
+        let run = |task: &TaskHmm| {
+            let mut f = ComposedFilter::new(&[g.clone()], task);
+            (0..20)
+                .map(|k| {
+                    f.locate(&[if k < 5 {
+                        0.02 * k as f64
+                    } else {
+                        0.3 + 0.005 * k as f64
+                    }]);
+                    f.push(&[0]).state
+                })
+                .collect::<Vec<_>>()
+        };
+        let with = run(&placed);
+        assert!(with[..5].iter().all(|&q| q == 0), "{with:?}");
+        assert!(with[8..].iter().all(|&q| q == 1), "{with:?}");
+        // Without the cue (or without places) the order alone keeps A far longer.
+        let without = run(&trained);
+        assert!(without[..12].iter().all(|&q| q == 0), "{without:?}");
+        let no_places = TaskHmm {
+            places: Vec::new(),
+            ..placed.clone()
+        };
+        assert_eq!(run(&no_places), without);
     }
 }

@@ -2,6 +2,7 @@
 //! mode, a kernel width or `off`, …), parsed from their flags, and the error that names a
 //! refused option.
 
+use crate::place::PlaceCue;
 use crate::rest::RestCue;
 use crate::task::FreeMotion;
 
@@ -138,6 +139,32 @@ impl std::str::FromStr for RestCueChoice {
                 })
             }),
         )
+    }
+}
+
+/// Composed inference's place cue: off, or how much where the tool is weighs
+/// ([`PlaceCue`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlaceCueChoice {
+    /// Where the tool is is no evidence.
+    Off,
+    /// Sub-tasks far from the tool weigh less.
+    On(PlaceCue),
+}
+
+impl std::str::FromStr for PlaceCueChoice {
+    type Err = TrainOptionsError;
+
+    /// `off` or SIGMA:FLOOR:STEP (their ranges are checked by [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<PlaceCueChoice, TrainOptionsError> {
+        let fields = off_or_numbers(
+            text,
+            "place_cue",
+            "must be SIGMA:FLOOR:STEP (m, a fraction in (0, 1], m) or `off`",
+        )?;
+        Ok(fields.map_or(PlaceCueChoice::Off, |[sigma, floor, step]| {
+            PlaceCueChoice::On(PlaceCue { sigma, floor, step })
+        }))
     }
 }
 

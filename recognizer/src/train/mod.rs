@@ -30,6 +30,7 @@ use crate::data::Dataset;
 use crate::features::{Features, Kind};
 use crate::hmm::Topology;
 use crate::pipeline::TrainConfig;
+use crate::place::PlaceCue;
 use crate::rest::RestCue;
 use crate::select::{Grid, Preset, TASK_EMISSION_KERNEL, TASK_SYMBOLS};
 use crate::task::{FreeMotion, TaskConfig, TaskInput};
@@ -64,11 +65,22 @@ pub const LOOP_REST_CUE: RestCue = RestCue {
     share: 0.8,
     reach: 0.015,
 };
+/// The place cue of the loop preset: a sub-task whose demonstrations pass σ = 5 mm
+/// farther from the tool than the nearest one's weighs e^−½ per symbol, at least 0.05;
+/// points kept every 5 mm ([`crate::place`]). Chosen among σ 2.5 mm–4 cm and floors 0.05
+/// and 0.2 on 22 loop runs of selection seeds (planar 1–6, staircase and hook 1–3, the
+/// min-jerk operator 1–2, operator-matrix cells of seed 31; docs/LOOP.md, "The place
+/// cue").
+pub const LOOP_PLACE_CUE: PlaceCue = PlaceCue {
+    sigma: 0.005,
+    floor: 0.05,
+    step: 0.005,
+};
 
 mod choices;
 pub use choices::{
-    EmissionKernel, FreeMotionChoice, PresetChoice, RestCueChoice, RestartChoice, SelectMode,
-    TrainOptionsError,
+    EmissionKernel, FreeMotionChoice, PlaceCueChoice, PresetChoice, RestCueChoice, RestartChoice,
+    SelectMode, TrainOptionsError,
 };
 
 /// A preset and the settings given on top of it (`None`: the preset's value).
@@ -131,6 +143,8 @@ pub struct TrainOptions {
     pub free_motion: Option<FreeMotionChoice>,
     /// Composed inference's rest cue (preset: loop on, others off).
     pub rest_cue: Option<RestCueChoice>,
+    /// Composed inference's place cue (preset: loop on, others off).
+    pub place_cue: Option<PlaceCueChoice>,
 }
 
 impl Default for TrainOptions {
@@ -164,6 +178,7 @@ impl Default for TrainOptions {
             task_iterations: task.iterations,
             free_motion: None,
             rest_cue: None,
+            place_cue: None,
         }
     }
 }
@@ -221,6 +236,7 @@ impl TrainOptions {
                 .free_motion
                 .or(Some(FreeMotionChoice::On(LOOP_FREE_MOTION))),
             rest_cue: self.rest_cue.or(Some(RestCueChoice::On(LOOP_REST_CUE))),
+            place_cue: self.place_cue.or(Some(PlaceCueChoice::On(LOOP_PLACE_CUE))),
             ..*self
         }
     }
@@ -312,6 +328,15 @@ impl TrainOptions {
                     field: "rest_cue",
                     value: format!("{}:{}:{}:{}:{}", r.radius, r.hold, r.tail, r.share, r.reach),
                     why,
+                });
+            }
+        }
+        if let Some(PlaceCueChoice::On(p)) = self.place_cue {
+            if p.check().is_err() {
+                return Err(TrainOptionsError {
+                    field: "place_cue",
+                    value: format!("{}:{}:{}", p.sigma, p.floor, p.step),
+                    why: "SIGMA and STEP must be positive, FLOOR in (0, 1]",
                 });
             }
         }
@@ -410,6 +435,10 @@ impl TrainOptions {
             rest: match o.rest_cue {
                 Some(RestCueChoice::On(r)) => Some(r),
                 Some(RestCueChoice::Off) | None => None,
+            },
+            place: match o.place_cue {
+                Some(PlaceCueChoice::On(p)) => Some(p),
+                Some(PlaceCueChoice::Off) | None => None,
             },
         };
         if let Some(input) = o.task_input {
@@ -639,6 +668,18 @@ mod tests {
                 "0.002:-1:0.4:0.8:0.015",
                 "--rest-cue 0.002:-1:0.4:0.8:0.015: RADIUS, HOLD and REACH must be positive",
             ),
+            (
+                TrainOptions {
+                    place_cue: Some(PlaceCueChoice::On(PlaceCue {
+                        floor: 0.0,
+                        ..LOOP_PLACE_CUE
+                    })),
+                    ..d
+                },
+                "place_cue",
+                "0.005:0:0.005",
+                "--place-cue 0.005:0:0.005: SIGMA and STEP must be positive, FLOOR in (0, 1]",
+            ),
         ];
         for (options, field, value, text) in cases {
             assert_eq!(
@@ -702,10 +743,24 @@ mod tests {
                 share: 0.8,
                 reach: 0.015,
             })),
+            place_cue: Some(PlaceCueChoice::On(PlaceCue {
+                sigma: 0.005,
+                floor: 0.05,
+                step: 0.005,
+            })),
             seed: 3,
             ..TrainOptions::default()
         };
         assert_eq!(looped.with_loop_settings(), spelled_out);
+        assert_eq!(
+            "0.005:0.05:0.005".parse::<PlaceCueChoice>(),
+            Ok(PlaceCueChoice::On(LOOP_PLACE_CUE))
+        );
+        assert_eq!("off".parse::<PlaceCueChoice>(), Ok(PlaceCueChoice::Off));
+        assert_eq!(
+            "0.02:0.05".parse::<PlaceCueChoice>().unwrap_err().to_string(),
+            "--place-cue \"0.02:0.05\": must be SIGMA:FLOOR:STEP (m, a fraction in (0, 1], m) or `off`"
+        );
         // A setting given wins over the loop's, and an explicit selection mode stays.
         let given = TrainOptions {
             states: Some(6),

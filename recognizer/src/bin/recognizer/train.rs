@@ -151,11 +151,19 @@ pub struct ModelOptions {
     /// show it soon.
     #[arg(long, value_name = "RADIUS:HOLD:TAIL:SHARE:REACH|off")]
     rest_cue: Option<String>,
+    /// Composed inference's place cue, SIGMA:FLOOR:STEP, or `off` (preset: loop
+    /// 0.005:0.05:0.005, others off): each sub-task's emissions are weighted by where the
+    /// tool is — a sub-task whose demonstrations pass SIGMA m farther from it than the
+    /// nearest sub-task's weighs e^−½ per symbol, never less than FLOOR; points are kept
+    /// every STEP m along the demonstrations. Tells the same gesteme in two sub-tasks
+    /// apart by where it is done (needs the demonstrations' positions as channels).
+    #[arg(long, value_name = "SIGMA:FLOOR:STEP|off")]
+    place_cue: Option<String>,
 }
 
 impl ModelOptions {
-    /// The library's options for these flags (only `--emission-kernel`, `--free-motion`
-    /// and `--rest-cue` are parsed here).
+    /// The library's options for these flags (only `--emission-kernel`, `--free-motion`,
+    /// `--rest-cue` and `--place-cue` are parsed here).
     pub fn options(&self) -> Result<TrainOptions, TrainOptionsError> {
         Ok(TrainOptions {
             preset: self.preset,
@@ -187,6 +195,7 @@ impl ModelOptions {
             task_iterations: self.task_iterations,
             free_motion: self.free_motion.as_deref().map(str::parse).transpose()?,
             rest_cue: self.rest_cue.as_deref().map(str::parse).transpose()?,
+            place_cue: self.place_cue.as_deref().map(str::parse).transpose()?,
         })
     }
 }
@@ -538,13 +547,16 @@ mod tests {
             "0.01:0.2",
             "--rest-cue",
             "0.001:0.5:0.3:0.6:0.02",
+            "--place-cue",
+            "0.03:0.1:0.02",
             "--gesteme-length",
             "off",
         ])
         .unwrap();
+        use recognizer::place::PlaceCue;
         use recognizer::rest::RestCue;
         use recognizer::task::FreeMotion;
-        use recognizer::train::{EmissionKernel, FreeMotionChoice, RestCueChoice};
+        use recognizer::train::{EmissionKernel, FreeMotionChoice, PlaceCueChoice, RestCueChoice};
         assert_eq!(
             o,
             TrainOptions {
@@ -582,7 +594,16 @@ mod tests {
                     share: 0.6,
                     reach: 0.02,
                 })),
+                place_cue: Some(PlaceCueChoice::On(PlaceCue {
+                    sigma: 0.03,
+                    floor: 0.1,
+                    step: 0.02,
+                })),
             }
+        );
+        assert_eq!(
+            parse(&["--place-cue", "near"]).unwrap_err().field,
+            "place_cue"
         );
         for bad in ["0.001:0.5:0.3:0.6", "0.001:0.5:0.3:x:0.02", "near"] {
             assert_eq!(parse(&["--rest-cue", bad]).unwrap_err().field, "rest_cue");
