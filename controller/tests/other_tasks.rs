@@ -32,14 +32,15 @@ fn check(summary: &serde_json::Value, what: &str, transit_is_free_motion: bool) 
     // The script is shorter than the run: there is a transit.
     assert!(f("transit_seconds") > 5.0, "{what}: {summary}");
     if transit_is_free_motion {
-        // Free motion takes most of it (measured 67–84 %; without the free-motion state
+        // Free motion takes most of it (measured 54–88 %; without the free-motion state
         // the task states' probabilities always sum to 1, so this is 0).
         assert!(f("transit_free_motion") > 0.5, "{what}: {summary}");
     }
-    // Task-state accuracy while following, both passes: with free motion 85–90 % over
-    // seeds 1 and 4–7 of either task; without it the staircase's second pass starts in its
-    // last sub-task (68–75 %; the hook's transit hurts it less: 77–85 %).
-    assert!(f("state_accuracy") > 0.8, "{what}: {summary}");
+    // Task-state accuracy while following, both passes: with free motion and the place
+    // cue 91.9–96.0 % over seeds 1 and 4–7 of either task (seed 1: staircase 93.4 %, hook
+    // 95.6 %); without the place cue 81.9–95.7 %; without free motion the staircase's
+    // second pass starts in its last sub-task (68–75 %; the hook: 77–85 %).
+    assert!(f("state_accuracy") > 0.9, "{what}: {summary}");
 }
 
 #[test]
@@ -52,7 +53,8 @@ fn a_repeating_staircase_is_followed_and_its_transit_is_free_motion() {
 fn a_repeating_hook_is_followed_and_its_transit_is_free_motion() {
     let s = repeating_run("hook.json", "hook");
     // The hook's transit (down and left, back along the first diagonal) is close enough
-    // to its last sub-task's direction (left) for that gesteme's model to explain it: the
-    // recogniser stays with T4 there, and the fixture lets go of T4 past its end.
-    check(&s, "hook", false);
+    // to its last sub-task's direction (left) for that gesteme's model to explain it; the
+    // place cue tells it apart (the tool is far from where T4 was demonstrated): free
+    // motion takes 77 % of it (seeds 4–7: 77–81 %; 0–54 % without the cue).
+    check(&s, "hook", true);
 }

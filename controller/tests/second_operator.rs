@@ -3,7 +3,7 @@
 //! operator"), the recogniser trained on the scripted operator as always: real processes
 //! over real channels. It pins what is measured there — the loop runs, every sub-task is
 //! performed in order and recognised, with the recognition delay the summary reports — not
-//! the targets, which it does not meet yet (about 1 s of delay at each sub-task change).
+//! the targets (≥ 90 % both ways), which it meets on most seeds but not all.
 
 mod loop_common;
 
@@ -27,11 +27,12 @@ fn the_loop_follows_a_stop_and_go_operator_it_was_not_trained_on() {
         Duration::from_secs(300),
     );
     let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
-    // Seeds 11–13 over 60 s: 80.5–90.5 % while following (the scripted operator: 95–97 %),
-    // every change recognised before the next. Without the rest cue the median delay was
-    // about 1 s at 3 cm/s (the first 5 mm chord of a minimum-jerk start); with it the
-    // estimate moves on during the stop at a sub-task's end (0.00–0.41 s; this run: 0).
-    assert!(f("state_accuracy") > 0.75, "{s}");
+    // Seeds 11–13 over 60 s: 87.5–91.0 % while following (the scripted operator: 95–96 %;
+    // this run 89.0 %, 80-odd % before the place cue), every change recognised before the
+    // next. Without the rest cue the median delay was about 1 s at 3 cm/s (the first 5 mm
+    // chord of a minimum-jerk start); with it the estimate moves on during the stop at a
+    // sub-task's end (0.00 s on seeds 11–13 and this run).
+    assert!(f("state_accuracy") > 0.85, "{s}");
     assert!(f("sub_task_changes") >= 6.0, "one pass at least: {s}");
     assert_eq!(f("sub_task_changes_unrecognised"), 0.0, "{s}");
     let delay = f("recognition_delay_median_s");
