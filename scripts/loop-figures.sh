@@ -4,6 +4,8 @@
 # planar seeds 1–18 with assist off, hard and adaptive, and on the staircase and the hook
 # (assets/tasks) seeds 4–7 with off and adaptive. Prints the per-seed table of seeds 1–6,
 # the summary of the eighteen, and the two tasks' lines, as markdown.
+# Runs are not recorded (--no-record: the summaries and ticks.csv are what the figures
+# need; a recording is 28 MB a run).
 #
 #   scripts/loop-figures.sh OUT
 #
@@ -17,7 +19,7 @@ mkdir -p "$out"
 run() { # dir, demo arguments…
   local dir=$1
   shift
-  [[ -f $dir/summary.json ]] || "$bin" demo -q --no-plots --duration 60 --out "$dir" "$@" >/dev/null
+  [[ -f $dir/summary.json ]] || "$bin" demo -q --no-plots --no-record --duration 60 --out "$dir" "$@" >/dev/null
 }
 for seed in $(seq 1 18); do
   for assist in off hard adaptive; do

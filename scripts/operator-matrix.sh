@@ -24,7 +24,7 @@ for seed in "$@"; do
       for runs in 1 3 10; do
         for pause in 0 7; do
           dir="$out/s$seed-v$speed-k$noise-r$runs-p$pause"
-          "$bin" demo --seed "$seed" --duration 60 --no-plots --json --operator-step "$step" \
+          "$bin" demo --seed "$seed" --duration 60 --no-plots --no-record --json --operator-step "$step" \
             --operator-noise "$noise" --train-runs "$runs" --pause-every "$pause" --out "$dir" \
             >"$dir.json" 2>"$dir.stderr"
           python3 - "$dir.json" "$seed" "$speed" "$noise" "$runs" "$pause" <<'PY'

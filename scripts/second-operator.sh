@@ -28,7 +28,7 @@ for seed in "${seeds[@]}"; do
   for train in scripted min-jerk; do
     for run in scripted min-jerk; do
       dir="$out/$train-$run-$seed"
-      "$bin" demo --seed "$seed" --deviation none --duration 60 --no-plots --json \
+      "$bin" demo --seed "$seed" --deviation none --duration 60 --no-plots --no-record --json \
         --train-operator-model "$train" --operator-model "$run" --out "$dir" "${extra[@]}" \
         >"$dir.json" 2>"$dir.stderr"
       python3 - "$dir.json" "$train" "$run" "$seed" <<'EOF'
