@@ -220,9 +220,9 @@ impl ComposedFilter {
     /// ([`crate::place`]); without it (or with a position not finite) nothing is.
     /// Allocation-free.
     pub fn locate(&mut self, position: &[f64]) {
-        match &self.places {
-            Some(p) => p.weigh(position, &mut self.place_weight),
-            None => self.place_weight.iter_mut().for_each(|w| *w = 1.0),
+        // Without places the weights stay at the 1 they were built with.
+        if let Some(p) = &self.places {
+            p.weigh(position, &mut self.place_weight);
         }
     }
 
