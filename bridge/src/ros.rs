@@ -102,15 +102,16 @@ pub fn joint_command<'a>(w: &'a mut CdrWriter, c: &CommandMsg) -> &'a [u8] {
 /// `sequence` and `time` are those of the state the estimate answers; `states` has one
 /// entry per task state of the model (`state_count`), named from the task description
 /// (`state_names`; a state beyond the names is called `state_<i>`); `most_probable` is
-/// null before the first symbol. A non-finite number is written as null (JSON has none).
+/// the prior's before the first symbol (`symbols` 0), null only for a state beyond the
+/// model. A non-finite number is written as null (JSON has none).
 pub fn intent_json(i: &IntentMsg, state_names: &[String]) -> String {
     let count = (i.state_count as usize).min(i.state_probs.len());
     let name = |k: usize| state_name(state_names, k);
     let states: Vec<serde_json::Value> = (0..count)
         .map(|k| serde_json::json!({"name": name(k), "probability": i.state_probs[k]}))
         .collect();
-    let most_probable = (i.symbols > 0 && (i.most_probable as usize) < count)
-        .then(|| name(i.most_probable as usize));
+    let most_probable =
+        ((i.most_probable as usize) < count).then(|| name(i.most_probable as usize));
     serde_json::json!({
         "sequence": i.sequence,
         "time": i.time,

@@ -381,10 +381,6 @@ impl ControllerLoop {
             self.counters.invalid_intents += 1;
             return;
         }
-        if i.symbols == 0 {
-            // Before the first symbol the recogniser knows nothing yet.
-            return;
-        }
         if lockstep && i.sequence >= sequence {
             // An intent kept from an earlier tick is due now; promote it before a newer one
             // takes its place.

@@ -205,7 +205,11 @@ fn kill_restart_cycles_each_recover_within_a_second() {
                     s.commands.iter().any(fresh)
                 });
                 recovered_at = monitor.with(|s| s.commands.iter().find(|c| fresh(c)).unwrap().at);
-                // The new recogniser's first intent, and its first with a symbol.
+                // The new recogniser's first intent, and its first with a symbol (its prior
+                // intents are in use before it: they may have set the recovery).
+                monitor.wait_for("an intent with a symbol", Duration::from_secs(10), |s| {
+                    s.intents.iter().any(|i| i.at > restarted && i.symbols > 0)
+                });
                 monitor.with(|s| {
                     let first = s.intents.iter().find(|i| i.at > restarted).unwrap();
                     let symbol = s

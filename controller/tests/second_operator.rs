@@ -52,4 +52,19 @@ fn the_loop_follows_a_stop_and_go_operator_it_was_not_trained_on() {
         })
         .count();
     assert!(resting > 500, "{resting} resting ticks");
+    // Before the recogniser's first symbol (this operator's first 5 mm take about a
+    // second) the intent is the task prior's: S1, recorded from the first ticks on — the
+    // plant recorded none there before the prior was part of the contract (0.3–0.95 s of
+    // every run counted wrong).
+    let first = ticks
+        .iter()
+        .find(|t| t.following() && t.intent_state >= 0)
+        .unwrap();
+    assert!(first.time < 0.01, "the first intent at {} s", first.time);
+    assert_eq!(first.intent_state, 0, "the prior names S1");
+    let named = ticks
+        .iter()
+        .filter(|t| t.following() && t.time < 0.25)
+        .all(|t| t.intent_state == 0);
+    assert!(named, "S1 from the start while no symbol has come");
 }

@@ -191,7 +191,6 @@ fn lhmm(
     let intents: Vec<_> = recording
         .intents
         .iter()
-        .filter(|i| i.symbols > 0)
         .step_by(stride(recording.intents.len()))
         .collect();
     let n_states = intents

@@ -32,7 +32,9 @@ pub struct Estimate {
     pub gesteme: usize,
     /// Normalised gesteme probabilities, K entries.
     pub gesteme_probs: Vec<f64>,
-    /// The most probable task state, with a task layer and after the first symbol.
+    /// The most probable task state, with a task layer (`None` without one). Before the
+    /// first symbol it is the task prior's (the trained order's first sub-task): the
+    /// filter's belief with no evidence yet, which is what it holds then.
     pub state: Option<usize>,
     /// Per-state probabilities, S entries (empty without a task layer); with composed
     /// inference's free-motion state they sum to 1 − `free_motion`.
@@ -66,12 +68,18 @@ pub struct OnlineLhmm {
     deferred: bool,
     /// The rest cue, if used ([`OnlineLhmm::push_sample_at`]).
     rest: Option<RestDetector>,
+    /// The task prior π (empty without a task layer): the estimate before the first symbol.
+    prior: Vec<f64>,
 }
 
 impl OnlineLhmm {
     /// An engine at the start of a stream.
     pub fn new(model: &Lhmm) -> OnlineLhmm {
         let k = model.bank.len();
+        let prior = model
+            .task
+            .as_ref()
+            .map_or(Vec::new(), |t| t.hmm.start().to_vec());
         OnlineLhmm {
             encoder: Encoder::new(&model.bank.front),
             bank: OnlineBank::new(&model.bank, model.restart),
@@ -90,11 +98,8 @@ impl OnlineLhmm {
                 symbols: 0,
                 gesteme: 0,
                 gesteme_probs: vec![1.0 / k as f64; k],
-                state: None,
-                state_probs: model
-                    .task
-                    .as_ref()
-                    .map_or(Vec::new(), |t| t.hmm.start().to_vec()),
+                state: (!prior.is_empty()).then(|| argmax(&prior)),
+                state_probs: prior.clone(),
                 free_motion: 0.0,
                 confidence: 1.0,
                 task_log_likelihood: 0.0,
@@ -110,6 +115,7 @@ impl OnlineLhmm {
                 .filter(|t| t.input == TaskInput::Composed)
                 .and_then(|t| t.rest)
                 .map(RestDetector::new),
+            prior,
         }
     }
 
@@ -143,9 +149,18 @@ impl OnlineLhmm {
         if let Some(c) = &mut self.composed {
             c.reset();
         }
-        self.estimate.symbols = 0;
-        self.estimate.state = None;
-        self.estimate.alarm = false;
+        let est = &mut self.estimate;
+        est.symbols = 0;
+        // No evidence: the prior again (as at the start of a stream).
+        est.state = (!self.prior.is_empty()).then(|| argmax(&self.prior));
+        est.state_probs.copy_from_slice(&self.prior);
+        est.free_motion = 0.0;
+        let k = est.gesteme_probs.len();
+        est.gesteme_probs.fill(1.0 / k as f64);
+        est.gesteme = 0;
+        est.confidence = 1.0;
+        est.task_log_likelihood = 0.0;
+        est.alarm = false;
         self.deferred = false;
         if let Some(r) = &mut self.rest {
             r.reset();

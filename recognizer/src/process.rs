@@ -165,6 +165,7 @@ impl RecognizerLoop {
         let e = engine.estimate();
         message.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
         message.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
+        message.most_probable = e.state.unwrap_or(0) as u32;
         Ok(RecognizerLoop {
             warm_up: WarmUp::new(model),
             engine,

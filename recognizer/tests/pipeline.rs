@@ -336,3 +336,40 @@ fn a_deferred_cusum_replay_spread_over_samples_gives_the_same_estimates() {
     while !spread.continue_deferred(1) {}
     assert_eq!(spread.estimate(), now.estimate());
 }
+
+/// Before the first symbol the estimate is the task prior's — the trained order's first
+/// sub-task, the state probabilities π — and `reset` brings that back mid-stream.
+#[test]
+fn before_the_first_symbol_the_estimate_is_the_prior() {
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.005, 0.15, 21));
+    let model = pipeline::train(&train, &config(Kind::Od), |_| {}).unwrap();
+    let prior = model.task.as_ref().unwrap().hmm.start().to_vec();
+    let mut online = OnlineLhmm::new(&model);
+    let fresh = online.estimate().clone();
+    assert_eq!(fresh.symbols, 0);
+    assert_eq!(
+        fresh.state,
+        Some(0),
+        "the trained order starts at its first state"
+    );
+    assert_eq!(fresh.state_probs, prior);
+    // Into the stream until the estimate has left the first state, then back.
+    let c = model.bank.front.channels;
+    let samples = &train.sequences[0].samples;
+    let mut left = false;
+    for sample in samples.chunks_exact(c) {
+        online.push_sample(sample);
+        if online.estimate().state.is_some_and(|s| s > 0) {
+            left = true;
+            break;
+        }
+    }
+    assert!(left, "the run reaches a later sub-task");
+    online.reset();
+    let again = online.estimate();
+    assert_eq!((again.symbols, again.state), (0, Some(0)));
+    assert_eq!(again.state_probs, prior);
+    assert_eq!(again.task_log_likelihood, 0.0);
+}

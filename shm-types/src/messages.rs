@@ -286,7 +286,9 @@ pub struct IntentMsg {
     pub state_count: u32,
     /// Number of gestemes of the model.
     pub gesteme_count: u32,
-    /// Most probable task state (meaningful once `symbols > 0`).
+    /// Most probable task state. Before the first symbol (`symbols == 0`) it is the task
+    /// prior's most probable state, the trained order's first sub-task: the recogniser's
+    /// belief with no evidence yet (`state_probs` then hold the prior).
     pub most_probable: u32,
     /// The winning gesteme.
     pub gesteme: u32,

@@ -88,7 +88,7 @@ impl LoopStatus {
         }
         out.push_str(&format!("  late commands {}/{}", self.late, self.answered));
         match &self.last_intent {
-            Some(i) if i.symbols > 0 => {
+            Some(i) => {
                 let k = i.most_probable as usize;
                 let name = self
                     .state_names

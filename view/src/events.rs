@@ -171,7 +171,7 @@ impl LoopEvents {
 
     /// What an intent says.
     pub fn on_intent(&mut self, i: &IntentMsg, out: &mut Vec<LogLine>) {
-        if i.symbols > 0 && self.recognised != Some(i.most_probable) {
+        if self.recognised != Some(i.most_probable) {
             self.recognised = Some(i.most_probable);
             let p = i
                 .state_probs

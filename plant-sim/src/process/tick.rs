@@ -437,7 +437,7 @@ impl PlantLoop {
         self.current.recognizer_superseded = i.superseded_states;
         self.current.recognizer_lost = i.lost_states;
         self.current.recognizer_deferred = i.deferred_symbols;
-        if i.symbols > 0 && (i.most_probable as usize) < self.state_count {
+        if (i.most_probable as usize) < self.state_count {
             self.current.intent_state = i.most_probable as i32;
         }
         for (p, q) in self
