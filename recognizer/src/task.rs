@@ -52,13 +52,21 @@ pub struct FreeMotion {
     /// task starts over after the transit back to its start), else by the task HMM's row
     /// of that state (a detour mid-task carries on).
     pub leave: f64,
+    /// Of free motion ending after a state in the middle of the task, the share that starts
+    /// the task over by π instead, in [0, 1) (0 in files written before it). A transit
+    /// back to the start that was taken, on its way, for some sub-task in the middle
+    /// (it passed near one) otherwise resumes by that sub-task's row, which reaches the
+    /// first sub-task only through the transition floor: the first symbols of the next
+    /// pass go to the wrong sub-task until the evidence overturns a 1e−7 prior.
+    #[serde(default)]
+    pub restart: f64,
 }
 
 /// A [`FreeMotion`] probability out of (0, 1): which one, and its value.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error("free motion {name} must be in (0, 1), not {value}")]
+#[error("free motion {name} must be in {}, not {value}", if *name == "restart" { "[0, 1)" } else { "(0, 1)" })]
 pub struct FreeMotionError {
-    /// `enter` or `leave`.
+    /// `enter`, `leave` or `restart`.
     pub name: &'static str,
     /// The value given.
     pub value: f64,
@@ -71,6 +79,12 @@ impl FreeMotion {
             if !(value.is_finite() && value > 0.0 && value < 1.0) {
                 return Err(FreeMotionError { name, value });
             }
+        }
+        if !(self.restart.is_finite() && (0.0..1.0).contains(&self.restart)) {
+            return Err(FreeMotionError {
+                name: "restart",
+                value: self.restart,
+            });
         }
         Ok(())
     }

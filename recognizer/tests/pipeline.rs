@@ -209,6 +209,7 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
         task: recognizer::task::TaskConfig {
             rest: Some(recognizer::train::LOOP_REST_CUE),
             place: Some(recognizer::train::LOOP_PLACE_CUE),
+            free_motion: Some(recognizer::train::LOOP_FREE_MOTION),
             ..Default::default()
         },
         ..config(Kind::Od)
@@ -234,6 +235,18 @@ fn models_round_trip_through_json_and_bad_files_are_refused() {
         assert!(e.contains(needle), "{e} should name {needle}");
     };
     refused(&|b| b["task"]["rest"]["share"] = 2.0.into(), "rest share 2");
+    refused(
+        &|b| b["task"]["free_motion"]["restart"] = 1.5.into(),
+        "free motion restart must be in [0, 1), not 1.5",
+    );
+    // A file from before the restart share: none.
+    let mut before = v.clone();
+    before["task"]["free_motion"]
+        .as_object_mut()
+        .unwrap()
+        .remove("restart");
+    let before = model::lhmm_from_json(&before.to_string(), "m.json").unwrap();
+    assert_eq!(before.task.unwrap().free_motion.unwrap().restart, 0.0);
     refused(
         &|b| b["task"]["rest"]["reach"] = (-1.0).into(),
         "rest reach -1",

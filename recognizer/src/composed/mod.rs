@@ -31,8 +31,9 @@
 //! into free motion with probability `enter` per symbol; it stays with 1 − `leave` and,
 //! leaving, resumes the task: by π after the task's last state (the transit from its end
 //! back to its start: the task starts over), else by the task HMM's row of `s` (a wander
-//! in the middle of the task carries on where it left), each task state entered at its
-//! gesteme's π. While the operator follows a sub-task its gesteme explains the symbols as
+//! in the middle of the task carries on where it left) but for a `restart` share by π
+//! (a transit taken on its way for a sub-task it passed near), each task state entered
+//! at its gesteme's π. While the operator follows a sub-task its gesteme explains the symbols as
 //! well as free motion does or better, and the task prior keeps free motion near zero;
 //! when no sub-task explains them in their order (a transit, a motion off every path) its
 //! probability rises and every task state's falls. [`ComposedFilter::probabilities`] then
@@ -167,7 +168,9 @@ impl ComposedFilter {
         // Leaving free motion: after the task's end (a state no trained transition
         // leaves; its row holds only the floor) the task starts over by π — the transit
         // back to the start; from any other state it carries on by that state's row — a
-        // detour mid-task resumes where it left.
+        // detour mid-task resumes where it left — but for the `restart` share, which
+        // starts over by π (a transit taken on its way for a sub-task it passed).
+        let restart = free.map_or(0.0, |f| f.restart);
         let floor = (0..s * s)
             .filter(|x| x / s != x % s)
             .map(|x| a[x])
@@ -178,7 +181,7 @@ impl ComposedFilter {
         let resume = (0..s * s)
             .map(|x| {
                 if has_successor[x / s] {
-                    a[x]
+                    (1.0 - restart) * a[x] + restart * pi[x % s]
                 } else {
                     pi[x % s]
                 }
@@ -780,6 +783,7 @@ mod tests {
         task.free_motion = Some(FreeMotion {
             enter: 0.05,
             leave: 0.2,
+            restart: 0.0,
         });
         fixed_lag_against_dense(&models, &task, &obs);
     }
@@ -998,6 +1002,7 @@ mod tests {
         let fm = FreeMotion {
             enter: 0.002,
             leave: 0.1,
+            restart: 0.0,
         };
         let (states, free) = transit_run(Some(fm));
         // While a sub-task is followed, free motion stays negligible…
@@ -1023,6 +1028,77 @@ mod tests {
         assert!(free.iter().all(|&p| p == 0.0));
     }
 
+    /// A task A → B → C over one-state gestemes (A emits 0, B 1, C 2; 3 and 4 belong to
+    /// none): A, part of B, a transit of 3s and 4s, then `after`. Returns the states
+    /// after the transit and A's share of the sub-tasks' mass when it ended.
+    fn wander_mid_task(restart: f64, after: usize) -> (Vec<usize>, f64) {
+        let g = |k: usize| {
+            // Weakly told apart (3 : 1 per symbol), as directions are by a noisy hand.
+            let mut e = vec![0.19, 0.19, 0.19, 0.01, 0.01];
+            e[k] = 0.6;
+            Hmm::new(vec![1.0], vec![vec![1.0]], vec![vec![e]]).unwrap()
+        };
+        let models = vec![g(0), g(1), g(2)];
+        let labelled = LabelledRun {
+            winners: [vec![0; 10], vec![1; 10], vec![2; 10]].concat(),
+            states: [vec![0; 10], vec![1; 10], vec![2; 10]].concat(),
+        };
+        let task = TaskHmm::train(
+            vec!["A".into(), "B".into(), "C".into()],
+            3,
+            &[labelled.clone(), labelled],
+            TaskInput::Composed,
+            &TaskConfig {
+                transition_floor: 1e-7,
+                free_motion: Some(FreeMotion {
+                    enter: 0.003,
+                    leave: 0.15,
+                    restart,
+                }),
+                ..TaskConfig::default()
+            },
+        )
+        .unwrap();
+        let mut f = ComposedFilter::new(&models, &task);
+        let stream = [vec![0; 10], vec![1; 40], [3, 4].repeat(10)].concat();
+        for o in stream {
+            f.push(&[o]);
+        }
+        assert!(f.free_motion() > 0.9, "the transit is free motion");
+        // The sub-task mass the transit leaves to A: where the next pass can start.
+        let a_share = f.probabilities()[0] / f.probabilities().iter().sum::<f64>();
+        let states = (0..10).map(|_| f.push(&[after]).state).collect();
+        (states, a_share)
+    }
+
+    /// Free motion left from a sub-task in the middle resumes by that sub-task's row, and
+    /// with a `restart` share by π as well: the task started over after a transit begins
+    /// from more and is named sooner; a wander that comes back to the sub-task it left
+    /// still resumes it at once.
+    #[test]
+    fn a_restart_share_lets_the_task_start_over_after_a_mid_task_transit() {
+        let first_a = |restart| {
+            let (states, share) = wander_mid_task(restart, 0);
+            (states.iter().position(|&s| s == 0), share)
+        };
+        let ((without, share_without), (with, share_with)) = (first_a(0.0), first_a(0.01));
+        // π gets the restart share back: A starts the next pass from more (0.065 against
+        // 0.055 here, where the weak emissions keep A's mass alive through the transit; in
+        // the loop the place cue holds it at the floor's level) and is named sooner.
+        assert!(
+            share_with > share_without,
+            "{share_with} vs {share_without}"
+        );
+        assert!(
+            with.is_some_and(|k| without.is_none_or(|w| k < w)),
+            "first A after the transit: restart 0 {without:?}, 0.01 {with:?}"
+        );
+        for restart in [0.0, 0.01] {
+            let (back, _) = wander_mid_task(restart, 1);
+            assert!(back.iter().all(|&s| s == 1), "restart {restart}: {back:?}");
+        }
+    }
+
     /// The transit that the uniform design took for an arc: a straight motion in a
     /// direction that the middle state of an arc gesteme covers. A emits symbol 0; B is a
     /// three-state arc through directions 1, 2, 3; twelve symbols in all.
@@ -1031,6 +1107,7 @@ mod tests {
         let fm = FreeMotion {
             enter: 0.003,
             leave: 0.15,
+            restart: 0.0,
         };
         let row = |peaks: &[(usize, f64)]| {
             let rest = (1.0 - peaks.iter().map(|p| p.1).sum::<f64>()) / 12.0;

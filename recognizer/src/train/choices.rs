@@ -72,16 +72,23 @@ pub enum FreeMotionChoice {
 impl std::str::FromStr for FreeMotionChoice {
     type Err = TrainOptionsError;
 
-    /// `off` or ENTER:LEAVE (their ranges are checked by [`TrainOptions::check`]).
+    /// `off`, ENTER:LEAVE (RESTART 0) or ENTER:LEAVE:RESTART (their ranges are checked by
+    /// [`TrainOptions::check`]).
     fn from_str(text: &str) -> Result<FreeMotionChoice, TrainOptionsError> {
-        let fields = off_or_numbers(
-            text,
-            "free_motion",
-            "must be ENTER:LEAVE (each in (0, 1)) or `off`",
-        )?;
-        Ok(fields.map_or(FreeMotionChoice::Off, |[enter, leave]| {
-            FreeMotionChoice::On(FreeMotion { enter, leave })
-        }))
+        const WHY: &str =
+            "must be ENTER:LEAVE[:RESTART] (ENTER, LEAVE in (0, 1), RESTART in [0, 1)) or `off`";
+        let free = |[enter, leave, restart]: [f64; 3]| {
+            FreeMotionChoice::On(FreeMotion {
+                enter,
+                leave,
+                restart,
+            })
+        };
+        if text.split(':').count() == 2 {
+            let fields = off_or_numbers(text, "free_motion", WHY)?;
+            return Ok(fields.map_or(FreeMotionChoice::Off, |[e, l]| free([e, l, 0.0])));
+        }
+        Ok(off_or_numbers(text, "free_motion", WHY)?.map_or(FreeMotionChoice::Off, free))
     }
 }
 

@@ -48,10 +48,14 @@ pub const LOOP_RESAMPLE_M: f64 = 0.005;
 /// between passes of a repeating script, and any motion no sub-task explains, lowers every
 /// sub-task's probability instead of being forced onto one, and the task starts over after
 /// it. Chosen on loop runs of planar seeds 1–2 and seed 1 of two other task files
-/// (docs/LOOP.md, "Tasks beyond planar").
+/// (docs/LOOP.md, "Tasks beyond planar"). Of free motion ending after a sub-task in the
+/// middle, 1 % starts the task over (`restart`): chosen among 0, 0.01, 0.05 and 0.2 on
+/// selection seeds (the 24-run loop choice set and min-jerk operator seeds 3–8; docs/LOOP.md,
+/// "The prior and the restart share").
 pub const LOOP_FREE_MOTION: FreeMotion = FreeMotion {
     enter: 0.003,
     leave: 0.15,
+    restart: 0.01,
 };
 /// The rest cue of the loop preset: the tool within 2 mm for 0.3 s is a rest, and hands
 /// 0.8 of each sub-task's mass in the last 40 % of its gesteme's states on to the next
@@ -350,6 +354,13 @@ impl TrainOptions {
                     });
                 }
             }
+            if !(f.restart.is_finite() && (0.0..1.0).contains(&f.restart)) {
+                return Err(TrainOptionsError {
+                    field: "free_motion",
+                    value: format!("{}:{}:{}", f.enter, f.leave, f.restart),
+                    why: "RESTART must be in [0, 1)",
+                });
+            }
         }
         Ok(())
     }
@@ -637,12 +648,25 @@ mod tests {
                     free_motion: Some(FreeMotionChoice::On(FreeMotion {
                         enter: 0.003,
                         leave: 1.0,
+                        restart: 0.0,
                     })),
                     ..d
                 },
                 "free_motion",
                 "0.003:1",
                 "--free-motion 0.003:1: ENTER and LEAVE must each be in (0, 1)",
+            ),
+            (
+                TrainOptions {
+                    free_motion: Some(FreeMotionChoice::On(FreeMotion {
+                        restart: 1.0,
+                        ..LOOP_FREE_MOTION
+                    })),
+                    ..d
+                },
+                "free_motion",
+                "0.003:0.15:1",
+                "--free-motion 0.003:0.15:1: RESTART must be in [0, 1)",
             ),
             (
                 TrainOptions {
@@ -735,6 +759,7 @@ mod tests {
             free_motion: Some(FreeMotionChoice::On(FreeMotion {
                 enter: 0.003,
                 leave: 0.15,
+                restart: 0.01,
             })),
             rest_cue: Some(RestCueChoice::On(RestCue {
                 radius: 0.002,

@@ -135,12 +135,13 @@ pub struct ModelOptions {
     /// alone cannot tell a short line from a long one.
     #[arg(long, value_enum)]
     gesteme_length: Option<OnOff>,
-    /// Composed inference's free-motion state, ENTER:LEAVE (per-symbol probabilities of
-    /// leaving every sub-task for "none of them" and of coming back, each in (0, 1)), or
-    /// `off` (preset: loop 0.003:0.15, others off): motion no sub-task explains (a
-    /// transit, a wander) lowers every sub-task's probability instead of being forced
-    /// onto one.
-    #[arg(long, value_name = "ENTER:LEAVE|off")]
+    /// Composed inference's free-motion state, ENTER:LEAVE[:RESTART] (per-symbol
+    /// probabilities of leaving every sub-task for "none of them" and of coming back, each
+    /// in (0, 1); of coming back after a sub-task in the middle of the task, the share that
+    /// starts the task over, in [0, 1), default 0), or `off` (preset: loop 0.003:0.15:0.01,
+    /// others off): motion no sub-task explains (a transit, a wander) lowers every
+    /// sub-task's probability instead of being forced onto one.
+    #[arg(long, value_name = "ENTER:LEAVE[:RESTART]|off")]
     free_motion: Option<String>,
     /// Composed inference's rest cue, RADIUS:HOLD:TAIL:SHARE:REACH, or `off` (preset: loop
     /// 0.002:0.3:0.4:0.8:0.015, others off): when the tool has stayed within RADIUS m for
@@ -586,6 +587,7 @@ mod tests {
                 free_motion: Some(FreeMotionChoice::On(FreeMotion {
                     enter: 0.01,
                     leave: 0.2,
+                    restart: 0.0
                 })),
                 rest_cue: Some(RestCueChoice::On(RestCue {
                     radius: 0.001,
@@ -616,6 +618,15 @@ mod tests {
         assert_eq!(e.field, "emission_kernel");
         let e = parse(&["--free-motion", "0.01"]).unwrap_err();
         assert_eq!(e.field, "free_motion");
+        // ENTER:LEAVE leaves no restart share; ENTER:LEAVE:RESTART sets it (its range is
+        // `TrainOptions::check`'s).
+        let with = |text: &str| parse(&["--free-motion", text]).map(|o| o.free_motion);
+        let restart = |text: &str| match with(text) {
+            Ok(Some(FreeMotionChoice::On(f))) => f.restart,
+            other => panic!("{text}: {other:?}"),
+        };
+        assert_eq!((restart("0.01:0.2"), restart("0.01:0.2:0.05")), (0.0, 0.05));
+        assert_eq!(with("0.01:0.2:0.1:2").unwrap_err().field, "free_motion");
         assert_eq!(
             parse(&["--free-motion", "off"]).unwrap().free_motion,
             Some(FreeMotionChoice::Off)
