@@ -288,10 +288,9 @@ impl RecognizerLoop {
                 m.log_likelihood += e.confidence.ln();
             }
             m.cusum_statistic = self.engine.bank().cusum().map_or(0.0, |c| c.statistic());
-            if e.symbols > 0 {
-                m.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
-                m.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
-            }
+            // Before the first symbol these are the prior's (`OnlineLhmm` holds it).
+            m.state_probs[..e.state_probs.len()].copy_from_slice(&e.state_probs);
+            m.gesteme_probs[..e.gesteme_probs.len()].copy_from_slice(&e.gesteme_probs);
             m.symbols = e.symbols;
             m.confidence = e.confidence;
             m.gesteme = e.gesteme as u32;

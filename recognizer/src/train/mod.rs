@@ -51,7 +51,7 @@ pub const LOOP_RESAMPLE_M: f64 = 0.005;
 /// (docs/LOOP.md, "Tasks beyond planar"). Of free motion ending after a sub-task in the
 /// middle, 1 % starts the task over (`restart`): chosen among 0, 0.01, 0.05 and 0.2 on
 /// selection seeds (the 24-run loop choice set and min-jerk operator seeds 3–8; docs/LOOP.md,
-/// "The prior and the restart share").
+/// "The prior before the first symbol, and free motion's restart share").
 pub const LOOP_FREE_MOTION: FreeMotion = FreeMotion {
     enter: 0.003,
     leave: 0.15,
@@ -345,20 +345,19 @@ impl TrainOptions {
             }
         }
         if let Some(FreeMotionChoice::On(f)) = self.free_motion {
-            for v in [f.enter, f.leave] {
-                if !(v.is_finite() && v > 0.0 && v < 1.0) {
-                    return Err(TrainOptionsError {
-                        field: "free_motion",
-                        value: format!("{}:{}", f.enter, f.leave),
-                        why: "ENTER and LEAVE must each be in (0, 1)",
-                    });
-                }
-            }
-            if !(f.restart.is_finite() && (0.0..1.0).contains(&f.restart)) {
+            // The ranges are the model's (`FreeMotion::check`); the flag's words here.
+            if let Err(e) = f.check() {
+                let (value, why) = if e.name == "restart" {
+                    let value = format!("{}:{}:{}", f.enter, f.leave, f.restart);
+                    (value, "RESTART must be in [0, 1)")
+                } else {
+                    let value = format!("{}:{}", f.enter, f.leave);
+                    (value, "ENTER and LEAVE must each be in (0, 1)")
+                };
                 return Err(TrainOptionsError {
                     field: "free_motion",
-                    value: format!("{}:{}:{}", f.enter, f.leave, f.restart),
-                    why: "RESTART must be in [0, 1)",
+                    value,
+                    why,
                 });
             }
         }
