@@ -81,6 +81,36 @@ pub struct BankConfig {
     pub emission_kernel: Option<f64>,
     /// Fit a [`GestemeLength`] per gesteme, scored by [`GestemeBank::classify`].
     pub length_model: bool,
+    /// When set, each gesteme model gets its own state count, this share of its shortest
+    /// training example's length in observations (rounded, within
+    /// [`LENGTH_STATES_MIN`]…[`LENGTH_STATES_MAX`]), instead of [`states`](Self::states).
+    ///
+    /// Why: in a single-step left-right model (`max_jump` 1) every state is visited, so
+    /// the state count is the gesteme's minimum duration. One count for every gesteme is a
+    /// loose minimum for a long one and too long for a short one; inside a task, a model
+    /// that knows how long its gesteme lasts lets the filter hand over to the next
+    /// sub-task on time where the two look alike at first (a line running tangentially
+    /// into an arc). Only for features resampled in space, where an example's length is
+    /// its path length, not its speed.
+    pub length_states: Option<f64>,
+}
+
+/// Fewest states [`BankConfig::length_states`] gives a gesteme model.
+pub const LENGTH_STATES_MIN: usize = 2;
+/// Most states [`BankConfig::length_states`] gives a gesteme model: keeps the online cost
+/// of a long gesteme bounded (a 0.5 m line at 5 mm steps would otherwise ask for 100).
+pub const LENGTH_STATES_MAX: usize = 64;
+
+impl BankConfig {
+    /// The states of a gesteme model whose shortest training example is `shortest`
+    /// observations long.
+    pub fn states_for(&self, shortest: usize) -> usize {
+        match self.length_states {
+            Some(share) => ((share * shortest as f64).round() as usize)
+                .clamp(LENGTH_STATES_MIN, LENGTH_STATES_MAX),
+            None => self.states,
+        }
+    }
 }
 
 impl Default for BankConfig {
@@ -99,6 +129,7 @@ impl Default for BankConfig {
             seed: 0,
             emission_kernel: None,
             length_model: false,
+            length_states: None,
         }
     }
 }
@@ -287,7 +318,9 @@ impl GestemeBank {
             if seqs.is_empty() {
                 return Err(BankError::NoExamples(label.clone()));
             }
-            runs.push(seqs.iter().map(|s| s.len() / dims).collect::<Vec<_>>());
+            let lengths: Vec<usize> = seqs.iter().map(|s| s.len() / dims).collect();
+            let states = config.states_for(lengths.iter().copied().min().unwrap_or(1));
+            runs.push(lengths);
             let wrap = |source| BankError::Hmm {
                 label: label.clone(),
                 source,
@@ -298,7 +331,7 @@ impl GestemeBank {
                         Topology::LeftRight { max_jump } => max_jump,
                         Topology::Ergodic => 1,
                     };
-                    Some(Hmm::segmental(config.states, &symbols, jump, &seqs, 0.5).map_err(wrap)?)
+                    Some(Hmm::segmental(states, &symbols, jump, &seqs, 0.5).map_err(wrap)?)
                 }
                 Init::Random => None,
             };
@@ -309,7 +342,7 @@ impl GestemeBank {
             };
             let (model, _) = crate::hmm::fit_with_restarts(
                 initial,
-                config.states,
+                states,
                 &symbols,
                 config.topology,
                 &seqs,
@@ -853,6 +886,39 @@ mod tests {
                 centres: (0..m).map(|k| vec![k as f64]).collect(),
             },
         }
+    }
+
+    #[test]
+    fn length_states_give_each_gesteme_its_shortest_examples_length() {
+        let run =
+            |len: usize| -> Vec<usize> { (0..len).map(|t| usize::from(t % 7 == 0)).collect() };
+        let short: Vec<Vec<usize>> = [21, 19, 20].iter().map(|&l| run(l)).collect();
+        let long: Vec<Vec<usize>> = [41, 40, 43].iter().map(|&l| run(l)).collect();
+        let examples = vec![
+            short.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+            long.iter().map(Vec::as_slice).collect::<Vec<_>>(),
+        ];
+        let states = |length_states: Option<f64>| -> Vec<usize> {
+            let config = BankConfig {
+                states: 5,
+                topology: Topology::LeftRight { max_jump: 1 },
+                length_states,
+                ..BankConfig::default()
+            };
+            let labels = vec!["short".to_string(), "long".to_string()];
+            GestemeBank::train(alphabet(2), labels, &examples, &config, |_, _| {})
+                .unwrap()
+                .models
+                .iter()
+                .map(Hmm::n_states)
+                .collect()
+        };
+        assert_eq!(states(None), [5, 5]);
+        assert_eq!(states(Some(1.0)), [19, 40]);
+        assert_eq!(states(Some(0.5)), [10, 20]);
+        // Bounded both ways.
+        assert_eq!(states(Some(0.01)), [LENGTH_STATES_MIN, LENGTH_STATES_MIN]);
+        assert_eq!(states(Some(2.0)), [38, LENGTH_STATES_MAX]);
     }
 
     #[test]

@@ -44,10 +44,11 @@ pub enum Preset {
     /// Best known for isolated gestemes: 3-state models with emission floor 0.03; OD in 2D
     /// uses 20 centres (the paper's 25 elsewhere).
     Gestemes,
-    /// Best known for tasks: composed task inference over 20-state strictly left-right
-    /// gesteme models (every state visited: a minimum duration), 40 OD direction symbols
-    /// whose emissions a von Mises kernel of width 0.2 rad spreads over neighbouring
-    /// directions.
+    /// Best known for tasks: composed task inference over strictly left-right gesteme
+    /// models (every state visited: a minimum duration) with as many states as the
+    /// gesteme's shortest demonstration has resampled steps (direction features; 20 states
+    /// otherwise), 40 OD direction symbols whose emissions a von Mises kernel of width
+    /// 0.2 rad spreads over neighbouring directions.
     Task,
 }
 
@@ -65,8 +66,13 @@ pub const GESTEMES_SYMBOLS_2D: usize = 20;
 /// by (GunPoint, 5-fold on its training split, 30 states × 10 bins: 82.7 % at 0.03,
 /// 92.7 % at 10⁻³; docs/EXPERIMENTS.md).
 pub const BINS_EMISSION_FLOOR: f64 = 1e-3;
-/// Gesteme states of [`Preset::Task`].
+/// Gesteme states of [`Preset::Task`] where they do not follow the gesteme's length.
 pub const TASK_STATES: usize = 20;
+/// [`BankConfig::length_states`] of [`Preset::Task`] for direction features: each gesteme
+/// model as many states as its shortest demonstration has steps (5-state task, choice seed
+/// 100: 20 states 95.8 %, shares 0.8 / 0.9 / 1.0 / 1.1 → 95.4 / 96.2 / 97.2 / 90.1 %;
+/// docs/EXPERIMENTS.md).
+pub const TASK_LENGTH_STATES: f64 = 1.0;
 /// OD direction symbols of [`Preset::Task`].
 pub const TASK_SYMBOLS: usize = 40;
 /// Emission-kernel width (rad, ≈ 11°) of [`Preset::Task`].
@@ -124,6 +130,9 @@ impl Preset {
             Preset::Task => {
                 c.task_input = TaskInput::Composed;
                 c.bank.states = TASK_STATES;
+                if features.is_direction() {
+                    c.bank.length_states = Some(TASK_LENGTH_STATES);
+                }
                 c.bank.topology = Topology::LeftRight { max_jump: 1 };
                 if kind == Kind::Od {
                     c.front.symbols = TASK_SYMBOLS;
@@ -143,6 +152,9 @@ impl Preset {
 pub struct Grid {
     /// States per gesteme model.
     pub states: Vec<usize>,
+    /// States from each gesteme's length ([`BankConfig::length_states`]; `None` = the
+    /// `states` axis). A `Some` value ignores the `states` axis: it is tried once.
+    pub length_states: Vec<Option<f64>>,
     /// Symbols (OD centres or bins per dimension).
     pub symbols: Vec<usize>,
     /// Emission kernel widths (None = off).
@@ -156,6 +168,7 @@ impl Grid {
     pub fn single(base: &TrainConfig) -> Grid {
         Grid {
             states: vec![base.bank.states],
+            length_states: vec![base.bank.length_states],
             symbols: vec![base.front.symbols],
             emission_kernel: vec![base.bank.emission_kernel],
             emission_floor: vec![base.bank.fit.emission_floor],
@@ -191,6 +204,7 @@ impl Grid {
             }
             Preset::Task => {
                 g.states = vec![base.bank.states, 10];
+                g.length_states = dedup(vec![base.bank.length_states, None]);
                 if base.front.kind == Kind::Od {
                     g.symbols = vec![base.front.symbols, 25];
                 }
@@ -202,16 +216,19 @@ impl Grid {
     /// Every combination, first axis values first; each with `base`'s other settings.
     pub fn candidates(&self, base: &TrainConfig) -> Vec<TrainConfig> {
         let mut out = Vec::new();
-        for &states in &self.states {
-            for &symbols in &self.symbols {
-                for &kernel in &self.emission_kernel {
-                    for &floor in &self.emission_floor {
-                        let mut c = *base;
-                        c.bank.states = states;
-                        c.front.symbols = symbols;
-                        c.bank.emission_kernel = kernel;
-                        c.bank.fit.emission_floor = floor;
-                        out.push(c);
+        for &length_states in &self.length_states {
+            for &states in self.state_counts(length_states) {
+                for &symbols in &self.symbols {
+                    for &kernel in &self.emission_kernel {
+                        for &floor in &self.emission_floor {
+                            let mut c = *base;
+                            c.bank.length_states = length_states;
+                            c.bank.states = states;
+                            c.front.symbols = symbols;
+                            c.bank.emission_kernel = kernel;
+                            c.bank.fit.emission_floor = floor;
+                            out.push(c);
+                        }
                     }
                 }
             }
@@ -219,9 +236,21 @@ impl Grid {
         out
     }
 
+    /// The `states` values searched with this `length_states` value: all of them, or
+    /// only the first when the states follow the gesteme lengths (the rest would repeat it).
+    fn state_counts(&self, length_states: Option<f64>) -> &[usize] {
+        match length_states {
+            Some(_) => &self.states[..self.states.len().min(1)],
+            None => &self.states,
+        }
+    }
+
     /// Number of candidates.
     pub fn len(&self) -> usize {
-        self.states.len()
+        self.length_states
+            .iter()
+            .map(|&l| self.state_counts(l).len())
+            .sum::<usize>()
             * self.symbols.len()
             * self.emission_kernel.len()
             * self.emission_floor.len()

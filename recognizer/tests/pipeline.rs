@@ -386,3 +386,44 @@ fn before_the_first_symbol_the_estimate_is_the_prior() {
     assert_eq!(again.state_probs, prior);
     assert_eq!(again.task_log_likelihood, 0.0);
 }
+
+#[test]
+fn states_from_the_gesteme_lengths_hand_over_on_time_where_a_line_runs_into_an_arc() {
+    use recognizer::select::Preset;
+    // l1 runs tangentially into c1, and c1 into l2: for their first samples the new
+    // sub-task looks like the old one, and only how long the old one lasts can tell.
+    let task = TaskDescription::builtin("five_state").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.005, 0.15, 31));
+    let test = common::dataset(&common::task_csv(&task, &order, 6, 0.005, 0.15, 32));
+    let preset = Preset::Task.config(Kind::Od, Features::Direction, 3, 5);
+    assert_eq!(preset.bank.length_states, Some(1.0));
+    let accuracy = |length_states| {
+        let mut cfg = preset;
+        cfg.bank.length_states = length_states;
+        let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
+        let states: Vec<usize> = model.bank.models.iter().map(Hmm::n_states).collect();
+        let report = pipeline::evaluate(&model, &test).unwrap();
+        (report.state_accuracy.unwrap(), states)
+    };
+    let (fixed, fixed_states) = accuracy(None);
+    let (by_length, length_states) = accuracy(Some(1.0));
+    eprintln!(
+        "task-state accuracy: 20 states {fixed:.4} ({fixed_states:?}), \
+         by length {by_length:.4} ({length_states:?})"
+    );
+    assert_eq!(fixed_states, [20; 4]);
+    // l1 0.12 m, c1 0.157 m, l2 0.10 m, l3 0.113 m at 5 mm steps, less a step or two of
+    // the shortest demonstration.
+    for (n, path_m) in length_states.iter().zip([0.12, 0.157, 0.10, 0.113]) {
+        let steps = path_m / 0.005;
+        assert!(
+            (*n as f64) <= steps + 1.0 && (*n as f64) > steps - 4.0,
+            "{n} states for {steps} steps"
+        );
+    }
+    assert!(
+        by_length > fixed + 0.005,
+        "by length {by_length} vs fixed {fixed}"
+    );
+}

@@ -14,20 +14,31 @@ fn main() {
     let order: Vec<usize> = (0..5).collect();
     let train_set = task_dataset(&task, &order, 3, 0.15, 1).unwrap();
     let test_set = task_dataset(&task, &order, 10, 0.15, 2).unwrap();
-    for (name, variant, input) in [
+    for (name, variant, input, by_length) in [
         (
             "paper (winner, 4 states)",
             Variant::Paper,
             TaskInput::Winner,
+            false,
         ),
         (
-            "ours (composed, 20 states, 40 symbols)",
+            "task preset, 20 states for every gesteme, 40 symbols",
             Variant::Ours,
             TaskInput::Composed,
+            false,
+        ),
+        (
+            "task preset (composed, states from the gesteme lengths, 40 symbols)",
+            Variant::Ours,
+            TaskInput::Composed,
+            true,
         ),
     ] {
         let mut cfg = task_config(variant, 0);
         cfg.task_input = input;
+        if !by_length {
+            cfg.bank.length_states = None;
+        }
         let model = train(&train_set, &cfg, |_| {}).unwrap();
         let mut online = OnlineLhmm::new(&model);
         let mut times = Vec::with_capacity(200_000);

@@ -59,6 +59,16 @@ pub enum EmissionKernel {
     Width(f64),
 }
 
+/// Gesteme states from each gesteme's length ([`crate::bank::BankConfig::length_states`]):
+/// off (the `states` count for every gesteme), or a share of its shortest example.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LengthStates {
+    /// Every gesteme model gets the same number of states.
+    Off,
+    /// Each gets this share (> 0) of its shortest example's length.
+    Share(f64),
+}
+
 /// Composed inference's free-motion state: off, or its per-symbol enter and leave
 /// probabilities ([`FreeMotion`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -192,6 +202,27 @@ impl std::str::FromStr for EmissionKernel {
             })
     }
 }
+
+impl std::str::FromStr for LengthStates {
+    type Err = TrainOptionsError;
+
+    /// `off` or a number (its range is checked by [`TrainOptions::check`]).
+    fn from_str(text: &str) -> Result<LengthStates, TrainOptionsError> {
+        if text == "off" {
+            return Ok(LengthStates::Off);
+        }
+        text.parse()
+            .map(LengthStates::Share)
+            .map_err(|_| TrainOptionsError {
+                field: "length_states",
+                value: format!("{text:?}"),
+                why: LENGTH_STATES_RULE,
+            })
+    }
+}
+
+/// What `--length-states` must be.
+pub(crate) const LENGTH_STATES_RULE: &str = "must be a share in (0, 2] or `off`";
 
 /// An option that cannot work: the field of [`TrainOptions`], the value given and the
 /// rule. It reads as the flag of `recognizer train` (`--task-emission-floor 0.7: must be

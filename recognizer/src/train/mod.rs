@@ -83,8 +83,8 @@ pub const LOOP_PLACE_CUE: PlaceCue = PlaceCue {
 
 mod choices;
 pub use choices::{
-    EmissionKernel, FreeMotionChoice, PlaceCueChoice, PresetChoice, RestCueChoice, RestartChoice,
-    SelectMode, TrainOptionsError,
+    EmissionKernel, FreeMotionChoice, LengthStates, PlaceCueChoice, PresetChoice, RestCueChoice,
+    RestartChoice, SelectMode, TrainOptionsError,
 };
 
 /// A preset and the settings given on top of it (`None`: the preset's value).
@@ -106,8 +106,11 @@ pub struct TrainOptions {
     pub features: Features,
     /// Symbols: k-means centres (OD) or bins per dimension (MD, MD-FT).
     pub symbols: Option<usize>,
-    /// States per gesteme HMM.
+    /// States per gesteme HMM (given alone, it also turns `length_states` off).
     pub states: Option<usize>,
+    /// States from each gesteme's length (preset: task on, at share 1.0, for direction
+    /// features; the others off). Cannot be given on with `states`.
+    pub length_states: Option<LengthStates>,
     /// Largest forward jump of the left-right gesteme HMMs (1: every state is visited).
     pub max_jump: Option<usize>,
     /// Emission floor of the gesteme HMMs, in [0, 0.5).
@@ -165,6 +168,7 @@ impl Default for TrainOptions {
             features: Features::Direction,
             symbols: None,
             states: None,
+            length_states: None,
             max_jump: None,
             emission_floor: None,
             emission_kernel: None,
@@ -226,7 +230,11 @@ impl TrainOptions {
                 SelectMode::Auto => SelectMode::Off,
                 given => given,
             },
-            states: self.states.or(Some(LOOP_STATES)),
+            // Ten states for every gesteme, unless states from the lengths are asked for.
+            states: self.states.or(match self.length_states {
+                Some(LengthStates::Share(_)) => None,
+                _ => Some(LOOP_STATES),
+            }),
             max_jump: self.max_jump.or(Some(1)),
             symbols: self.symbols.or(Some(TASK_SYMBOLS)),
             emission_kernel: self
@@ -286,6 +294,18 @@ impl TrainOptions {
         }
         if self.max_jump == Some(0) {
             return bad("max_jump", 0, "must be at least 1");
+        }
+        if let Some(LengthStates::Share(share)) = self.length_states {
+            if !(share.is_finite() && share > 0.0 && share <= 2.0) {
+                return bad("length_states", share, choices::LENGTH_STATES_RULE);
+            }
+            if let Some(n) = self.states {
+                return Err(TrainOptionsError {
+                    field: "length_states",
+                    value: format!("{share} with --states {n}"),
+                    why: "give one: a fixed state count or states from the gesteme lengths",
+                });
+            }
         }
         if let Some(f) = self.emission_floor {
             floor("emission_floor", f)?;
@@ -390,6 +410,12 @@ impl TrainOptions {
         }
         if let Some(n) = o.states {
             c.bank.states = n;
+            c.bank.length_states = None;
+        }
+        match o.length_states {
+            Some(LengthStates::Off) => c.bank.length_states = None,
+            Some(LengthStates::Share(share)) => c.bank.length_states = Some(share),
+            None => {}
         }
         if let Some(f) = o.emission_floor {
             c.bank.fit.emission_floor = f;
@@ -462,8 +488,9 @@ impl TrainOptions {
         let grid = cv.then(|| {
             // The search around the preset, with every setting given held.
             let mut g = Grid::around(preset, &preset_config);
-            if o.states.is_some() {
+            if o.states.is_some() || o.length_states.is_some() {
                 g.states = vec![c.bank.states];
+                g.length_states = vec![c.bank.length_states];
             }
             if o.symbols.is_some() {
                 g.symbols = vec![c.front.symbols];
@@ -560,6 +587,35 @@ mod tests {
                 "max_jump",
                 "0",
                 "--max-jump 0: must be at least 1",
+            ),
+            (
+                TrainOptions {
+                    length_states: Some(LengthStates::Share(0.0)),
+                    ..d
+                },
+                "length_states",
+                "0",
+                "--length-states 0: must be a share in (0, 2] or `off`",
+            ),
+            (
+                TrainOptions {
+                    length_states: Some(LengthStates::Share(f64::INFINITY)),
+                    ..d
+                },
+                "length_states",
+                "inf",
+                "--length-states inf: must be a share in (0, 2] or `off`",
+            ),
+            (
+                TrainOptions {
+                    length_states: Some(LengthStates::Share(0.9)),
+                    states: Some(12),
+                    ..d
+                },
+                "length_states",
+                "0.9 with --states 12",
+                "--length-states 0.9 with --states 12: give one: a fixed state count or states \
+                 from the gesteme lengths",
             ),
             (
                 TrainOptions {
@@ -891,6 +947,69 @@ mod tests {
         );
         // ... and the gestemes preset without.
         assert_eq!(d.resolve(&data(false)).unwrap().preset, Preset::Gestemes);
+
+        // The task preset's states follow the gesteme lengths; its grid also tries the
+        // fixed counts (each once: a length-given candidate ignores the states axis).
+        let plan = d.resolve(&data(true)).unwrap();
+        assert_eq!(plan.config.bank.length_states, Some(1.0));
+        let grid = plan.grid.unwrap();
+        assert_eq!(grid.length_states, vec![Some(1.0), None]);
+        let shapes: Vec<(Option<f64>, usize, usize)> = grid
+            .candidates(&plan.config)
+            .iter()
+            .map(|c| (c.bank.length_states, c.bank.states, c.front.symbols))
+            .collect();
+        assert_eq!(
+            shapes,
+            [
+                (Some(1.0), 20, 40),
+                (Some(1.0), 20, 25),
+                (None, 20, 40),
+                (None, 20, 25),
+                (None, 10, 40),
+                (None, 10, 25)
+            ]
+        );
+        assert_eq!(grid.len(), shapes.len());
+        // A share given holds it; `off` falls back to the fixed count; the loop keeps its
+        // ten states unless a share is asked for.
+        let held = |length_states, preset| {
+            let plan = TrainOptions {
+                length_states,
+                preset,
+                ..d
+            }
+            .resolve(&data(true))
+            .unwrap();
+            (
+                plan.config.bank.length_states,
+                plan.config.bank.states,
+                plan.grid.map(|g| (g.length_states, g.states)),
+            )
+        };
+        let auto = PresetChoice::Auto;
+        assert_eq!(
+            held(Some(LengthStates::Share(0.8)), auto),
+            (Some(0.8), 20, Some((vec![Some(0.8)], vec![20])))
+        );
+        assert_eq!(
+            held(Some(LengthStates::Off), auto),
+            (None, 20, Some((vec![None], vec![20])))
+        );
+        assert_eq!(held(None, PresetChoice::Loop), (None, 10, None));
+        assert_eq!(
+            held(Some(LengthStates::Share(1.0)), PresetChoice::Loop),
+            (Some(1.0), 20, None)
+        );
+        // Given states turn the lengths off.
+        let fixed = TrainOptions {
+            states: Some(10),
+            ..d
+        }
+        .resolve(&data(true))
+        .unwrap();
+        assert_eq!(fixed.config.bank.length_states, None);
+        assert_eq!(fixed.grid.unwrap().length_states, vec![None]);
 
         // The paper's preset is not searched unless asked; a random start is ergodic.
         let paper = TrainOptions {

@@ -179,8 +179,9 @@ pub fn train_config(variant: Variant, kind: Kind, dim: usize, seed: u64) -> Trai
 }
 
 /// The training settings of a variant for the task experiments (OD front-end): the
-/// library's task preset for Ours and Default (composed inference, 20-state single-step
-/// left-right gesteme models over 40 direction symbols with the direction kernel).
+/// library's task preset for Ours and Default (composed inference, single-step left-right
+/// gesteme models with as many states as each gesteme's shortest demonstration has steps,
+/// over 40 direction symbols with the direction kernel).
 pub fn task_config(variant: Variant, seed: u64) -> TrainConfig {
     let preset = match variant {
         Variant::Paper => Preset::Paper,

@@ -77,9 +77,16 @@ pub struct ModelOptions {
     /// / 10; gestemes 20 for 2D od; task and loop 40 for od.
     #[arg(long)]
     symbols: Option<usize>,
-    /// States per gesteme HMM (preset: paper 4, gestemes 3, task 20, loop 10).
+    /// States per gesteme HMM, the same for every gesteme (preset: paper 4, gestemes 3,
+    /// loop 10; task 20 where --length-states is off). Turns --length-states off.
     #[arg(long)]
     states: Option<usize>,
+    /// Give each gesteme HMM as many states as SHARE × its shortest demonstration's
+    /// resampled steps (2–64), or `off` (preset: task 1 for direction features, the others
+    /// off). With single steps (--max-jump 1) every state is visited, so this is a minimum
+    /// duration fitted to each gesteme.
+    #[arg(long, value_name = "SHARE|off")]
+    length_states: Option<String>,
     /// Largest forward jump of the left-right gesteme HMMs (1 = every state is visited,
     /// a minimum duration). Preset: paper and gestemes 2, task and loop 1.
     #[arg(long)]
@@ -163,8 +170,8 @@ pub struct ModelOptions {
 }
 
 impl ModelOptions {
-    /// The library's options for these flags (only `--emission-kernel`, `--free-motion`,
-    /// `--rest-cue` and `--place-cue` are parsed here).
+    /// The library's options for these flags (only `--length-states`, `--emission-kernel`,
+    /// `--free-motion`, `--rest-cue` and `--place-cue` are parsed here).
     pub fn options(&self) -> Result<TrainOptions, TrainOptionsError> {
         Ok(TrainOptions {
             preset: self.preset,
@@ -175,6 +182,7 @@ impl ModelOptions {
             features: self.features,
             symbols: self.symbols,
             states: self.states,
+            length_states: self.length_states.as_deref().map(str::parse).transpose()?,
             max_jump: self.max_jump,
             emission_floor: self.emission_floor,
             emission_kernel: self
@@ -205,7 +213,11 @@ impl ModelOptions {
 fn describe(c: &TrainConfig) -> String {
     format!(
         "states {}, symbols {}, emission kernel {}, emission floor {}, gesteme length {}",
-        c.bank.states,
+        c.bank
+            .length_states
+            .map_or(c.bank.states.to_string(), |s| format!(
+                "from the gesteme lengths ({s} × the shortest example)"
+            )),
         c.front.symbols,
         c.bank
             .emission_kernel
@@ -350,7 +362,7 @@ fn train_to_file_with(
     // The preset the configuration was built from: `task` for the loop preset (the task
     // preset with settings held), so that the loop's model file stays byte-identical to
     // the one its figures (docs/LOOP.md) were measured with.
-    let provenance = json!({
+    let mut provenance = json!({
         "data": data_path.display().to_string(),
         "preset": plan.preset.name(),
         "kind": options.kind(), "features": options.features, "symbols": config.front.symbols,
@@ -361,6 +373,27 @@ fn train_to_file_with(
         "selection": selection_json,
         "ends_from_task": ends_from.map(|t| t.name.clone()),
     });
+    if let Some(share) = config.bank.length_states {
+        progress.say(&format!(
+            "states from the gesteme lengths ({share} × the shortest example): {}",
+            model
+                .bank
+                .labels
+                .iter()
+                .zip(&model.bank.models)
+                .map(|(l, m)| format!("{l} {}", m.n_states()))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        // Each gesteme its own count (only then: a loop model file stays as it was).
+        provenance["length_states"] = json!(share);
+        provenance["states"] = json!(model
+            .bank
+            .models
+            .iter()
+            .map(|m| m.n_states())
+            .collect::<Vec<_>>());
+    }
     if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
@@ -467,6 +500,7 @@ fn select_capacity(
         "score": sel.best.score,
         "candidates": sel.candidates.iter().map(|c| json!({
             "states": c.config.bank.states,
+            "length_states": c.config.bank.length_states,
             "symbols": c.config.front.symbols,
             "emission_kernel": c.config.bank.emission_kernel,
             "emission_floor": c.config.bank.fit.emission_floor,
@@ -569,6 +603,7 @@ mod tests {
                 features: Features::Raw,
                 symbols: Some(7),
                 states: Some(5),
+                length_states: None,
                 max_jump: Some(3),
                 emission_floor: Some(0.01),
                 emission_kernel: Some(EmissionKernel::Off),
@@ -616,6 +651,17 @@ mod tests {
         );
         let e = parse(&["--emission-kernel", "wide"]).unwrap_err();
         assert_eq!(e.field, "emission_kernel");
+        use recognizer::train::LengthStates;
+        assert_eq!(
+            parse(&["--length-states", "0.9"]).unwrap().length_states,
+            Some(LengthStates::Share(0.9))
+        );
+        assert_eq!(
+            parse(&["--length-states", "off"]).unwrap().length_states,
+            Some(LengthStates::Off)
+        );
+        let e = parse(&["--length-states", "long"]).unwrap_err();
+        assert_eq!(e.field, "length_states");
         let e = parse(&["--free-motion", "0.01"]).unwrap_err();
         assert_eq!(e.field, "free_motion");
         // ENTER:LEAVE leaves no restart share; ENTER:LEAVE:RESTART sets it (its range is
