@@ -70,6 +70,8 @@ pub struct OnlineLhmm {
     rest: Option<RestDetector>,
     /// The task prior π (empty without a task layer): the estimate before the first symbol.
     prior: Vec<f64>,
+    /// Whether this stream's first position was offered to [`ComposedFilter::join`].
+    join_offered: bool,
 }
 
 impl OnlineLhmm {
@@ -116,6 +118,7 @@ impl OnlineLhmm {
                 .and_then(|t| t.rest)
                 .map(RestDetector::new),
             prior,
+            join_offered: false,
         }
     }
 
@@ -141,6 +144,7 @@ impl OnlineLhmm {
 
     /// Back to the start of a stream.
     pub fn reset(&mut self) {
+        self.join_offered = false;
         self.encoder.reset();
         self.bank.reset();
         if let Some(t) = &mut self.task {
@@ -242,6 +246,22 @@ impl OnlineLhmm {
             return 0;
         }
         self.estimate.alarm = false;
+        if !self.join_offered {
+            // The stream's first position: far from the task's start, the filter joins
+            // the task in its middle (composed inference with the place cue).
+            self.join_offered = true;
+            if let Some(c) = self
+                .composed
+                .as_mut()
+                .filter(|_| self.estimate.symbols == 0)
+            {
+                if c.join(sample) {
+                    let est = &mut self.estimate;
+                    est.state_probs.copy_from_slice(c.probabilities());
+                    est.state = Some(argmax(c.probabilities()));
+                }
+            }
+        }
         let mut completed = 0;
         let bank = &mut self.bank;
         let task = &mut self.task;

@@ -104,6 +104,11 @@ impl Places {
         Places { cue, points }
     }
 
+    /// The cue.
+    pub fn cue(&self) -> &PlaceCue {
+        &self.cue
+    }
+
     /// Reads every cache line of the stored points; the sum is for `std::hint::black_box`
     /// (the warm-up, see [`crate::hmm::touch_lines`]).
     pub fn touch(&self) -> f64 {

@@ -1,6 +1,6 @@
 //! The per-sample path allocates nothing: a counting global allocator watches
 //! `OnlineLhmm::push_sample_at` (encoder, bank with CUSUM restarts and replays, task filter,
-//! the rest cue's detector and hand-on) and the realtime recogniser's `WarmUp::run` after
+//! the rest cue's detector and hand-on, a stream joined mid-task) and the realtime recogniser's `WarmUp::run` after
 //! each sample.
 
 mod common;
@@ -58,6 +58,7 @@ fn push_sample_allocates_nothing_in_every_mode() {
             let mut warm_up = WarmUp::new(&model);
             let samples: Vec<&[f64]> = test.sequences[0].samples.chunks_exact(3).collect();
             let mut symbols = 0;
+            let mut joined = None;
             let n = allocations_during(|| {
                 for (i, s) in samples.iter().enumerate() {
                     symbols += online.push_sample_at(s, 0.01 * i as f64);
@@ -70,7 +71,20 @@ fn push_sample_allocates_nothing_in_every_mode() {
                 }
                 online.push_sample(&[f64::NAN, 0.0, 0.0]);
                 online.reset();
+                // A stream that starts in the middle of the task: joined there.
+                let mid = samples.len() / 2;
+                for (i, s) in samples[mid..].iter().enumerate() {
+                    online.push_sample_at(s, 0.01 * i as f64);
+                    if i == 0 {
+                        joined = online.estimate().state;
+                    }
+                }
+                online.reset();
             });
+            if task_input == TaskInput::Composed {
+                // The join ran inside the counted region (it names a later sub-task).
+                assert!(joined.is_some_and(|q| q > 0), "{kind:?}: {joined:?}");
+            }
             // The warm-up (the realtime recogniser's, after every tick) changes no estimate
             // and completes a symbol step each time.
             let (mut plain, mut warmed) = (OnlineLhmm::new(&model), OnlineLhmm::new(&model));

@@ -427,3 +427,58 @@ fn states_from_the_gesteme_lengths_hand_over_on_time_where_a_line_runs_into_an_a
         "by length {by_length} vs fixed {fixed}"
     );
 }
+
+#[test]
+fn a_stream_that_starts_mid_task_is_joined_where_the_tool_is() {
+    // A recogniser restarted during a run sees its first position in the middle of the
+    // task. With the place cue it names the sub-task the tool is in at once (not the
+    // prior's first one) and follows from there; at the task's start the prior holds.
+    let task = TaskDescription::builtin("planar").unwrap();
+    let order: Vec<usize> = (0..task.states.len()).collect();
+    let train = common::dataset(&common::task_csv(&task, &order, 3, 0.001, 0.15, 41));
+    let test = common::dataset(&common::task_csv(&task, &order, 1, 0.001, 0.15, 42));
+    let loop_options = recognizer::train::TrainOptions {
+        preset: recognizer::train::PresetChoice::Loop,
+        ..Default::default()
+    };
+    let cfg = loop_options.resolve(&train).unwrap().config;
+    assert!(
+        cfg.task.place.is_some(),
+        "the loop's model has the place cue"
+    );
+    let model = pipeline::train(&train, &cfg, |_| {}).unwrap();
+    let c = model.bank.front.channels;
+    let run = &test.sequences[0];
+    let states = run.states.as_ref().unwrap();
+    // The estimate at the stream's first sample, and the accuracy over its next 400
+    // samples (40 cm of path) once symbols come.
+    let follow = |from: usize| -> (Option<usize>, usize, f64) {
+        let mut online = OnlineLhmm::new(&model);
+        let mut first = None;
+        let (mut right, mut judged) = (0usize, 0usize);
+        for (t, sample) in run.samples.chunks_exact(c).enumerate().skip(from) {
+            online.push_sample(sample);
+            let est = online.estimate();
+            if t == from {
+                first = est.state;
+            }
+            if est.symbols > 0 && t < from + 400 {
+                judged += 1;
+                right += usize::from(est.state == Some(states[t]));
+            }
+        }
+        (first, judged, right as f64 / judged.max(1) as f64)
+    };
+    // From the start: the prior, the first sub-task.
+    let (first, _, from_start) = follow(0);
+    assert_eq!(first, Some(0));
+    // From the middle of S4 (planar's second l2, the same gesteme as S2).
+    let s4 = states.iter().position(|&q| q == 3).unwrap();
+    let s4_end = states.iter().rposition(|&q| q == 3).unwrap();
+    let mid = (s4 + s4_end) / 2;
+    let (first, judged, joined) = follow(mid);
+    assert_eq!(first, Some(3), "joined where the tool is");
+    assert!(judged > 100);
+    eprintln!("accuracy from the start {from_start:.3}; from S4's middle, joined {joined:.3}");
+    assert!(joined > 0.9, "joined mid-task: {joined}");
+}

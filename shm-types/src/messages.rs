@@ -288,7 +288,10 @@ pub struct IntentMsg {
     pub gesteme_count: u32,
     /// Most probable task state. Before the first symbol (`symbols == 0`) it is the task
     /// prior's most probable state, the trained order's first sub-task: the recogniser's
-    /// belief with no evidence yet (`state_probs` then hold the prior).
+    /// belief with no evidence yet (`state_probs` then hold the prior) — unless the model
+    /// has the place cue and the stream began far from the task's start (a recogniser
+    /// restarted mid-task): then the sub-task nearest the tool, `state_probs` the place
+    /// weights there.
     pub most_probable: u32,
     /// The winning gesteme.
     pub gesteme: u32,

@@ -100,6 +100,12 @@ pub struct ComposedFilter {
     places: Option<Places>,
     /// Each task state's place weight for the next symbol ([`ComposedFilter::locate`]).
     place_weight: Vec<f64>,
+    /// Whether the stream was joined in the middle of the task
+    /// ([`ComposedFilter::join`]): the first symbol's prediction is `joined_start`, each
+    /// task state's gesteme entered at any of its states, instead of π.
+    joined: bool,
+    /// The first prediction's task-state weights when joined.
+    joined_start: Vec<f64>,
 }
 
 impl ComposedFilter {
@@ -215,7 +221,46 @@ impl ComposedFilter {
                 .filter(|_| task.places.len() == s)
                 .map(|cue| Places::new(cue, task.places.clone())),
             place_weight: vec![1.0; s],
+            joined: false,
+            joined_start: vec![0.0; s],
         }
+    }
+
+    /// The stream's first position, before its first symbol: with the place cue, a tool
+    /// far from where the task starts — the prior's most probable state weighed down to
+    /// the place cue's floor — is taken to join the task in its middle (a recogniser
+    /// restarted during a run, an operator who starts elsewhere). The first prediction
+    /// then weighs each task state by its place weight here instead of by π, and enters
+    /// its gesteme at any of its states, not only at the start. Returns whether it did;
+    /// [`ComposedFilter::probabilities`] are then those weights, normalised. Near the
+    /// start, without places, after the first symbol, or at a position not finite, nothing
+    /// changes. Allocation-free.
+    ///
+    /// Why: π is the training's start, every demonstration began in the first sub-task;
+    /// a filter restarted mid-task that believes π names the first sub-task (and the
+    /// fixture guides toward its path) until enough symbols outweigh a prior of about
+    /// 1 − 10⁻⁷, while where the tool is says which sub-task it is in at once.
+    pub fn join(&mut self, position: &[f64]) -> bool {
+        let Some(places) = &self.places else {
+            return false;
+        };
+        if !self.first || position.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        places.weigh(position, &mut self.joined_start);
+        let prior_state = argmax(&self.task_start);
+        let floor = places.cue().floor;
+        if self.joined_start[prior_state] > floor {
+            return false;
+        }
+        let total: f64 = self.joined_start.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return false;
+        }
+        self.joined_start.iter_mut().for_each(|w| *w /= total);
+        self.probs.copy_from_slice(&self.joined_start);
+        self.joined = true;
+        true
     }
 
     /// The tool is at `position` for the next symbol: with the place cue, each task
@@ -285,6 +330,7 @@ impl ComposedFilter {
     /// Back to the start of a task.
     pub fn reset(&mut self) {
         self.first = true;
+        self.joined = false;
         self.log_likelihood = 0.0;
         self.probs.copy_from_slice(&self.task_start);
         self.free_probs.iter_mut().for_each(|p| *p = 0.0);
@@ -434,7 +480,15 @@ impl ComposedFilter {
     /// that model's start.
     fn start_step(&mut self) {
         for q in 0..self.task_start.len() {
-            self.enter(q, self.task_start[q]);
+            if self.joined {
+                // Somewhere in its gesteme: every state alike.
+                let n = self.models[self.gesteme_of[q]].n_states();
+                let w = self.joined_start[q] / n as f64;
+                let base = self.offset[q];
+                self.next[base..base + n].iter_mut().for_each(|v| *v += w);
+            } else {
+                self.enter(q, self.task_start[q]);
+            }
         }
     }
 
