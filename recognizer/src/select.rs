@@ -68,6 +68,68 @@ pub const GESTEMES_SYMBOLS_2D: usize = 20;
 pub const BINS_EMISSION_FLOOR: f64 = 1e-3;
 /// Gesteme states of [`Preset::Task`] where they do not follow the gesteme's length.
 pub const TASK_STATES: usize = 20;
+/// Resampling steps per labelled segment that [`task_resample_step`] asks of data
+/// sampled densely: the median segment's path length over this. Chosen on demonstrations
+/// as the loop records them (a position every 10 ms, 0.2–0.3 mm apart; 3 runs of planar,
+/// staircase and hook from seeds 1–4, each trained on one seed and scored on the next),
+/// by the scripted hand and by the minimum-jerk operator: mean task-state accuracy at the
+/// median sample spacing 89.0 / 88.6 %, at 25 / 40 / 64 / 100 steps per segment
+/// 96.8 / 85.0, 96.8 / 87.9, 96.3 / 88.8, 92.7 / 88.8 % (scripted / minimum jerk; 10–30
+/// steps on the scripted hand 95.4–97.1 %). 40 and 64 tie over both (92.4 / 92.5 %);
+/// 40 costs fewer states and symbols. The paper's generator (5 mm apart, about 25 steps
+/// per segment) keeps its own spacing (docs/EXPERIMENTS.md).
+pub const TASK_STEPS_PER_SEGMENT: f64 = 40.0;
+
+/// The resampling step of [`Preset::Task`] for direction features when none is given:
+/// the median sample spacing, or the median labelled segment's path length over
+/// [`TASK_STEPS_PER_SEGMENT`] if that is longer. `None` when the data have no spacing at
+/// all (every sample the same).
+///
+/// Why: a left-right gesteme model needs as many steps per segment as it has states, and
+/// the directions of tiny chords are the sensor's and the hand's jitter, not the motion.
+/// Demonstrations recorded by a robot at 100 Hz–1 kHz lie 0.1–0.3 mm apart, so the
+/// median spacing made each sub-task hundreds of symbols of noise (and training slow);
+/// the paper's generator, 5 mm apart, has about 25 steps per segment, and keeps its own
+/// spacing.
+pub fn task_resample_step(data: &Dataset) -> Option<f64> {
+    let c = data.channel_count();
+    let samples: Vec<&[f64]> = data
+        .sequences
+        .iter()
+        .map(|s| s.samples.as_slice())
+        .collect();
+    let spacing = crate::features::median_spacing(c, &samples)?;
+    let mut lengths: Vec<f64> = Vec::new();
+    for seq in &data.sequences {
+        let points: Vec<&[f64]> = seq.samples.chunks_exact(c.max(1)).collect();
+        let mut length = 0.0;
+        for t in 1..points.len() {
+            if seq.labels[t] != seq.labels[t - 1] {
+                lengths.push(length);
+                length = 0.0;
+                continue;
+            }
+            let d: f64 = points[t]
+                .iter()
+                .zip(points[t - 1])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            if d.is_finite() {
+                length += d;
+            }
+        }
+        lengths.push(length);
+    }
+    lengths.retain(|l| *l > 0.0);
+    if lengths.is_empty() {
+        return Some(spacing);
+    }
+    lengths.sort_by(f64::total_cmp);
+    let scale = lengths[lengths.len() / 2] / TASK_STEPS_PER_SEGMENT;
+    Some(spacing.max(scale))
+}
+
 /// [`BankConfig::length_states`] of [`Preset::Task`] for direction features: each gesteme
 /// model as many states as its shortest demonstration has steps (5-state task, choice seed
 /// 100: 20 states 95.8 %, shares 0.8 / 0.9 / 1.0 / 1.1 → 95.4 / 96.2 / 97.2 / 90.1 %;
@@ -491,4 +553,38 @@ pub fn select(
             "held-out gesteme accuracy"
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two 10 cm segments (a along x, then b along y) sampled every `spacing` m.
+    fn corner(spacing: f64) -> Dataset {
+        let n = (0.1 / spacing).round() as usize;
+        let mut text = String::from("sequence,label,state,x,y\n");
+        for i in 0..=n {
+            text.push_str(&format!("0,a,S1,{},0\n", i as f64 * spacing));
+        }
+        for i in 1..=n {
+            text.push_str(&format!("0,b,S2,0.1,{}\n", i as f64 * spacing));
+        }
+        Dataset::parse(&text, "corner.csv").unwrap()
+    }
+
+    #[test]
+    fn dense_data_are_resampled_at_the_motions_scale_sparse_ones_at_their_spacing() {
+        // 0.2 mm apart: each segment would be 500 chords of jitter; 40 steps of 2.5 mm.
+        let dense = task_resample_step(&corner(0.0002)).unwrap();
+        assert!(
+            (dense - 0.1 / TASK_STEPS_PER_SEGMENT).abs() < 1e-9,
+            "{dense}"
+        );
+        // 5 mm apart (the paper's generator): 20 steps per segment, its own spacing.
+        let sparse = task_resample_step(&corner(0.005)).unwrap();
+        assert!((sparse - 0.005).abs() < 1e-9, "{sparse}");
+        // No motion at all: no step.
+        let still = Dataset::parse("sequence,label,x\n0,a,1\n0,a,1\n", "still.csv").unwrap();
+        assert_eq!(task_resample_step(&still), None);
+    }
 }

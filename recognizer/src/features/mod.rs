@@ -662,7 +662,7 @@ fn sphere_exit(anchor: &[f64], from: &[f64], to: &[f64], r: f64) -> Option<f64> 
 }
 
 /// The median distance between consecutive samples over all sequences.
-fn median_spacing(channels: usize, sequences: &[&[f64]]) -> Option<f64> {
+pub(crate) fn median_spacing(channels: usize, sequences: &[&[f64]]) -> Option<f64> {
     let mut d: Vec<f64> = Vec::new();
     for seq in sequences {
         for pair in seq.chunks_exact(channels).collect::<Vec<_>>().windows(2) {

@@ -407,6 +407,9 @@ impl TrainOptions {
         }
         if let Some(step) = o.resample {
             c.front.resample = Some(step);
+        } else if preset == Preset::Task && o.features == Features::Direction {
+            // Densely sampled demonstrations: a step of the motion's scale.
+            c.front.resample = crate::select::task_resample_step(data);
         }
         if let Some(n) = o.states {
             c.bank.states = n;
@@ -947,6 +950,28 @@ mod tests {
         );
         // ... and the gestemes preset without.
         assert_eq!(d.resolve(&data(false)).unwrap().preset, Preset::Gestemes);
+        // The task preset resamples at the data's scale (here the median spacing, the
+        // samples being as far apart as their segments are long); the loop at 5 mm; a
+        // step given is kept; the gestemes preset leaves it to the front-end.
+        let step = |o: TrainOptions, with_states| {
+            o.resolve(&data(with_states)).unwrap().config.front.resample
+        };
+        assert_eq!(
+            step(d, true),
+            crate::select::task_resample_step(&data(true))
+        );
+        assert!(step(d, true).is_some());
+        let looped = TrainOptions {
+            preset: PresetChoice::Loop,
+            ..d
+        };
+        assert_eq!(step(looped, true), Some(LOOP_RESAMPLE_M));
+        let given = TrainOptions {
+            resample: Some(0.003),
+            ..d
+        };
+        assert_eq!(step(given, true), Some(0.003));
+        assert_eq!(step(d, false), None);
 
         // The task preset's states follow the gesteme lengths; its grid also tries the
         // fixed counts (each once: a length-given candidate ignores the states axis).

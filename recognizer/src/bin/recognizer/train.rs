@@ -95,8 +95,9 @@ pub struct ModelOptions {
     /// and loop 1e-3, gestemes 0.03).
     #[arg(long)]
     emission_floor: Option<f64>,
-    /// Resampling step for direction features (preset: loop 0.005, others the median
-    /// sample spacing).
+    /// Resampling step for direction features, m (preset: loop 0.005; task the median
+    /// sample spacing or, for densely sampled data, the median labelled segment's length
+    /// / 40, whichever is longer; gestemes and paper the median sample spacing).
     #[arg(long)]
     resample: Option<f64>,
     /// Seed of every random choice.
@@ -341,6 +342,9 @@ fn train_to_file_with(
         _ => plan.preset.name(),
     };
     progress.say(&format!("preset {preset_name}: {}", describe(&plan.config)));
+    if let (None, Some(step)) = (options.resample, plan.config.front.resample) {
+        progress.say(&format!("resampling every {:.3} mm", step * 1000.0));
+    }
     let (config, selection_json) = match plan.grid.as_ref().filter(|g| g.len() > 1) {
         Some(grid) => select_capacity(&data, &plan.config, grid, options, &progress)?,
         None => (plan.config, serde_json::Value::Null),
