@@ -250,11 +250,8 @@ impl OnlineLhmm {
             // The stream's first position: far from the task's start, the filter joins
             // the task in its middle (composed inference with the place cue).
             self.join_offered = true;
-            if let Some(c) = self
-                .composed
-                .as_mut()
-                .filter(|_| self.estimate.symbols == 0)
-            {
+            if let Some(c) = self.composed.as_mut() {
+                // (`join` itself refuses once a symbol has been filtered.)
                 if c.join(sample) {
                     let est = &mut self.estimate;
                     est.state_probs.copy_from_slice(c.probabilities());

@@ -86,7 +86,7 @@ pub fn places_of(data: &Dataset, step: f64) -> Vec<Vec<f64>> {
     places
 }
 
-fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
+pub(crate) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
 }
 

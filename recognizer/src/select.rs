@@ -101,22 +101,18 @@ pub fn task_resample_step(data: &Dataset) -> Option<f64> {
     let spacing = crate::features::median_spacing(c, &samples)?;
     let mut lengths: Vec<f64> = Vec::new();
     for seq in &data.sequences {
-        let points: Vec<&[f64]> = seq.samples.chunks_exact(c.max(1)).collect();
+        // The path length of each run of one label.
+        let points = seq.samples.chunks_exact(c.max(1));
         let mut length = 0.0;
-        for t in 1..points.len() {
-            if seq.labels[t] != seq.labels[t - 1] {
+        for (t, (a, b)) in points.clone().zip(points.skip(1)).enumerate() {
+            if seq.labels[t + 1] != seq.labels[t] {
                 lengths.push(length);
                 length = 0.0;
-                continue;
-            }
-            let d: f64 = points[t]
-                .iter()
-                .zip(points[t - 1])
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt();
-            if d.is_finite() {
-                length += d;
+            } else {
+                let d = crate::place::squared_distance(a, b).sqrt();
+                if d.is_finite() {
+                    length += d;
+                }
             }
         }
         lengths.push(length);

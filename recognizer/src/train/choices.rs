@@ -190,16 +190,12 @@ impl std::str::FromStr for EmissionKernel {
 
     /// `off` or a number (its range is checked by [`TrainOptions::check`]).
     fn from_str(text: &str) -> Result<EmissionKernel, TrainOptionsError> {
-        if text == "off" {
-            return Ok(EmissionKernel::Off);
-        }
-        text.parse()
-            .map(EmissionKernel::Width)
-            .map_err(|_| TrainOptionsError {
-                field: "emission_kernel",
-                value: format!("{text:?}"),
-                why: "must be a positive width in radians or `off`",
-            })
+        let width = off_or_numbers(
+            text,
+            "emission_kernel",
+            "must be a positive width in radians or `off`",
+        )?;
+        Ok(width.map_or(EmissionKernel::Off, |[w]| EmissionKernel::Width(w)))
     }
 }
 
@@ -208,16 +204,8 @@ impl std::str::FromStr for LengthStates {
 
     /// `off` or a number (its range is checked by [`TrainOptions::check`]).
     fn from_str(text: &str) -> Result<LengthStates, TrainOptionsError> {
-        if text == "off" {
-            return Ok(LengthStates::Off);
-        }
-        text.parse()
-            .map(LengthStates::Share)
-            .map_err(|_| TrainOptionsError {
-                field: "length_states",
-                value: format!("{text:?}"),
-                why: LENGTH_STATES_RULE,
-            })
+        let share = off_or_numbers(text, "length_states", LENGTH_STATES_RULE)?;
+        Ok(share.map_or(LengthStates::Off, |[s]| LengthStates::Share(s)))
     }
 }
 
